@@ -1,0 +1,1 @@
+"""Everything that reads results: statistics, bounds, energy, HEP model, calibration, figures."""

@@ -1,0 +1,1 @@
+"""Everything that builds or runs a DEM model of a sand realization."""

@@ -1,0 +1,1 @@
+"""Micro-boundaries: alpha-shape surface tracking and SUBC/KUBC/MUBC coupling."""
