@@ -1,0 +1,475 @@
+"""Apparent moduli, upper/lower bound ratios, RVE size and the Hill-Mandel residual.
+
+Dissertation ch. 2 (Hill condition eq. 2.14, hierarchy of bounds eqs. 2.20-2.26) and ch. 5
+(ratios <upper>/<lower> of KUBC to SUBC apparent moduli against window size, Figs 5.2-5.7;
+secant moduli give the Voigt/Reuss-type pair, tangent moduli the Taylor/Sachs-type pair).
+
+Voigt notation used throughout
+------------------------------
+Index order (11, 22, 33, 23, 13, 12). Stress vectors hold the tensor components
+(s11, s22, s33, s23, s13, s12); strain vectors hold engineering shear strains
+(e11, e22, e33, 2 e23, 2 e13, 2 e12). With this choice s = C e and e = S s with S = C^-1, and
+for an isotropic solid C44 = G and S44 = 1/G. Stresses and moduli in Pa, compliances in 1/Pa.
+
+Isotropic projections
+---------------------
+From a stiffness C (Voigt-type average, K_V = C_iijj / 9, G_V = (C_ijij - C_iijj/3) / 10):
+
+    K = [C11 + C22 + C33 + 2 (C12 + C13 + C23)] / 9
+    G = [(C11 + C22 + C33) - (C12 + C13 + C23) + 3 (C44 + C55 + C66)] / 15
+
+From a compliance S (Reuss-type average):
+
+    1/K = (S11 + S22 + S33) + 2 (S12 + S13 + S23)
+    1/G = [4 (S11 + S22 + S33) - 4 (S12 + S13 + S23) + 3 (S44 + S55 + S66)] / 15
+
+and in both cases E = 9 K G / (3 K + G), nu = (3 K - 2 G) / (2 (3 K + G)). Apparent tensors
+from probes are not exactly symmetric; the off-diagonal sums use (C_ij + C_ji)/2, which is the
+exact tensor contraction above, so no separate symmetrization is needed. Both projections
+are exact for an isotropic tensor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple, Sequence
+
+import numpy as np
+import pandas as pd
+
+from analysis.stats import bootstrap_ratio_ci
+
+__all__ = [
+    "voigt_strain",
+    "voigt_stress",
+    "strain_from_voigt",
+    "stress_from_voigt",
+    "isotropic_stiffness",
+    "isotropic_compliance",
+    "IsotropicModuli",
+    "isotropic_from_stiffness",
+    "isotropic_from_compliance",
+    "young_modulus",
+    "stiffness_from_strain_probes",
+    "compliance_from_stress_probes",
+    "bound_ratios",
+    "RVESize",
+    "rve_size",
+    "HillMandel",
+    "hill_mandel_residual",
+]
+
+_I = (0, 1, 2, 1, 0, 0)
+_J = (0, 1, 2, 2, 2, 1)
+
+
+# ----------------------------------------------------------------------------- Voigt
+
+
+def _tensor_stack(a, name: str) -> np.ndarray:
+    t = np.asarray(a, dtype=float)
+    if t.shape[-2:] != (3, 3):
+        raise ValueError(f"{name} must have shape (..., 3, 3), got {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{name} must be finite")
+    return t
+
+
+def voigt_stress(sigma) -> np.ndarray:
+    """(..., 3, 3) stress tensor -> (..., 6) Voigt vector (s11, s22, s33, s23, s13, s12).
+
+    The tensor is symmetrized first ((s + s^T)/2)."""
+    s = _tensor_stack(sigma, "sigma")
+    s = 0.5 * (s + np.swapaxes(s, -1, -2))
+    return s[..., _I, _J]
+
+
+def voigt_strain(eps) -> np.ndarray:
+    """(..., 3, 3) strain tensor -> (..., 6) Voigt vector with engineering shears (2 e23, ...).
+
+    The tensor is symmetrized first."""
+    e = _tensor_stack(eps, "eps")
+    e = 0.5 * (e + np.swapaxes(e, -1, -2))
+    v = e[..., _I, _J].copy()
+    v[..., 3:] *= 2.0
+    return v
+
+
+def _from_voigt(v, shear_factor: float, name: str) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    if v.shape[-1:] != (6,):
+        raise ValueError(f"{name} must have shape (..., 6), got {v.shape}")
+    t = np.empty(v.shape[:-1] + (3, 3))
+    for k, (i, j) in enumerate(zip(_I, _J)):
+        f = 1.0 if k < 3 else shear_factor
+        t[..., i, j] = t[..., j, i] = f * v[..., k]
+    return t
+
+
+def stress_from_voigt(v) -> np.ndarray:
+    """(..., 6) Voigt stress -> (..., 3, 3) symmetric tensor."""
+    return _from_voigt(v, 1.0, "v")
+
+
+def strain_from_voigt(v) -> np.ndarray:
+    """(..., 6) Voigt strain (engineering shears) -> (..., 3, 3) symmetric tensor."""
+    return _from_voigt(v, 0.5, "v")
+
+
+# ----------------------------------------------------------------------------- isotropic
+
+
+def isotropic_stiffness(K: float, G: float) -> np.ndarray:
+    """6x6 Voigt stiffness of an isotropic solid with bulk modulus K and shear modulus G (Pa)."""
+    lam = K - 2.0 * G / 3.0
+    C = np.zeros((6, 6))
+    C[:3, :3] = lam
+    C[[0, 1, 2], [0, 1, 2]] = lam + 2.0 * G
+    C[[3, 4, 5], [3, 4, 5]] = G
+    return C
+
+
+def isotropic_compliance(K: float, G: float) -> np.ndarray:
+    """6x6 Voigt compliance (1/Pa, engineering shears) of an isotropic solid."""
+    E = young_modulus(K, G)
+    nu = (3.0 * K - 2.0 * G) / (2.0 * (3.0 * K + G))
+    S = np.zeros((6, 6))
+    S[:3, :3] = -nu / E
+    S[[0, 1, 2], [0, 1, 2]] = 1.0 / E
+    S[[3, 4, 5], [3, 4, 5]] = 1.0 / G
+    return S
+
+
+class IsotropicModuli(NamedTuple):
+    """Isotropic moduli: bulk K, shear G, Young's E (Pa) and Poisson's ratio nu."""
+
+    K: float
+    G: float
+    E: float
+    nu: float
+
+
+def young_modulus(K: float, G: float) -> float:
+    """E = 9 K G / (3 K + G)."""
+    den = 3.0 * K + G
+    if den == 0.0:
+        raise ValueError("3K + G is zero; Young's modulus is undefined")
+    return 9.0 * K * G / den
+
+
+def _moduli(K: float, G: float) -> IsotropicModuli:
+    E = young_modulus(K, G)
+    nu = (3.0 * K - 2.0 * G) / (2.0 * (3.0 * K + G))
+    return IsotropicModuli(float(K), float(G), float(E), float(nu))
+
+
+def _six(M, name: str) -> np.ndarray:
+    M = np.asarray(M, dtype=float)
+    if M.shape != (6, 6):
+        raise ValueError(f"{name} must be a 6x6 Voigt matrix, got shape {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ValueError(f"{name} must be finite")
+    return M
+
+
+def _sums(M):
+    diag = M[0, 0] + M[1, 1] + M[2, 2]
+    # (M12 + M13 + M23) of the symmetrized normal block.
+    off = 0.5 * (M[:3, :3].sum() - diag)
+    shear = M[3, 3] + M[4, 4] + M[5, 5]
+    return diag, off, shear
+
+
+def isotropic_from_stiffness(C) -> IsotropicModuli:
+    """Voigt-type isotropic projection of a 6x6 stiffness (module docstring gives formulas)."""
+    d, o, s = _sums(_six(C, "C"))
+    K = (d + 2.0 * o) / 9.0
+    G = (d - o + 3.0 * s) / 15.0
+    return _moduli(K, G)
+
+
+def isotropic_from_compliance(S) -> IsotropicModuli:
+    """Reuss-type isotropic projection of a 6x6 compliance (engineering shears)."""
+    d, o, s = _sums(_six(S, "S"))
+    inv_K = d + 2.0 * o
+    inv_G = (4.0 * d - 4.0 * o + 3.0 * s) / 15.0
+    if inv_K == 0.0 or inv_G == 0.0:
+        raise ValueError("S has a zero bulk or shear compliance; moduli are undefined")
+    return _moduli(1.0 / inv_K, 1.0 / inv_G)
+
+
+# ----------------------------------------------------------------------------- probes
+
+
+def _probe_matrix(a, name: str, kind: str) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 3 and a.shape[1:] == (3, 3):
+        a = voigt_strain(a) if kind == "strain" else voigt_stress(a)
+    elif not (a.ndim == 2 and a.shape[1] == 6):
+        raise ValueError(f"{name} must have shape (m, 3, 3) tensors or (m, 6) Voigt vectors, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
+
+
+def _fit_linear(x, y, xname: str, rcond: float) -> np.ndarray:
+    """Least-squares M with y_k = M x_k for rows x_k, y_k (m >= 6, x of rank 6)."""
+    if x.shape[0] != y.shape[0]:
+        raise ValueError(f"probe counts differ: {x.shape[0]} versus {y.shape[0]}")
+    if x.shape[0] < 6:
+        raise ValueError(f"at least 6 probes are needed, got {x.shape[0]}")
+    sv = np.linalg.svd(x, compute_uv=False)
+    if sv[-1] <= rcond * sv[0]:
+        raise ValueError(f"{xname} of the probes do not span all 6 Voigt components (rank deficient)")
+    M_T, *_ = np.linalg.lstsq(x, y, rcond=None)
+    return M_T.T
+
+
+def stiffness_from_strain_probes(d_strain, d_stress, rcond: float = 1e-10) -> np.ndarray:
+    """Apparent stiffness C^d (6x6, Pa) from m >= 6 strain probes (KUBC).
+
+    Parameters
+    ----------
+    d_strain : (m, 3, 3) prescribed strain increments (or (m, 6) Voigt with engineering
+        shears), dimensionless. For secant moduli: from the confined state to the probe end;
+        for tangent moduli: the last increment of the probe.
+    d_stress : (m, 3, 3) measured stress increments (or (m, 6) Voigt), Pa.
+
+    For six unit-like probes (one Voigt component each) column j of C is the stress increment
+    per unit strain of probe j; in general C is the least-squares solution of
+    d_stress_k = C d_strain_k, so an extra isotropic probe is used, not ignored.
+    """
+    e = _probe_matrix(d_strain, "d_strain", "strain")
+    s = _probe_matrix(d_stress, "d_stress", "stress")
+    return _fit_linear(e, s, "strain increments", rcond)
+
+
+def compliance_from_stress_probes(d_stress, d_strain, rcond: float = 1e-10) -> np.ndarray:
+    """Apparent compliance S^t (6x6, 1/Pa, engineering shears) from m >= 6 stress probes (SUBC).
+
+    d_stress : (m, 3, 3) or (m, 6) prescribed stress increments, Pa.
+    d_strain : (m, 3, 3) or (m, 6) measured strain increments, dimensionless.
+    Least-squares solution of d_strain_k = S d_stress_k.
+    """
+    s = _probe_matrix(d_stress, "d_stress", "stress")
+    e = _probe_matrix(d_strain, "d_strain", "strain")
+    return _fit_linear(s, e, "stress increments", rcond)
+
+
+# ----------------------------------------------------------------------------- ratios
+
+
+def bound_ratios(
+    table: pd.DataFrame,
+    moduli: Sequence[str] = ("E", "G", "K"),
+    by: Sequence[str] | None = None,
+    boundary_col: str = "boundary",
+    upper: str = "KUBC",
+    lower: str = "SUBC",
+    keep_col: str = "kept",
+    window_col: str = "window",
+    n_boot: int = 2000,
+    seed: int = 0,
+    level: float = 0.95,
+) -> pd.DataFrame:
+    """Ratios <upper>/<lower> of ensemble-mean moduli with bootstrap intervals, per group.
+
+    Parameters
+    ----------
+    table : long table, one row per realization x boundary (x modulus kind), with columns
+        `n` (grains per realization), `boundary_col` (values `upper`, `lower`), the moduli
+        columns (Pa), optionally `kind` ("secant"/"tangent"), `confinement` (Pa), `keep_col`
+        (bool, rows False are excluded: e.g. removed by the Grubbs filter) and `window_col`
+        (window size, m).
+    moduli : modulus columns to form ratios of.
+    by : grouping columns; default "n" plus whichever of "confinement" and "kind" exist.
+    n_boot, seed, level : bootstrap settings (analysis.stats.bootstrap_ratio_ci); one
+        numpy Generator seeded with `seed` serves all groups in sorted order, so the table is
+        reproducible. Upper and lower samples are resampled independently.
+
+    Returns
+    -------
+    DataFrame, one row per group x modulus: the `by` columns, `modulus`, `ratio`, `ci_low`,
+    `ci_high`, `level`, `n_upper`, `n_lower` and, if present in the input, `window` (mean
+    window size of the group's rows). Secant ratios are the Voigt/Reuss-type pair, tangent
+    ones the Taylor/Sachs-type pair (upper over lower in both cases).
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise ValueError("table must be a pandas DataFrame")
+    if by is None:
+        by = ["n"] + [c for c in ("confinement", "kind") if c in table.columns]
+    by = list(by)
+    need = by + [boundary_col] + list(moduli)
+    missing = [c for c in need if c not in table.columns]
+    if missing:
+        raise ValueError(f"table lacks columns {missing}")
+    t = table
+    if keep_col in t.columns:
+        t = t[t[keep_col].astype(bool)]
+    labels = set(t[boundary_col].unique())
+    if not {upper, lower} <= labels:
+        raise ValueError(f"{boundary_col} must contain both {upper!r} and {lower!r}, found {sorted(map(str, labels))}")
+    rng = np.random.default_rng(seed)
+    rows = []
+    for key, g in t.groupby(by, sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        gu, gl = g[g[boundary_col] == upper], g[g[boundary_col] == lower]
+        if len(gu) == 0 or len(gl) == 0:
+            raise ValueError(f"group {dict(zip(by, key))} lacks {upper} or {lower} rows")
+        for m in moduli:
+            ci = bootstrap_ratio_ci(gu[m].to_numpy(float), gl[m].to_numpy(float), n_boot, rng, level)
+            row = dict(zip(by, key))
+            row.update(modulus=m, ratio=ci.ratio, ci_low=ci.low, ci_high=ci.high, level=level,
+                       n_upper=ci.n_upper, n_lower=ci.n_lower)
+            if window_col in g.columns:
+                row["window"] = float(g[window_col].mean())
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+@dataclass(frozen=True)
+class RVESize:
+    """RVE size from a ratio table.
+
+    n : smallest n whose mean ratios are all within [1 - delta, 1 + delta] and stay so for
+        every larger n in the table (point estimate); None if not reached.
+    n_low, n_high : the same with the bootstrap intervals: n_low (optimistic) asks only that
+        every interval touch the band, n_high (conservative) that every interval lie inside
+        it. Together they are the interval of the RVE size. None if not reached.
+    window, window_low, window_high : mean window sizes (m) at those n (None if unknown).
+    delta : the tolerance used.
+    """
+
+    n: int | None
+    n_low: int | None
+    n_high: int | None
+    window: float | None
+    window_low: float | None
+    window_high: float | None
+    delta: float
+
+    @property
+    def reached(self) -> bool:
+        return self.n is not None
+
+    def __str__(self) -> str:
+        if self.n is None:
+            return "not reached"
+        lo = "not reached" if self.n_low is None else str(self.n_low)
+        hi = "not reached" if self.n_high is None else str(self.n_high)
+        return f"n = {self.n} (interval {lo} .. {hi})"
+
+
+def rve_size(ratio_table: pd.DataFrame, delta: float = 0.05) -> RVESize:
+    """Smallest n at which all ratios (every modulus and kind in the table) are within 1 +/- delta.
+
+    `ratio_table` is the output of `bound_ratios` for one confinement (filter it first; a
+    table holding several confinements raises). A ratio below 1 - delta (lower bound above
+    the upper one) does not count as converged. The criterion must hold at that n and at
+    every larger n of the table, so a lucky dip of a noisy curve is not taken for the RVE.
+    See RVESize for the three estimates returned.
+    """
+    delta = float(delta)
+    if not delta > 0.0:
+        raise ValueError(f"delta must be positive, got {delta}")
+    need = ["n", "ratio", "ci_low", "ci_high"]
+    missing = [c for c in need if c not in ratio_table.columns]
+    if missing:
+        raise ValueError(f"ratio_table lacks columns {missing}")
+    if "confinement" in ratio_table.columns and ratio_table["confinement"].nunique() > 1:
+        raise ValueError("ratio_table holds several confinements; pass one at a time")
+    if len(ratio_table) == 0:
+        raise ValueError("ratio_table is empty")
+    lo_b, hi_b = 1.0 - delta, 1.0 + delta
+    t = ratio_table.assign(
+        _mean=ratio_table["ratio"].between(lo_b, hi_b),
+        _touch=(ratio_table["ci_low"] <= hi_b) & (ratio_table["ci_high"] >= lo_b),
+        _inside=(ratio_table["ci_low"] >= lo_b) & (ratio_table["ci_high"] <= hi_b),
+    )
+    per_n = t.groupby("n", sort=True)[["_mean", "_touch", "_inside"]].all()
+    windows = t.groupby("n")["window"].mean() if "window" in t.columns else None
+
+    def first_stable(col):
+        ok = per_n[col].to_numpy()
+        ns = per_n.index.to_numpy()
+        # suffix-all: ok at this n and at every larger n
+        stable = np.flip(np.logical_and.accumulate(np.flip(ok)))
+        if not stable.any():
+            return None
+        return int(ns[np.argmax(stable)])
+
+    def win(n):
+        return None if (n is None or windows is None) else float(windows.loc[n])
+
+    n, n_lo, n_hi = first_stable("_mean"), first_stable("_touch"), first_stable("_inside")
+    return RVESize(n, n_lo, n_hi, win(n), win(n_lo), win(n_hi), delta)
+
+
+# ----------------------------------------------------------------------------- Hill-Mandel
+
+
+class HillMandel(NamedTuple):
+    """Discrete Hill-Mandel check of one realization (eq. 2.14).
+
+    boundary_work : (1/V) sum_q f_q . u_q  (Pa; the boundary form of <sigma : grad u>).
+    macro_work : sigma_bar : H_bar  (Pa).
+    fluctuation_work : (1/V) sum_q (f_q - sigma_bar A_q) . (u_q - H_bar x_q)  (Pa), the
+        discrete left side of eq. 2.14.
+    residual : |boundary_work - macro_work| / |macro_work| (dimensionless).
+    """
+
+    residual: float
+    boundary_work: float
+    macro_work: float
+    fluctuation_work: float
+
+
+def hill_mandel_residual(forces, displacements, positions, area, volume, stress=None,
+                         displacement_gradient=None) -> HillMandel:
+    """Hill-Mandel residual of a realization from boundary sums.
+
+    Parameters
+    ----------
+    forces : (Q, 3) external forces f_q on the boundary grains, N (for the incremental Hill
+        condition of a probe: their increments over the probe).
+    displacements : (Q, 3) displacements u_q of the same boundary points, m.
+    positions : (Q, 3) boundary points x_q, m, in the configuration of `area` and `volume`
+        (the probe's start for small increments).
+    area : (Q, 3) outward area vectors A_q, m^2 (sum A_q = 0 for a closed surface).
+    volume : enclosed volume V, m^3.
+    stress : (3, 3) sigma_bar, Pa; default the Love-Weber sum (1/V) sum f_q (x) x_q (eq. 4.48).
+    displacement_gradient : (3, 3) H_bar = F - I; default (1/V) sum u_q (x) A_q.
+
+    With both defaults and a closed surface (sum A = 0, sum x (x) A = V I) the identity
+    boundary_work - macro_work = fluctuation_work holds exactly, and uniform traction
+    (f_q = sigma A_q) or uniform displacement (u_q = H x_q) data give a zero residual. Passing
+    independently measured sigma_bar (contact average) and F (ancillary grid) makes the
+    residual a test of those measures against the boundary work.
+    Raises ValueError when macro_work is zero (the relative residual is undefined).
+    """
+    f = _vec_rows(forces, "forces")
+    u = _vec_rows(displacements, "displacements", f.shape[0])
+    x = _vec_rows(positions, "positions", f.shape[0])
+    A = _vec_rows(area, "area", f.shape[0])
+    V = float(volume)
+    if not (np.isfinite(V) and V > 0.0):
+        raise ValueError(f"volume must be positive and finite, got {volume}")
+    sig = f.T @ x / V if stress is None else _tensor_stack(stress, "stress").reshape(3, 3)
+    H = u.T @ A / V if displacement_gradient is None else _tensor_stack(displacement_gradient, "displacement_gradient").reshape(3, 3)
+    w_b = float(np.einsum("qi,qi->", f, u) / V)
+    w_m = float(np.einsum("ij,ij->", sig, H))
+    fluct = float(np.einsum("qi,qi->", f - A @ sig.T, u - x @ H.T) / V)
+    if w_m == 0.0:
+        raise ValueError("sigma_bar : H_bar is zero; the relative Hill-Mandel residual is undefined")
+    return HillMandel(abs(w_b - w_m) / abs(w_m), w_b, w_m, fluct)
+
+
+def _vec_rows(a, name: str, n: int | None = None) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (Q, 3), got {a.shape}")
+    if n is not None and a.shape[0] != n:
+        raise ValueError(f"{name} must have {n} rows like forces, got {a.shape[0]}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
