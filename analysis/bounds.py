@@ -454,14 +454,23 @@ def hill_mandel_residual(forces, displacements, positions, area, volume, stress=
     V = float(volume)
     if not (np.isfinite(V) and V > 0.0):
         raise ValueError(f"volume must be positive and finite, got {volume}")
-    sig = f.T @ x / V if stress is None else _tensor_stack(stress, "stress").reshape(3, 3)
-    H = u.T @ A / V if displacement_gradient is None else _tensor_stack(displacement_gradient, "displacement_gradient").reshape(3, 3)
+    sig = f.T @ x / V if stress is None else _one_tensor(stress, "stress")
+    H = u.T @ A / V if displacement_gradient is None else _one_tensor(displacement_gradient, "displacement_gradient")
     w_b = float(np.einsum("qi,qi->", f, u) / V)
     w_m = float(np.einsum("ij,ij->", sig, H))
     fluct = float(np.einsum("qi,qi->", f - A @ sig.T, u - x @ H.T) / V)
-    if w_m == 0.0:
+    # sigma:H can vanish (or be round-off) while both tensors are not zero, e.g. a purely
+    # deviatoric stress with a purely volumetric strain: the relative residual is undefined.
+    if abs(w_m) <= 1e-12 * np.linalg.norm(sig) * np.linalg.norm(H) or w_m == 0.0:
         raise ValueError("sigma_bar : H_bar is zero; the relative Hill-Mandel residual is undefined")
     return HillMandel(abs(w_b - w_m) / abs(w_m), w_b, w_m, fluct)
+
+
+def _one_tensor(a, name: str) -> np.ndarray:
+    t = _tensor_stack(a, name)
+    if t.shape != (3, 3):
+        raise ValueError(f"{name} must have shape (3, 3), got {t.shape}")
+    return t
 
 
 def _vec_rows(a, name: str, n: int | None = None) -> np.ndarray:

@@ -232,3 +232,9 @@ def test_hill_mandel_identity_and_uniform_boundary_conditions():
     assert hm.residual == pytest.approx(0.1 / 1.1, rel=1e-9)
     with pytest.raises(ValueError, match="zero"):
         hill_mandel_residual(np.zeros_like(x), u_rand, x, A, V)
+    # Deviatoric stress against volumetric strain: sigma:H = 0 up to round-off -> error.
+    dev = np.diag([1e6, -1e6, 0.0])
+    with pytest.raises(ValueError, match="zero"):
+        hill_mandel_residual(A @ dev.T, 1e-4 * x, x, A, V)
+    with pytest.raises(ValueError, match="shape"):
+        hill_mandel_residual(f_rand, u_rand, x, A, V, stress=np.eye(4))

@@ -187,6 +187,20 @@ def test_ancillary_grid_tracks_material_points_when_boundary_changes():
     np.testing.assert_allclose(grid.deformation_gradient(x), F, atol=EXACT)
 
 
+def test_ancillary_grid_exact_with_dented_boundary_and_repeated_directions():
+    # Boundary list holding interior grains (a dented, non-star-shaped surface) and a grain
+    # exactly behind another as seen from the centre: the grid stays closed and F exact.
+    X, bids = _aggregate()
+    c = X[bids].mean(axis=0)
+    behind = c + 0.5 * (X[bids[0]] - c)
+    X2 = np.concatenate([X, behind[None]])
+    ids = np.concatenate([bids, np.arange(50), [X2.shape[0] - 1]])
+    grid = AncillaryGrid.from_reference(X2, ids, n_cells=6, center=c)
+    assert np.abs(grid.ref_area.sum(axis=0)).max() < EXACT * np.abs(grid.ref_area).sum()
+    F = HOMOGENEOUS["general"]
+    np.testing.assert_allclose(grid.deformation_gradient(X2 @ F.T), F, atol=EXACT)
+
+
 def test_ancillary_grid_with_grain_fluctuations_is_close():
     # Non-affine grain displacements of relative size eta perturb F by O(eta); the average
     # over hundreds of grid points reduces it further. eta = 1e-3 -> require < 1e-3.
@@ -202,7 +216,7 @@ def test_ancillary_grid_bad_input():
     X, bids = _aggregate()
     with pytest.raises(ValueError, match="at least 4"):
         AncillaryGrid.from_reference(X, bids[:3])
-    with pytest.raises(ValueError, match="surround|star"):
+    with pytest.raises(ValueError, match="surround"):
         # centre outside the aggregate
         AncillaryGrid.from_reference(X, bids, center=X.mean(axis=0) + 1.0)
     with pytest.raises(ValueError, match="finite"):

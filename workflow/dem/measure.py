@@ -275,8 +275,10 @@ class AncillaryGrid:
     Design. The boundary grain set changes as grains move, so eq. 4.38 cannot pair current
     boundary points with reference area vectors directly. At the reference configuration:
 
-    1. the reference boundary grain centres X_i are triangulated as a star-shaped surface
-       seen from their centre c (convex hull of the unit directions (X_i - c)/|X_i - c|);
+    1. the reference boundary grain centres X_i are triangulated as a radial graph seen from
+       their centre c: the convex hull of the unit directions (X_i - c)/|X_i - c| gives the
+       connectivity, the triangles join the grain centres themselves (a closed surface for
+       any boundary that surrounds c; a star-shaped boundary gives one without folds);
     2. a regular grid on the cube surface (`cube_surface_grid`, Fig. 4.6a) is projected
        radially from c onto that triangulated surface (Fig. 4.6b): each grid point k lies on
        a surface triangle (i1, i2, i3) with barycentric weights w_k (sum 1), so
@@ -317,7 +319,7 @@ class AncillaryGrid:
             (n_b >= 4, surrounding `center`).
         n_cells : grid squares per cube edge (6 n_cells^2 + 2 grid points).
         center : (3,) projection centre, m; default the mean of the boundary centres. The
-            boundary must be star-shaped as seen from it, else ValueError.
+            boundary grains must surround it, else ValueError.
         """
         X_all = _rows3(centers, "centers")
         ids = np.asarray(boundary_ids)
@@ -348,16 +350,23 @@ class AncillaryGrid:
         # orient every hull facet outward
         flip = np.einsum("fi,fi->f", np.cross(d[simp[:, 1]] - d[simp[:, 0]], d[simp[:, 2]] - d[simp[:, 0]]), nrm) < 0
         simp[flip] = simp[flip][:, [0, 2, 1]]
-        # star-shapedness: each planar triangle of grain centres must face away from c
+        # Planar triangles of grain centres over the hull facets. det = r1 r2 r3 det(d1, d2, d3)
+        # is positive for any outward facet, so the surface is a closed radial graph through
+        # the boundary grains even where the aggregate itself is not star-shaped; only
+        # numerically flat facets (nearly coincident directions) are rejected.
         M = np.stack([r[simp[:, 0]], r[simp[:, 1]], r[simp[:, 2]]], axis=-1)  # (F, 3, 3) columns
         detM = np.linalg.det(M)
-        if np.any(detM <= 1e-12 * scale**3):
-            raise ValueError("the boundary is not star-shaped as seen from the projection centre")
+        if np.any(detM <= 1e-14 * scale**3):
+            raise ValueError("boundary grain directions from the centre are degenerate (flat facets)")
 
         gdir, tris = cube_surface_grid(n_cells)
         gdir = gdir / np.linalg.norm(gdir, axis=1, keepdims=True)
-        # the ray t*d leaves the hull of directions through the facet maximizing (n.d)/h
-        f_of = np.argmax((gdir @ nrm.T) / h[None, :], axis=1)
+        # The ray t*d leaves the hull of directions through the facet maximizing (n.d)/h.
+        # Chunked so the (points x facets) score matrix stays near 1e7 entries.
+        g_over_h = nrm / h[:, None]
+        step = max(1, int(1e7 // max(1, g_over_h.shape[0])))
+        f_of = np.concatenate([np.argmax(gdir[i:i + step] @ g_over_h.T, axis=1)
+                               for i in range(0, gdir.shape[0], step)])
         mu = np.linalg.solve(M[f_of], gdir[..., None])[..., 0]
         w = mu / mu.sum(axis=1, keepdims=True)
         gid = ids[simp[f_of]]
@@ -381,10 +390,9 @@ class AncillaryGrid:
 
     def velocity_gradient(self, centers, velocities) -> np.ndarray:
         """L = F_dot F^-1 (1/s) from current centres (N, 3), m, and velocities (N, 3), m/s."""
-        F = self.deformation_gradient(centers)
+        F, _ = _deformation(self.deformation_gradient(centers))
         v = _rows3(velocities, "velocities", np.asarray(centers).shape[0])
         Fdot = np.einsum("km,kmi->ki", self.weights, v[self.grain_ids]).T @ self.ref_area / self.ref_volume
-        _deformation(F)
         return Fdot @ np.linalg.inv(F)
 
     def volume(self, centers) -> float:
