@@ -1,0 +1,26 @@
+# Mesoscale sand study: LAMMPS DEM ensembles -> micro-boundaries -> homogenization -> HEP.
+#
+#   snakemake --cores 2                                        # the demo study (default)
+#   snakemake --cores 2 --configfile inputs/studies/ci.yaml    # the CI study
+#   snakemake --profile workflow/profiles/slurm --configfile inputs/studies/paper.yaml
+#
+# Every input (study, its material card, its scenes) is validated against the schemas in
+# workflow/schemas before the DAG is built: a bad input stops here with one message.
+import sys
+from pathlib import Path
+
+DEFAULT_STUDY = "inputs/studies/demo.yaml"
+if not config:
+    configfile: DEFAULT_STUDY
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/ensembles.smk"
+include: "workflow/rules/confinement.smk"
+include: "workflow/rules/benchmarks.smk"
+
+
+rule all:
+    input:
+        rules.ensemble_summary.output,
+    default_target: True

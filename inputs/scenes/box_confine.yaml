@@ -1,0 +1,24 @@
+name: box-confine
+description: >
+  Step 3 of the ab-initio realizations: grains placed loose in a box of six fixed,
+  frictionless granular walls, compacted internally by radius growth servo-controlled on the
+  mean wall stress, held until the wall stress is within tolerance of sigma_c and the
+  unbalanced-force ratio is small.
+boundary: walls
+path: confine
+effects: [friction, cundall_damping]
+wall_friction: 0.0
+numerics:
+  dt_safety: 0.2
+  inertial_number: 1.0e-3
+  gas_rate_factor: 20.0
+  damping: 0.3
+  neighbor_skin: 0.3
+  check_interval: 200
+  initial_solid_fraction: 0.30
+  target_solid_fraction: 0.60
+  servo_band: 0.2
+equilibrium:
+  stress_tolerance: 0.005
+  unbalanced_force_tolerance: 0.01
+  max_steps: 3000000

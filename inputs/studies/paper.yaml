@@ -1,0 +1,23 @@
+# The dissertation's study (ch. 5): meant for a cluster (workflow/profiles/slurm) with MPI ranks.
+study: paper
+description: Ab-initio ensembles n = 1e3 ... 5e6 at confinements 1-400 MPa from a 1e8-grain source model.
+material: inputs/materials/eglin_sand.yaml
+seed: 20200
+source:
+  n_grains: 100000000
+  chunk: 5000000
+ensembles:
+  sizes: [1000, 10000, 100000, 1000000, 5000000]
+  realizations: 100
+confinements_Pa: [1.0e+6, 5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+property_bins:
+  youngs_modulus: 5
+  friction: 5
+scenes:
+  box: inputs/scenes/box_confine.yaml
+  periodic: inputs/scenes/periodic_confine.yaml
+benchmark:
+  n_grains: 100000
+  steps: 1000
+  confinement_Pa: 5.0e+6
+  mpi_tasks: 16

@@ -1,0 +1,348 @@
+"""Confinement of a realization to an isotropic stress sigma_c (dissertation ch. 3, step 3).
+
+Two ways, one servo:
+
+* ``walls`` — grains placed loose in a box of six fixed, frictionless granular walls and
+  compacted by *internal compaction*: all radii grow by a common factor, the growth rate set
+  each check interval from the error between the mean wall stress and sigma_c.  When the
+  servo has converged, the whole configuration (box, positions, radii) is rescaled so that
+  the radii are the sampled ones again; Hertz contacts make stress independent of such a
+  similarity transformation (F ~ E* sqrt(R) delta^(3/2) scales as length^2, like the area it
+  acts on), so the state stays at sigma_c, and the hold resumes until equilibrium.
+* ``periodic`` — grains placed loose in a periodic cell at their sampled radii; the cell is
+  shrunk by ``fix deform/pressure`` on each normal stress component (normalized proportional
+  gain, ``max/rate`` cap), so radii never change.
+
+Servo (both): strain-rate magnitude min(rate_max, rate_qs |e| / band), e = (sigma_c - p)/sigma_c,
+with rate_qs = I sqrt(sigma_c / rho) / d_mean the rate at which the inertial number at the
+target stress equals the scene's bound I, and rate_max = rate_qs, or gas_rate_factor x rate_qs
+while the packing carries less than 1 % of sigma_c (a granular gas has no inertial-number
+constraint).  Equilibrium: |e| below the stress tolerance and the unbalanced-force ratio
+(mean resultant force on grains / mean contact normal force, measured without Cundall
+damping) below its tolerance.
+
+Sign convention: stress tensors here are compression positive (mean stress p = tr/3 > 0 in
+compression), as LAMMPS' pressure tensor is.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, rayleigh_time_step, setup_commands, wall_commands,
+                        write_data_file)
+from dem.material import Material, bin_atom_types
+from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
+
+GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts as a gas
+
+
+@dataclass
+class ConfinementResult:
+    """Final state arrays (ordered by grain id), a one-row summary, and the servo history."""
+
+    arrays: dict
+    summary: dict
+    history: list = field(default_factory=list)
+    commands: list = field(default_factory=list)
+
+
+def servo_strain_rate(error: float, p: float, sigma_c: float, numerics: dict, d_mean: float,
+                      density: float) -> tuple[float, float]:
+    """(signed compaction strain rate, its cap) in 1/s (positive compresses) for a relative error."""
+    rate_qs = numerics["inertial_number"] * math.sqrt(sigma_c / density) / d_mean
+    rate_max = rate_qs * (numerics["gas_rate_factor"] if p < GAS_STRESS_FRACTION * sigma_c else 1.0)
+    return math.copysign(min(rate_max, rate_max * abs(error) / numerics["servo_band"]), error), rate_max
+
+
+class _Confinement:
+    """One confinement run; holds the engine and the measurement commands it defined."""
+
+    def __init__(self, realization: dict, material: Material, scene: dict, sigma_c: float,
+                 property_bins: dict, seed: int, workdir: Path, log_path, progress):
+        self.scene, self.sigma_c, self.material = scene, float(sigma_c), material
+        self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
+        self.boundary = scene["boundary"]
+        if self.boundary not in ("walls", "periodic"):
+            raise ValueError(f"scene '{scene['name']}' field 'boundary': confinement needs 'walls' or "
+                             f"'periodic', got '{self.boundary}'")
+        self.effects = check_effects(scene["effects"], self.boundary)
+        self.progress = progress
+        self.radii_true = 0.5 * np.asarray(realization["diameter"], dtype=float)
+        if len(self.radii_true) < 2:
+            raise ValueError("confinement needs at least 2 grains")
+        self.d_mean = float(2.0 * self.radii_true.mean())
+        types, youngs, friction = bin_atom_types(realization["youngs_modulus"],
+                                                 realization["friction_angle_deg"],
+                                                 property_bins["youngs_modulus"], property_bins["friction"])
+        self.atom_types = types
+        self.types = AtomTypes(youngs, friction, material.poisson_ratio, material.restitution)
+        rng = np.random.default_rng(seed)
+        n = self.numerics
+        if self.boundary == "walls":
+            edge = cube_edge_for_solid_fraction(self.radii_true, n["target_solid_fraction"])
+            self.multiplier = (n["initial_solid_fraction"] / n["target_solid_fraction"]) ** (1.0 / 3.0)
+        else:
+            edge = cube_edge_for_solid_fraction(self.radii_true, n["initial_solid_fraction"])
+            self.multiplier = 1.0
+        radii0 = self.radii_true * self.multiplier
+        positions = random_sequential_placement(radii0, edge, rng, periodic=self.boundary == "periodic")
+        self.bounds = np.array([[0.0, edge]] * 3)
+        workdir.mkdir(parents=True, exist_ok=True)
+        data_file = workdir / "initial.data"
+        write_data_file(data_file, positions, radii0, types, material.density, self.bounds, self.types.n_types)
+        self.dt = self._time_step()
+        self.engine = Engine(log_path)
+        self.engine.run_commands(setup_commands(
+            self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
+            self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
+            scene.get("wall_friction", 0.0)))
+        self._define_measures()
+        self.step = 0
+        self.history: list[dict] = []
+
+    # -- measurement ----------------------------------------------------------------------
+    def _time_step(self) -> float:
+        return rayleigh_time_step(float(self.radii_true.min() * self.multiplier), self.material.density,
+                                  float(self.types.youngs_modulus.max()), self.material.poisson_ratio,
+                                  self.numerics["dt_safety"])
+
+    def _define_measures(self):
+        cmds = [
+            "variable force_resultant atom sqrt(fx*fx+fy*fy+fz*fz)",
+            "compute resultant_mean all reduce ave v_force_resultant",
+            "compute contact_pairs all pair/local force cutoff radius",
+            "compute contact_force_mean all reduce ave c_contact_pairs inputs local",
+            "compute contacts_atom all contact/atom",
+            "compute coordination all reduce ave c_contacts_atom",
+            "compute kinetic all ke",
+        ]
+        if self.boundary == "walls":
+            for name in "xyz":
+                axis = "xyz".index(name) + 2
+                cmds += [f"variable wall_f{name} atom abs(f_wall_{name}[{axis}])",
+                         f"compute wall_sum_{name} all reduce sum v_wall_f{name}"]
+        self.engine.run_commands(cmds)
+
+    def stress(self) -> np.ndarray:
+        """Current stress (Pa, compression positive): (6,) xx yy zz xy xz yz.
+
+        walls: mean normal stress on each pair of walls (shear from walls is zero: frictionless);
+        periodic: the contact virial of the cell.
+        """
+        if self.boundary == "walls":
+            lengths = self.bounds[:, 1] - self.bounds[:, 0]
+            areas = np.array([lengths[1] * lengths[2], lengths[0] * lengths[2], lengths[0] * lengths[1]])
+            sums = np.array([self.engine.compute_scalar(f"wall_sum_{a}") for a in "xyz"])
+            return np.concatenate([sums / (2.0 * areas), np.zeros(3)])
+        return self.engine.compute_vector("pressure_virial", 6)
+
+    def volume(self) -> float:
+        box = self.engine.box()
+        return float(np.prod(box[:, 1] - box[:, 0]))
+
+    def unbalanced_ratio(self) -> float:
+        """Mean resultant force / mean contact normal force, with Cundall damping removed."""
+        damped = "cundall_damping" in self.effects
+        if damped:
+            self.engine.command("unfix cundall")
+        self.engine.command("run 0 post no")
+        resultant = self.engine.compute_scalar("resultant_mean")
+        contact = self.engine.compute_scalar("contact_force_mean")
+        if damped:
+            self.engine.command(cundall_command(self.numerics["damping"]))
+        return resultant / contact if contact > 0 else math.inf
+
+    # -- control --------------------------------------------------------------------------
+    def _apply_rate(self, rate: float, rate_max: float, steps: int):
+        if self.boundary == "walls":
+            factor = math.exp(rate * steps * self.dt)
+            self.engine.scale_radii(factor)
+            self.multiplier *= factor
+            self.dt = self._time_step()
+            self.engine.command(f"timestep {self.dt:.10g}")
+        elif rate_max != self._deform_rate_max:
+            # fix deform/pressure runs the same proportional law every step:
+            # rate = gain |e| capped at max/rate, with gain = rate_max / band.
+            if self._deform_rate_max is not None:
+                self.engine.command("unfix deform_pressure")
+            gain = rate_max / self.numerics["servo_band"]
+            parts = " ".join(f"{a} pressure {self.sigma_c:.10g} {gain:.10g}" for a in "xyz")
+            self.engine.command(f"fix deform_pressure all deform/pressure 1 {parts} "
+                                f"normalize/pressure yes max/rate {rate_max:.10g} remap x")
+            self._deform_rate_max = rate_max
+
+    _deform_rate_max = None
+
+    def _rescale_to_sampled_radii(self):
+        """Similarity transformation that restores the sampled radii (walls only)."""
+        s = 1.0 / self.multiplier
+        centre = self.bounds.mean(axis=1, keepdims=True)
+        self.bounds = centre + (self.bounds - centre) * s
+        self.engine.command(f"change_box all x scale {s:.15g} y scale {s:.15g} z scale {s:.15g} remap")
+        self.engine.scale_radii(s)
+        self.multiplier = 1.0
+        for name in "xyz":
+            self.engine.command(f"unfix wall_{name}")
+        self.engine.run_commands(wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0),
+                                               self.effects))
+        if "cundall_damping" in self.effects:  # keep the damping after the walls
+            self.engine.run_commands(["unfix cundall", cundall_command(self.numerics["damping"])])
+        self.dt = self._time_step()
+        self.engine.command(f"timestep {self.dt:.10g}")
+
+    def record(self, sigma, error, rate, unbalanced=math.nan):
+        row = {"step": self.step, "time_step_s": self.dt, "mean_stress_Pa": float(sigma[:3].mean()),
+               "stress_error": error, "strain_rate_per_s": rate, "radius_multiplier": self.multiplier,
+               "volume_m3": self.volume(), "kinetic_energy_J": self.engine.compute_scalar("kinetic"),
+               "unbalanced_force_ratio": unbalanced}
+        for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
+            row[f"stress_{name}_Pa"] = float(sigma[k])
+        self.history.append(row)
+
+    def run(self) -> None:
+        tol_s, tol_u = self.equilibrium["stress_tolerance"], self.equilibrium["unbalanced_force_tolerance"]
+        interval, max_steps = self.numerics["check_interval"], self.equilibrium["max_steps"]
+        self.engine.run(0)
+        t0, last_report = time.time(), -1.0
+        while True:
+            sigma = self.stress()
+            p = float(sigma[:3].mean())
+            error = (self.sigma_c - p) / self.sigma_c
+            converged = abs(error) < tol_s
+            unbalanced = math.nan
+            if converged:
+                unbalanced = self.unbalanced_ratio()
+                if unbalanced < tol_u:
+                    if self.boundary == "walls" and abs(self.multiplier - 1.0) > 1e-3:
+                        self.record(sigma, error, 0.0, unbalanced)
+                        self._rescale_to_sampled_radii()
+                        self.engine.run(interval)
+                        self.step += interval
+                        continue
+                    self.record(sigma, error, 0.0, unbalanced)
+                    break
+            if self.step >= max_steps:
+                raise RuntimeError(
+                    f"confinement of {len(self.radii_true)} grains to {self.sigma_c:.4g} Pa did not reach "
+                    f"equilibrium in {max_steps} steps (stress error {error:+.3%}, unbalanced force ratio "
+                    f"{unbalanced:.3g}); raise equilibrium.max_steps or numerics.inertial_number in scene "
+                    f"'{self.scene['name']}'")
+            rate, rate_max = servo_strain_rate(error, p, self.sigma_c, self.numerics, self.d_mean,
+                                               self.material.density)
+            self.record(sigma, error, rate, unbalanced)
+            if time.time() - last_report > 5.0:
+                last_report = time.time()
+                self.progress(f"[confine {self.boundary}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  "
+                              f"error {error:+.2e}  unbalanced {unbalanced:.2e}  wall {last_report - t0:6.1f} s")
+            self._apply_rate(rate, rate_max, interval)
+            self.engine.run(interval)
+            self.step += interval
+
+    def summary(self) -> dict:
+        sigma = self.stress()
+        volume = self.volume()
+        solid = (4.0 / 3.0) * math.pi * float(np.sum((self.radii_true * self.multiplier) ** 3))
+        box = self.engine.box()
+        row = {
+            "boundary": self.boundary,
+            "n_grains": int(len(self.radii_true)),
+            "sigma_c_Pa": self.sigma_c,
+            "mean_stress_Pa": float(sigma[:3].mean()),
+            "porosity": 1.0 - solid / volume,
+            "coordination_number": self.engine.compute_scalar("coordination"),
+            "window_size_m": float(np.mean(box[:, 1] - box[:, 0])),
+            "unbalanced_force_ratio": self.history[-1]["unbalanced_force_ratio"],
+            "steps": self.step,
+            "time_step_s": self.dt,
+            "radius_multiplier": self.multiplier,
+            "lost_atoms": len(self.radii_true) - self.engine.natoms,
+        }
+        for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
+            row[f"stress_{name}_Pa"] = float(sigma[k])
+        return row
+
+
+def confine(realization: dict, material: Material, scene: dict, sigma_c: float, property_bins: dict,
+            seed: int, workdir, log_path=None, restart_path=None, progress=None) -> ConfinementResult:
+    """Confine one realization to sigma_c (Pa) as the scene says ('walls' or 'periodic').
+
+    realization: dict of (N,) arrays ``diameter`` (m), ``youngs_modulus`` (Pa),
+    ``friction_angle_deg`` and anything else per grain (carried through to the state).
+    property_bins: {'youngs_modulus': k_E, 'friction': k_mu} atom-type bin counts.
+    seed: placement seed.  Returns the final state, its summary row and the servo history.
+    """
+    progress = progress or (lambda msg: print(msg, file=sys.stdout, flush=True))
+    wall0 = time.time()
+    run = _Confinement(realization, material, scene, sigma_c, property_bins, seed, Path(workdir),
+                       log_path, progress)
+    try:
+        run.run()
+        summary = run.summary()
+        summary["wall_time_s"] = time.time() - wall0
+        if summary["lost_atoms"]:
+            raise RuntimeError(f"{summary['lost_atoms']} grains were lost during confinement")
+        state = run.engine.state_arrays()
+        if restart_path is not None:
+            run.engine.command(f"write_restart {restart_path}")
+        order = state["id"] - 1
+        arrays = {k: v for k, v in state.items()}
+        for key, values in realization.items():
+            arrays[key] = np.asarray(values)[order]
+        arrays["box"] = run.engine.box()
+        arrays["type_youngs_modulus"] = run.types.youngs_modulus
+        arrays["type_friction"] = run.types.friction_coefficient
+        summary["lammps_version"] = run.engine.version
+        progress(f"[confine {run.boundary}] done: p = {summary['mean_stress_Pa'] / 1e6:.4f} MPa, porosity "
+                 f"{summary['porosity']:.4f}, Z = {summary['coordination_number']:.2f}, "
+                 f"{summary['steps']} steps, {summary['wall_time_s']:.1f} s")
+        return ConfinementResult(arrays, summary, run.history, list(run.engine.commands))
+    finally:
+        run.engine.close()
+
+
+PLACEMENT_STREAM = 3
+
+
+def run_confinement_rule(realization_path, study: dict, material_path, scene: dict, sigma_c: float,
+                         realization: int, outputs: dict, log_path) -> ConfinementResult:
+    """Rule entry point: read a realization, confine it, write state, restart, summary, history.
+
+    outputs: paths 'state' (HDF5), 'restart' (LAMMPS restart), 'summary' (one-row CSV),
+    'history' (servo time series CSV).  The LAMMPS log goes to ``<log>.lammps`` and the
+    commands sent to LAMMPS to ``<log>.in``, beside the rule's log.
+    """
+    import os
+
+    import pandas as pd
+
+    from dem.provenance import logging_to, provenance
+    from dem.state import atomic_path, read_state, write_state
+
+    with logging_to(log_path):
+        grains, attrs = read_state(realization_path)
+        n = len(grains["diameter"])
+        material = Material.from_yaml(material_path)
+        seed = int(np.random.SeedSequence([study["seed"], PLACEMENT_STREAM, n, realization]).generate_state(1)[0])
+        workdir = Path(outputs["state"]).with_suffix(".work")
+        with atomic_path(outputs["restart"]) as restart_tmp:
+            result = confine(grains, material, scene, sigma_c, study["property_bins"], seed, workdir,
+                             log_path=f"{log_path}.lammps", restart_path=restart_tmp)
+        Path(f"{log_path}.in").write_text("\n".join(result.commands) + "\n")
+        meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization, sigma_c_Pa=sigma_c,
+                          lammps_version=result.summary["lammps_version"])
+        write_state(outputs["state"], result.arrays, {**meta, "summary": result.summary})
+        row = {"study": study["study"], "realization": realization, **result.summary}
+        with atomic_path(outputs["summary"]) as tmp:
+            pd.DataFrame([row]).to_csv(tmp, index=False)
+        with atomic_path(outputs["history"]) as tmp:
+            pd.DataFrame(result.history).to_csv(tmp, index=False)
+        for leftover in workdir.glob("*"):
+            os.remove(leftover)
+        workdir.rmdir()
+    return result

@@ -1,0 +1,356 @@
+"""The LAMMPS engine: the only module of the project that imports ``lammps``.
+
+Two layers:
+
+* pure functions that turn a material (as atom types), a scene and a geometry into the
+  list of LAMMPS commands a run needs (:func:`setup_commands`, :func:`pair_commands`,
+  :func:`wall_commands`).  They emit commands only for the effects the scene lists, so a
+  test can read the list without starting LAMMPS;
+* :class:`Engine`, a thin owner of one ``lammps.lammps`` instance that executes those
+  commands, keeps every command it sent (``Engine.commands``), and offers the few
+  extractions the confinement and boundary code needs, in SI units.
+
+Loading the PyPI wheel: its MPI build links ``libmpi.so.12`` from the PyPI ``mpich``
+wheel, which lives in ``<prefix>/lib`` and is not on the loader's path.  :func:`load_lammps`
+loads that library with ``RTLD_GLOBAL`` before ``import lammps``; nothing else in the
+project needs to know.
+"""
+from __future__ import annotations
+
+import ctypes
+import glob
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+# Effects a scene may list and what each emits (see setup_commands).
+KNOWN_EFFECTS = ("friction", "rolling", "cohesion", "cundall_damping", "crushing")
+
+_LAMMPS_MODULE = None
+
+
+def _mpich_library_candidates() -> list[str]:
+    """Places where the mpich wheel puts ``libmpi.so.12`` (venv, user and system prefixes)."""
+    prefixes = {sys.prefix, sys.base_prefix, os.path.dirname(os.path.dirname(sys.executable))}
+    found = []
+    for prefix in prefixes:
+        found += glob.glob(os.path.join(prefix, "lib", "libmpi.so.12*"))
+        found += glob.glob(os.path.join(prefix, "lib", "python*", "site-packages", "mpich", "lib", "libmpi.so.12*"))
+    return sorted(set(found))
+
+
+def load_lammps():
+    """Import and return the ``lammps`` Python module, preloading mpich's MPI library.
+
+    Raises ImportError with the searched locations when the library cannot be found.
+    """
+    global _LAMMPS_MODULE
+    if _LAMMPS_MODULE is not None:
+        return _LAMMPS_MODULE
+    # ``import lammps`` succeeds without MPI; the shared library is only opened when the
+    # first instance is made, so the preload must happen here, before any instance exists.
+    candidates = _mpich_library_candidates()
+    if candidates:
+        ctypes.CDLL(candidates[0], mode=ctypes.RTLD_GLOBAL)
+    else:
+        try:
+            ctypes.CDLL("libmpi.so.12", mode=ctypes.RTLD_GLOBAL)
+        except OSError as err:
+            raise ImportError(
+                "lammps needs libmpi.so.12 from the 'mpich' wheel; none found under "
+                f"{sys.prefix}/lib. Install the pinned environment: pip install -r environment.txt"
+            ) from err
+    import lammps as module
+    _LAMMPS_MODULE = module
+    return module
+
+
+# --------------------------------------------------------------------------------------
+# Pure command builders
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class AtomTypes:
+    """Grain properties binned into LAMMPS atom types.
+
+    youngs_modulus, friction_coefficient: (n_types,) per-type values (Pa, -).
+    poisson_ratio, restitution: scalars shared by all grains.
+    """
+
+    youngs_modulus: np.ndarray
+    friction_coefficient: np.ndarray
+    poisson_ratio: float
+    restitution: float
+
+    @property
+    def n_types(self) -> int:
+        return len(self.youngs_modulus)
+
+
+def pair_youngs_modulus(e_i: float, e_j: float) -> float:
+    """Young's modulus to give ``pair_coeff I J hertz/material`` for grains of moduli e_i, e_j (Pa).
+
+    With explicit I J coefficients LAMMPS forms E* = E_IJ / (2 (1 - nu^2)).  The Hertz
+    effective modulus of two grains with equal Poisson ratio is
+    E* = 1 / ((1 - nu^2)/e_i + (1 - nu^2)/e_j), so E_IJ is the harmonic mean 2 e_i e_j/(e_i+e_j).
+    """
+    return 2.0 * e_i * e_j / (e_i + e_j)
+
+
+def pair_friction(mu_i: float, mu_j: float) -> float:
+    """Contact friction coefficient of two grains: the smaller one (the rule Yade's FrictMat uses)."""
+    return min(mu_i, mu_j)
+
+
+def contact_model_args(youngs: float, poisson: float, restitution: float, friction: float,
+                       effects: tuple[str, ...], cohesion: dict | None, rolling: dict | None) -> str:
+    """Arguments of one ``pair_coeff``/``fix wall/gran granular`` contact model.
+
+    Normal: Hertz (``hertz/material``) or DMT cohesion (``dmt``, adds the surface energy) when the
+    scene lists ``cohesion``.  Tangential: Mindlin with Coulomb friction when ``friction`` is
+    listed, otherwise a zero-stiffness no-history model (frictionless; LAMMPS needs a tangential
+    model).  Rolling resistance (``rolling sds``) only with ``rolling``.
+    Damping: restitution-based viscous damping (``damping coeff_restitution``).
+    """
+    if "cohesion" in effects:
+        normal = f"dmt {youngs:.10g} {restitution:.10g} {poisson:.10g} {cohesion['surface_energy']:.10g}"
+    else:
+        normal = f"hertz/material {youngs:.10g} {restitution:.10g} {poisson:.10g}"
+    if "friction" in effects and friction > 0.0:
+        tangential = f"tangential mindlin NULL 1.0 {friction:.10g}"
+    else:
+        tangential = "tangential linear_nohistory 0.0 0.0"
+    parts = [normal, "damping coeff_restitution", tangential]
+    if "rolling" in effects:
+        parts.append(
+            f"rolling sds {rolling['stiffness']:.10g} {rolling['damping']:.10g} {rolling['friction']:.10g}")
+    return " ".join(parts)
+
+
+def pair_commands(types: AtomTypes, effects: tuple[str, ...], cohesion: dict | None = None,
+                  rolling: dict | None = None) -> list[str]:
+    """``pair_style granular`` and one explicit ``pair_coeff`` for every type pair I <= J."""
+    cmds = ["pair_style granular"]
+    for i in range(types.n_types):
+        for j in range(i, types.n_types):
+            e_ij = pair_youngs_modulus(types.youngs_modulus[i], types.youngs_modulus[j])
+            mu_ij = pair_friction(types.friction_coefficient[i], types.friction_coefficient[j])
+            args = contact_model_args(e_ij, types.poisson_ratio, types.restitution, mu_ij,
+                                      effects, cohesion, rolling)
+            cmds.append(f"pair_coeff {i + 1} {j + 1} {args}")
+    return cmds
+
+
+def wall_commands(bounds: np.ndarray, types: AtomTypes, wall_friction: float,
+                  effects: tuple[str, ...]) -> list[str]:
+    """Six granular plane walls at ``bounds`` ((3,2) lo/hi in m), one fix per axis.
+
+    Walls are of the stiffest grain material (E of the stiffest type) and carry the
+    ``contacts`` per-atom array, from which the wall stresses are summed.  Wall friction is
+    its own scene knob (0 gives frictionless walls, the usual choice for compaction).
+    """
+    e_wall = float(np.max(types.youngs_modulus))
+    wall_effects = tuple(e for e in effects if e in ("friction",))
+    args = contact_model_args(e_wall, types.poisson_ratio, types.restitution, wall_friction,
+                              wall_effects, None, None)
+    cmds = []
+    for axis, name in enumerate("xyz"):
+        lo, hi = bounds[axis]
+        cmds.append(f"fix wall_{name} all wall/gran granular {args} {name}plane {lo:.12g} {hi:.12g} contacts")
+    return cmds
+
+
+def cundall_command(gamma: float) -> str:
+    """Cundall local non-viscous damping of forces and torques with coefficient ``gamma``."""
+    return f"fix cundall all damping/cundall {gamma:.6g} {gamma:.6g}"
+
+
+def rayleigh_time_step(radius_min: float, density: float, youngs_max: float, poisson: float,
+                       safety: float) -> float:
+    """Time step (s): Rayleigh-wave transit time of the smallest, stiffest grain times ``safety``.
+
+    T_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766), G = E / (2 (1 + nu)).
+    """
+    if radius_min <= 0 or density <= 0 or youngs_max <= 0:
+        raise ValueError("rayleigh_time_step: radius, density and modulus must be positive")
+    shear = youngs_max / (2.0 * (1.0 + poisson))
+    t_r = math.pi * radius_min * math.sqrt(density / shear) / (0.1631 * poisson + 0.8766)
+    return safety * t_r
+
+
+def check_effects(effects, boundary: str) -> tuple[str, ...]:
+    """Validate a scene's effect list against each other and the boundary; return it as a tuple.
+
+    Raises ValueError naming the field ``effects`` for unknown or contradictory entries.
+    """
+    effects = tuple(effects)
+    unknown = [e for e in effects if e not in KNOWN_EFFECTS]
+    if unknown:
+        raise ValueError(f"scene field 'effects': unknown effect(s) {unknown}; allowed: {list(KNOWN_EFFECTS)}")
+    if len(set(effects)) != len(effects):
+        raise ValueError(f"scene field 'effects': duplicate entries in {list(effects)}")
+    if "rolling" in effects and "friction" not in effects:
+        raise ValueError("scene field 'effects': 'rolling' resistance needs 'friction' "
+                         "(rolling friction is defined relative to a sliding contact)")
+    if "crushing" in effects and boundary == "walls":
+        raise ValueError("scene field 'effects': 'crushing' is not supported with boundary 'walls' "
+                         "(box confinement uses internal compaction, which rescales radii); use 'periodic'")
+    return effects
+
+
+def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: AtomTypes,
+                   effects, numerics: dict, time_step: float, neighbor_skin: float,
+                   cohesion: dict | None = None, rolling: dict | None = None,
+                   wall_friction: float = 0.0, thermo_every: int = 1000) -> list[str]:
+    """All commands that set up a granular model, in order.
+
+    boundary: 'walls' (fixed plane walls, non-periodic box), 'periodic', or a micro-boundary
+    ('subc', 'kubc', 'mubc', free box); bounds: (3,2) box lo/hi in m; data_file: LAMMPS data
+    file with the grains (atom_style sphere: id type diameter density x y z).
+    """
+    effects = check_effects(effects, boundary)
+    periodic = boundary == "periodic"
+    cmds = [
+        "units si",
+        "atom_style sphere 1",  # radii may change (internal compaction, fragments)
+        f"boundary {'p p p' if periodic else 'f f f'}",
+        "newton off",
+        "comm_modify vel yes",
+        "atom_modify map array",
+        f"read_data {data_file}",
+        f"neighbor {neighbor_skin:.10g} bin",
+        "neigh_modify delay 0 every 1 check yes",
+    ]
+    cmds += pair_commands(types, effects, cohesion, rolling)
+    cmds += [f"timestep {time_step:.10g}", "fix integrate all nve/sphere"]
+    if boundary == "walls":
+        cmds += wall_commands(bounds, types, wall_friction, effects)
+    if "cundall_damping" in effects:
+        # after the walls: Cundall damping must see the wall forces to damp them
+        cmds.append(cundall_command(numerics["damping"]))
+    cmds += [
+        "compute pressure_virial all pressure NULL virial",
+        f"thermo {thermo_every}",
+        "thermo_style custom step atoms ke c_pressure_virial[1] c_pressure_virial[2] c_pressure_virial[3]",
+        "thermo_modify lost error norm no",
+    ]
+    return cmds
+
+
+def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, atom_types: np.ndarray,
+                    density: float, bounds: np.ndarray, n_types: int) -> None:
+    """LAMMPS data file for ``atom_style sphere`` (columns: id type diameter density x y z)."""
+    n = len(radii)
+    header = [
+        "granular realization", "",
+        f"{n} atoms", f"{n_types} atom types", "",
+        f"{bounds[0, 0]:.15g} {bounds[0, 1]:.15g} xlo xhi",
+        f"{bounds[1, 0]:.15g} {bounds[1, 1]:.15g} ylo yhi",
+        f"{bounds[2, 0]:.15g} {bounds[2, 1]:.15g} zlo zhi", "",
+        "Atoms # sphere", "",
+    ]
+    table = np.column_stack([np.arange(1, n + 1), atom_types, 2.0 * radii, np.full(n, density), positions])
+    with open(path, "w") as fh:
+        fh.write("\n".join(header) + "\n")
+        np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
+
+
+# --------------------------------------------------------------------------------------
+# The engine
+# --------------------------------------------------------------------------------------
+
+@dataclass
+class Engine:
+    """One LAMMPS instance with a record of every command sent to it.
+
+    log_path: LAMMPS log file (the rule's log), or None for no log.  Screen output is off.
+    """
+
+    log_path: str | None = None
+    commands: list[str] = field(default_factory=list)
+
+    def __post_init__(self):
+        lammps = load_lammps()
+        args = ["-log", str(self.log_path) if self.log_path else "none", "-screen", "none", "-nocite"]
+        self.lmp = lammps.lammps(cmdargs=args)
+
+    # -- commands ---------------------------------------------------------------------
+    def command(self, line: str) -> None:
+        self.commands.append(line)
+        self.lmp.command(line)
+
+    def run_commands(self, lines) -> None:
+        for line in lines:
+            self.command(line)
+
+    def run(self, steps: int, setup: bool = True) -> None:
+        """Advance ``steps`` time steps; ``setup=False`` skips re-setup when nothing changed."""
+        self.command(f"run {int(steps)}" + ("" if setup else " pre no post no"))
+
+    def close(self) -> None:
+        self.lmp.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- state ------------------------------------------------------------------------
+    @property
+    def version(self) -> int:
+        return self.lmp.version()
+
+    @property
+    def natoms(self) -> int:
+        return int(self.lmp.get_natoms())
+
+    def box(self) -> np.ndarray:
+        """Current box bounds, (3,2) lo/hi in m."""
+        lo, hi, *_ = self.lmp.extract_box()
+        return np.array([lo, hi]).T.copy()
+
+    def gather(self, name: str, ncols: int, dtype=float) -> np.ndarray:
+        """A per-atom property of all atoms ordered by atom id (works on every MPI rank)."""
+        kind = 0 if dtype is int else 1
+        data = self.lmp.gather_atoms(name, kind, ncols)
+        arr = np.ctypeslib.as_array(data).copy()
+        return arr.reshape(-1, ncols) if ncols > 1 else arr
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Positions, velocities, spins (m, m/s, rad/s; (N,3)), radii (N,), types, ids, ordered by id."""
+        return {
+            "id": self.gather("id", 1, int),
+            "type": self.gather("type", 1, int),
+            "position": self.gather("x", 3),
+            "velocity": self.gather("v", 3),
+            "angular_velocity": self.gather("omega", 3),
+            "radius": self.gather("radius", 1),
+            "image": self.gather("image", 1, int),
+        }
+
+    def compute_scalar(self, compute_id: str) -> float:
+        return float(self.lmp.extract_compute(compute_id, 0, 0))
+
+    def compute_vector(self, compute_id: str, n: int) -> np.ndarray:
+        vec = self.lmp.extract_compute(compute_id, 0, 1)
+        return np.array([vec[i] for i in range(n)])
+
+    def variable(self, name: str) -> float:
+        return float(self.lmp.extract_variable(name))
+
+    def scale_radii(self, factor: float) -> None:
+        """Multiply every grain radius by ``factor`` keeping density (mass scales as factor^3).
+
+        Local atoms on each rank are scaled in place; ghost copies follow at the next
+        communication (atom_style sphere 1 communicates radius every step).
+        """
+        nlocal = self.lmp.extract_global("nlocal")
+        radius = self.lmp.numpy.extract_atom("radius")
+        rmass = self.lmp.numpy.extract_atom("rmass")
+        radius[:nlocal] *= factor
+        rmass[:nlocal] *= factor ** 3

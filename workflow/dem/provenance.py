@@ -1,0 +1,36 @@
+"""Provenance attributes carried by every output, and log redirection for rule scripts."""
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+
+from dem.config import config_hash
+from dem.state import git_revision
+
+
+def provenance(study: dict, scene: dict | None = None, seed: int | None = None, **extra) -> dict:
+    """Attributes: study and scene name, config hash, seed, git revision, plus ``extra``."""
+    attrs = {
+        "study": study["study"],
+        "scene": scene["name"] if scene else "none",
+        "config_hash": config_hash({k: v for k, v in study.items() if not k.startswith("_")}),
+        "scene_hash": config_hash(scene) if scene else "none",
+        "seed": study["seed"] if seed is None else seed,
+        "git_revision": git_revision(),
+    }
+    attrs.update(extra)
+    return attrs
+
+
+@contextlib.contextmanager
+def logging_to(path):
+    """Send stdout and stderr of a rule script to its log file (line buffered: progress shows live)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", buffering=1) as fh, contextlib.redirect_stdout(fh), contextlib.redirect_stderr(fh):
+        try:
+            yield fh
+        except Exception:
+            import traceback
+            traceback.print_exc(file=fh)
+            raise

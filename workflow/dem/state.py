@@ -1,0 +1,76 @@
+"""Realization states on disk: one HDF5 file per state, written atomically, with provenance.
+
+A state file holds per-grain arrays (N rows, ordered by grain id):
+``position`` (N,3) m, ``velocity`` (N,3) m/s, ``angular_velocity`` (N,3) rad/s,
+``radius`` (N,) m, ``type`` (N,) LAMMPS atom type, ``youngs_modulus`` (N,) Pa,
+``friction_angle_deg`` (N,), ``survival_draw`` (N,), ``source_index`` (N,);
+per-type tables ``type_youngs_modulus`` (T,) Pa and ``type_friction`` (T,);
+``box`` (3,2) m; and attributes (provenance and run summary).
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+
+@contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
+
+    An interrupted job therefore never leaves a half-written result under the final name.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def git_revision() -> str:
+    """Current git commit of the project checkout, or 'unknown' outside a repository."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).resolve().parent, timeout=10)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _attr_value(value):
+    if isinstance(value, (dict, list, tuple)):
+        return json.dumps(value, default=str)
+    if value is None:
+        return "none"
+    return value
+
+
+def write_state(path, arrays: dict, attrs: dict, compression: str | None = "gzip") -> None:
+    """Write arrays and attributes to the HDF5 file ``path`` atomically."""
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as h5:
+            for name, arr in arrays.items():
+                arr = np.asarray(arr)
+                kwargs = {"compression": compression} if compression and arr.size > 1024 else {}
+                h5.create_dataset(name, data=arr, **kwargs)
+            for key, value in attrs.items():
+                h5.attrs[key] = _attr_value(value)
+
+
+def read_state(path) -> tuple[dict, dict]:
+    """Read a state file: (arrays, attributes)."""
+    with h5py.File(path, "r") as h5:
+        arrays = {name: h5[name][()] for name in h5.keys()}
+        attrs = {key: (v.decode() if isinstance(v, bytes) else v) for key, v in h5.attrs.items()}
+    return arrays, attrs

@@ -1,0 +1,21 @@
+# Throughput benchmark: bare LAMMPS versus the engine on the same dense packing.
+# Run it with:  snakemake --cores 1 benchmark
+
+rule benchmark_throughput:
+    output:
+        f"{RESULTS}/benchmarks/throughput.csv",
+    params:
+        study=STUDY,
+        material_path=STUDY["material"],
+        scene=SCENES["periodic"],
+    log:
+        f"{LOGS}/benchmarks/throughput.log",
+    benchmark:
+        f"{BENCH}/benchmark_throughput.tsv"
+    script:
+        "../scripts/benchmark_throughput.py"
+
+
+rule benchmark:
+    input:
+        rules.benchmark_throughput.output,

@@ -1,0 +1,37 @@
+# Shared helpers: study validation, naming of results, wildcard constraints.
+from dem.config import ConfigError, validate, load_config
+
+STUDY_FILE = (list(getattr(workflow, "overwrite_configfiles", None) or []) or [DEFAULT_STUDY])[-1]
+try:
+    STUDY = validate(dict(config), "study", str(STUDY_FILE))
+    MATERIAL = load_config(STUDY["material"], "material")
+    SCENES = {name: load_config(path, "scene") for name, path in STUDY["scenes"].items()}
+except ConfigError as err:
+    sys.stderr.write(f"Invalid input: {err}\n")
+    sys.exit(1)
+
+NAME = STUDY["study"]
+RESULTS = f"results/{NAME}"
+LOGS = f"logs/{NAME}"
+BENCH = f"benchmarks/out/{NAME}"
+SIZES = STUDY["ensembles"]["sizes"]
+REALIZATIONS = list(range(STUDY["ensembles"]["realizations"]))
+
+
+def pressure_label(pascal):
+    """Wildcard text of a confinement: 5.0e6 Pa -> '5MPa'."""
+    return f"{pascal / 1e6:g}MPa"
+
+
+def pressure_from_label(label):
+    return float(label[:-3]) * 1e6
+
+
+PRESSURES = [pressure_label(p) for p in STUDY["confinements_Pa"]]
+
+
+wildcard_constraints:
+    n=r"\d+",
+    r=r"\d+",
+    sigma=r"[0-9.]+MPa",
+    boundary="box|periodic",

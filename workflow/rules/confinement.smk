@@ -1,0 +1,41 @@
+# Step 3: confinement of every realization to sigma_c in a walled box (internal compaction)
+# and in a periodic cell; then the ensemble summary table and its figure.
+
+rule confine:
+    input:
+        f"{RESULTS}/realizations/n{{n}}/r{{r}}.h5",
+    output:
+        state=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.h5",
+        restart=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.restart",
+        summary=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
+        history=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.history.csv",
+    params:
+        study=STUDY,
+        material_path=STUDY["material"],
+        scene=lambda wc: SCENES[wc.boundary],
+        sigma_c=lambda wc: pressure_from_label(wc.sigma),
+    log:
+        f"{LOGS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.log",
+    benchmark:
+        f"{BENCH}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.tsv"
+    resources:
+        mpi_tasks=1,
+    script:
+        "../scripts/confine.py"
+
+
+rule ensemble_summary:
+    input:
+        expand(f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
+               boundary=["box", "periodic"], sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
+    output:
+        table=f"{RESULTS}/tables/confinement_summary.csv",
+        statistics=f"{RESULTS}/tables/confinement_ensemble_statistics.csv",
+        figure=report(f"{RESULTS}/figures/window_size_and_porosity.png",
+                      caption="../report/window_size_and_porosity.rst", category="Ensembles"),
+    log:
+        f"{LOGS}/ensemble_summary.log",
+    benchmark:
+        f"{BENCH}/ensemble_summary.tsv"
+    script:
+        "../scripts/ensemble_summary.py"

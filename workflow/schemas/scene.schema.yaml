@@ -1,0 +1,51 @@
+$schema: "http://json-schema.org/draft-07/schema#"
+title: scene (what is simulated, and nothing more)
+type: object
+required: [name, boundary, path, effects]
+additionalProperties: false
+properties:
+  name: {type: string}
+  description: {type: string}
+  boundary: {enum: [walls, periodic, subc, kubc, mubc]}
+  path: {enum: [confine, moduli-probe, isotropic, ctc]}
+  effects:
+    type: array
+    items: {enum: [friction, rolling, cohesion, cundall_damping, crushing]}
+    uniqueItems: true
+  wall_friction: {type: number, minimum: 0, default: 0.0}
+  cohesion:
+    type: object
+    properties:
+      surface_energy: {type: number, minimum: 0}
+    required: [surface_energy]
+  rolling:
+    type: object
+    properties:
+      stiffness: {type: number, minimum: 0}
+      damping: {type: number, minimum: 0}
+      friction: {type: number, minimum: 0}
+    required: [stiffness, damping, friction]
+  numerics:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      dt_safety: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.2}
+      inertial_number: {type: number, exclusiveMinimum: 0, maximum: 0.1, default: 1.0e-3}
+      gas_rate_factor: {type: number, minimum: 1, default: 20.0}
+      damping: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.3}
+      neighbor_skin: {type: number, exclusiveMinimum: 0, default: 0.3}
+      check_interval: {type: integer, minimum: 1, default: 200}
+      initial_solid_fraction: {type: number, exclusiveMinimum: 0, maximum: 0.45, default: 0.30}
+      target_solid_fraction: {type: number, exclusiveMinimum: 0, maximum: 0.74, default: 0.60}
+      servo_band: {type: number, exclusiveMinimum: 0, default: 0.2}
+      boundary_skin: {type: number, exclusiveMinimum: 0, default: 0.1}
+      boundary_every: {type: integer, minimum: 0, default: 0}
+  equilibrium:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      stress_tolerance: {type: number, exclusiveMinimum: 0, default: 0.005}
+      unbalanced_force_tolerance: {type: number, exclusiveMinimum: 0, default: 0.01}
+      max_steps: {type: integer, minimum: 1, default: 5000000}
