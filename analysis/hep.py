@@ -58,8 +58,10 @@ Deviatoric law: failure surface ``Y = A - C exp(B0 p)`` (eq. 3.59) with ``C = A 
 ``G = min(1.5 B (1-2 nu)/(1+nu), G_max)`` (eq. 3.61) with ``B = (1 - mu) dP/dmu`` as printed in
 eq. 3.62 (``bulk_modulus_form = "one_minus_mu"``) or ``(1 + mu) dP/dmu = rho dP/drho``
 (``"one_plus_mu"``); ``nu = nu_load`` when the deviatoric increment does work on the current
-deviator (``s : de >= 0``), ``nu_unload`` otherwise; hypoelastic trial deviator with radial
-return to the surface (elastic-perfectly plastic).
+deviator (``s : de >= 0``), ``nu_unload`` otherwise; G is taken from the state at the start
+of each step (explicit, so the stress stays continuous in the strain increment where
+dP/dmu jumps); hypoelastic trial deviator with radial return to the surface
+(elastic-perfectly plastic).
 
 Parameters may be floats or 1-D arrays of one common length ``n`` (a batch, e.g. a GA
 population); every function broadcasts them, so a whole population runs in one call.
@@ -878,8 +880,13 @@ def isotropic_response(params: HEPParams, mu, mu_max0: float = 0.0) -> tuple[np.
     return P, dP
 
 
-def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e_old):
-    """One hypoelastic-plastic step in principal axes; arrays (3, n) and (n,)."""
+def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e_old, G_l, G_u):
+    """One hypoelastic-plastic step in principal axes; arrays (3, n) and (n,).
+
+    ``G_l``/``G_u``: loading/unloading shear moduli of the state at the start of the step
+    (explicit in G, as hydrocodes update it), which keeps the stress continuous in the
+    strain increment where dP/dmu jumps (mu1, virgin/unloading switch).
+    """
     J = lam_new[0] * lam_new[1] * lam_new[2]
     mu = 1.0 / J - 1.0
     deps = -np.log(lam_new / lam_old)                 # compressive log-strain increments
@@ -893,14 +900,19 @@ def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e
         s_work = (P + s_old) * deps                   # sigma_i deps_i per unit current volume
         e = e_old + s_work.sum(axis=0) / (_f(params, "rho_0") * (1.0 + mu))
         P = P + energy_pressure(params, e, mu)
-    loading = (s_old * dev).sum(axis=0) >= 0.0
-    G = shear_modulus(params, dP, mu, loading)
+    # loading when the increment does not work against the current deviator; the relative
+    # tolerance keeps round-off deviators (isotropic states) on the loading branch
+    work = (s_old * dev).sum(axis=0)
+    scale_w = np.sqrt((s_old * s_old).sum(axis=0) * (dev * dev).sum(axis=0))
+    loading = work >= -1e-9 * scale_w
+    G = np.where(loading, G_l, G_u)
     s_tr = s_old + 2.0 * G * dev
     q_tr = np.sqrt(1.5 * (s_tr * s_tr).sum(axis=0))
     Y = yield_stress(params, P)
     scale = np.where(q_tr > Y, Y / np.where(q_tr > 0, q_tr, 1.0), 1.0)
     s = s_tr * scale
-    return s, P, mu, mu_max, mu_min, e
+    s = s - s.mean(axis=0)                            # keep the deviator traceless
+    return s, P, mu, mu_max, mu_min, e, dP
 
 
 def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
@@ -951,6 +963,9 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
     mm_out = np.empty((T, nb))
     conv = np.ones((T, nb), bool)
     prev_dln = np.zeros((3, nb))
+    _, dP0 = loading_pressure(params, np.zeros(nb))
+    G_l = shear_modulus(params, dP0, 0.0, True)
+    G_u = shear_modulus(params, dP0, 0.0, False)
     for k in range(T):
         ctrl = path.strain_controlled[k]
         lam_new = target_lam[k].copy()
@@ -973,7 +988,7 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
                 ln = lam_new.copy()
                 for gi, g in enumerate(groups):
                     ln[g] = np.exp(xv[gi])
-                st = _principal_update(params, lam, ln, s, mu_max, mu_min, e)
+                st = _principal_update(params, lam, ln, s, mu_max, mu_min, e, G_l, G_u)
                 sig = st[1] + st[0]
                 r = np.stack([sig[g[0]] - path.stress[k, g[0]] for g in groups])
                 return r, ln, st
@@ -988,8 +1003,10 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
             conv[k] = ok & np.all(np.abs(r) <= tol, axis=0)
             lam_new = ln
         else:
-            st = _principal_update(params, lam, lam_new, s, mu_max, mu_min, e)
-        s, P, mu, mu_max, mu_min, e = st
+            st = _principal_update(params, lam, lam_new, s, mu_max, mu_min, e, G_l, G_u)
+        s, P, mu, mu_max, mu_min, e, dP = st
+        G_l = shear_modulus(params, dP, mu, True)
+        G_u = shear_modulus(params, dP, mu, False)
         prev_dln = np.log(lam_new / lam)
         lam = lam_new
         stretch[k] = lam

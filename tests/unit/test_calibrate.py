@@ -1,0 +1,149 @@
+"""Unit tests of analysis.calibrate: loss definition, recovery of known constants, NSGA-II."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis import calibrate as cal
+from analysis import hep
+
+ROOT = Path(__file__).resolve().parents[2]
+DSOIL3 = ROOT / "inputs" / "hep" / "dsoil3.yaml"
+
+
+@pytest.fixture(scope="module")
+def lib():
+    return hep.load_params(DSOIL3)
+
+
+@pytest.fixture(scope="module")
+def truth(lib):
+    # demo-like truth: Region 1 of positive width, exponents 4.9 and 6.25, void closure at 600 MPa
+    return lib.replace(K_0=800e6, P_1=10e6, K_1=300e6, mu_2=0.2, P_2=150e6, K_2=2500e6,
+                       mu_c=0.3, P_c=600e6, K_c=15000e6)
+
+
+@pytest.fixture(scope="module")
+def iso_curve(truth):
+    # to 800 MPa: the curve crosses mu1, mu2 and mu_c, so it constrains all nine bulk constants
+    return cal.synthetic_curves(truth, "isotropic", final_pressure_Pa=800e6, points_per_leg=30)
+
+
+def _start(truth):
+    factors = dict(K_0=1.2, P_1=0.85, K_1=1.15, mu_2=0.9, P_2=1.1, K_2=0.85, mu_c=1.05, P_c=0.9, K_c=1.2)
+    return truth.replace(**{f: getattr(truth, f) * k for f, k in factors.items()})
+
+
+def _bounds(truth, width=0.3):
+    return {nm: [(1 - width) * getattr(truth, hep.SOURCE_NAMES[nm]), (1 + width) * getattr(truth, hep.SOURCE_NAMES[nm])]
+            for nm in hep.BULK_NAMES}
+
+
+def test_loss_is_relative_l2(truth, iso_curve):
+    assert float(cal.isotropic_loss(truth, iso_curve)) == pytest.approx(0.0, abs=1e-14)
+    scaled = iso_curve.assign(mean_stress_Pa=1.1 * iso_curve["mean_stress_Pa"])
+    # ||y - 1.1 y|| / ||1.1 y|| = 0.1/1.1 exactly, up to round-off
+    assert float(cal.isotropic_loss(truth, scaled)) == pytest.approx(0.1 / 1.1, rel=1e-12)
+
+
+def test_ctc_loss_per_confinement(truth):
+    curves = cal.synthetic_curves(truth, "ctc", confinements_Pa=(5e6, 50e6), n_axial=11, max_axial_strain=0.05)
+    L = cal.ctc_loss(truth, curves)
+    assert L.shape == (2,)
+    np.testing.assert_allclose(L, 0.0, atol=1e-9)       # the driver tolerance leaves ~1e-12
+    off = curves.assign(q_Pa=np.where(curves["confinement_Pa"] == 5e6, 0.5 * curves["q_Pa"], curves["q_Pa"]))
+    L2 = cal.ctc_loss(truth, off)
+    assert L2[0] == pytest.approx(1.0, rel=1e-6) and L2[1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bad_curve_columns(truth):
+    with pytest.raises(ValueError, match="mean_stress_Pa"):
+        cal.isotropic_loss(truth, pd.DataFrame({"volumetric_strain": [0.0, 0.1]}))
+    with pytest.raises(ValueError, match="kind"):
+        cal.synthetic_curves(truth, "shear")
+
+
+def test_recovery_of_all_nine_bulk_constants(truth, iso_curve):
+    res = cal.calibrate_bulk(iso_curve, _start(truth), dict(pop_size=32, n_gen=25, seed=1, bounds=_bounds(truth)))
+    assert res["loss"] < res["loss_start"]
+    for nm in hep.BULK_NAMES:
+        f = hep.SOURCE_NAMES[nm]
+        # required by the issue: within 2 % on every constrained constant (all nine here)
+        assert getattr(res["params"], f) == pytest.approx(getattr(truth, f), rel=0.02), nm
+    assert res["n_nonfinite"] == 0
+    h = res["history"]
+    assert np.all(np.diff(h["best_loss"].to_numpy()) <= 1e-15)        # elitist GA: best never worsens
+
+
+def test_infeasible_sets_get_finite_penalty(truth, iso_curve):
+    names = ["USUB2", "USUBC"]
+    lo, hi = np.array([0.1, 0.1]), np.array([0.5, 0.5])
+    obj = cal._Objective(truth, names, lo, hi, "isotropic", iso_curve, 1)
+    F = obj(np.array([[1.0, 0.0], [0.25, 0.5]]))       # mu2 = 0.5 > mu_c = 0.1 is inadmissible
+    assert np.all(np.isfinite(F))
+    assert F[0, 0] > cal.PENALTY and F[1, 0] < cal.PENALTY
+
+
+def test_pair_sweep_minimum_at_truth(truth, iso_curve):
+    s = dict(sweep_points=11, sweep_ga=False, bounds={"PSUB2": [100e6, 200e6], "PSUBC": [500e6, 700e6]})
+    sw = cal.parameter_sweep(iso_curve, truth, ("PSUB2", "PSUBC"), s)
+    g = sw["grid"]
+    assert len(g) == 121
+    best = g.loc[g["loss"].idxmin()]
+    # the 11-point grid contains the truth (150, 600 MPa) exactly; loss 0 there
+    assert best["x"] == pytest.approx(150e6) and best["y"] == pytest.approx(600e6)
+    assert best["loss"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_is_non_dominated_and_compromise_rule():
+    F = np.array([[0.0, 1.0], [1.0, 0.0], [0.5, 0.5], [0.6, 0.6], [0.2, 0.9]])
+    np.testing.assert_array_equal(cal.is_non_dominated(F), [True, True, True, False, True])
+    # normalized distances: (0,1)->1, (1,0)->1, (.5,.5)->.707, (.2,.9)->.922
+    assert cal.compromise_index(F[cal.is_non_dominated(F)]) == 2
+
+
+def test_nsga2_front_is_non_dominated(lib):
+    truth = lib.replace(A=350e6, B_0=-3e-9, nu_load=0.3)
+    curves = cal.synthetic_curves(truth, "ctc", confinements_Pa=(5e6, 200e6), n_axial=11, max_axial_strain=0.06)
+    res = cal.calibrate_moga(curves, lib, dict(moga_pop_size=12, moga_n_gen=5, seed=0, parameters=["ASUB1_YIELD", "BSUB0", "VCURL"]))
+    front = res["front"]
+    F = front[[c for c in front.columns if c.startswith("f_")]].to_numpy()
+    assert F.shape[1] == 2 and np.all(np.isfinite(F))
+    assert cal.is_non_dominated(F).all()
+    assert front["is_compromise"].sum() == 1
+    assert int(np.flatnonzero(front["is_compromise"])[0]) == cal.compromise_index(F)
+
+
+def test_deviatoric_soga_improves_on_start(lib):
+    truth = lib.replace(A=300e6, B_0=-2e-9, nu_load=0.25)
+    curves = cal.synthetic_curves(truth, "ctc", confinements_Pa=(50e6,), n_axial=11, max_axial_strain=0.06)
+    tab = cal.calibrate_deviatoric(curves, lib, dict(pop_size=10, n_gen=4, seed=0))
+    start_loss = float(cal.ctc_loss(lib, curves)[0])
+    assert len(tab) == 1 and tab["loss"].iloc[0] <= start_loss   # the start seeds the population
+
+
+def test_per_realization_calibration_and_csv(truth, tmp_path):
+    curves = cal.synthetic_curves(truth, "isotropic", final_pressure_Pa=800e6, points_per_leg=15,
+                                  n_realizations=2, scatter=0.05, seed=4)
+    tab = cal.calibrate_realizations(curves, truth, dict(realization_pop_size=16, realization_n_gen=8,
+                                                         bounds=_bounds(truth, 0.3), seed=0))
+    assert list(tab["realization"]) == [0, 1]
+    assert np.all(tab["loss"] < 1e-6)      # polish reaches the generating constants
+    path = cal.write_realization_csv(tab, tmp_path / "r.csv")
+    back = pd.read_csv(path)
+    assert len(back) == 2 and "ASUBC_Pa" in back.columns and "USUBC" in back.columns
+
+
+def test_run_bulk_calibration_outputs(truth, iso_curve, tmp_path):
+    lib_path = hep.save_params(_start(truth), tmp_path / "start.yaml")
+    s = dict(pop_size=12, n_gen=3, seed=0, bounds=_bounds(truth), sweep_points=4, sweep_pop_size=6, sweep_n_gen=2,
+             polish=False)
+    paths = cal.run_bulk_calibration(iso_curve, lib_path, s, tmp_path / "out")
+    assert all(Path(p).exists() for p in paths.values())
+    fitted = hep.load_params(paths["params"])
+    assert float(cal.isotropic_loss(fitted, iso_curve)) <= float(cal.isotropic_loss(_start(truth), iso_curve))
+    table = pd.read_csv(paths["table"])
+    assert list(table["name"]) == list(hep.BULK_NAMES)
+    assert len(pd.read_csv(paths["sweeps"])) == 5 * 16
