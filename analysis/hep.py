@@ -438,8 +438,11 @@ def constraint_violation(params: HEPParams) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         b = region_boundaries(params)
     mu1 = np.where(np.isfinite(b["mu_1"]), b["mu_1"], 0.0)
-    v = v + pos(mu1 - b["mu_2"]) / muc + pos(b["mu_2"] - b["mu_c"]) / muc
-    v = v + ((b["mu_c"] - mu1) <= 0) + pos(-_f(params, "mu_c")) / muc
+    # 1e-12 relative slack: mu1 = P1/K0 may land one rounding step beyond mu2 or mu_c when a
+    # region is meant to have zero width
+    slack = 1e-12 * muc
+    v = v + pos(mu1 - b["mu_2"] - slack) / muc + pos(b["mu_2"] - b["mu_c"] - slack) / muc
+    v = v + pos(mu1 - b["mu_c"] - slack) / muc + pos(-_f(params, "mu_c")) / muc + (_f(params, "mu_c") == 0)
     if params.region2_type == 2:
         v = v + pos(_f(params, "P_1") - _f(params, "P_2")) / Pc + pos(_f(params, "P_2") - _f(params, "P_c")) / Pc
     else:
@@ -719,7 +722,8 @@ def _invert_unloading(params, mu_max, pressure, n_iter=200):
 def yield_stress(params: HEPParams, p) -> np.ndarray:
     """Failure surface Y(p) = max(A - C exp(B0 p), 0) [Pa] (eq. 3.59), C = A - Y_0."""
     p = np.asarray(p, float)
-    arg = np.clip(_f(params, "B_0") * p, -745.0, 700.0)  # exp stays finite
+    # Y = 0 long before exp(80); the clip keeps C exp() finite for any pressure
+    arg = np.clip(_f(params, "B_0") * p, -745.0, 80.0)
     return np.maximum(_f(params, "A") - params.C * np.exp(arg), 0.0)
 
 
