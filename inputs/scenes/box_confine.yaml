@@ -11,8 +11,9 @@ wall_friction: 0.0
 numerics:
   dt_safety: 0.2
   inertial_number: 1.0e-3
-  gas_rate_factor: 20.0
+  gas_rate_factor: 50.0
   damping: 0.3
+  mass_scaling_quantile: 0.1   # grains below the 10 % radius get density scaled (recorded)
   neighbor_skin: 0.3
   check_interval: 200
   initial_solid_fraction: 0.30

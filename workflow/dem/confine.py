@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, rayleigh_time_step, setup_commands, wall_commands,
+from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, mass_scaling, rayleigh_time_step, setup_commands, wall_commands,
                         write_data_file)
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
@@ -91,11 +91,13 @@ class _Confinement:
             edge = cube_edge_for_solid_fraction(self.radii_true, n["initial_solid_fraction"])
             self.multiplier = 1.0
         radii0 = self.radii_true * self.multiplier
+        self.densities, self.r_time_step = mass_scaling(self.radii_true, material.density,
+                                                        n["mass_scaling_quantile"])
         positions = random_sequential_placement(radii0, edge, rng, periodic=self.boundary == "periodic")
         self.bounds = np.array([[0.0, edge]] * 3)
         workdir.mkdir(parents=True, exist_ok=True)
         data_file = workdir / "initial.data"
-        write_data_file(data_file, positions, radii0, types, material.density, self.bounds, self.types.n_types)
+        write_data_file(data_file, positions, radii0, types, self.densities, self.bounds, self.types.n_types)
         self.dt = self._time_step()
         self.engine = Engine(log_path)
         self.engine.run_commands(setup_commands(
@@ -108,7 +110,7 @@ class _Confinement:
 
     # -- measurement ----------------------------------------------------------------------
     def _time_step(self) -> float:
-        return rayleigh_time_step(float(self.radii_true.min() * self.multiplier), self.material.density,
+        return rayleigh_time_step(self.r_time_step * self.multiplier, self.material.density,
                                   float(self.types.youngs_modulus.max()), self.material.poisson_ratio,
                                   self.numerics["dt_safety"])
 
@@ -262,6 +264,9 @@ class _Confinement:
             "time_step_s": self.dt,
             "radius_multiplier": self.multiplier,
             "lost_atoms": len(self.radii_true) - self.engine.natoms,
+            "mass_scaling_quantile": self.numerics["mass_scaling_quantile"],
+            "added_mass_fraction": float(np.sum((self.densities - self.material.density) * self.radii_true ** 3)
+                                         / np.sum(self.material.density * self.radii_true ** 3)),
         }
         for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
             row[f"stress_{name}_Pa"] = float(sigma[k])

@@ -53,6 +53,9 @@ def load_lammps():
         return _LAMMPS_MODULE
     # ``import lammps`` succeeds without MPI; the shared library is only opened when the
     # first instance is made, so the preload must happen here, before any instance exists.
+    # pair granular has no OpenMP variant; extra OpenMP threads only oversubscribe the cores
+    # when several rules run side by side.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     candidates = _mpich_library_candidates()
     if candidates:
         ctypes.CDLL(candidates[0], mode=ctypes.RTLD_GLOBAL)
@@ -169,6 +172,22 @@ def cundall_command(gamma: float) -> str:
     return f"fix cundall all damping/cundall {gamma:.6g} {gamma:.6g}"
 
 
+def mass_scaling(radii: np.ndarray, density: float, quantile: float) -> tuple[np.ndarray, float]:
+    """Per-grain density (kg/m^3, (N,)) that lifts the Rayleigh time of the smallest grains.
+
+    Grains with radius below the ``quantile`` radius R_q get density rho (R_q / R)^2, so their
+    Rayleigh time (proportional to R sqrt(rho)) equals that of R_q; the time step then follows
+    R_q instead of the smallest grain.  Quasi-static paths only: the added inertia sits in the
+    smallest grains, which carry little of the load.  quantile = 0 turns it off.
+    Returns (densities, reference radius R_q in m).
+    """
+    radii = np.asarray(radii, dtype=float)
+    if quantile <= 0:
+        return np.full(len(radii), float(density)), float(radii.min())
+    r_q = float(np.quantile(radii, quantile))
+    return density * np.maximum(1.0, (r_q / radii) ** 2), r_q
+
+
 def rayleigh_time_step(radius_min: float, density: float, youngs_max: float, poisson: float,
                        safety: float) -> float:
     """Time step (s): Rayleigh-wave transit time of the smallest, stiffest grain times ``safety``.
@@ -242,8 +261,11 @@ def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: Ato
 
 
 def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, atom_types: np.ndarray,
-                    density: float, bounds: np.ndarray, n_types: int) -> None:
-    """LAMMPS data file for ``atom_style sphere`` (columns: id type diameter density x y z)."""
+                    density, bounds: np.ndarray, n_types: int) -> None:
+    """LAMMPS data file for ``atom_style sphere`` (columns: id type diameter density x y z).
+
+    density: scalar or (N,) per-grain density (kg/m^3; per grain when mass scaling is on).
+    """
     n = len(radii)
     header = [
         "granular realization", "",
@@ -253,7 +275,7 @@ def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, 
         f"{bounds[2, 0]:.15g} {bounds[2, 1]:.15g} zlo zhi", "",
         "Atoms # sphere", "",
     ]
-    table = np.column_stack([np.arange(1, n + 1), atom_types, 2.0 * radii, np.full(n, density), positions])
+    table = np.column_stack([np.arange(1, n + 1), atom_types, 2.0 * radii, np.broadcast_to(np.asarray(density, dtype=float), (n,)), positions])
     with open(path, "w") as fh:
         fh.write("\n".join(header) + "\n")
         np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
