@@ -424,16 +424,23 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa):
     fc = cells[fin_idx]
     _, rho2_f = _orthospheres(x, w, fc)
 
-    # flat slivers (exact triangulation, inexact float geometry): orthosphere limit of
-    # co-circular points = the largest facet orthocircle
+    # flat slivers (exact triangulation, inexact float geometry): if the four weighted points
+    # are co-circular (the fourth has the facet's orthocircle power), the orthosphere limit is
+    # the largest facet orthocircle; otherwise the orthosphere is unbounded (outside)
     bad = np.isnan(rho2_f)
     if np.any(bad):
         bc = fc[bad]
         fr = []
+        cocirc = np.ones(len(bc), dtype=bool)
         for i in range(4):
-            _, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
-            fr.append(np.where(ok, rr, np.inf))
-        rho2_f[bad] = np.max(fr, axis=0)
+            yy, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
+            fr.append(np.where(ok, rr, -np.inf))
+            d = x[bc[:, i]] - yy
+            pw = (d * d).sum(1) - w[bc[:, i]]
+            ref = (d * d).sum(1) + np.abs(rr) + w[bc[:, i]]
+            cocirc &= ~ok | (np.abs(pw - rr) <= 1e-8 * ref)
+        best = np.max(fr, axis=0)
+        rho2_f[bad] = np.where(cocirc & np.isfinite(best), best, np.inf)
 
     rho2 = np.full(m, np.inf)
     rho2[fin_idx] = rho2_f
