@@ -1,0 +1,83 @@
+"""A bad study, scene or material stops the workflow at DAG build with one clear message."""
+import os
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from dem.config import ConfigError, load_config
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _write(path, data):
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _dry_run(study_path):
+    return subprocess.run([sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--configfile", str(study_path)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+
+
+def _bad_study(tmp_path, edit_study=None, edit_scene=None, edit_material=None):
+    study = load_config(os.path.join(ROOT, "inputs/studies/ci.yaml"), "study")
+    if edit_material:
+        material = load_config(os.path.join(ROOT, study["material"]), "material")
+        edit_material(material)
+        study["material"] = str(_write(tmp_path / "material.yaml", material))
+    if edit_scene:
+        scene = load_config(os.path.join(ROOT, study["scenes"]["box"]), "scene")
+        edit_scene(scene)
+        study["scenes"]["box"] = str(_write(tmp_path / "scene.yaml", scene))
+    if edit_study:
+        edit_study(study)
+    return _write(tmp_path / "study.yaml", study)
+
+
+CASES = {
+    "wrong field type": (dict(edit_study=lambda s: s["ensembles"].update(realizations="three")),
+                         "ensembles.realizations", "integer"),
+    "negative modulus": (dict(edit_material=lambda m: m["youngs_modulus"].update(scale=-95.9e9)),
+                         "youngs_modulus.scale", "minimum"),
+    "unknown effect": (dict(edit_scene=lambda s: s["effects"].append("magnetism")),
+                       "effects.2", "allowed"),
+    "empty ensemble list": (dict(edit_study=lambda s: s["ensembles"].update(sizes=[])),
+                            "ensembles.sizes", "non-empty"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_stops_before_any_job(tmp_path, case):
+    edits, field, rule = CASES[case]
+    study = _bad_study(tmp_path, **edits)
+    out = _dry_run(study)
+    assert out.returncode != 0
+    messages = [l for l in out.stderr.splitlines() if l.startswith("Invalid input:")]
+    assert len(messages) == 1, out.stderr
+    msg = messages[0]
+    assert f"field '{field}'" in msg and rule in msg
+    assert str(tmp_path) in msg  # names the offending file
+    assert "Job stats" not in out.stdout + out.stderr  # no DAG, no job
+
+
+def test_good_study_dry_runs():
+    out = _dry_run(os.path.join(ROOT, "inputs/studies/ci.yaml"))
+    assert out.returncode == 0, out.stderr
+    assert "confine" in out.stdout
+
+
+def test_load_config_names_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="file not found"):
+        load_config(tmp_path / "nope.yaml", "scene")
+
+
+def test_yaml_exponent_floats_are_numbers(tmp_path):
+    """'1e-3' is a float in the project's loader (plain YAML 1.1 would make it a string)."""
+    path = tmp_path / "scene.yaml"
+    path.write_text("name: t\nboundary: periodic\npath: confine\neffects: []\n"
+                    "numerics: {inertial_number: 1e-3, dt_safety: 2E-1}\n")
+    numerics = load_config(path, "scene")["numerics"]
+    assert numerics["inertial_number"] == pytest.approx(1e-3)
+    assert numerics["dt_safety"] == pytest.approx(0.2)
