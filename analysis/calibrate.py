@@ -104,7 +104,8 @@ CTC_COLUMNS = ("confinement_Pa", "axial_strain", "q_Pa")
 DEFAULT_SWEEP_PAIRS = (("PSUB1", "PSUB2"), ("PSUB2", "PSUBC"), ("USUB2", "USUBC"),
                        ("ASUB0", "ASUB1"), ("ASUB2", "ASUBC"))
 
-_DEFAULTS = dict(pop_size=40, n_gen=60, seed=0, ftol=1e-8, period=20, n_workers=1, polish=True,
+_DEFAULTS = dict(pop_size=60, n_gen=100, seed=0, ftol=1e-8, period=30, n_workers=1, polish=True,
+                 polish_starts=5, log_scale=True,
                  sweep_points=21, sweep_ga=True, sweep_pop_size=20, sweep_n_gen=20,
                  moga_pop_size=40, moga_n_gen=40, realization_pop_size=24, realization_n_gen=30)
 
@@ -288,12 +289,26 @@ def _deviatoric_violation(batch: hep.HEPParams) -> np.ndarray:
 class _Objective:
     """Picklable batch objective: normalized X (n, k) -> F (n, m)."""
 
-    def __init__(self, base, names, lo, hi, kind, curves, n_obj):
-        self.base, self.names, self.lo, self.hi = base, list(names), lo, hi
+    def __init__(self, base, names, lo, hi, kind, curves, n_obj, log_scale=True):
+        self.base, self.names, self.lo, self.hi = base, list(names), np.asarray(lo, float), np.asarray(hi, float)
         self.kind, self.curves, self.n_obj = kind, curves, n_obj
+        # geometric scaling where both bounds have one sign (moduli, pressures, B0)
+        self.log = np.asarray([bool(log_scale) and l * h > 0 for l, h in zip(self.lo, self.hi)])
 
     def values(self, X):
-        return self.lo + np.clip(np.atleast_2d(X), 0.0, 1.0) * (self.hi - self.lo)
+        X = np.clip(np.atleast_2d(X), 0.0, 1.0)
+        lin = self.lo + X * (self.hi - self.lo)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            geo = np.sign(self.lo) * np.abs(self.lo) * np.abs(self.hi / self.lo) ** X
+        return np.where(self.log, geo, lin)
+
+    def normalized(self, values):
+        """Inverse of :meth:`values` for one parameter vector (SI) -> [0, 1]^k."""
+        v = np.asarray(values, float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            geo = np.log(v / self.lo) / np.log(self.hi / self.lo)
+        lin = (v - self.lo) / (self.hi - self.lo)
+        return np.clip(np.where(self.log, geo, lin), 0.0, 1.0)
 
     def __call__(self, X):
         V = self.values(X)
@@ -384,7 +399,10 @@ def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", g
     res = minimize(problem, algo, term, seed=seed, callback=hist, verbose=False)
     x = np.atleast_2d(res.X)[0]
     f = float(np.atleast_1d(res.F)[0])
-    return x, f, pd.DataFrame(hist.rows), problem.n_nonfinite
+    pop = res.pop
+    order = np.argsort(pop.get("F")[:, 0])
+    finalists = pop.get("X")[order]
+    return x, f, pd.DataFrame(hist.rows), problem.n_nonfinite, finalists
 
 
 def _polish_iso(objective: _Objective, x, f):
@@ -435,14 +453,21 @@ def calibrate_bulk(curves: pd.DataFrame, start: hep.HEPParams, settings: Mapping
         if nm not in hep.BULK_NAMES:
             raise ValueError(f"settings['parameters']: {nm!r} is not a bulk name {hep.BULK_NAMES}")
     lo, hi = _bounds(start, names, settings)
-    obj = _Objective(start, names, lo, hi, "isotropic", curves.reset_index(drop=True), 1)
-    x0 = np.array([(float(getattr(start, hep.SOURCE_NAMES[n])) - lo[i]) / (hi[i] - lo[i])
-                   for i, n in enumerate(names)])
+    obj = _Objective(start, names, lo, hi, "isotropic", curves.reset_index(drop=True), 1,
+                     log_scale=bool(_setting(settings, "log_scale")))
+    x0 = obj.normalized([float(getattr(start, hep.SOURCE_NAMES[n])) for n in names])
     f_start = float(obj(x0[None])[0, 0])
     nw = _n_workers(settings)
-    x, f, hist, nnf = _run_soga(obj, settings, x0=x0, pool=pool, n_workers=nw)
+    x, f, hist, nnf, finalists = _run_soga(obj, settings, x0=x0, pool=pool, n_workers=nw)
     if bool(_setting(settings, "polish")):
-        x, f = _polish_iso(obj, x, f)
+        # multi-start: refine the best few distinct members of the final population
+        for xs in finalists[:max(1, int(_setting(settings, "polish_starts")))]:
+            fs = float(obj(xs[None])[0, 0])
+            xp, fp = _polish_iso(obj, xs, fs)
+            if fp < f:
+                x, f = xp, fp
+            if f <= 1e-12:
+                break
     return dict(params=_params_from(obj, x), loss=f, loss_start=f_start, history=hist, names=names,
                 bounds=(lo, hi), n_nonfinite=nnf)
 
@@ -459,7 +484,7 @@ def parameter_sweep(curves: pd.DataFrame, start: hep.HEPParams, pair: Sequence[s
     n = int(_setting(settings, "sweep_points"))
     if n < 2:
         raise ValueError(f"settings['sweep_points'] must be >= 2, got {n}")
-    obj = _Objective(start, [a, b], lo, hi, "isotropic", curves.reset_index(drop=True), 1)
+    obj = _Objective(start, [a, b], lo, hi, "isotropic", curves.reset_index(drop=True), 1, log_scale=False)
     g = np.linspace(0.0, 1.0, n)
     GX, GY = np.meshgrid(g, g, indexing="xy")
     X = np.column_stack([GX.ravel(), GY.ravel()])
@@ -468,9 +493,8 @@ def parameter_sweep(curves: pd.DataFrame, start: hep.HEPParams, pair: Sequence[s
     grid = pd.DataFrame({"x_name": a, "y_name": b, "x": V[:, 0], "y": V[:, 1], "loss": F})
     out: dict[str, Any] = {"grid": grid}
     if bool(_setting(settings, "sweep_ga")):
-        x0 = np.array([(float(getattr(start, hep.SOURCE_NAMES[nm])) - lo[i]) / (hi[i] - lo[i])
-                       for i, nm in enumerate([a, b])])
-        x, f, _, _ = _run_soga(obj, settings, x0=x0, pop_key="sweep_pop_size", gen_key="sweep_n_gen", seed=seed)
+        x0 = obj.normalized([float(getattr(start, hep.SOURCE_NAMES[nm])) for nm in (a, b)])
+        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, pop_key="sweep_pop_size", gen_key="sweep_n_gen", seed=seed)
         v = obj.values(x)[0]
         out["best"] = {"x_name": a, "y_name": b, "x": float(v[0]), "y": float(v[1]), "loss": f}
     return out
@@ -495,10 +519,9 @@ def calibrate_deviatoric(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Ma
     rows = []
     for j, (c, _ea, _q) in enumerate(groups):
         sub = curves[curves["confinement_Pa"] == c].reset_index(drop=True)
-        obj = _Objective(bulk, names, lo, hi, "ctc", sub, 1)
-        x0 = np.array([(float(getattr(bulk, hep.SOURCE_NAMES[nm])) - lo[i]) / (hi[i] - lo[i])
-                       for i, nm in enumerate(names)])
-        x, f, _, _ = _run_soga(obj, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings))
+        obj = _Objective(bulk, names, lo, hi, "ctc", sub, 1, log_scale=bool(_setting(settings, "log_scale")))
+        x0 = obj.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names])
+        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings))
         v = obj.values(x)[0]
         rows.append({"confinement_Pa": c, **{nm: float(v[i]) for i, nm in enumerate(names)}, "loss": f})
     return pd.DataFrame(rows)
@@ -537,12 +560,13 @@ def calibrate_moga(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Mapping[
     if len(groups) < 2:
         raise ValueError("curves must hold at least two confinements for the multi-objective fit")
     m = len(groups)
-    obj = _Objective(bulk, names, lo, hi, "ctc", curves.reset_index(drop=True), m)
+    obj = _Objective(bulk, names, lo, hi, "ctc", curves.reset_index(drop=True), m,
+                     log_scale=bool(_setting(settings, "log_scale")))
     pop, n_gen = int(_setting(settings, "moga_pop_size")), int(_setting(settings, "moga_n_gen"))
     seed = int(_setting(settings, "seed"))
     nw = _n_workers(settings)
     problem = _BatchProblem(obj, pool, nw)
-    x0 = np.array([(float(getattr(bulk, hep.SOURCE_NAMES[nm])) - lo[i]) / (hi[i] - lo[i]) for i, nm in enumerate(names)])
+    x0 = obj.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names])
     algo = NSGA2(pop_size=pop, sampling=_initial_population(pop, len(names), seed, x0), eliminate_duplicates=True)
     term = DefaultMultiObjectiveTermination(ftol=float(_setting(settings, "ftol")),
                                             period=int(_setting(settings, "period")), n_max_gen=n_gen)
