@@ -43,7 +43,6 @@ from analysis.ensemble import (
     ensemble_statistics,
     weibull_fit_table,
 )
-from analysis.stats import weibull_fit
 
 __all__ = [
     "save_figure",
@@ -159,7 +158,8 @@ def plot_window_and_porosity(summary: TableLike, figsize=None) -> Figure:
 
     `summary` is a confinement summary table (`analysis.ensemble.summary_table`) or its
     `ensemble_statistics`. Two panels; error bars are one sample standard deviation of the
-    ensemble (none where the ensemble has one realization).
+    ensemble (none where the ensemble has one realization). Series sharing an n are spread
+    by a few percent along x (display only) so that their bars stay apart.
     """
     s = _as_frame(summary, "summary")
     stats = s if "porosity_mean" in s.columns else ensemble_statistics(s)
@@ -300,7 +300,7 @@ def plot_weibull_fit(table: TableLike, kind: str = "secant", moduli: Sequence[st
             ax.set_ylabel("Cumulative probability (-)")
             ax.set_ylim(0.0, 1.02)
             ax.set_title(f"{m}, {b}, {_mpa(conf)}")
-            ax.legend(fontsize="x-small")
+            ax.legend(fontsize="x-small", loc="lower right")  # a CDF leaves that corner empty
     fig.suptitle(f"Weibull fits of the {kind} apparent moduli: empirical versus fitted CDF")
     return fig
 
@@ -320,7 +320,9 @@ def plot_bound_ratios(ratio_table: TableLike, delta: float = 0.05, figsize=None)
     `ratio_table` is the output of `analysis.ensemble.bound_ratio_table`. One row of panels
     per modulus kind present (secant: Voigt/Reuss, tangent: Sachs/Taylor), one panel per
     modulus; one curve per confinement. Dashed line: 1 + delta (the Hill-condition
-    tolerance of the study), dotted line: 1.
+    tolerance of the study), dotted line: 1. Bars are the bootstrap intervals of the table,
+    drawn as given; curves sharing an n are spread by a few percent along x (display only).
+    To draw one confinement or one kind per figure (as Figs 5.2-5.7), filter the table.
     """
     r = _as_frame(ratio_table, "ratio_table")
     _require(r, ["confinement_Pa", "kind", "n", "modulus", "ratio", "ci_low", "ci_high"], "ratio_table")
@@ -396,7 +398,7 @@ def plot_rve(rve_table: TableLike, figsize=None) -> Figure:
     hi = np.where(np.isnan(num["rve_n_high"]), num["n_max"], num["rve_n_high"])
     if reached.any():
         _interval_bars(ax_n, conf[reached], lo[reached], hi[reached], "C0")
-        ax_n.plot([], [], color="C0", label="interval (all CIs touch .. all inside the band)")
+        ax_n.plot([], [], color="C0", label="interval (bootstrap CIs touch .. lie inside 1 ± δ)")
     if open_hi.any():
         ax_n.plot(conf[open_hi], num["n_max"][open_hi], "^", mfc="none", color="C0",
                   label="interval upper end beyond largest n")
@@ -410,7 +412,7 @@ def plot_rve(rve_table: TableLike, figsize=None) -> Figure:
         wlo = np.where(np.isnan(num["window_low_mm"]), num["window_mm"], num["window_low_mm"])
         whi = np.where(np.isnan(num["window_high_mm"]), num["window_max_mm"], num["window_high_mm"])
         _interval_bars(ax_w, conf[reached], wlo[reached], whi[reached], "C2")
-        ax_w.plot([], [], color="C2", label="interval (all CIs touch .. all inside the band)")
+        ax_w.plot([], [], color="C2", label="interval (bootstrap CIs touch .. lie inside 1 ± δ)")
     w_open = open_hi & np.isnan(num["window_high_mm"]) & np.isfinite(num["window_max_mm"])
     if w_open.any():
         ax_w.plot(conf[w_open], num["window_max_mm"][w_open], "^", mfc="none", color="C2", linestyle="none",
