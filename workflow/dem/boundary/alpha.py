@@ -208,22 +208,21 @@ def _dedupe(x, r):
 def _parse_triangulation_text(s):
     """Parse CGAL's Triangulation_3 text format -> (dim, points (n,4), cells (m,4), nbrs (m,4)).
 
-    Vertex indices in `cells` are 1-based file indices, 0 being the infinite vertex.
+    Vertex indices in `cells` are 1-based file indices, 0 being the infinite vertex.  The
+    point lines are parsed as floats, the (much longer) index part as integers, which numpy
+    reads about 4x faster.
     """
-    dim_end = s.index("\n")
-    dim = int(s[:dim_end])
+    head = s.split("\n", 2)
+    dim = int(head[0])
     if dim < 3:
         return dim, None, None, None
-    n_end = s.index("\n", dim_end + 1)
-    n = int(s[dim_end + 1 : n_end])
-    # the point block: n lines of "x y z w"
-    pos = n_end + 1
-    tok = np.fromstring(s[pos:], sep=" ")  # noqa: NPY201 (fast C parser for whitespace text)
-    pts = tok[: 4 * n].reshape(n, 4)
-    m = int(tok[4 * n])
-    rest = tok[4 * n + 1 : 4 * n + 1 + 8 * m].astype(np.int64)
-    cells = rest[: 4 * m].reshape(m, 4)
-    nbrs = rest[4 * m :].reshape(m, 4)
+    n = int(head[1])
+    parts = s.split("\n", n + 2)
+    pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
+    ints = np.fromstring(parts[n + 2], sep=" ", dtype=np.int64)
+    m = int(ints[0])
+    cells = ints[1 : 1 + 4 * m].reshape(m, 4)
+    nbrs = ints[1 + 4 * m : 1 + 8 * m].reshape(m, 4)
     return dim, pts, cells, nbrs
 
 
@@ -300,25 +299,35 @@ def _match_vertices_exact(p, xs):
 
 
 def _orthospheres(x, w, cells):
-    """Orthocentres z (m,3) and squared orthoradii rho2 (m,) of finite tetrahedra; flat -> nan."""
-    p0 = x[cells[:, 0]]
-    d1 = x[cells[:, 1]] - p0
-    d2 = x[cells[:, 2]] - p0
-    d3 = x[cells[:, 3]] - p0
-    w0 = w[cells[:, 0]]
-    b1 = (d1 * d1).sum(1) - w[cells[:, 1]] + w0
-    b2 = (d2 * d2).sum(1) - w[cells[:, 2]] + w0
-    b3 = (d3 * d3).sum(1) - w[cells[:, 3]] + w0
-    c23 = np.cross(d2, d3)
-    c31 = np.cross(d3, d1)
-    c12 = np.cross(d1, d2)
-    det = (d1 * c23).sum(1)
-    size = np.sqrt((d1 * d1).sum(1) * (d2 * d2).sum(1) * (d3 * d3).sum(1))
-    ok = np.abs(det) > _FLAT_TOL * size
-    safe = np.where(ok, det, 1.0)
-    u = (b1[:, None] * c23 + b2[:, None] * c31 + b3[:, None] * c12) / (2.0 * safe[:, None])
-    z = p0 + u
-    rho2 = (u * u).sum(1) - w0
+    """Orthocentres z (m,3) and squared orthoradii rho2 (m,) of finite tetrahedra; flat -> nan.
+
+    Written on coordinate columns (1-D arrays): about 3x faster than (m,3) cross products.
+    """
+    X, Y, Z = x[:, 0], x[:, 1], x[:, 2]
+    i0, i1, i2, i3 = cells[:, 0], cells[:, 1], cells[:, 2], cells[:, 3]
+    x0, y0, z0 = X[i0], Y[i0], Z[i0]
+    ax, ay, az = X[i1] - x0, Y[i1] - y0, Z[i1] - z0
+    bx, by, bz = X[i2] - x0, Y[i2] - y0, Z[i2] - z0
+    cx, cy, cz = X[i3] - x0, Y[i3] - y0, Z[i3] - z0
+    w0 = w[i0]
+    aa = ax * ax + ay * ay + az * az
+    bb = bx * bx + by * by + bz * bz
+    cc = cx * cx + cy * cy + cz * cz
+    b1 = aa - w[i1] + w0
+    b2 = bb - w[i2] + w0
+    b3 = cc - w[i3] + w0
+    # b x c, c x a, a x b
+    bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+    cax, cay, caz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax
+    abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    det = ax * bcx + ay * bcy + az * bcz
+    ok = np.abs(det) > _FLAT_TOL * np.sqrt(aa * bb * cc)
+    inv = 0.5 / np.where(ok, det, 1.0)
+    ux = (b1 * bcx + b2 * cax + b3 * abx) * inv
+    uy = (b1 * bcy + b2 * cay + b3 * aby) * inv
+    uz = (b1 * bcz + b2 * caz + b3 * abz) * inv
+    rho2 = ux * ux + uy * uy + uz * uz - w0
+    z = np.stack([x0 + ux, y0 + uy, z0 + uz], axis=1)
     z[~ok] = np.nan
     rho2[~ok] = np.nan
     return z, rho2
@@ -398,7 +407,7 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
         if cand is not None:
             sub = keep[cand]
             try:
-                res = _caps_from_subset(x, r, w, sub, alpha, kappa)
+                res = _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=True)
             except ValueError:
                 res = None
             if res is not None and _shell_certified(x, w, keep, sub, res):
@@ -407,7 +416,7 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
     return _finish(res, origin, alpha)
 
 
-def _caps_from_subset(x, r, w, sub, alpha, kappa):
+def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
     """Boundary of the grains `sub` (indices into x).  Geometry in the shifted frame."""
     if sub.size < 4:
         raise ValueError(
@@ -502,7 +511,19 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa):
     t_f = np.where(np.isfinite(t_f) & ~moved, t_f, kappa * r_f)
     v_f = y + t_f[:, None] * n
 
-    return _assemble_caps(x, tri, v_f)
+    res = _assemble_caps(x, tri, v_f)
+    if not want_check:
+        return res
+    # orthospheres to certify a shell computation: exterior finite cells and boundary solids
+    chk = np.zeros(m, dtype=bool)
+    chk[exterior & finite] = True
+    chk[cell_i] = True
+    chk_fin = chk[fin_idx]
+    z_f, r2_f = _orthospheres(x, w, fc[chk_fin])
+    r2_f = np.where(np.isnan(r2_f), np.inf, r2_f)  # flat: cannot certify cheaply
+    z_f = np.where(np.isnan(z_f), 0.0, z_f)
+    res["check_spheres"] = (z_f, r2_f)
+    return res
 
 
 def _clamp_to_triangle(x, tri, y):
@@ -680,12 +701,50 @@ def _finish(res, origin, alpha):
 
 
 def _shell_candidates(x, r, alpha):
-    """Indices (into x) of grains near the outer surface, or None if no saving."""
-    return None
+    """Indices (into x) of grains near the outer surface, or None if that saves little.
+
+    A coarse occupancy grid (cell h = 2.5 rbar, so that a dense packing leaves no empty cell
+    inside) is flood-filled from outside through empty cells; grains whose cell lies within
+    2 h + 2 r_max of that exterior are kept.  The result is checked afterwards
+    (`_shell_certified`), so the depth only has to be right in the common case.
+    """
+    from scipy import ndimage
+
+    rbar = r.mean()
+    h = 2.5 * rbar
+    lo = x.min(axis=0) - 2 * h
+    idx = np.floor((x - lo) / h).astype(np.int64)
+    shape = idx.max(axis=0) + 3
+    if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: not worth it
+        return None
+    occ = np.zeros(shape, dtype=bool)
+    occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    lab, _ = ndimage.label(~occ)
+    outside = lab == lab[0, 0, 0]
+    dist = ndimage.distance_transform_edt(~outside) * h
+    depth = 2 * h + 2 * r.max()
+    keep = dist[idx[:, 0], idx[:, 1], idx[:, 2]] <= depth
+    if keep.sum() > 0.8 * len(r):
+        return None
+    return np.nonzero(keep)[0]
 
 
 def _shell_certified(x, w, keep, sub, res):
-    return False
+    """True if the shell triangulation's exterior and boundary cells are those of the full one.
+
+    Every exterior cell and every solid cell on a boundary facet must have an orthosphere that
+    no removed grain enters (power |z - c_d|^2 - w_d >= rho^2); a simplex with such an empty
+    orthosphere is a simplex of the full regular triangulation, so the boundary facets, their
+    classification and the exterior's connectivity are unchanged.  Checked conservatively with
+    the Euclidean distance to the nearest removed centre and the largest removed weight.
+    """
+    removed = np.setdiff1d(keep, sub, assume_unique=True)
+    if removed.size == 0:
+        return True
+    z, rho2 = res["check_spheres"]
+    tree = cKDTree(x[removed])
+    d, _ = tree.query(z, k=1)
+    return bool(np.all(d * d - w[removed].max() >= rho2))
 
 
 # ----------------------------------------------------------------------------------------
