@@ -225,7 +225,11 @@ def apollonian_packing(radius: float, min_radius: float, *, order: str = "bfs",
         p, q, r, s = quad
         k = curv[p] + curv[q] + curv[r] + curv[s] - curv[o]
         if k > k_cut:
-            continue  # too small; everything inside this gap is smaller still
+            # Below the cut. Nothing above the cut is lost by not entering this gap:
+            # every fragment is also the filling of a gap of four larger spheres (breadth
+            # first order creates each fragment that way), which the tests check by
+            # comparing cuts and traversal orders.
+            continue
         b0 = bx[p] + bx[q] + bx[r] + bx[s] - bx[o]
         b1 = by[p] + by[q] + by[r] + by[s] - by[o]
         b2 = bz[p] + bz[q] + bz[r] + bz[s] - bz[o]
