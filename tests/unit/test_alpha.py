@@ -308,3 +308,35 @@ def test_result_is_frozen(lattice_case):
     assert isinstance(caps, AlphaCaps)
     with pytest.raises(Exception):
         caps.volume = 1.0
+
+
+def test_surface_shell_equals_full_triangulation():
+    """The shell prefilter triangulates only grains near the surface; with its certificate the
+    result must equal the full computation (same ids, areas and volume to rounding)."""
+    from dem.boundary import alpha as mod
+
+    x, r = jittered_lattice(22, seed=11)
+    cand = mod._shell_candidates(x - x.mean(0), r, mod.default_alpha(r))
+    assert cand is not None and cand.size < 0.8 * len(r)  # the shell path is really taken
+    full = alpha_caps(x, r, shell=False)
+    part = alpha_caps(x, r, shell=True)
+    assert np.array_equal(part.ids, full.ids)
+    amag = np.abs(full.area).max()
+    assert np.abs(part.area - full.area).max() < 1e-12 * amag
+    assert part.volume == pytest.approx(full.volume, rel=1e-12)
+
+
+def test_shell_certificate_rejects_too_thin_shell():
+    """A shell of only the outermost grains must fail the certificate (its solid cells would
+    otherwise be accepted although removed grains enter their orthospheres)."""
+    from dem.boundary import alpha as mod
+
+    x, r = jittered_lattice(12, seed=12)
+    xs = x - x.mean(0)
+    w = r * r
+    keep = np.arange(len(r))
+    full = alpha_caps(x, r)
+    # only the current boundary grains: everything below them is removed
+    sub = full.ids
+    res = mod._caps_from_subset(xs, r, w, sub, full.alpha, mod.DEFAULT_CAP_OFFSET, want_check=True)
+    assert not mod._shell_certified(xs, w, keep, sub, res)

@@ -380,7 +380,7 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
         a multiple of the facet's mean radius.  None: 1/sqrt(2) (see module doc).
     shell : bool, optional
         Triangulate only a surface shell of the aggregate (verified against the full
-        triangulation by a certificate).  None: automatically for N > 50 000.
+        triangulation by a certificate).  None: automatically for N > 5000.
 
     Returns
     -------
@@ -401,7 +401,7 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
 
     keep = _dedupe(x, r)
     if shell is None:
-        shell = keep.size > 50_000
+        shell = keep.size > 5_000
     if shell:
         cand = _shell_candidates(x[keep], r[keep], alpha)
         if cand is not None:
@@ -431,7 +431,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
     finite = np.all(cells >= 0, axis=1)
     fin_idx = np.nonzero(finite)[0]
     fc = cells[fin_idx]
-    _, rho2_f = _orthospheres(x, w, fc)
+    z_fin, rho2_f = _orthospheres(x, w, fc)
 
     # flat slivers (exact triangulation, inexact float geometry): if the four weighted points
     # are co-circular (the fourth has the facet's orthocircle power), the orthosphere limit is
@@ -519,9 +519,11 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
     chk[exterior & finite] = True
     chk[cell_i] = True
     chk_fin = chk[fin_idx]
-    z_f, r2_f = _orthospheres(x, w, fc[chk_fin])
-    r2_f = np.where(np.isnan(r2_f), np.inf, r2_f)  # flat: cannot certify cheaply
-    z_f = np.where(np.isnan(z_f), 0.0, z_f)
+    z_f = z_fin[chk_fin]
+    r2_f = rho2_f[chk_fin].copy()
+    flat = np.isnan(z_f[:, 0])
+    r2_f[flat] = np.inf  # flat slivers: no cheap certificate
+    z_f[flat] = 0.0
     res["check_spheres"] = (z_f, r2_f)
     return res
 
