@@ -40,8 +40,10 @@ def test_first_generation_four_equal_tangent_spheres():
     np.testing.assert_allclose(dist, 2 * r1, rtol=1e-13)
     np.testing.assert_allclose(np.linalg.norm(c, axis=1), R - r1, rtol=1e-13)
     # The fracture axis (z) passes through the midpoints of two opposite edges.
-    np.testing.assert_allclose(c[0] + c[1], [0, 0, 2 * np.linalg.norm(c[0] + c[1]) / 2], atol=1e-15)
-    np.testing.assert_allclose((c[0] + c[1]) / 2, -(c[2] + c[3]) / 2, atol=1e-15)
+    mid = (c[0] + c[1]) / 2
+    np.testing.assert_allclose(mid[:2], 0, atol=1e-15 * R)
+    assert mid[2] > 0
+    np.testing.assert_allclose((c[2] + c[3]) / 2, -mid, atol=1e-15 * R)
     assert abs(np.dot(c[0] - c[1], c[2] - c[3])) < 1e-20  # opposite edges perpendicular
 
 
@@ -145,6 +147,21 @@ def test_size_scaling_exponent_near_literature(fine, record_property):
           f"({count[-1]}..{count[0]} fragments); literature {LITERATURE_DIMENSION}")
     # One decade of a log-periodic counting function: +-0.05 (measured 2.477).
     assert abs(d_fit - LITERATURE_DIMENSION) < 0.05
+
+
+def test_packing_has_the_tetrahedral_symmetry():
+    # The construction is symmetric under the tetrahedron's group; a missed gap or an
+    # extra (duplicate) fragment breaks it. Checked for the half turn about the two-fold
+    # axis (1,1,0)/sqrt(2) (which also flips the fracture axis) and the rotoreflection
+    # about z (quarter turn times z -> -z).
+    c, r = ap.apollonian_packing(R, R / 60)
+    u = np.array([1.0, 1.0, 0.0]) / math.sqrt(2)
+    half_turn = 2 * np.outer(u, u) - np.eye(3)
+    rotoreflection = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    for op in (half_turn, rotoreflection):
+        assert _same_set(c @ op.T, r, c, r)
+    # A deliberately removed fragment is noticed by the same comparison.
+    assert not _same_set(c[:-1] @ half_turn.T, r[:-1], c, r)
 
 
 def test_packing_scales_with_parent_radius():

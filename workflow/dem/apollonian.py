@@ -351,9 +351,10 @@ def rotate_packing(centres: np.ndarray, direction, *, spin: float = 0.0) -> np.n
         relative to the parent centre, m.
     direction : (3,) array-like
         Target direction of the fracture axis, e.g. the grain's major principal stress
-        direction (the sign does not matter: the packing is symmetric under the
-        rotoreflection about its fracture axis, and either pole bears the load). Need not
-        be normalized; must be non-zero.
+        direction. The sign does not matter: a half turn about the tetrahedron's
+        two-fold axis (1, 1, 0)/sqrt(2), perpendicular to the fracture axis, maps the
+        packing onto itself, so -direction gives the same packing up to ``spin``. Need
+        not be normalized; must be non-zero.
     spin : float
         Extra rotation about the target axis, rad (applied after aligning), so that
         successive replacements need not share one azimuth; 0 keeps the canonical one.
