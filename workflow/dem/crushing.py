@@ -200,11 +200,11 @@ def _contact_arrays(i, j, force, radii):
 
 
 def _accumulate(index, values, n):
-    """Sum rows of ``values`` (nc, ...) into n bins by ``index`` (bincount per column)."""
+    """Sum rows of ``values`` (nc, ...) into n bins by ``index`` (one flat bincount)."""
     flat = values.reshape(values.shape[0], -1)
-    out = np.empty((n, flat.shape[1]))
-    for col in range(flat.shape[1]):
-        out[:, col] = np.bincount(index, weights=flat[:, col], minlength=n)
+    width = flat.shape[1]
+    bins = (index[:, None] * width + np.arange(width)).ravel()
+    out = np.bincount(bins, weights=flat.ravel(), minlength=n * width)
     return out.reshape((n,) + values.shape[1:])
 
 
@@ -251,8 +251,8 @@ def grain_stress(i, j, force, branch, radii, overlap=None) -> np.ndarray:
     # Grain j: contact point at -unit (R_j - overlap/2), force -f; the two signs cancel.
     fn = np.einsum("ca,cb->cab", force, unit)
     n = radii.size
-    moment = _accumulate(i, fn * (radii[i] - 0.5 * overlap)[:, None, None], n)
-    moment += _accumulate(j, fn * (radii[j] - 0.5 * overlap)[:, None, None], n)
+    arm = np.concatenate([radii[i] - 0.5 * overlap, radii[j] - 0.5 * overlap])
+    moment = _accumulate(np.concatenate([i, j]), np.concatenate([fn, fn]) * arm[:, None, None], n)
     volume = 4.0 / 3.0 * math.pi * radii ** 3
     sym = 0.5 * (moment + np.swapaxes(moment, 1, 2))
     return -sym / volume[:, None, None]
