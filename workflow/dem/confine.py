@@ -158,17 +158,20 @@ class _Confinement:
         contact = self.engine.compute_scalar("contact_force_mean")
         if damped:
             self.engine.command(cundall_command(self.numerics["damping"]))
+            self._needs_setup = True
         return resultant / contact if contact > 0 else math.inf
 
     # -- control --------------------------------------------------------------------------
-    def _apply_rate(self, rate: float, rate_max: float, steps: int):
+    def _apply_rate(self, rate: float, rate_max: float, steps: int) -> bool:
+        """Set the compaction for the next chunk; True when the model changed (needs re-setup)."""
         if self.boundary == "walls":
             factor = math.exp(rate * steps * self.dt)
             self.engine.scale_radii(factor)
             self.multiplier *= factor
             self.dt = self._time_step()
             self.engine.command(f"timestep {self.dt:.10g}")
-        elif rate_max != self._deform_rate_max:
+            return True
+        if rate_max != self._deform_rate_max:
             # fix deform/pressure runs the same proportional law every step:
             # rate = gain |e| capped at max/rate, with gain = rate_max / band.
             if self._deform_rate_max is not None:
@@ -178,8 +181,11 @@ class _Confinement:
             self.engine.command(f"fix deform_pressure all deform/pressure 1 {parts} "
                                 f"normalize/pressure yes max/rate {rate_max:.10g} remap x")
             self._deform_rate_max = rate_max
+            return True
+        return False
 
     _deform_rate_max = None
+    _needs_setup = True
 
     def _rescale_to_sampled_radii(self):
         """Similarity transformation that restores the sampled radii (walls only)."""
@@ -242,8 +248,9 @@ class _Confinement:
                 last_report = time.time()
                 self.progress(f"[confine {self.boundary}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  "
                               f"error {error:+.2e}  unbalanced {unbalanced:.2e}  wall {last_report - t0:6.1f} s")
-            self._apply_rate(rate, rate_max, interval)
-            self.engine.run(interval)
+            changed = self._apply_rate(rate, rate_max, interval)
+            self.engine.run(interval, setup=changed or self._needs_setup)
+            self._needs_setup = False
             self.step += interval
 
     def summary(self) -> dict:

@@ -310,8 +310,13 @@ class Engine:
             self.command(line)
 
     def run(self, steps: int, setup: bool = True) -> None:
-        """Advance ``steps`` time steps; ``setup=False`` skips re-setup when nothing changed."""
-        self.command(f"run {int(steps)}" + ("" if setup else " pre no post no"))
+        """Advance ``steps`` time steps.
+
+        ``setup=False`` skips LAMMPS' re-initialisation (``pre no``), allowed only when no
+        command changed the model and no radius changed since the last run.  The timing
+        summary is never printed between chunks (``post no``): the log keeps its thermo lines.
+        """
+        self.command(f"run {int(steps)} post no" + ("" if setup else " pre no"))
 
     def close(self) -> None:
         self.lmp.close()

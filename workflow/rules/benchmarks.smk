@@ -7,7 +7,7 @@ rule benchmark_throughput:
     params:
         study=STUDY,
         material_path=STUDY["material"],
-        scene=SCENES["periodic"],
+        scenes={"box": SCENES["box"], "periodic": SCENES["periodic"]},
     log:
         f"{LOGS}/benchmarks/throughput.log",
     benchmark:
