@@ -179,3 +179,23 @@ def test_extreme_polydispersity():
     r = np.where(small, r * 0.01, r)
     caps = alpha_caps(x, r)
     _check_valid(caps)
+
+
+def test_near_duplicate_centres_use_exact_vertex_matching(monkeypatch):
+    """Centres 1e-10 m apart cannot be told apart in the 6-digit serialization; the exact
+    17-digit re-read must be taken, and the result must match a direct exact matching."""
+    from dem.boundary import alpha as mod
+
+    x, r = jittered(6, seed=8)
+    base = alpha_caps(x, r)
+    q = base.ids[:5]
+    x2 = np.concatenate([x, x[q] + 1e-10])
+    r2 = np.concatenate([r, r[q] * 1.01])  # slightly larger: not hidden
+    calls = []
+    orig = mod._match_vertices_exact
+    monkeypatch.setattr(mod, "_match_vertices_exact", lambda p, xs: calls.append(1) or orig(p, xs))
+    caps = alpha_caps(x2, r2, alpha=base.alpha)
+    assert calls, "the exact re-read was not used"
+    _check_valid(caps)
+    # the larger near-copies carry the caps (almost) alone; the volume barely moves
+    assert caps.volume == pytest.approx(base.volume, rel=1e-2)

@@ -21,17 +21,23 @@ Construction
    the line y_f + t n_f through the facet's power centre y_f (the point in the facet plane of
    equal power to i, j, k) along the outward unit normal n_f.  Following the reference
    construction (fictitious exterior spheres resting on the boundary facets), the surface
-   vertex of the facet is the point v_f = y_f + t_f n_f of that edge, at t_f = kappa r_f
-   outward (r_f: mean radius of the facet's grains), clamped to the part of the edge that
-   lies between the solid tetrahedron's orthocentre and the alpha sphere centre, so that
-   v_f always lies on the power-diagram edge shared by the cells of i, j and k.  Grain q's
-   cap is the polygon through the vertices v_f of its incident boundary facets, fanned from
-   p_q, the mean of those vertices.  Two neighbouring caps share the segment v_f v_g, which
-   lies in the radical plane of the two grains, so each cap is a surface inside the grain's
-   own Laguerre cell whose rim lies on that cell's faces: the caps cut the boundary Laguerre
-   cells into an inner part and the exterior, and V is the volume of the Laguerre cells so
-   clipped.  A_q is the vector area of the cap (it depends only on the rim, so not on p_q),
-   the 2-chain of all caps is closed, hence sum A_q = 0 to rounding.
+   vertex of the facet is the point v_f = y_f + t_f n_f of that edge, t_f = kappa r_f
+   outward (r_f: mean radius of the facet's grains), raised to the solid tetrahedron's
+   orthocentre when that lies further out (so that v_f stays on the power edge shared by the
+   cells of i, j and k), but never above 2 kappa r_f nor above the alpha-sphere centre.
+   Grain q's cap is the polygon through the vertices v_f of its incident boundary facets,
+   fanned from p_q, their mean weighted by the facets' angles at q (so that cospherical
+   polygons give the same p_q however they are split).  Two neighbouring caps share the
+   segment v_f v_g.  Where neither limit (2 kappa r_f above, obtuse facets below) acts, that
+   segment lies in the radical plane of the two grains: the cap lies in the grain's own
+   Laguerre cell with its rim on that cell's faces, the caps cut the boundary Laguerre cells
+   into an inner part and the exterior, and V is the volume of the Laguerre cells so
+   clipped.  Obtuse facets have their power centre outside the triangle (far
+   outside for needles, which would fold the caps); for them y_f is replaced by the closest
+   point of the triangle, a continuous choice that leaves the exact Laguerre cell only there.
+   A_q is the vector area of the cap (it depends only on the rim, not on p_q); the caps form
+   a closed, consistently oriented 2-chain, hence sum A_q = 0 to rounding.  Edges shared by
+   more than two boundary facets are paired across their exterior wedges.
 4. Surface points.  The area-weighted cap centroid xbar_q is shifted by G . A_q with one 3x3
    matrix G (least-norm correction) so that the discrete Gauss identity
    sum_q x_q (x) A_q = V I holds exactly; the caps are not planar, so the lumped centroids
@@ -46,7 +52,7 @@ Laguerre cells, which is its box.
 
 Default alpha
 -------------
-alpha = (4 rbar)^2 with rbar the mean radius.  Interior pores of a dense packing have
+alpha = (4 rbar)^2 with rbar the mean of the radii given (hidden grains included).  Interior pores of a dense packing have
 orthoradii of order rbar (touching equal spheres: rho^2 = r^2 in octahedral holes and r^2/2
 in tetrahedral ones; random dense packings reach about (1.5 r)^2), so alpha = (4 rbar)^2
 fills every pore with a wide margin, while surface dimples narrower than about 4 rbar are
@@ -59,14 +65,23 @@ Library choice
 CGAL `Regular_triangulation_3` through the PyPI `cgal` bindings: exact predicates with
 symbolic perturbation, so perfect lattices (many cospherical points), coplanar subsets and
 duplicate centres give a valid triangulation without zero-volume cells, and it is the
-fastest of the three measured (0.10 s / 0.74 s / 7.5 s at N = 1e4 / 1e5 / 1e6, against
-0.2 s / 4 s / 63 s for a 4-D lifted qhull hull, which also returns zero-volume
-tetrahedra on lattices, and 0.7 s / 10 s / 100 s for gudhi's weighted AlphaComplex).  The
-bindings have no bulk array export and iterating cell handles from Python is slow, so the
-triangulation is read back through its text serialization (one string, parsed by numpy); all
-geometry afterwards is vectorized numpy over arrays of cells and facets.  For large N only
-a surface shell of the aggregate is triangulated (see `shell`); a certificate checks that the
-shell result equals the full one, and the full triangulation is used otherwise.
+fastest of the three candidates timed for this project (FACTS.md: 0.10 s / 0.74 s / 7.5 s at
+N = 1e4 / 1e5 / 1e6, against 0.2 s / 4 s / 63 s for a 4-D lifted qhull hull, which also
+returns zero-volume tetrahedra on lattices, and 0.7 s / 10 s / 100 s for gudhi's weighted
+AlphaComplex).  The bindings have no bulk array export and iterating cell handles from Python
+is slow, so the triangulation is read back through its text serialization (one string,
+parsed by numpy; vertices are matched to the input by their printed coordinates, with an
+exact 17-digit re-read when that is ambiguous); all geometry afterwards is vectorized numpy
+over arrays of cells and facets.  Floating-point slivers of the exact triangulation (relative
+volume < 1e-10) take the orthosphere limit of co-circular points, or are outside otherwise.
+
+Surface shell
+-------------
+For N > 5000 only grains within 2 h + 2 r_max of the outside of a coarse occupancy grid
+(h = 2.5 rbar) are triangulated.  A certificate then checks that no removed grain enters
+the orthosphere of any exterior tetrahedron or of any solid tetrahedron on a boundary facet;
+such simplices belong to the full regular triangulation, so the boundary is the same.  If
+the check fails, the full triangulation is used.
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
