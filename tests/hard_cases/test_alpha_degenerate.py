@@ -199,3 +199,20 @@ def test_near_duplicate_centres_use_exact_vertex_matching(monkeypatch):
     _check_valid(caps)
     # the larger near-copies carry the caps (almost) alone; the volume barely moves
     assert caps.volume == pytest.approx(base.volume, rel=1e-2)
+
+
+def test_non_manifold_edge(monkeypatch):
+    """Two tetrahedra sharing only an edge: four boundary facets meet at that edge; they
+    must be paired across the exterior wedges so that the surface stays closed."""
+    from dem.boundary import alpha as mod
+
+    x = np.array([[0, 0, 0], [0, 0, 1], [1, 0, 0.5], [0.5, 1, 0.5], [-1, 0, 0.5], [-0.5, -1, 0.5]]) * 1e-3
+    r = np.full(6, 0.1e-3)
+    calls = []
+    orig = mod._pair_nonmanifold
+    monkeypatch.setattr(mod, "_pair_nonmanifold", lambda *a: calls.append(1) or orig(*a))
+    # alpha between the two tetrahedra's orthoradii and those of the cells spanning the gap
+    caps = alpha_caps(x, r, alpha=0.5e-6)
+    assert calls, "no non-manifold edge was formed"
+    _check_valid(caps)
+    assert caps.n_boundary == 6

@@ -423,7 +423,7 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
             sub = keep[cand]
             try:
                 res = _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=True)
-            except ValueError:
+            except (ValueError, RuntimeError):  # a bad shell: the full computation decides
                 res = None
             if res is not None and _shell_certified(x, w, keep, sub, res):
                 return _finish(res, origin, alpha)
