@@ -211,13 +211,25 @@ def _dedupe(x, r):
     """Representative index per distinct centre: the largest radius, then the lowest index.
 
     Returns (keep,) sorted indices.  Exact duplicate centres are otherwise merged by CGAL in
-    an order-dependent way; the smaller ones are hidden anyway.
+    an order-dependent way; the smaller ones are hidden anyway.  Fast path: one sort on the
+    first coordinate; the full lexicographic sort only over runs of equal first coordinates.
     """
-    order = np.lexsort((np.arange(len(r)), -r, x[:, 2], x[:, 1], x[:, 0]))
+    o = np.argsort(x[:, 0], kind="stable")
+    x0 = x[o, 0]
+    tie = np.zeros(len(o), dtype=bool)
+    tie[1:] = x0[1:] == x0[:-1]
+    if not tie.any():
+        return np.arange(len(r))
+    tie[:-1] |= tie[1:]
+    cand = o[tie]
+    order = cand[np.lexsort((cand, -r[cand], x[cand, 2], x[cand, 1], x[cand, 0]))]
     xs = x[order]
-    new = np.ones(len(order), dtype=bool)
-    new[1:] = np.any(xs[1:] != xs[:-1], axis=1)
-    return np.sort(order[new])
+    dup = np.zeros(len(order), dtype=bool)
+    dup[1:] = np.all(xs[1:] == xs[:-1], axis=1)
+    drop = order[dup]
+    keep = np.ones(len(r), dtype=bool)
+    keep[drop] = False
+    return np.nonzero(keep)[0]
 
 
 def _parse_triangulation_text(s):
