@@ -7,7 +7,7 @@ Usage:
     python benchmarks/alpha_caps.py [OUT.csv] [--sizes 1e4 1e5 1e6] [--repeats 5] [--shell auto|on|off]
 
 Writes one row per size: n_grains, n_boundary, repeats, median_s, min_s, max_s, volume_m3,
-closure (|sum A| / sum |A|), shell mode, host.
+closure (|sum A| / sum |A|), shell mode, 1-minute load average, host.
 """
 
 import argparse
@@ -65,6 +65,8 @@ def main(argv=None):
             volume_m3=caps.volume,
             closure=np.linalg.norm(caps.area.sum(0)) / amag,
             shell=args.shell,
+            # other work on the host inflates wall times; record it beside them
+            load_avg_1min=os.getloadavg()[0],
             host=f"{platform.node()} ({os.cpu_count()} cpu)",
         )
         rows.append(row)

@@ -83,6 +83,10 @@ the orthosphere of any exterior tetrahedron or of any solid tetrahedron on a bou
 such simplices belong to the full regular triangulation, so the boundary is the same.  If
 the check fails, the full triangulation is used.
 
+Measured here (benchmarks/alpha_caps.py, jittered cubic packing, 2 shared cores at load
+average ~4): median 0.05 s / 0.25 s / 1.2 s / 12 s at N = 1e3 / 1e4 / 1e5 / 1e6 (best of five
+at 1e4: 0.17 s); CGAL's build and text export are about two thirds of it.
+
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
 
@@ -420,7 +424,6 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
         closed boundary with positive volume exists.
     """
     x_in, r, alpha, kappa = _check_inputs(centers, radii, alpha, cap_offset)
-    n_in = len(r)
     # work relative to the centroid: smaller coordinates, less cancellation
     origin = x_in.mean(axis=0)
     x = x_in - origin
