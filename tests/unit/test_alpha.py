@@ -158,9 +158,10 @@ def test_permutation(lattice_case):
     order = np.argsort(ids_back)
     assert np.array_equal(ids_back[order], caps.ids)
     amag = np.linalg.norm(caps.area, axis=1).max()
-    # generic input: the regular triangulation is unique, so only summation order differs
-    assert np.abs(c2.area[order] - caps.area).max() < 1e-12 * amag / 1e-6 * 1e-6 + 1e-12 * amag
-    assert np.abs(c2.centroid[order] - caps.centroid).max() < 1e-12
+    # generic input: the regular triangulation is unique, so only the summation order (and
+    # the centroid of the input, used as working origin) differs: agreement to rounding
+    assert np.abs(c2.area[order] - caps.area).max() < 1e-12 * amag
+    assert np.abs(c2.centroid[order] - caps.centroid).max() < 1e-12 * np.abs(x).max()
     assert abs(c2.volume - caps.volume) < 1e-12 * caps.volume
 
 
