@@ -1,0 +1,56 @@
+"""The workflow: every study dry-runs; the ci study runs end to end with real LAMMPS runs."""
+import shutil
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from conftest import ROOT
+
+
+def snakemake(*args, cwd=ROOT, timeout=3600):
+    return subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize("study", ["demo", "ci", "paper"])
+def test_every_study_dry_runs(study):
+    out = snakemake("-n", "-F", "--cores", "1", "--configfile", f"inputs/studies/{study}.yaml")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "confine" in out.stdout and "ensemble_summary" in out.stdout
+
+
+def test_default_study_is_demo():
+    out = snakemake("-n", "-F", "--cores", "1")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "results/demo/" in out.stdout
+
+
+@pytest.fixture
+def project_copy(tmp_path):
+    for name in ("Snakefile", "workflow", "inputs"):
+        src = ROOT / name
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, tmp_path / name)
+    return tmp_path
+
+
+@pytest.mark.slow
+def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
+    out = snakemake("--cores", "2", "--configfile", "inputs/studies/ci.yaml", cwd=project_copy)
+    assert out.returncode == 0, out.stderr[-5000:]
+    table = pd.read_csv(project_copy / "results/ci/tables/confinement_summary.csv")
+    # 2 boundaries x 1 confinement x 2 sizes x 2 realizations, all at sigma_c within 1 %
+    assert len(table) == 8
+    assert ((table.mean_stress_Pa - table.sigma_c_Pa).abs() / table.sigma_c_Pa < 0.01).all()
+    assert (table.lost_atoms == 0).all()
+    assert (project_copy / "results/ci/figures/window_size_and_porosity.png").stat().st_size > 10_000
+    # every rule left a log and a benchmark
+    assert list((project_copy / "logs/ci/confined").rglob("*.log"))
+    assert list((project_copy / "benchmarks/out/ci/confined").rglob("*.tsv"))
+    # rerun one realization's confinement alone by naming its output
+    target = "results/ci/confined/periodic/1MPa/n150/r1.summary.csv"
+    again = snakemake("--cores", "1", "--configfile", "inputs/studies/ci.yaml", "--forcerun", "confine",
+                      "--allowed-rules", "confine", "--", target, cwd=project_copy)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "1 of 1 steps" in again.stderr
