@@ -405,26 +405,40 @@ def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", g
     return x, f, pd.DataFrame(hist.rows), problem.n_nonfinite, finalists
 
 
-def _polish_iso(objective: _Objective, x, f):
-    """Bounded least-squares refinement of an isotropic fit; keeps the better point."""
+def _polish_iso(objective: _Objective, x, f, max_nfev_per_var: int = 30):
+    """Bounded least-squares refinement of an isotropic fit; keeps the better point.
+
+    The finite-difference Jacobian is evaluated as one batch of k + 1 parameter sets.
+    """
     y = objective.curves["mean_stress_Pa"].to_numpy(float)
     ev = objective.curves["volumetric_strain"].to_numpy(float)
     mu = ev / (1.0 - ev)
     norm = math.sqrt(float(np.sum(y * y)))
+    pen = PENALTY / math.sqrt(y.size)
+
+    def batch_resid(Xn):
+        V = objective.values(Xn)
+        batch = hep.stack_params(objective.base, {nm: V[:, i] for i, nm in enumerate(objective.names)})
+        bad = np.broadcast_to(hep.constraint_violation(batch) > 0, (V.shape[0],))
+        with np.errstate(all="ignore"):
+            P, _ = hep.isotropic_response(batch, mu)
+        R = ((P - y[:, None]) / norm).T
+        R[bad] = pen
+        return np.where(np.isfinite(R), R, pen)
 
     def resid(xv):
-        V = objective.values(xv)[0]
-        p = objective.base.replace(**{hep.SOURCE_NAMES[nm]: float(V[i]) for i, nm in enumerate(objective.names)})
-        if float(hep.constraint_violation(p)) > 0:
-            return np.full(y.size, PENALTY / math.sqrt(y.size))
-        with np.errstate(all="ignore"):
-            P, _ = hep.isotropic_response(p, mu)
-        r = (P - y) / norm
-        return np.where(np.isfinite(r), r, PENALTY / math.sqrt(y.size))
+        return batch_resid(xv[None])[0]
+
+    def jac(xv):
+        k = xv.size
+        h = np.where(xv + 1e-7 <= 1.0, 1e-7, -1e-7)
+        Xs = np.vstack([xv[None], xv[None] + np.diag(h)])
+        R = batch_resid(Xs)
+        return ((R[1:] - R[0]) / h[:, None]).T.reshape(y.size, k)
 
     try:
-        sol = least_squares(resid, np.clip(x, 0, 1), bounds=(0.0, 1.0), method="trf", x_scale=1.0,
-                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200 * len(x))
+        sol = least_squares(resid, np.clip(x, 0, 1), jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0,
+                            xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=max_nfev_per_var * len(x))
     except ValueError:
         return x, f
     f2 = float(objective(sol.x[None])[0, 0])
@@ -466,7 +480,7 @@ def calibrate_bulk(curves: pd.DataFrame, start: hep.HEPParams, settings: Mapping
             xp, fp = _polish_iso(obj, xs, fs)
             if fp < f:
                 x, f = xp, fp
-            if f <= 1e-12:
+            if f <= 1e-9:   # already at the data to round-off of the polish tolerances
                 break
     return dict(params=_params_from(obj, x), loss=f, loss_start=f_start, history=hist, names=names,
                 bounds=(lo, hi), n_nonfinite=nnf)

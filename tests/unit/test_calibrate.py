@@ -127,7 +127,7 @@ def test_deviatoric_soga_improves_on_start(lib):
 def test_per_realization_calibration_and_csv(truth, tmp_path):
     curves = cal.synthetic_curves(truth, "isotropic", final_pressure_Pa=800e6, points_per_leg=15,
                                   n_realizations=2, scatter=0.05, seed=4)
-    tab = cal.calibrate_realizations(curves, truth, dict(realization_pop_size=16, realization_n_gen=8,
+    tab = cal.calibrate_realizations(curves, truth, dict(realization_pop_size=16, realization_n_gen=8, polish_starts=3,
                                                          bounds=_bounds(truth, 0.3), seed=0))
     assert list(tab["realization"]) == [0, 1]
     assert np.all(tab["loss"] < 1e-6)      # polish reaches the generating constants
@@ -147,3 +147,31 @@ def test_run_bulk_calibration_outputs(truth, iso_curve, tmp_path):
     table = pd.read_csv(paths["table"])
     assert list(table["name"]) == list(hep.BULK_NAMES)
     assert len(pd.read_csv(paths["sweeps"])) == 5 * 16
+
+
+def test_figures_label_axes_with_units(truth, iso_curve, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from analysis import figures_hep as fh
+
+    figs = [fh.plot_isotropic(iso_curve)]
+    ctc = cal.synthetic_curves(truth, "ctc", confinements_Pa=(5e6, 50e6), n_axial=6, max_axial_strain=0.03)
+    figs.append(fh.plot_ctc(ctc, 5e6))
+    sw = cal.parameter_sweep(iso_curve, truth, ("PSUB2", "PSUBC"), dict(sweep_points=5, sweep_ga=False))
+    figs.append(fh.plot_sweep(sw["grid"], "PSUB2", "PSUBC"))
+    front = pd.DataFrame({"VCURL": [0.2, 0.3], "f_5e+06": [0.1, 0.2], "f_5e+07": [0.2, 0.1], "is_compromise": [True, False]})
+    figs.append(fh.plot_pareto_front(front))
+    table = pd.DataFrame({"realization": range(5), "ASUBC_Pa": [1.0e10, 1.2e10, 1.1e10, 0.9e10, 1.05e10]})
+    figs.append(fh.plot_parameter_histogram(table, "ASUBC"))
+    for fig in figs:
+        for ax in fig.axes:
+            if ax.get_label() == "<colorbar>":
+                continue
+            assert "[" in ax.get_xlabel() and "]" in ax.get_xlabel(), ax.get_xlabel()
+            assert "[" in ax.get_ylabel() and "]" in ax.get_ylabel(), ax.get_ylabel()
+    # pressures are shown in MPa: the sweep's x axis spans the bounds divided by 1e6
+    lo, hi = cal.default_bounds(truth, ["PSUB2"])["PSUB2"]
+    assert figs[2].axes[0].get_xlim() == pytest.approx((lo / 1e6, hi / 1e6))
+    p = fh.save_figure(figs[0], tmp_path / "iso.png")
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
