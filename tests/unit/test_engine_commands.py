@@ -34,7 +34,7 @@ def test_effects_switch_their_commands():
 
 def test_walls_only_for_wall_boundary_and_periodic_flags():
     walls = emitted("walls", ["friction"])
-    assert walls.count("wall/gran") == 3 and "boundary f f f" in walls
+    assert walls.count("wall/gran") == 3 and "boundary m m m" in walls
     periodic = emitted("periodic", ["friction"])
     assert "wall/gran" not in periodic and "boundary p p p" in periodic
     # Cundall damping is defined after the walls so that it sees wall forces

@@ -115,21 +115,13 @@ class _Confinement:
                                   self.numerics["dt_safety"])
 
     def _define_measures(self):
-        cmds = [
-            "variable force_resultant atom sqrt(fx*fx+fy*fy+fz*fz)",
-            "compute resultant_mean all reduce ave v_force_resultant",
-            "compute contact_pairs all pair/local force cutoff radius",
-            "compute contact_force_mean all reduce ave c_contact_pairs inputs local",
-            "compute contacts_atom all contact/atom",
-            "compute coordination all reduce ave c_contacts_atom",
-            "compute kinetic all ke",
-        ]
         if self.boundary == "walls":
+            cmds = []
             for name in "xyz":
                 axis = "xyz".index(name) + 2
                 cmds += [f"variable wall_f{name} atom abs(f_wall_{name}[{axis}])",
                          f"compute wall_sum_{name} all reduce sum v_wall_f{name}"]
-        self.engine.run_commands(cmds)
+            self.engine.run_commands(cmds)
 
     def stress(self) -> np.ndarray:
         """Current stress (Pa, compression positive): (6,) xx yy zz xy xz yz.
@@ -149,17 +141,9 @@ class _Confinement:
         return float(np.prod(box[:, 1] - box[:, 0]))
 
     def unbalanced_ratio(self) -> float:
-        """Mean resultant force / mean contact normal force, with Cundall damping removed."""
         damped = "cundall_damping" in self.effects
-        if damped:
-            self.engine.command("unfix cundall")
-        self.engine.command("run 0 post no")
-        resultant = self.engine.compute_scalar("resultant_mean")
-        contact = self.engine.compute_scalar("contact_force_mean")
-        if damped:
-            self.engine.command(cundall_command(self.numerics["damping"]))
-            self._needs_setup = True
-        return resultant / contact if contact > 0 else math.inf
+        self._needs_setup = True
+        return self.engine.unbalanced_force_ratio(self.numerics["damping"] if damped else None)
 
     # -- control --------------------------------------------------------------------------
     def _apply_rate(self, rate: float, rate_max: float, steps: int) -> bool:

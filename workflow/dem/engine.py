@@ -224,7 +224,8 @@ def check_effects(effects, boundary: str) -> tuple[str, ...]:
 def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: AtomTypes,
                    effects, numerics: dict, time_step: float, neighbor_skin: float,
                    cohesion: dict | None = None, rolling: dict | None = None,
-                   wall_friction: float = 0.0, thermo_every: int = 1000) -> list[str]:
+                   wall_friction: float = 0.0, thermo_every: int = 1000,
+                   kinematic_axes=(False, False, False)) -> list[str]:
     """All commands that set up a granular model, in order.
 
     boundary: 'walls' (fixed plane walls, non-periodic box), 'periodic', or a micro-boundary
@@ -232,32 +233,79 @@ def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: Ato
     file with the grains (atom_style sphere: id type diameter density x y z).
     """
     effects = check_effects(effects, boundary)
-    periodic = boundary == "periodic"
     cmds = [
         "units si",
         "atom_style sphere 1",  # radii may change (internal compaction, fragments)
-        f"boundary {'p p p' if periodic else 'f f f'}",
+        f"boundary {BOUNDARY_FLAGS[boundary]}",
         "newton off",
         "comm_modify vel yes",
         "atom_modify map array",
         f"read_data {data_file}",
-        f"neighbor {neighbor_skin:.10g} bin",
-        "neigh_modify delay 0 every 1 check yes",
     ]
     cmds += pair_commands(types, effects, cohesion, rolling)
-    cmds += [f"timestep {time_step:.10g}", "fix integrate all nve/sphere"]
+    cmds.append(f"timestep {time_step:.10g}")
+    cmds += model_commands(boundary, effects, numerics, neighbor_skin, thermo_every, kinematic_axes)
     if boundary == "walls":
-        cmds += wall_commands(bounds, types, wall_friction, effects)
+        # the walls go before the damping fix (model_commands put it last): Cundall damping
+        # must see the wall forces to damp them
+        at = next(i for i, c in enumerate(cmds) if c.startswith("fix integrate")) + 1
+        cmds[at:at] = wall_commands(bounds, types, wall_friction, effects)
+    return cmds
+
+
+# Non-periodic models are shrink-wrapped with a minimum (m): granular walls allow it, and a
+# restart of a walled box can then continue under a micro-boundary (LAMMPS cannot change the
+# boundary flags of a model read from a restart).
+BOUNDARY_FLAGS = {"walls": "m m m", "periodic": "p p p", "subc": "m m m", "kubc": "m m m", "mubc": "m m m"}
+
+
+def model_commands(boundary: str, effects, numerics: dict, neighbor_skin: float, thermo_every: int = 1000,
+                   kinematic_axes=(False, False, False)) -> list[str]:
+    """Everything after the grains and the pair model exist: neighbour settings, integrator,
+    micro-boundary coupling, damping, and the measurement computes.
+
+    Shared by a fresh model (:func:`setup_commands`) and a model read from a restart file
+    (:func:`restart_commands`), whose restart holds atoms, pair model and time step only.
+    """
+    effects = tuple(effects)
+    cmds = [f"neighbor {neighbor_skin:.10g} bin", "neigh_modify delay 0 every 1 check yes",
+            "fix integrate all nve/sphere"]
+    if boundary in ("subc", "kubc", "mubc"):
+        from dem.boundary.micro import coupling_commands
+        cmds += coupling_commands(boundary, kinematic_axes)
     if "cundall_damping" in effects:
-        # after the walls: Cundall damping must see the wall forces to damp them
         cmds.append(cundall_command(numerics["damping"]))
-    cmds += [
-        "compute pressure_virial all pressure NULL virial",
+    cmds += MEASURE_COMMANDS + [
         f"thermo {thermo_every}",
         "thermo_style custom step atoms ke c_pressure_virial[1] c_pressure_virial[2] c_pressure_virial[3]",
         "thermo_modify lost error norm no",
     ]
     return cmds
+
+
+# Global measurements, evaluated only when read (no per-atom stress is tallied):
+# contact virial, mean resultant force, mean contact normal force, coordination, kinetic energy.
+MEASURE_COMMANDS = [
+    "compute pressure_virial all pressure NULL virial",
+    "variable force_resultant atom sqrt(fx*fx+fy*fy+fz*fz)",
+    "compute resultant_mean all reduce ave v_force_resultant",
+    "compute contact_pairs all pair/local force cutoff radius",
+    "compute contact_force_mean all reduce ave c_contact_pairs inputs local",
+    "compute contacts_atom all contact/atom",
+    "compute coordination all reduce ave c_contacts_atom",
+    "compute kinetic all ke",
+]
+
+
+def restart_commands(restart_file: str, boundary: str, effects, numerics: dict, neighbor_skin: float,
+                     kinematic_axes=(False, False, False)) -> list[str]:
+    """Commands that continue a model from a LAMMPS restart (contact history kept) under a new
+    boundary: the restart restores atoms, pair model and time step; walls and fixes are not kept.
+    The restart's boundary flags must match the new boundary's (walls and micro-boundaries
+    share 'm m m'; a periodic restart continues periodic only)."""
+    check_effects(effects, boundary)
+    return ["atom_modify map array", f"read_restart {restart_file}", "comm_modify vel yes"] + \
+        model_commands(boundary, effects, numerics, neighbor_skin, kinematic_axes=kinematic_axes)
 
 
 def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, atom_types: np.ndarray,
@@ -360,6 +408,12 @@ class Engine:
             "image": self.gather("image", 1, int),
         }
 
+    def gather_fix_peratom(self, fix_id: str, ncols: int) -> np.ndarray:
+        """A fix's per-atom array of all atoms ordered by atom id, (N, ncols)."""
+        data = self.lmp.gather(f"f_{fix_id}", 1, ncols)
+        arr = np.ctypeslib.as_array(data).copy()
+        return arr.reshape(-1, ncols) if ncols > 1 else arr
+
     def compute_scalar(self, compute_id: str) -> float:
         return float(self.lmp.extract_compute(compute_id, 0, 0))
 
@@ -369,6 +423,22 @@ class Engine:
 
     def variable(self, name: str) -> float:
         return float(self.lmp.extract_variable(name))
+
+    def unbalanced_force_ratio(self, cundall_gamma: float | None) -> float:
+        """Mean resultant force on grains / mean contact normal force (the equilibrium measure).
+
+        Measured on a fresh force evaluation with Cundall damping removed (it rescales the
+        resultant by up to 1 +- gamma); ``cundall_gamma`` is the damping to restore, or None.
+        Returns inf when there is no contact.  The next run must re-initialise (setup=True).
+        """
+        if cundall_gamma is not None:
+            self.command("unfix cundall")
+        self.command("run 0 post no")
+        resultant = self.compute_scalar("resultant_mean")
+        contact = self.compute_scalar("contact_force_mean")
+        if cundall_gamma is not None:
+            self.command(cundall_command(cundall_gamma))
+        return resultant / contact if contact > 0 else math.inf
 
     def scale_radii(self, factor: float) -> None:
         """Multiply every grain radius by ``factor`` keeping density (mass scales as factor^3).

@@ -34,6 +34,8 @@ properties:
       inertial_number: {type: number, exclusiveMinimum: 0, maximum: 0.1, default: 1.0e-3}
       gas_rate_factor: {type: number, minimum: 1, default: 20.0}
       damping: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.3}
+      adaptive_damping: {type: boolean, default: false}
+      damping_min: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.2}
       mass_scaling_quantile: {type: number, minimum: 0, maximum: 0.5, default: 0.0}
       neighbor_skin: {type: number, exclusiveMinimum: 0, default: 0.3}
       check_interval: {type: integer, minimum: 1, default: 200}

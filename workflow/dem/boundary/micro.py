@@ -1,0 +1,195 @@
+"""Coupling of micro-boundary conditions (SUBC, KUBC, MUBC) to a running LAMMPS model.
+
+The boundary of the free aggregate is found by :func:`dem.boundary.alpha.alpha_caps` (area
+vector A_q and surface point x_q of every boundary grain q, enclosed volume V).  The coupling
+keeps per-grain boundary data in LAMMPS per-atom properties, so that the data follow the
+grains through re-neighbouring, sorting and migration between MPI ranks:
+
+* ``d_bfx d_bfy d_bfz`` — boundary force f_q = sigma . A_q (N), added every step by
+  ``fix addforce`` (SUBC, and the traction directions of MUBC).  Between boundary updates the
+  force is held constant, as in the reference implementation that re-applies it every few
+  steps;
+* ``i_on_boundary`` — 1 on boundary grains; the group ``boundary_grains`` is rebuilt from it
+  at every update.  KUBC: ``fix freeze`` on that group zeroes force and torque, the grains
+  move with the prescribed velocity v_q = L . (x_q - c) (c: centroid of the aggregate at the
+  start), set at every chunk, and spin zero.  MUBC: ``fix setforce`` zeroes the force
+  components of the kinematic directions only, and the velocity components of those
+  directions are prescribed; the other directions carry the traction.
+  ``fix store/force`` (defined before the freeze) keeps the contact force on each boundary
+  grain, whose negative is the force the boundary applies (Love–Weber stress under KUBC).
+
+Every MPI rank gathers all positions, computes the same boundary (the geometry is
+deterministic) and writes the values of its own local grains.
+
+Update rule: the surface is recomputed when any grain has moved more than ``skin`` times its
+radius since the last update, or every ``every`` steps when that is > 0, whichever first.
+
+Stress sign convention in this module: Cauchy stress tensors are tension positive
+(continuum convention); a confinement sigma_c is the tensor -sigma_c I.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dem.boundary.alpha import alpha_caps
+
+KINDS = ("subc", "kubc", "mubc")
+
+
+def coupling_commands(kind: str, kinematic_axes=(False, False, False)) -> list[str]:
+    """LAMMPS commands that install the coupling of boundary ``kind`` (before any damping fix).
+
+    kinematic_axes: MUBC only, (3,) bools — directions x, y, z with prescribed velocity.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"scene field 'boundary': micro-boundary must be one of {KINDS}, got '{kind}'")
+    cmds = [
+        "fix boundary_data all property/atom d_bfx d_bfy d_bfz i_on_boundary ghost no",
+        "variable on_boundary atom i_on_boundary",
+        "group boundary_grains empty",
+    ]
+    traction = kind in ("subc", "mubc")
+    kinematic = kind in ("kubc", "mubc")
+    if kind == "mubc" and not any(kinematic_axes):
+        raise ValueError("MUBC needs at least one kinematic direction; use SUBC for pure traction")
+    if kind == "mubc" and all(kinematic_axes):
+        raise ValueError("MUBC with every direction kinematic is KUBC; use boundary 'kubc'")
+    if kinematic:
+        cmds.append("fix boundary_reaction boundary_grains store/force")
+    if traction:
+        cmds += ["variable bfx atom d_bfx", "variable bfy atom d_bfy", "variable bfz atom d_bfz",
+                 "fix boundary_traction all addforce v_bfx v_bfy v_bfz"]
+    if kind == "kubc":
+        cmds.append("fix boundary_kinematic boundary_grains freeze")
+    elif kind == "mubc":
+        comps = " ".join("0.0" if k else "NULL" for k in kinematic_axes)
+        cmds.append(f"fix boundary_kinematic boundary_grains setforce {comps}")
+    return cmds
+
+
+@dataclass
+class BoundaryCoupling:
+    """Live micro-boundary of one engine: geometry, loads, and the update rule.
+
+    engine: dem.engine.Engine with the coupling commands installed.
+    kind: 'subc' | 'kubc' | 'mubc'.  stress: (3,3) Pa applied Cauchy stress (tension positive;
+    SUBC and MUBC traction directions).  velocity_gradient: (3,3) 1/s (KUBC, MUBC kinematic
+    directions).  skin: displacement fraction of the radius that triggers a surface update;
+    every: forced update interval in steps (0: skin only).  alpha: alpha-shape parameter (m^2)
+    or None for the default rule of alpha_caps.
+    """
+
+    engine: object
+    kind: str
+    stress: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    velocity_gradient: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    kinematic_axes: tuple = (False, False, False)
+    skin: float = 0.1
+    every: int = 0
+    alpha: float | None = None
+    centre: np.ndarray | None = None
+    caps: object = None
+    n_updates: int = 0
+    _x_last: np.ndarray | None = None
+    _step_last: int = 0
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"micro-boundary kind must be one of {KINDS}, got '{self.kind}'")
+        self.stress = np.asarray(self.stress, dtype=float)
+        self.velocity_gradient = np.asarray(self.velocity_gradient, dtype=float)
+        if self.kind == "kubc":
+            self.kinematic_axes = (True, True, True)
+        elif self.kind == "subc":
+            self.kinematic_axes = (False, False, False)
+        self._kin = np.asarray(self.kinematic_axes, dtype=bool)
+
+    # -- geometry ----------------------------------------------------------------------
+    def positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """All grain centres (N,3) m and radii (N,) m, ordered by id (same on every rank)."""
+        return self.engine.gather("x", 3), self.engine.gather("radius", 1)
+
+    def needs_update(self, x: np.ndarray, radii: np.ndarray, step: int) -> bool:
+        if self.caps is None or self._x_last is None or len(x) != len(self._x_last):
+            return True
+        if self.every and step - self._step_last >= self.every:
+            return True
+        moved = np.linalg.norm(x - self._x_last, axis=1)
+        return bool(np.any(moved > self.skin * radii))
+
+    def update(self, step: int, x=None, radii=None) -> None:
+        """Recompute the surface and write the boundary data of every local grain."""
+        if x is None:
+            x, radii = self.positions()
+        caps = alpha_caps(x, radii, alpha=self.alpha)
+        if self.centre is None:
+            self.centre = x.mean(axis=0)
+        self.caps, self._x_last, self._step_last = caps, x.copy(), step
+        self.n_updates += 1
+        self._write_boundary_data(len(x))
+        self.apply_kinematics(x)
+
+    def _local_index(self) -> tuple[int, np.ndarray]:
+        lmp = self.engine.lmp
+        nlocal = lmp.extract_global("nlocal")
+        ids = lmp.numpy.extract_atom("id")[:nlocal]
+        return nlocal, np.asarray(ids, dtype=np.int64) - 1
+
+    def boundary_forces(self) -> np.ndarray:
+        """Applied traction forces f_q = sigma . A_q (n_b,3) N, kinematic components zeroed."""
+        f = self.caps.area @ self.stress.T
+        f[:, self._kin] = 0.0
+        return f
+
+    def _write_boundary_data(self, n: int) -> None:
+        force = np.zeros((n, 3))
+        flag = np.zeros(n, dtype=np.int32)
+        force[self.caps.ids] = self.boundary_forces()
+        flag[self.caps.ids] = 1
+        nlocal, index = self._local_index()
+        lmp = self.engine.lmp
+        for k, name in enumerate(("d_bfx", "d_bfy", "d_bfz")):
+            lmp.numpy.extract_atom(name)[:nlocal] = force[index, k]
+        lmp.numpy.extract_atom("i_on_boundary")[:nlocal] = flag[index]
+        self.engine.command("group boundary_grains clear")
+        self.engine.command("group boundary_grains variable on_boundary")
+
+    def apply_kinematics(self, x: np.ndarray | None = None) -> None:
+        """Set v = L . (x - c) on the kinematic components of boundary grains (KUBC: spin 0)."""
+        if not self._kin.any() or self.caps is None:
+            return
+        lmp = self.engine.lmp
+        nlocal, index = self._local_index()
+        on = np.asarray(lmp.numpy.extract_atom("i_on_boundary")[:nlocal], dtype=bool)
+        xl = lmp.numpy.extract_atom("x")[:nlocal][on]
+        v = lmp.numpy.extract_atom("v")
+        target = (xl - self.centre) @ self.velocity_gradient.T
+        local_rows = np.flatnonzero(on)
+        for k in np.flatnonzero(self._kin):
+            v[local_rows, k] = target[:, k]
+        if self.kind == "kubc":
+            lmp.numpy.extract_atom("omega")[local_rows] = 0.0
+
+    def maybe_update(self, step: int) -> bool:
+        """Update the surface if the rule says so; always refresh KUBC velocities. True if updated."""
+        x, radii = self.positions()
+        if self.needs_update(x, radii, step):
+            self.update(step, x, radii)
+            return True
+        self.apply_kinematics(x)
+        return False
+
+    # -- measures ----------------------------------------------------------------------
+    def boundary_reaction(self) -> np.ndarray:
+        """Force the boundary applies on each boundary grain (n_b,3) N.
+
+        Traction components: the applied f_q; kinematic components: minus the contact force
+        stored before the freeze/setforce (the boundary holds the grain in equilibrium).
+        """
+        f = self.boundary_forces()
+        if self._kin.any():
+            stored = self.engine.gather_fix_peratom("boundary_reaction", 3)
+            f[:, self._kin] = -stored[self.caps.ids][:, self._kin]
+        return f

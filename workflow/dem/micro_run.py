@@ -1,0 +1,233 @@
+"""Runs of a free aggregate under micro-boundaries: SUBC confinement and the shared run loop.
+
+A :class:`MicroRun` continues a confined realization from its LAMMPS restart (contact
+history kept), removes the walls, couples SUBC/KUBC/MUBC through
+:class:`dem.boundary.micro.BoundaryCoupling`, and advances in chunks of the scene's check
+interval.  After every chunk it refreshes the boundary (skin or interval rule), optionally
+adapts the Cundall damping to the boundary speed, and can measure:
+
+* ``contact_stress`` — the contact-based volume average (1/V) sum_c f_c (x) l_c over all
+  contacts, from LAMMPS' pair virial (its pressure tensor times the box volume) divided by
+  the alpha-shape volume V;
+* ``love_weber_stress`` — (1/V) sum_q f_q (x) x_q from the forces the boundary applies
+  (eq. 4.48), through :func:`dem.measure.love_weber_stress`;
+* ``deformation_gradient`` — F from the ancillary grid fitted to the reference surface
+  (:class:`dem.measure.AncillaryGrid`), exact for homogeneous deformations.
+
+Stress tensors are tension positive (Pa).  Adaptive damping (scene numerics
+``adaptive_damping``): gamma = clamp((v_b / v_t)^4, damping_min, damping), with v_b the mean
+boundary-grain speed and v_t = I sqrt(sigma_c / rho) L / (2 d_mean) the boundary speed at the
+scene's inertial number I over an aggregate of size L (the rule of the reference
+implementation; fast boundaries are damped hard, quiet ones lightly).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dem.boundary.micro import BoundaryCoupling
+from dem.engine import Engine, cundall_command, restart_commands
+from dem.measure import AncillaryGrid, love_weber_stress
+
+
+@dataclass
+class MicroRun:
+    """A restarted model under a micro-boundary; see the module docstring.
+
+    restart_file: LAMMPS restart of a confined state.  scene: validated scene with boundary
+    'subc' | 'kubc' | 'mubc'.  density: grain material density (kg/m^3, for the inertial number).
+    sigma_ref: reference confinement (Pa, > 0) setting the target boundary speed.
+    """
+
+    restart_file: str
+    scene: dict
+    density: float
+    sigma_ref: float
+    log_path: str | None = None
+    stress: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    velocity_gradient: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    kinematic_axes: tuple = (False, False, False)
+    progress: object = print
+
+    def __post_init__(self):
+        s, n = self.scene, self.scene["numerics"]
+        self.kind = s["boundary"]
+        self.effects = tuple(s["effects"])
+        self.engine = Engine(self.log_path)
+        # neighbour skin is relative to the mean diameter; read it from the restart first
+        self.engine.run_commands(restart_commands(self.restart_file, self.kind, self.effects, n, 1.0e-6,
+                                                  self.kinematic_axes))
+        radii_probe = self.engine.gather("radius", 1)
+        self.d_mean = float(2.0 * radii_probe.mean())
+        self.engine.command(f"neighbor {n['neighbor_skin'] * self.d_mean:.10g} bin")
+        self.gamma = n["damping"] if "cundall_damping" in self.effects else None
+        self.step = 0
+        self.coupling = BoundaryCoupling(self.engine, self.kind, stress=self.stress,
+                                         velocity_gradient=self.velocity_gradient,
+                                         kinematic_axes=self.kinematic_axes,
+                                         skin=n["boundary_skin"], every=n["boundary_every"])
+        self.engine.run(0)
+        x, r = self.coupling.positions()
+        self.coupling.update(0, x, r)
+        self.reference_positions = x
+        self.grid = AncillaryGrid.from_reference(x, self.coupling.caps.ids)
+        self.volume0 = self.coupling.caps.volume
+        self.history: list[dict] = []
+        self._needs_setup = True
+
+    # -- loads --------------------------------------------------------------------------
+    def set_load(self, stress=None, velocity_gradient=None) -> None:
+        """Change the applied stress (Pa) and/or velocity gradient (1/s) from now on."""
+        if stress is not None:
+            self.coupling.stress = np.asarray(stress, dtype=float)
+        if velocity_gradient is not None:
+            self.coupling.velocity_gradient = np.asarray(velocity_gradient, dtype=float)
+        self.coupling.update(self.step)
+
+    # -- measures -----------------------------------------------------------------------
+    def volume(self) -> float:
+        """Current enclosed volume V (m^3) of the alpha-shape surface at the last update."""
+        return float(self.coupling.caps.volume)
+
+    def contact_stress(self) -> np.ndarray:
+        """Contact-based average stress over the grains (3,3) Pa, tension positive.
+
+        sigma = (1/V) sum_p sum_c f_c (x) (x_c - x_p): every force on every grain times its
+        lever from the grain centre.  Grain-grain contacts give the pair virial
+        sum f_c (x) l_c (LAMMPS' pressure tensor times the box volume); a boundary grain q
+        also carries the boundary force f_q acting at its surface point x_q, lever x_q - x_q^c.
+        Without that term the average would refer to the volume enclosed by the boundary
+        grains' centres instead of the surface.  In static equilibrium this equals the
+        Love-Weber stress of the boundary forces exactly, so the two agree only as far as
+        the aggregate is in equilibrium.
+        """
+        p = self.engine.compute_vector("pressure_virial", 6)  # compression positive, box volume
+        box = self.engine.box()
+        v_box = float(np.prod(box[:, 1] - box[:, 0]))
+        xx, yy, zz, xy, xz, yz = -p * v_box
+        internal = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        caps = self.coupling.caps
+        centres = self.engine.gather("x", 3)[caps.ids]
+        lever = np.einsum("qi,qj->ij", self.coupling.boundary_reaction(), caps.centroid - centres)
+        total = internal + 0.5 * (lever + lever.T)
+        return total / self.volume()
+
+    def love_weber_stress(self) -> np.ndarray:
+        caps = self.coupling.caps
+        return love_weber_stress(self.coupling.boundary_reaction(), caps.centroid, caps.volume).stress
+
+    def deformation_gradient(self) -> np.ndarray:
+        x, _ = self.coupling.positions()
+        return self.grid.deformation_gradient(x)
+
+    def unbalanced_ratio(self) -> float:
+        self._needs_setup = True
+        return self.engine.unbalanced_force_ratio(self.gamma)
+
+    # -- running ------------------------------------------------------------------------
+    def _adapt_damping(self) -> None:
+        n = self.scene["numerics"]
+        if self.gamma is None or not n.get("adaptive_damping", False):
+            return
+        v = self.engine.gather("v", 3)[self.coupling.caps.ids]
+        v_b = float(np.linalg.norm(v, axis=1).mean())
+        box = self.engine.box()
+        size = float(np.mean(box[:, 1] - box[:, 0]))
+        v_t = n["inertial_number"] * math.sqrt(self.sigma_ref / self.density) * size / (2.0 * self.d_mean)
+        gamma = min(n["damping"], max(n["damping_min"], (v_b / v_t) ** 4))
+        if abs(gamma - self.gamma) > 0.05 * self.gamma:
+            self.engine.run_commands(["unfix cundall", cundall_command(gamma)])
+            self.gamma = gamma
+            self._needs_setup = True
+
+    def advance(self, steps: int) -> None:
+        """Advance ``steps`` time steps in chunks, keeping the boundary current."""
+        interval = self.scene["numerics"]["check_interval"]
+        done = 0
+        while done < steps:
+            chunk = min(interval, steps - done)
+            updated = self.coupling.maybe_update(self.step)
+            self._adapt_damping()
+            self.engine.run(chunk, setup=updated or self._needs_setup)
+            self._needs_setup = False
+            self.step += chunk
+            done += chunk
+        self.coupling.maybe_update(self.step)
+
+    def record(self, **extra) -> dict:
+        sigma = self.contact_stress()
+        f = self.deformation_gradient()
+        row = {"step": self.step, "volume_m3": self.volume(), "n_boundary": int(self.coupling.caps.n_boundary),
+               "boundary_updates": self.coupling.n_updates, "kinetic_energy_J": self.engine.compute_scalar("kinetic"),
+               "damping": self.gamma if self.gamma is not None else 0.0,
+               "mean_stress_Pa": float(-np.trace(sigma) / 3.0)}
+        for i, a in enumerate("xyz"):
+            for j, b in enumerate("xyz"):
+                if j >= i:
+                    row[f"stress_{a}{b}_Pa"] = float(sigma[i, j])
+                row[f"F_{a}{b}"] = float(f[i, j])
+        row.update(extra)
+        self.history.append(row)
+        return row
+
+    def equilibrate(self, max_steps: int | None = None, tolerance: float | None = None, label: str = "") -> dict:
+        """Advance until the unbalanced-force ratio is below the scene tolerance.
+
+        Raises RuntimeError naming the limit when max_steps (scene default) pass first.
+        """
+        eq = self.scene["equilibrium"]
+        max_steps = eq["max_steps"] if max_steps is None else max_steps
+        tolerance = eq["unbalanced_force_tolerance"] if tolerance is None else tolerance
+        interval = self.scene["numerics"]["check_interval"]
+        start, t0, last = self.step, time.time(), 0.0
+        while True:
+            ratio = self.unbalanced_ratio()
+            row = self.record(unbalanced_force_ratio=ratio, phase=label)
+            if time.time() - last > 5.0:
+                last = time.time()
+                self.progress(f"[{self.kind} {label}] step {self.step:>8d}  p = {row['mean_stress_Pa'] / 1e6:8.4f} MPa  "
+                              f"unbalanced {ratio:.2e}  boundary {row['n_boundary']}  V {row['volume_m3']:.4e} m3  "
+                              f"damping {row['damping']:.2f}  wall {last - t0:6.1f} s")
+            if ratio < tolerance:
+                return row
+            if self.step - start >= max_steps:
+                raise RuntimeError(
+                    f"{self.kind} {label}: no equilibrium after {max_steps} steps (unbalanced force ratio "
+                    f"{ratio:.3g} > {tolerance:g}); raise equilibrium.max_steps or lower numerics.inertial_number "
+                    f"in scene '{self.scene['name']}'")
+            self.advance(10 * interval)
+
+    def state_arrays(self) -> dict:
+        arrays = self.engine.state_arrays()
+        arrays["box"] = self.engine.box()
+        return arrays
+
+    def close(self) -> None:
+        self.engine.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def isotropic(sigma_c: float) -> np.ndarray:
+    """Cauchy stress (3,3) of an isotropic compression sigma_c > 0 (tension positive)."""
+    return -float(sigma_c) * np.eye(3)
+
+
+def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print):
+    """Replace the walls of a box-confined state by SUBC at sigma_c I and equilibrate.
+
+    Returns (MicroRun still open, final history row).  The caller writes outputs and closes.
+    """
+    run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=isotropic(sigma_c),
+                   progress=progress)
+    run.record(unbalanced_force_ratio=math.nan, phase="start")
+    final = run.equilibrate(label="SUBC confinement")
+    return run, final
