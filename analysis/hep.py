@@ -57,8 +57,8 @@ Deviatoric law: failure surface ``Y = A - C exp(B0 p)`` (eq. 3.59) with ``C = A 
 (``Y0`` = Y at p = 0, a chosen constant), clipped at 0; shear modulus
 ``G = min(1.5 B (1-2 nu)/(1+nu), G_max)`` (eq. 3.61) with ``B = (1 - mu) dP/dmu`` as printed in
 eq. 3.62 (``bulk_modulus_form = "one_minus_mu"``) or ``(1 + mu) dP/dmu = rho dP/drho``
-(``"one_plus_mu"``); ``nu = nu_load`` when the deviatoric increment does work on the current
-deviator (``s : de >= 0``), ``nu_unload`` otherwise; G is taken from the state at the start
+(``"one_plus_mu"``); ``nu = nu_load`` when the increment makes q grow (the trial deviator with
+the loading modulus is not smaller than the current one), ``nu_unload`` otherwise; G is taken from the state at the start
 of each step (explicit, so the stress stays continuous in the strain increment where
 dP/dmu jumps); hypoelastic trial deviator with radial return to the surface
 (elastic-perfectly plastic).
@@ -895,20 +895,22 @@ def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e
     mu = 1.0 / J - 1.0
     deps = -np.log(lam_new / lam_old)                 # compressive log-strain increments
     dev = deps - deps.sum(axis=0) / 3.0
-    virgin = mu >= mu_max_old
-    mu_max = np.where(virgin, mu, mu_max_old)
+    # a compression equal to mu_max up to round-off (isochoric steps) stays on the virgin
+    # branch, so the branch slope, and with it G, does not flip on rounding noise
+    virgin = mu >= mu_max_old - 1e-12 * np.maximum(np.abs(mu_max_old), 1e-3)
+    mu_max_eval = np.where(virgin, mu, mu_max_old)
+    mu_max = np.maximum(mu_max_old, mu)
     mu_min = np.where(virgin, mu, np.minimum(mu_min_old, mu))
-    P, dP = hydrostatic_pressure(params, mu, mu_max, mu_min)
+    P, dP = hydrostatic_pressure(params, mu, mu_max_eval, mu_min)
     e = e_old
     if params.energy:
         s_work = (P + s_old) * deps                   # sigma_i deps_i per unit current volume
         e = e_old + s_work.sum(axis=0) / (_f(params, "rho_0") * (1.0 + mu))
         P = P + energy_pressure(params, e, mu)
-    # loading when the increment does not work against the current deviator; the relative
-    # tolerance keeps round-off deviators (isotropic states) on the loading branch
-    work = (s_old * dev).sum(axis=0)
-    scale_w = np.sqrt((s_old * s_old).sum(axis=0) * (dev * dev).sum(axis=0))
-    loading = work >= -1e-9 * scale_w
+    # loading when the loading-modulus trial deviator is not smaller than the current one
+    # (q grows); round-off deviators of isotropic states thus stay on the loading branch
+    s_l = s_old + 2.0 * G_l * dev
+    loading = (s_l * s_l).sum(axis=0) >= (s_old * s_old).sum(axis=0)
     G = np.where(loading, G_l, G_u)
     s_tr = s_old + 2.0 * G * dev
     q_tr = np.sqrt(1.5 * (s_tr * s_tr).sum(axis=0))

@@ -345,3 +345,27 @@ def test_isotropic_path_hits_cycle_pressures(lib):
         assert np.min(np.abs(out["p"] - P)) <= 1e-6 * P
     assert out["p"].max() == pytest.approx(400e6, rel=1e-9)
     assert np.all(out["p"] >= 0)
+
+
+def test_isochoric_shear_loading_and_unloading_moduli(lib):
+    # isotropic confinement to mu0, then isochoric principal log strains (a, -a, 0): P and the
+    # branch slope stay fixed, so q = 2 sqrt(3) G a with G from eq. 3.61 (nu_l, then nu_u)
+    mu0 = float(hep.invert_loading(lib, 50e6))
+    lam0 = (1 + mu0) ** (-1 / 3)
+    a_up = np.linspace(0, 1e-4, 11)
+    a_dn = np.linspace(1e-4, 0.5e-4, 6)[1:]
+    a = np.concatenate([a_up, a_dn])
+    lam = np.empty((a.size + 1, 3))
+    lam[0] = lam0
+    lam[1:, 0] = lam0 * np.exp(-a)
+    lam[1:, 1] = lam0 * np.exp(a)
+    lam[1:, 2] = lam0
+    out = hep.single_element(lib, hep.LoadPath(np.ones((a.size + 1, 3), bool), lam, np.zeros((a.size + 1, 3))))
+    _, dP = hep.loading_pressure(lib, mu0)
+    G_l = float(hep.shear_modulus(lib, dP, mu0, True))
+    G_u = float(hep.shear_modulus(lib, dP, mu0, False))
+    q = out["q"][1:]
+    assert np.all(q[:11] < out["yield_stress"][1:12])           # elastic range
+    # rel 1e-6: the volume stays at mu0 to round-off, so B and G are those of mu0
+    np.testing.assert_allclose(q[:11], 2 * np.sqrt(3) * G_l * a_up, rtol=1e-6)
+    np.testing.assert_allclose(q[11:], 2 * np.sqrt(3) * (G_l * 1e-4 - G_u * (1e-4 - a_dn)), rtol=1e-6)
