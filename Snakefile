@@ -17,10 +17,12 @@ if not config:
 include: "workflow/rules/common.smk"
 include: "workflow/rules/ensembles.smk"
 include: "workflow/rules/confinement.smk"
+include: "workflow/rules/micro_boundaries.smk"
 include: "workflow/rules/benchmarks.smk"
 
 
 rule all:
     input:
         rules.ensemble_summary.output,
+        rules.subc_summary.output,
     default_target: True

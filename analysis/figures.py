@@ -485,3 +485,42 @@ def effective_moduli_figure(table: TableLike, path: str | PathLike, n: int | Non
                             moduli: Sequence[str] = ("E", "G", "K"), figsize=None, dpi: float = DPI) -> Path:
     """Write `plot_effective_moduli` to `path` (PNG); returns the path."""
     return save_figure(plot_effective_moduli(table, n, moduli, figsize), path, dpi)
+
+
+def plot_histories(histories: dict, panels: Sequence[tuple], xlabel: str = "time step",
+                   x: str = "step", figsize=None) -> Figure:
+    """Time series of several runs on shared panels.
+
+    histories: label -> DataFrame of one run; panels: (column, y label, log y?, transform or None)
+    tuples, one panel each, stacked vertically.
+    """
+    fig = _figure(figsize, (7.0, 2.4 * len(panels)))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    colors = _colors(len(histories))
+    for (label, table), color in zip(histories.items(), colors):
+        for ax, (column, ylabel, logy, transform) in zip(axes, panels):
+            y = table[column].to_numpy(dtype=float)
+            y = transform(y) if transform else y
+            ax.plot(table[x], y, color=color, lw=1.0, label=label)
+    for ax, (column, ylabel, logy, _) in zip(axes, panels):
+        ax.set_ylabel(ylabel)
+        if logy:
+            ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[-1].set_xlabel(xlabel)
+    return fig
+
+
+def subc_history_figure(history_paths: Sequence, path: str | PathLike, dpi: float = DPI) -> Path:
+    """Contact mean stress, relative volume and unbalanced force during SUBC confinement."""
+    histories = {}
+    for p in history_paths:
+        parts = Path(p).parts
+        histories[f"{parts[-3]} {parts[-2]} {Path(p).name.split('.')[0]}"] = pd.read_csv(p)
+    panels = [("mean_stress_Pa", "contact mean stress (MPa)", False, lambda y: y / 1e6),
+              ("volume_m3", "V / V_start (-)", False, lambda y: y / y[0]),
+              ("unbalanced_force_ratio", "unbalanced force ratio (-)", True, None)]
+    fig = plot_histories(histories, panels)
+    fig.axes[0].set_title("SUBC confinement of box-confined realizations")
+    return save_figure(fig, path, dpi)

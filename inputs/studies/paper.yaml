@@ -16,6 +16,7 @@ property_bins:
 scenes:
   box: inputs/scenes/box_confine.yaml
   periodic: inputs/scenes/periodic_confine.yaml
+  subc: inputs/scenes/subc_confine.yaml
 benchmark:
   n_grains: 100000
   steps: 1000

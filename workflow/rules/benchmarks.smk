@@ -5,7 +5,7 @@ rule benchmark_throughput:
     output:
         f"{RESULTS}/benchmarks/throughput.csv",
     params:
-        study=STUDY,
+        study=study_subset("seed", "property_bins", "benchmark"),
         material_path=STUDY["material"],
         scenes={"box": SCENES["box"], "periodic": SCENES["periodic"]},
     log:

@@ -30,6 +30,12 @@ def pressure_from_label(label):
 PRESSURES = [pressure_label(p) for p in STUDY["confinements_Pa"]]
 
 
+def study_subset(*keys):
+    """The study name plus only the keys a rule depends on, for its params: a change to an
+    unrelated part of the study must not make Snakemake rerun the rule."""
+    return {"study": NAME, **{k: STUDY[k] for k in keys}}
+
+
 wildcard_constraints:
     n=r"\d+",
     r=r"\d+",

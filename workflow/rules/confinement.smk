@@ -10,7 +10,7 @@ rule confine:
         summary=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
         history=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.history.csv",
     params:
-        study=STUDY,
+        study=study_subset("seed", "property_bins"),
         material_path=STUDY["material"],
         scene=lambda wc: SCENES[wc.boundary],
         sigma_c=lambda wc: pressure_from_label(wc.sigma),

@@ -4,7 +4,7 @@ rule source_model:
     output:
         f"{RESULTS}/source/source_model.h5",
     params:
-        study=STUDY,
+        study=study_subset("seed", "source", "material"),
         material=MATERIAL,
     log:
         f"{LOGS}/source_model.log",
@@ -20,7 +20,7 @@ rule realization:
     output:
         f"{RESULTS}/realizations/n{{n}}/r{{r}}.h5",
     params:
-        study=STUDY,
+        study=study_subset("seed"),
     log:
         f"{LOGS}/realizations/n{{n}}/r{{r}}.log",
     benchmark:

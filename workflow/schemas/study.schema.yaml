@@ -38,7 +38,7 @@ properties:
       friction: {type: integer, minimum: 1, default: 3}
   scenes:
     type: object
-    required: [box, periodic]
+    required: [box, periodic, subc]
     additionalProperties: {type: string}
   benchmark:
     type: object

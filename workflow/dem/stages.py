@@ -1,0 +1,72 @@
+"""Rule entry points of the micro-boundary stages: read inputs, run, write every output.
+
+Rule scripts stay a few lines: they map snakemake's inputs, params and outputs onto one of
+these functions.  Outputs are written atomically (temporary name, then rename).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from dem.boundary.alpha import write_surface_vtk
+from dem.material import Material
+from dem.provenance import logging_to, provenance
+from dem.state import atomic_path, read_state, write_state
+
+
+def write_table(path, rows) -> None:
+    """A list of dicts or a DataFrame as CSV, atomically."""
+    with atomic_path(path) as tmp:
+        pd.DataFrame(rows).to_csv(tmp, index=False)
+
+
+def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path, scene: dict, sigma_c: float,
+                              outputs: dict, log_path) -> None:
+    """Walls -> SUBC at sigma_c I.  outputs: state, restart, history, summary, surface (VTK), grains (dump)."""
+    from dem.micro_run import subc_confine
+
+    with logging_to(log_path):
+        grains, attrs = read_state(box_state)
+        box_summary = json.loads(attrs["summary"])
+        material = Material.from_yaml(material_path)
+        run, final = subc_confine(box_restart, scene, sigma_c, material.density, log_path=f"{log_path}.lammps")
+        try:
+            stress = run.contact_stress()
+            love_weber = run.love_weber_stress()
+            arrays = run.state_arrays()
+            order = arrays["id"] - 1
+            for key in ("diameter", "youngs_modulus", "friction_angle_deg", "survival_draw", "source_index"):
+                if key in grains:
+                    arrays[key] = np.asarray(grains[key])[order]
+            n = len(order)
+            summary = {"study": study["study"], "realization": int(attrs.get("realization", -1)), "boundary": "subc",
+                       "n_grains": n, "sigma_c_Pa": sigma_c, "volume_m3": run.volume(),
+                       # porosity and window size are those of the box-confined state: the
+                       # alpha-shape volume cuts through the boundary grains, so a porosity
+                       # from it would need their clipped volumes
+                       "porosity": box_summary["porosity"], "window_size_m": box_summary["window_size_m"],
+                       "contact_mean_stress_Pa": float(-np.trace(stress) / 3.0),
+                       "contact_deviator_norm_Pa": float(np.linalg.norm(stress - np.trace(stress) / 3.0 * np.eye(3))),
+                       "love_weber_mean_stress_Pa": float(-np.trace(love_weber) / 3.0),
+                       "n_boundary": final["n_boundary"], "boundary_updates": final["boundary_updates"],
+                       "unbalanced_force_ratio": final["unbalanced_force_ratio"], "steps": run.step,
+                       "lost_atoms": n - run.engine.natoms}
+            meta = provenance(study, scene, n_grains=n, sigma_c_Pa=sigma_c, lammps_version=run.engine.version,
+                              realization=summary["realization"])
+            write_state(outputs["state"], arrays, {**meta, "summary": summary})
+            with atomic_path(outputs["restart"]) as tmp:
+                run.engine.command(f"write_restart {tmp}")
+            with atomic_path(outputs["grains"]) as tmp:
+                run.engine.command(f"write_dump all custom {tmp} id type radius x y z vx vy vz modify sort id")
+            with atomic_path(outputs["surface"]) as tmp:
+                write_surface_vtk(run.coupling.caps, tmp)
+            Path(f"{log_path}.in").write_text("\n".join(run.engine.commands) + "\n")
+            write_table(outputs["history"], run.history)
+            write_table(outputs["summary"], [summary])
+            print(f"SUBC at {sigma_c / 1e6:g} MPa: contact mean stress {summary['contact_mean_stress_Pa'] / 1e6:.4f} MPa, "
+                  f"{summary['n_boundary']} boundary grains, {run.step} steps")
+        finally:
+            run.close()

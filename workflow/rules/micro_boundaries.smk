@@ -1,0 +1,43 @@
+# Ch. 3 step 4 / ch. 4: the walls of each box-confined realization are replaced by static
+# uniform boundary conditions (SUBC) on the alpha-shape surface at sigma_c I.
+
+rule subc_confine:
+    input:
+        state=f"{RESULTS}/confined/box/{{sigma}}/n{{n}}/r{{r}}.h5",
+        restart=f"{RESULTS}/confined/box/{{sigma}}/n{{n}}/r{{r}}.restart",
+    output:
+        state=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.h5",
+        restart=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.restart",
+        history=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.history.csv",
+        summary=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
+        surface=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.surface.vtk",
+        grains=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.grains.dump",
+    params:
+        study=study_subset("seed"),
+        material_path=STUDY["material"],
+        scene=SCENES["subc"],
+        sigma_c=lambda wc: pressure_from_label(wc.sigma),
+    log:
+        f"{LOGS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.log",
+    benchmark:
+        f"{BENCH}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.tsv"
+    script:
+        "../scripts/subc_confine.py"
+
+
+rule subc_summary:
+    input:
+        summaries=expand(f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
+                         sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
+        histories=expand(f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.history.csv",
+                         sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
+    output:
+        table=f"{RESULTS}/tables/subc_confinement_summary.csv",
+        figure=report(f"{RESULTS}/figures/subc_confinement_histories.png",
+                      caption="../report/subc_confinement_histories.rst", category="Micro-boundaries"),
+    log:
+        f"{LOGS}/subc_summary.log",
+    benchmark:
+        f"{BENCH}/subc_summary.tsv"
+    script:
+        "../scripts/subc_summary.py"
