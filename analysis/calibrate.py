@@ -24,9 +24,11 @@ loss of interest; non-finite losses of admissible sets are replaced by the penal
 counted (``n_nonfinite`` in the outputs), never passed on as NaN.
 
 GA settings (the ``settings`` dict of the run_* functions; defaults in brackets):
-``pop_size`` [40], ``n_gen`` [60], ``seed`` [0], ``ftol`` [1e-8], ``period`` [20],
-``n_workers`` [1; 0 = all cores], ``polish`` [True], ``parameters`` [the step's names],
-``bounds`` [{name: [lo, hi]} in SI, default from :func:`default_bounds`]; bulk only:
+``pop_size`` [60], ``n_gen`` [100], ``seed`` [0], ``ftol`` [1e-8], ``period`` [30],
+``n_workers`` [1; 0 = all cores], ``polish`` [True], ``polish_starts`` [5],
+``log_scale`` [True: geometric scaling of variables whose bounds share one sign],
+``parameters`` [the step's names], ``bounds`` [{name: [lo, hi]} in SI, default from
+:func:`default_bounds`]; bulk only:
 ``sweep_pairs`` [the five pairs of Figs 6.9-6.13], ``sweep_points`` [21], ``sweep_ga``
 [True], ``sweep_pop_size`` [20], ``sweep_n_gen`` [20]; MOGA: ``moga_pop_size`` [40],
 ``moga_n_gen`` [40]; per realization: ``realization_pop_size`` [24],
@@ -34,13 +36,20 @@ GA settings (the ``settings`` dict of the run_* functions; defaults in brackets)
 ``final_pressure_Pa``, ``points_per_leg``, ``confinements_Pa``, ``max_axial_strain``,
 ``n_axial``, ``n_realizations``, ``scatter``, ``truth_factors``.
 
+Parallel evaluation: the isotropic loss of a whole population is one vectorized call
+(parameters batched along the last axis), which beats a process pool on this workload, so
+``n_workers`` = 1 is the default; with ``n_workers`` > 1 each generation is split into that
+many chunks evaluated by a multiprocessing pool (worth it for the CTC losses), and the
+per-realization step runs realizations in parallel.
+
 Termination: SOGA/GA stops after ``n_gen`` generations or earlier when the best objective
 changes by less than ``ftol`` over ``period`` generations (pymoo
 DefaultSingleObjectiveTermination); NSGA-II runs ``moga_n_gen`` generations
 (DefaultMultiObjectiveTermination with that cap and ``ftol``/``period``).  With ``polish``
-the GA optimum is refined by bounded least squares (scipy ``least_squares``, trust region
-reflective) on the residual vector whose norm is L; the refined point is kept only if its
-loss is lower.  Variables are normalized to [0, 1] inside their bounds.  Seeds are fixed:
+the best ``polish_starts`` members of the final population are refined by bounded least
+squares (scipy ``least_squares``, trust region reflective, tolerances 1e-10, at most 30
+evaluations per variable) on the residual vector whose norm is L; a refined point is kept
+only if its loss is lower (isotropic fits only).  Variables are normalized to [0, 1] inside their bounds.  Seeds are fixed:
 the GA seed is ``seed``; pair sweeps use ``seed + 1 + i``; confinement j uses ``seed + j``;
 realization r uses ``seed + r``.
 

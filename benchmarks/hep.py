@@ -47,8 +47,8 @@ def main(argv=None):
     ap.add_argument("--library", default=str(ROOT / "inputs" / "hep" / "dsoil3.yaml"))
     ap.add_argument("--workers", type=int, nargs="*", default=[1, 2],
                     help="worker counts for the GA case (0 = all cores)")
-    ap.add_argument("--pop-size", type=int, default=40)
-    ap.add_argument("--n-gen", type=int, default=60)
+    ap.add_argument("--pop-size", type=int, default=60)
+    ap.add_argument("--n-gen", type=int, default=100)
     args = ap.parse_args(argv)
 
     lib = hep.load_params(args.library)

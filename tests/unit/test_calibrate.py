@@ -175,3 +175,14 @@ def test_figures_label_axes_with_units(truth, iso_curve, tmp_path):
     assert figs[2].axes[0].get_xlim() == pytest.approx((lo / 1e6, hi / 1e6))
     p = fh.save_figure(figs[0], tmp_path / "iso.png")
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_recovery_with_default_library_bounds(truth, iso_curve, seed):
+    # default settings (pop 60, 100 generations, polish) and the wide default bounds
+    # (factor 4 around the start): all nine constants back within 2 % for several seeds
+    res = cal.calibrate_bulk(iso_curve, _start(truth), dict(seed=seed))
+    for nm in hep.BULK_NAMES:
+        f = hep.SOURCE_NAMES[nm]
+        assert getattr(res["params"], f) == pytest.approx(getattr(truth, f), rel=0.02), nm
