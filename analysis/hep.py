@@ -904,7 +904,8 @@ def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e
     P, dP = hydrostatic_pressure(params, mu, mu_max_eval, mu_min)
     e = e_old
     if params.energy:
-        s_work = (P + s_old) * deps                   # sigma_i deps_i per unit current volume
+        # sigma_i deps_i per unit current volume, with the energy pressure of e_old
+        s_work = (P + energy_pressure(params, e_old, mu) + s_old) * deps
         e = e_old + s_work.sum(axis=0) / (_f(params, "rho_0") * (1.0 + mu))
         P = P + energy_pressure(params, e, mu)
     # loading when the loading-modulus trial deviator is not smaller than the current one

@@ -2,7 +2,6 @@
 unloading from void closure, flat objectives.  Warnings are errors here, so an overflow or
 invalid operation cannot slip through as a silent NaN."""
 
-import warnings
 from pathlib import Path
 
 import numpy as np

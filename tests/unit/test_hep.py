@@ -369,3 +369,38 @@ def test_isochoric_shear_loading_and_unloading_moduli(lib):
     # rel 1e-6: the volume stays at mu0 to round-off, so B and G are those of mu0
     np.testing.assert_allclose(q[:11], 2 * np.sqrt(3) * G_l * a_up, rtol=1e-6)
     np.testing.assert_allclose(q[11:], 2 * np.sqrt(3) * (G_l * 1e-4 - G_u * (1e-4 - a_dn)), rtol=1e-6)
+
+
+def test_two_stress_controlled_axes_with_different_targets(lib):
+    # axis 0 strain-driven, axes 1 and 2 held at different stresses: two unknowns (Newton branch)
+    T = 30
+    ctrl = np.ones((T, 3), bool)
+    ctrl[:, 1:] = False
+    lam = np.ones((T, 3))
+    lam[:, 0] = np.linspace(1.0, 0.97, T)
+    stress = np.zeros((T, 3))
+    ramp = np.linspace(0.0, 1.0, T)
+    stress[:, 1] = 10e6 * ramp
+    stress[:, 2] = 20e6 * ramp
+    out = hep.single_element(lib, hep.LoadPath(ctrl, lam, stress))
+    assert out["converged"].all()
+    # driver tolerance 1e-3 Pa + 1e-10 relative
+    np.testing.assert_allclose(out["stress"][:, 1:], stress[:, 1:], atol=1e-3 + 1e-10 * 20e6)
+    assert np.all(out["q"] <= out["yield_stress"] * (1 + 1e-9) + 1e-6)
+
+
+def test_energy_term_consistent_between_drivers(lib):
+    p = lib.replace(energy=True)
+    errs = []
+    for n in (100, 400):
+        path = hep.isotropic_path(p, (50e6,), points_per_leg=n)
+        fast = hep.single_element(p, path)
+        slow = hep.single_element(p, hep.LoadPath(path.strain_controlled, path.stretch[:, :, None], path.stress))
+        errs.append(np.abs(slow["p"] - fast["p"]).max() / fast["p"].max())
+    off = hep.single_element(lib, path)
+    assert np.all(fast["p"] >= off["p"] - 1e-6)                # compression adds internal energy
+    assert fast["p"].max() > off["p"].max()
+    # the explicit (vectorized) and semi-implicit (stepwise) energy updates are both first
+    # order: the gap shrinks about 4x for 4x finer steps (band 3-5 allows for higher terms)
+    assert errs[1] < 5e-3
+    assert 3.0 < errs[0] / errs[1] < 5.0
