@@ -319,6 +319,14 @@ class _Objective:
         lin = (v - self.lo) / (self.hi - self.lo)
         return np.clip(np.where(self.log, geo, lin), 0.0, 1.0)
 
+    def _losses(self, V):
+        sub = hep.stack_params(self.base, {nm: V[:, i] for i, nm in enumerate(self.names)})
+        with np.errstate(all="ignore"):
+            if self.kind == "isotropic":
+                return np.asarray(isotropic_loss(sub, self.curves)).reshape(-1, 1)
+            L = ctc_loss(sub, self.curves)              # (m, n)
+            return L.T if self.n_obj > 1 else np.sqrt(np.mean(L.T ** 2, axis=1, keepdims=True))
+
     def __call__(self, X):
         V = self.values(X)
         n = V.shape[0]
@@ -328,13 +336,16 @@ class _Objective:
         F = np.full((n, self.n_obj), np.nan)
         good = np.flatnonzero(viol == 0)
         if good.size:
-            sub = hep.stack_params(self.base, {nm: V[good, i] for i, nm in enumerate(self.names)})
-            with np.errstate(all="ignore"):
-                if self.kind == "isotropic":
-                    F[good, 0] = isotropic_loss(sub, self.curves)
-                else:
-                    L = ctc_loss(sub, self.curves)              # (m, n_good)
-                    F[good] = L.T if self.n_obj > 1 else np.sqrt(np.mean(L.T ** 2, axis=1, keepdims=True))
+            try:
+                F[good] = self._losses(V[good])
+            except FloatingPointError:
+                # a member drove the model to a non-finite state: evaluate one by one, so
+                # only that member gets the penalty (counted below as non-finite)
+                for g in good:
+                    try:
+                        F[g] = self._losses(V[g:g + 1])[0]
+                    except FloatingPointError:
+                        F[g] = np.nan
         bad = ~np.isfinite(F)
         F[bad] = (PENALTY * (1.0 + np.minimum(viol, 1e6)))[:, None].repeat(self.n_obj, 1)[bad]
         self.n_nonfinite = int(np.sum(bad.any(axis=1) & (viol == 0)))
