@@ -17,6 +17,9 @@ scenes:
   box: inputs/scenes/box_confine.yaml
   periodic: inputs/scenes/periodic_confine.yaml
   subc: inputs/scenes/subc_confine.yaml
+mpi:
+  tasks: 16
+  min_grains: 100000
 benchmark:
   n_grains: 100000
   steps: 1000

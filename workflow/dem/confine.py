@@ -318,7 +318,7 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
     import pandas as pd
 
     from dem.provenance import logging_to, provenance
-    from dem.state import atomic_path, read_state, write_state
+    from dem.state import atomic_path, mpi_rank, read_state, write_state, write_text
 
     with logging_to(log_path):
         grains, attrs = read_state(realization_path)
@@ -329,7 +329,7 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
         with atomic_path(outputs["restart"]) as restart_tmp:
             result = confine(grains, material, scene, sigma_c, study["property_bins"], seed, workdir,
                              log_path=f"{log_path}.lammps", restart_path=restart_tmp)
-        Path(f"{log_path}.in").write_text("\n".join(result.commands) + "\n")
+        write_text(f"{log_path}.in", "\n".join(result.commands) + "\n")
         meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization, sigma_c_Pa=sigma_c,
                           lammps_version=result.summary["lammps_version"])
         write_state(outputs["state"], result.arrays, {**meta, "summary": result.summary})
@@ -338,7 +338,8 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
             pd.DataFrame([row]).to_csv(tmp, index=False)
         with atomic_path(outputs["history"]) as tmp:
             pd.DataFrame(result.history).to_csv(tmp, index=False)
-        for leftover in workdir.glob("*"):
-            os.remove(leftover)
-        workdir.rmdir()
+        if mpi_rank() == 0:
+            for leftover in workdir.glob("*"):
+                os.remove(leftover)
+            workdir.rmdir()
     return result

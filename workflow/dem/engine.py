@@ -323,8 +323,10 @@ def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, 
         f"{bounds[2, 0]:.15g} {bounds[2, 1]:.15g} zlo zhi", "",
         "Atoms # sphere", "",
     ]
-    table = np.column_stack([np.arange(1, n + 1), atom_types, 2.0 * radii, np.broadcast_to(np.asarray(density, dtype=float), (n,)), positions])
-    with open(path, "w") as fh:
+    table = np.column_stack([np.arange(1, n + 1), atom_types, 2.0 * radii,
+                             np.broadcast_to(np.asarray(density, dtype=float), (n,)), positions])
+    from dem.state import atomic_path  # rank 0 writes; LAMMPS reads data files on rank 0 only
+    with atomic_path(path) as tmp, open(tmp, "w") as fh:
         fh.write("\n".join(header) + "\n")
         np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
 

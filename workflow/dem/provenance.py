@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from dem.config import config_hash
-from dem.state import git_revision
+from dem.state import git_revision, mpi_rank
 
 
 def provenance(study: dict, scene: dict | None = None, seed: int | None = None, **extra) -> dict:
@@ -25,7 +25,13 @@ def provenance(study: dict, scene: dict | None = None, seed: int | None = None, 
 
 @contextlib.contextmanager
 def logging_to(path):
-    """Send stdout and stderr of a rule script to its log file (line buffered: progress shows live)."""
+    """Send stdout and stderr of a rule script to its log file (line buffered: progress shows live).
+
+    Under MPI, ranks other than 0 write to ``<log>.rank<r>``.
+    """
+    rank = mpi_rank()
+    if rank:
+        path = f"{path}.rank{rank}"
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", buffering=1) as fh, contextlib.redirect_stdout(fh), contextlib.redirect_stderr(fh):
         try:

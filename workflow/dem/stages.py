@@ -14,7 +14,7 @@ import pandas as pd
 from dem.boundary.alpha import write_surface_vtk
 from dem.material import Material
 from dem.provenance import logging_to, provenance
-from dem.state import atomic_path, read_state, write_state
+from dem.state import atomic_path, read_state, write_state, write_text
 
 
 def write_table(path, rows) -> None:
@@ -63,7 +63,7 @@ def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path
                 run.engine.command(f"write_dump all custom {tmp} id type radius x y z vx vy vz modify sort id")
             with atomic_path(outputs["surface"]) as tmp:
                 write_surface_vtk(run.coupling.caps, tmp)
-            Path(f"{log_path}.in").write_text("\n".join(run.engine.commands) + "\n")
+            write_text(f"{log_path}.in", "\n".join(run.engine.commands) + "\n")
             write_table(outputs["history"], run.history)
             write_table(outputs["summary"], [summary])
             print(f"SUBC at {sigma_c / 1e6:g} MPa: contact mean stress {summary['contact_mean_stress_Pa'] / 1e6:.4f} MPa, "

@@ -20,12 +20,26 @@ import h5py
 import numpy as np
 
 
+def mpi_rank() -> int:
+    """This process's MPI rank (0 when not launched by an MPI launcher)."""
+    for var in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "SLURM_PROCID"):
+        if var in os.environ:
+            return int(os.environ[var])
+    return 0
+
+
 @contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
     An interrupted job therefore never leaves a half-written result under the final name.
+    Under MPI every rank runs the same script: only rank 0 writes; other ranks get a
+    throwaway path (collective LAMMPS writes such as write_restart take rank 0's name).
     """
+    if mpi_rank() != 0:
+        with tempfile.TemporaryDirectory() as scratch:
+            yield os.path.join(scratch, Path(path).name)
+        return
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
@@ -46,6 +60,12 @@ def git_revision() -> str:
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def write_text(path, text: str) -> None:
+    """Write a text file atomically (rank 0 only under MPI)."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text)
 
 
 def _attr_value(value):

@@ -1,5 +1,5 @@
 # Shared helpers: study validation, naming of results, wildcard constraints.
-from dem.config import ConfigError, validate, load_config
+from dem.config import ConfigError, config_hash, validate, load_config
 
 STUDY_FILE = (list(getattr(workflow, "overwrite_configfiles", None) or []) or [DEFAULT_STUDY])[-1]
 try:
@@ -28,6 +28,12 @@ def pressure_from_label(label):
 
 
 PRESSURES = [pressure_label(p) for p in STUDY["confinements_Pa"]]
+
+
+def mpi_tasks(n):
+    """MPI ranks for a LAMMPS run of n grains: the study's mpi.tasks from mpi.min_grains on."""
+    mpi = STUDY["mpi"]
+    return mpi["tasks"] if n >= mpi["min_grains"] else 1
 
 
 def study_subset(*keys):

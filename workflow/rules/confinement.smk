@@ -10,18 +10,27 @@ rule confine:
         summary=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
         history=f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.history.csv",
     params:
-        study=study_subset("seed", "property_bins"),
-        material_path=STUDY["material"],
-        scene=lambda wc: SCENES[wc.boundary],
+        # what the run depends on (a change reruns it); the scene file's content is tracked
+        # through its hash
+        scene_file=lambda wc: STUDY["scenes"][wc.boundary],
+        scene_hash=lambda wc: config_hash(SCENES[wc.boundary]),
+        material_file=STUDY["material"],
+        seed=STUDY["seed"],
+        bins=f"{STUDY['property_bins']['youngs_modulus']} {STUDY['property_bins']['friction']}",
         sigma_c=lambda wc: pressure_from_label(wc.sigma),
     log:
         f"{LOGS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.log",
     benchmark:
         f"{BENCH}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.tsv"
     resources:
-        mpi_tasks=1,
-    script:
-        "../scripts/confine.py"
+        mpi="mpiexec",
+        tasks=lambda wc: mpi_tasks(int(wc.n)),
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli confine"
+        " --realization {input} --scene-file {params.scene_file} --material-file {params.material_file}"
+        " --sigma-c {params.sigma_c} --study {NAME} --seed {params.seed} --bins {params.bins}"
+        " --realization-index {wildcards.r} --state {output.state} --restart {output.restart}"
+        " --summary {output.summary} --history {output.history} --log {log}"
 
 
 rule ensemble_summary:

@@ -40,6 +40,14 @@ properties:
     type: object
     required: [box, periodic, subc]
     additionalProperties: {type: string}
+  mpi:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: LAMMPS runs of at least min_grains grains use `tasks` MPI ranks
+    properties:
+      tasks: {type: integer, minimum: 1, default: 1}
+      min_grains: {type: integer, minimum: 1, default: 100000}
   benchmark:
     type: object
     additionalProperties: false

@@ -1,0 +1,25 @@
+"""Helper run under mpiexec by test_mpi.py: SUBC coupling from a restart, boundary forces out.
+
+usage: python mpi_boundary_forces.py RESTART SCENE.yaml SIGMA_C OUT.npz
+Writes (rank 0) the per-grain boundary force arrays gathered by id after the first update
+and after 500 coupled steps.
+"""
+import sys
+
+import numpy as np
+
+from dem.config import load_config
+from dem.micro_run import MicroRun, isotropic
+from dem.state import mpi_rank
+
+restart, scene_file, sigma_c, out = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
+scene = load_config(scene_file, "scene")
+run = MicroRun(restart, scene, 2720.0, sigma_c, None, stress=isotropic(sigma_c), progress=lambda m: None)
+first = np.column_stack([run.engine.gather(f"d_bf{a}", 1) for a in "xyz"])
+ids_first = run.coupling.caps.ids.copy()
+run.advance(500)
+later = np.column_stack([run.engine.gather(f"d_bf{a}", 1) for a in "xyz"])
+positions = run.engine.gather("x", 3)
+run.close()
+if mpi_rank() == 0:
+    np.savez(out, first=first, ids_first=ids_first, later=later, positions=positions)

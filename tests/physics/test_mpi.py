@@ -1,0 +1,85 @@
+"""Two MPI ranks: same physics as one rank, and identical micro-boundary forces."""
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import ROOT
+from dem.cloud import draw_realization, write_source_model
+from dem.config import load_config
+from dem.confine import confine
+from dem.state import write_state
+
+MPIEXEC = shutil.which("mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec")
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(MPIEXEC is None, reason="mpiexec of the mpich wheel not found")]
+
+
+def _cli_confine(tmp_path, realization_file, scene, index, ranks):
+    out = tmp_path / f"{scene}_r{index}_np{ranks}"
+    cmd = [MPIEXEC, "-n", str(ranks), sys.executable, "-m", "dem.cli", "confine",
+           "--realization", str(realization_file), "--scene-file", str(ROOT / f"inputs/scenes/{scene}_confine.yaml"),
+           "--material-file", str(ROOT / "inputs/materials/eglin_sand.yaml"), "--sigma-c", "1e6",
+           "--study", "mpi-test", "--seed", "5", "--bins", "2", "2", "--realization-index", str(index),
+           "--state", f"{out}.h5", "--restart", f"{out}.restart", "--summary", f"{out}.csv",
+           "--history", f"{out}.history.csv", "--log", f"{out}.log"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:] + open(f"{out}.log").read()[-3000:]
+    return pd.read_csv(f"{out}.csv").iloc[0], f"{out}.restart"
+
+
+@pytest.fixture(scope="module")
+def realizations(tmp_path_factory, eglin):
+    d = tmp_path_factory.mktemp("mpi")
+    write_source_model(d / "source.h5", eglin, 20_000, seed=5, chunk=10_000)
+    paths = []
+    for r in range(3):
+        p = d / f"r{r}.h5"
+        write_state(p, draw_realization(d / "source.h5", 300, seed=5, realization=r), {"realization": r})
+        paths.append(p)
+    return paths
+
+
+def test_two_rank_confinement_agrees_with_serial_within_ensemble_scatter(tmp_path, realizations):
+    """Porosity and coordination of realization 0 on 2 ranks versus 1 rank.
+
+    Floating-point sums run in another order on two ranks, so the trajectories part; what must
+    hold is that the difference is no larger than the spread between serial realizations of
+    the same size (here: the range over 3 realizations, stated in the assertion).
+    """
+    serial = [_cli_confine(tmp_path, p, "periodic", r, 1)[0] for r, p in enumerate(realizations)]
+    parallel, _ = _cli_confine(tmp_path, realizations[0], "periodic", 0, 2)
+    assert abs(parallel.mean_stress_Pa - 1e6) / 1e6 < 0.01
+    for column in ("porosity", "coordination_number"):
+        values = np.array([s[column] for s in serial])
+        spread = values.max() - values.min()
+        assert abs(parallel[column] - serial[0][column]) <= spread, (column, parallel[column], values)
+
+
+def test_boundary_forces_identical_on_one_and_two_ranks(tmp_path, realizations):
+    """SUBC forces f_q = sigma . A_q written into per-atom data: the same on 1 and 2 ranks.
+
+    At the first update both runs see the same restart, so the geometry and every force must
+    agree to rounding (1e-12 relative).  (Later the trajectories part by floating-point
+    summation order, as any two granular runs do, so later forces are not compared.)
+    The 500 coupled steps check that the two-rank run keeps going with its scattered data.
+    """
+    _, restart = _cli_confine(tmp_path, realizations[0], "box", 0, 1)
+    scene = ROOT / "inputs/scenes/subc_confine.yaml"
+    results = []
+    for ranks in (1, 2):
+        out = tmp_path / f"forces_np{ranks}.npz"
+        done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, str(ROOT / "tests/physics/mpi_boundary_forces.py"),
+                               restart, str(scene), "1e6", str(out)], capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-3000:]
+        results.append(np.load(out))
+    one, two = results
+    np.testing.assert_array_equal(one["ids_first"], two["ids_first"])
+    scale = np.abs(one["first"]).max()
+    assert scale > 0
+    np.testing.assert_allclose(two["first"], one["first"], rtol=0, atol=1e-12 * scale)
+    assert np.count_nonzero(np.linalg.norm(one["first"], axis=1)) == len(one["ids_first"])
+    assert np.isfinite(two["later"]).all() and np.abs(two["later"]).max() > 0

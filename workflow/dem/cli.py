@@ -1,0 +1,49 @@
+"""Command-line entry points for rules that may run on several MPI ranks.
+
+Snakemake's ``script:`` cannot be started under an MPI launcher, so such rules call
+``{resources.mpi} -n {resources.tasks} python -m dem.cli <command> ...`` with every input
+as an argument.  Each rank runs the same command; LAMMPS splits the grains across ranks and
+only rank 0 writes files.
+
+    python -m dem.cli confine --realization R.h5 --scene-file S.yaml --material-file M.yaml \\
+        --sigma-c 5e6 --study demo --seed 1 --bins 3 3 --realization-index 0 \\
+        --state out.h5 --restart out.restart --summary out.csv --history out.csv --log out.log
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _confine(args) -> None:
+    from dem.config import load_config
+    from dem.confine import run_confinement_rule
+    study = {"study": args.study, "seed": args.seed,
+             "property_bins": {"youngs_modulus": args.bins[0], "friction": args.bins[1]}}
+    scene = load_config(args.scene_file, "scene")
+    run_confinement_rule(args.realization, study, args.material_file, scene, args.sigma_c,
+                         args.realization_index,
+                         {"state": args.state, "restart": args.restart, "summary": args.summary,
+                          "history": args.history}, args.log)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m dem.cli", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("confine", help="confine one realization (walls or periodic, as the scene says)")
+    for name in ("realization", "scene-file", "material-file", "study", "state", "restart", "summary",
+                 "history", "log"):
+        c.add_argument(f"--{name}", required=True)
+    c.add_argument("--sigma-c", type=float, required=True, help="confinement (Pa)")
+    c.add_argument("--seed", type=int, required=True)
+    c.add_argument("--bins", type=int, nargs=2, required=True, metavar=("E_BINS", "FRICTION_BINS"))
+    c.add_argument("--realization-index", type=int, required=True)
+    c.set_defaults(func=_confine)
+    args = parser.parse_args(argv)
+    args.func(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
