@@ -44,6 +44,10 @@ properties:
       servo_band: {type: number, exclusiveMinimum: 0, default: 0.2}
       boundary_skin: {type: number, exclusiveMinimum: 0, default: 0.1}
       boundary_every: {type: integer, minimum: 0, default: 0}
+      probe_strain: {type: number, exclusiveMinimum: 0, maximum: 0.01, default: 1.0e-4}
+      probe_ramp_steps: {type: integer, minimum: 1, default: 200}
+      probe_substeps: {type: integer, minimum: 1, default: 4}
+      probe_hold_steps: {type: integer, minimum: 0, default: 1000}
   equilibrium:
     type: object
     default: {}
@@ -52,3 +56,27 @@ properties:
       stress_tolerance: {type: number, exclusiveMinimum: 0, default: 0.005}
       unbalanced_force_tolerance: {type: number, exclusiveMinimum: 0, default: 0.01}
       max_steps: {type: integer, minimum: 1, default: 5000000}
+  path_settings:
+    description: loading-path knobs of the periodic isotropic and CTC paths (dem.paths)
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      pressure_levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1, default: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]}
+      unload_levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, default: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]}
+      unload_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
+      confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, default: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]}
+      axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.15}
+      lateral_rate_factor: {type: number, exclusiveMinimum: 0, default: 4.0}
+      lateral_servo_band: {type: number, exclusiveMinimum: 0, default: 0.02}
+      record_every: {type: integer, minimum: 1, default: 200}
+  crushing:
+    description: grain crushing knobs (dem.fragmentation), read only when effects list 'crushing'
+    type: object
+    additionalProperties: false
+    required: [d_min]
+    properties:
+      d_min: {type: number, exclusiveMinimum: 0, description: "comminution limit: smallest fragment diameter simulated, m"}
+      check_interval: {type: integer, minimum: 1, default: 1000}
+      strength_rule: {enum: [tensile, characteristic], default: tensile}
+      density_rule: {enum: [scale_density, keep_density], default: scale_density}

@@ -1,0 +1,26 @@
+name: ctc
+description: >
+  Confined triaxial compression of a periodic cell: isotropic to sigma_c, then
+  axial (z) shortening at constant true strain rate with x, y held at sigma_c.
+boundary: periodic
+path: ctc
+effects: [friction, cundall_damping]
+numerics:
+  dt_safety: 0.2
+  inertial_number: 1.0e-3
+  gas_rate_factor: 50.0
+  damping: 0.3
+  mass_scaling_quantile: 0.1   # grains below the 10 % radius get density scaled (recorded)
+  neighbor_skin: 0.3
+  check_interval: 200
+  servo_band: 0.2
+equilibrium:
+  stress_tolerance: 0.005
+  unbalanced_force_tolerance: 0.01
+  max_steps: 3000000
+path_settings:
+  confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  axial_strain: 0.15          # log axial strain from the start of axial loading
+  lateral_rate_factor: 4.0    # lateral servo cap / axial strain rate
+  lateral_servo_band: 0.02    # lateral error at which the lateral servo reaches its cap
+  record_every: 200

@@ -1,0 +1,26 @@
+name: isotropic
+description: >
+  Periodic isotropic compression of a confined realization through the
+  pressure levels, with an unload to half the level and a reload at each unload level;
+  quasi-static: the strain-rate cap follows the inertial number at the current stress.
+boundary: periodic
+path: isotropic
+effects: [friction, cundall_damping]
+numerics:
+  dt_safety: 0.2
+  inertial_number: 1.0e-3
+  gas_rate_factor: 50.0
+  damping: 0.3
+  mass_scaling_quantile: 0.1   # grains below the 10 % radius get density scaled (recorded)
+  neighbor_skin: 0.3
+  check_interval: 200
+  servo_band: 0.2
+equilibrium:
+  stress_tolerance: 0.005
+  unbalanced_force_tolerance: 0.01
+  max_steps: 3000000
+path_settings:
+  pressure_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  unload_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  unload_fraction: 0.5        # unload to half the level, then reload
+  record_every: 200

@@ -1,0 +1,331 @@
+"""Grain crushing in a running LAMMPS model: the ``crushing`` effect (dissertation ch. 3,
+"Brazilian Criterion of Grain Fracture"; ch. 5, "Comminution due to Grain Fragmentation").
+
+Used only when a scene lists ``crushing`` (the engine emits no command for it; this module adds
+its own two local computes).  Every ``crushing.check_interval`` steps:
+
+1. contacts: ``compute pair/local fx fy fz p1 p2 p3 p10 p11 p12`` with ``compute property/local
+   patom1 patom2`` (both ``cutoff radius``).  On granular pairs fx–fz is the normal and p1–p3 the
+   tangential force on atom patom1, and p10–p12 is x_1 - x_2 (checked on a two-grain case in
+   tests/physics/test_crushing_runs.py); the force on grain i is their sum and the branch
+   x_j - x_i that :func:`dem.crushing.grain_stress` wants is -p10..p12.
+2. cheap bound first: :func:`dem.crushing.find_broken` decomposes only grains whose bound
+   2 (1/V) sum |f| R reaches their strength; no grain near its strength, no eigenproblem.
+3. criterion: Love stress over the solid sphere, sigma_t = (sigma1 - 3 sigma3)/2 (eq. 3.34)
+   against the grain strength.  Strength rule (scene ``crushing.strength_rule``):
+   ``tensile`` (default) compares sigma_t with ``characteristic_to_tensile(sigma_q)`` =
+   (3/pi) sigma_q, the sigma_t that the single-grain test force F = sigma_q D^2 produces, so a
+   grain in diametral compression breaks at the force the Weibull statistics were measured
+   with; ``characteristic`` compares sigma_t with sigma_q itself, as eq. 3.34 is written.
+   sigma_q = weibull_strength(D, P_q) (eq. 3.33) with the realization's ``survival_draw`` P_q
+   per grain (passed keyed by atom id: the restart does not carry it).  A grain smaller than
+   d_min (1 + sqrt(3/2)) has no fragment of diameter >= d_min; it is at the comminution limit
+   and never breaks (strength +inf).
+4. replacement of every broken grain: its Apollonian packing down to fragment diameter d_min
+   (:func:`dem.apollonian.apollonian_packing`, radius >= d_min / 2), rotated so that the fracture
+   axis lies along the grain's major principal stress (random azimuth), created with new atom
+   ids (one past the largest id ever used: ids are never reused), then the parent is deleted
+   with ``delete_atoms ... compress no`` (its contact history goes with it; the fragments start
+   without history).  Fragments are disjoint and inside the parent, so their overlaps with the
+   neighbours are at most the parent's.  Velocity: the parent's rigid motion v + omega x r;
+   spin: the parent's omega.  Type (E, friction): the parent's.
+5. mass books (:func:`dem.apollonian.comminution_limit`, scene ``crushing.density_rule``):
+   ``scale_density`` (default) gives the kept fragments density rho_parent / phi (phi the solid
+   fraction of the kept fragments), so the parent's mass stays in the simulation;
+   ``keep_density`` keeps rho_parent and books the rest as ``unresolved_mass_kg`` (fines and
+   internal porosity, off the DEM).  Either way the books close: simulated book mass +
+   unresolved mass = initial mass.  "Book" mass is the physical mass; the simulated (inertial)
+   mass adds mass scaling.
+6. mass scaling and time step: after every replacement the mass-scaling rule of the
+   confinement (``dem.engine.mass_scaling``) is re-applied to the current grain set: grains
+   below the ``numerics.mass_scaling_quantile`` radius R_q of the current radii get inertial
+   density rho_book (R_q / R)^2.  The time step is the Rayleigh step
+   (``dem.engine.rayleigh_time_step``) of the grain with the smallest R sqrt(rho_inertial),
+   stiffest type modulus, ``numerics.dt_safety``.  As fragments appear R_q and the time step
+   fall.  With quantile 0 the inertial mass is the book mass.
+7. fragment strengths: a new survival draw per fragment, from a generator seeded by
+   (seed, CRUSH_STREAM, parent id), so a run is reproducible whatever the order of events.
+
+Tracked: grain count, crushed mass fraction (initial grains no longer present, by book mass),
+unresolved mass, PSD snapshots (diameters and book masses) on request.
+
+Serial only: the arrays handled are the local atoms of one rank.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dem.apollonian import apollonian_packing, comminution_limit, first_generation_radius, rotate_packing
+from dem.crushing import characteristic_to_tensile, find_broken, weibull_strength
+from dem.engine import rayleigh_time_step
+
+CRUSH_STREAM = 5  # random stream of the fragment draws (see dem.cloud.rng_for's convention)
+STRENGTH_RULES = ("tensile", "characteristic")
+DENSITY_RULES = ("scale_density", "keep_density")
+UNBREAKABLE = np.inf
+
+CRUSHING_DEFAULTS = {"d_min": None, "check_interval": 1000, "strength_rule": "tensile",
+                     "density_rule": "scale_density"}
+
+
+def crushing_settings(scene: dict) -> dict:
+    """The scene's ``crushing`` object with defaults; raises ValueError on a bad entry."""
+    out = dict(CRUSHING_DEFAULTS)
+    out.update(scene.get("crushing") or {})
+    name = scene.get("name")
+    if out["d_min"] is None or not (float(out["d_min"]) > 0 and math.isfinite(float(out["d_min"]))):
+        raise ValueError(f"scene '{name}' field 'crushing.d_min': the comminution limit must be a positive "
+                         f"diameter in m, got {out['d_min']!r}")
+    if int(out["check_interval"]) < 1:
+        raise ValueError(f"scene '{name}' field 'crushing.check_interval' must be >= 1 step")
+    if out["strength_rule"] not in STRENGTH_RULES:
+        raise ValueError(f"scene '{name}' field 'crushing.strength_rule': allowed {list(STRENGTH_RULES)}, "
+                         f"got {out['strength_rule']!r}")
+    if out["density_rule"] not in DENSITY_RULES:
+        raise ValueError(f"scene '{name}' field 'crushing.density_rule': allowed {list(DENSITY_RULES)}, "
+                         f"got {out['density_rule']!r}")
+    return out
+
+
+class Fragmentation:
+    """Breakage checks and grain replacement on a running periodic model.
+
+    engine: dem.engine.Engine (serial) holding the model; material: dem.material.Material;
+    settings: :func:`crushing_settings`; state: arrays of the model's grains ordered by id with
+    ``id`` (N,), ``radius`` (N,) m, ``survival_draw`` (N,) in (0, 1], ``type_youngs_modulus``;
+    numerics: the scene's numerics (dt_safety, mass_scaling_quantile).
+    """
+
+    def __init__(self, engine, material, settings: dict, state: dict, numerics: dict, *, seed: int = 0,
+                 progress=None):
+        self.engine, self.material, self.settings = engine, material, settings
+        self.numerics, self.seed = numerics, int(seed)
+        self.progress = progress or (lambda msg: None)
+        self.d_min = float(settings["d_min"])
+        self.check_interval = int(settings["check_interval"])
+        cs = material.crush_strength
+        self._weibull = (cs.sigma0, cs.reference_diameter, cs.weibull_modulus)
+        if "survival_draw" not in state:
+            raise ValueError("crushing needs the per-grain 'survival_draw' of the realization (state HDF5)")
+        ids = np.asarray(state["id"], dtype=np.int64)
+        radius = np.asarray(state["radius"], dtype=float)
+        draw = np.asarray(state["survival_draw"], dtype=float)
+        if ids.shape != radius.shape or ids.shape != draw.shape:
+            raise ValueError("state arrays 'id', 'radius', 'survival_draw' must have equal length")
+        live = self._local("id").astype(np.int64)
+        if set(live.tolist()) != set(ids.tolist()):
+            raise ValueError("state 'id' must list exactly the grains of the running model")
+        self.youngs_max = float(np.max(state["type_youngs_modulus"]))
+        self.max_id = int(ids.max())
+        size = self.max_id + 1
+        self.strength = np.full(size, np.nan)       # Pa, in the units compared with sigma_t
+        self.book_mass = np.zeros(size)              # kg, physical mass per id
+        self.strength[ids] = self._strength(2.0 * radius, draw)
+        self.book_mass[ids] = material.density * 4.0 / 3.0 * math.pi * radius ** 3
+        self.initial_ids, self.initial_diameters = ids.copy(), 2.0 * radius
+        self.initial_mass = float(self.book_mass[ids].sum())
+        self.unresolved_mass = 0.0
+        self.n_broken = 0
+        self.n_fragments = 0
+        self.events: list[dict] = []
+        self.last_check = -1
+        self.n_checked_total = 0
+        self.engine.run_commands([
+            "compute crush_pairs all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius",
+            "compute crush_ids all property/local patom1 patom2 cutoff radius",
+        ])
+        # the path scene's mass-scaling rule, on the book masses (the restart may come from a
+        # confinement with another quantile); sets the time step
+        self.apply_mass_scaling()
+
+    # -- local arrays ---------------------------------------------------------------------
+    def _local(self, name):
+        nlocal = self.engine.lmp.extract_global("nlocal")
+        return self.engine.lmp.numpy.extract_atom(name)[:nlocal]
+
+    def _grow(self, max_id: int):
+        if max_id + 1 > self.strength.size:
+            extra = max_id + 1 - self.strength.size
+            self.strength = np.concatenate([self.strength, np.full(extra, np.nan)])
+            self.book_mass = np.concatenate([self.book_mass, np.zeros(extra)])
+
+    def _strength(self, diameter, draw) -> np.ndarray:
+        """Strength compared with sigma_t (Pa); +inf for grains at the comminution limit."""
+        diameter = np.asarray(diameter, dtype=float)
+        sigma_q = weibull_strength(diameter, draw, *self._weibull)
+        out = characteristic_to_tensile(sigma_q) if self.settings["strength_rule"] == "tensile" else sigma_q
+        breakable = 2.0 * np.array([first_generation_radius(0.5 * d) for d in np.atleast_1d(diameter)]) >= self.d_min
+        return np.where(breakable.reshape(np.shape(out)), out, UNBREAKABLE)
+
+    # -- contacts -------------------------------------------------------------------------
+    def contacts(self):
+        """Current contacts: (ids (nc,2) int, force on the first grain (nc,3) N, branch x_2 - x_1 (nc,3) m)."""
+        lmp = self.engine.lmp
+        pairs = lmp.numpy.extract_compute("crush_pairs", 2, 2)
+        tags = lmp.numpy.extract_compute("crush_ids", 2, 2)
+        if pairs is None or tags is None or len(np.atleast_2d(pairs)) == 0:
+            return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3))
+        pairs = np.atleast_2d(np.array(pairs, dtype=float))
+        tags = np.atleast_2d(np.array(tags)).astype(np.int64)
+        force = pairs[:, 0:3] + pairs[:, 3:6]
+        branch = -pairs[:, 6:9]
+        return tags, force, branch
+
+    def broken_grains(self):
+        """(ids of broken grains (nb,), major principal directions (nb,3), grains checked in full)."""
+        ids_local = self._local("id").astype(np.int64)
+        radius = np.array(self._local("radius"), dtype=float)
+        tags, force, branch = self.contacts()
+        if tags.shape[0] == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), 0
+        index = np.full(self.strength.size, -1, dtype=np.int64)
+        index[ids_local] = np.arange(ids_local.size)
+        i, j = index[tags[:, 0]], index[tags[:, 1]]
+        if np.any(i < 0) or np.any(j < 0):
+            raise RuntimeError("a contact names a grain that is not a local atom (crushing is serial only)")
+        strength = self.strength[ids_local]
+        finite = np.where(np.isfinite(strength), strength, np.finfo(float).max)
+        broken, direction, n_checked = find_broken(i, j, force, branch, radius, finite)
+        return ids_local[broken], direction, n_checked
+
+    # -- replacement ----------------------------------------------------------------------
+    def due(self, step: int) -> bool:
+        return self.last_check < 0 or step - self.last_check >= self.check_interval
+
+    def check_and_replace(self, step: int) -> int:
+        """Check all grains now; replace the broken ones. Returns how many grains broke."""
+        # the contact list is that of the last force evaluation (end of the last run)
+        self.last_check = step
+        broken, direction, n_checked = self.broken_grains()
+        self.n_checked_total += n_checked
+        if broken.size == 0:
+            return 0
+        self.replace(broken, direction, step)
+        return int(broken.size)
+
+    def replace(self, parent_ids, directions, step: int = -1) -> None:
+        """Replace grains ``parent_ids`` (nb,) by their fragments, fracture axes along ``directions`` (nb,3)."""
+        lmp = self.engine.lmp
+        box = self.engine.box()
+        lo, length = box[:, 0], box[:, 1] - box[:, 0]
+        ids_local = self._local("id").astype(np.int64)
+        where = {int(t): k for k, t in enumerate(ids_local)}
+        x, v = self._local("x"), self._local("v")
+        omega, radius = self._local("omega"), self._local("radius")
+        types = self._local("type")
+        new_ids, new_types, new_x, new_v, new_omega, new_r, new_mass, new_draw = [], [], [], [], [], [], [], []
+        mass_before = self.book_total()
+        for parent, axis in zip(np.asarray(parent_ids, dtype=np.int64), np.asarray(directions, dtype=float)):
+            k = where[int(parent)]
+            r_parent = float(radius[k])
+            m_parent = float(self.book_mass[parent])
+            rho_parent = m_parent / (4.0 / 3.0 * math.pi * r_parent ** 3)
+            centres, radii = apollonian_packing(r_parent, 0.5 * self.d_min)
+            budget = comminution_limit(radii, r_parent, rho_parent, self.d_min, rule=self.settings["density_rule"])
+            rng = np.random.default_rng([self.seed, CRUSH_STREAM, int(parent)])
+            offsets = rotate_packing(centres[budget.keep], axis, spin=float(rng.uniform(0.0, 2.0 * math.pi)))
+            radii = radii[budget.keep]
+            n = radii.size
+            ids = self.max_id + 1 + np.arange(n, dtype=np.int64)
+            self.max_id += n
+            pos = lo + np.mod(x[k] + offsets - lo, length)  # wrapped into the periodic cell
+            new_ids.append(ids)
+            new_types.append(np.full(n, int(types[k])))
+            new_x.append(pos)
+            new_v.append(v[k] + np.cross(omega[k], offsets))
+            new_omega.append(np.repeat(omega[k][None, :], n, axis=0))
+            new_r.append(radii)
+            new_mass.append(budget.masses)
+            # open interval (0, 1]: -ln(P) finite in eq. 3.33
+            new_draw.append(1.0 - rng.random(n))
+            self.unresolved_mass += budget.unresolved_mass
+            self.events.append({"step": step, "parent_id": int(parent), "parent_diameter_m": 2.0 * r_parent,
+                                "n_fragments": n, "solid_fraction": budget.solid_fraction,
+                                "unresolved_mass_kg": budget.unresolved_mass})
+        ids = np.concatenate(new_ids)
+        self._grow(self.max_id)
+        self.book_mass[ids] = np.concatenate(new_mass)
+        r_new = np.concatenate(new_r)
+        self.strength[ids] = self._strength(2.0 * r_new, np.concatenate(new_draw))
+        n_new = ids.size
+        natoms_before = self.engine.natoms
+        created = lmp.create_atoms(n_new, ids.tolist(), np.concatenate(new_types).tolist(),
+                                   np.concatenate(new_x).ravel().tolist(), np.concatenate(new_v).ravel().tolist())
+        if created != n_new:
+            raise RuntimeError(f"LAMMPS created {created} of {n_new} fragments")
+        # radius, spin and mass of the new atoms (create_atoms gives defaults)
+        ids_local = self._local("id").astype(np.int64)
+        pos_new = np.full(self.strength.size, -1, dtype=np.int64)
+        pos_new[ids_local] = np.arange(ids_local.size)
+        rows = pos_new[ids]
+        self._local("radius")[rows] = r_new
+        self._local("omega")[rows] = np.concatenate(new_omega)
+        self._local("rmass")[rows] = self.book_mass[ids]
+        group = " ".join(str(int(p)) for p in parent_ids)
+        self.engine.run_commands([f"group crush_parents id {group}",
+                                  "delete_atoms group crush_parents compress no",
+                                  "group crush_parents delete"])
+        self.book_mass[np.asarray(parent_ids, dtype=np.int64)] = 0.0
+        self.strength[np.asarray(parent_ids, dtype=np.int64)] = np.nan
+        self.n_broken += len(parent_ids)
+        self.n_fragments += n_new
+        expected = natoms_before + n_new - len(parent_ids)
+        if self.engine.natoms != expected:
+            raise RuntimeError(f"after replacement the model has {self.engine.natoms} grains, expected {expected}")
+        closure = abs(self.book_total() + self.unresolved_mass - self.initial_mass) / self.initial_mass
+        if closure > 1e-9:
+            raise RuntimeError(f"mass books do not close after replacement (relative error {closure:.3g}); "
+                               f"before: {mass_before:.6g} kg")
+        self.apply_mass_scaling()
+        self.progress(f"[crushing] {len(parent_ids)} grain(s) broke into {n_new} fragments; "
+                      f"{self.engine.natoms} grains, dt = {self.time_step:.4g} s")
+
+    def apply_mass_scaling(self) -> None:
+        """Inertial masses from book masses by the mass-scaling rule on the current radii; new time step."""
+        ids = self._local("id").astype(np.int64)
+        radius = np.array(self._local("radius"), dtype=float)
+        book = self.book_mass[ids]
+        rho_book = book / (4.0 / 3.0 * math.pi * radius ** 3)
+        q = float(self.numerics.get("mass_scaling_quantile", 0.0))
+        factor = np.ones_like(radius)
+        if q > 0:
+            r_q = float(np.quantile(radius, q))
+            factor = np.maximum(1.0, (r_q / radius) ** 2)
+        self._local("rmass")[:] = book * factor
+        rho = rho_book * factor
+        k = int(np.argmin(radius * np.sqrt(rho)))  # Rayleigh time is proportional to R sqrt(rho)
+        self.time_step = rayleigh_time_step(float(radius[k]), float(rho[k]), self.youngs_max,
+                                            self.material.poisson_ratio, self.numerics["dt_safety"])
+        self.engine.command(f"timestep {self.time_step:.10g}")
+
+    # -- books ----------------------------------------------------------------------------
+    def book_total(self) -> float:
+        """Physical mass of the grains in the model (kg)."""
+        return float(self.book_mass[self._local("id").astype(np.int64)].sum())
+
+    def crushed_mass_fraction(self) -> float:
+        """Fraction of the initial mass in initial grains that have broken (book masses)."""
+        from analysis.psd import crushed_mass_fraction
+        return crushed_mass_fraction(self.initial_ids, self.initial_diameters, self._local("id").astype(np.int64),
+                                     initial_masses=self.book_mass_initial())
+
+    def book_mass_initial(self) -> np.ndarray:
+        return self.material.density * math.pi / 6.0 * self.initial_diameters ** 3
+
+    def books(self) -> dict:
+        """Crushing columns of a history row."""
+        return {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
+                "simulated_mass_kg": float(np.sum(self._local("rmass"))),
+                "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
+                "unresolved_mass_kg": self.unresolved_mass,
+                "mass_closure": (self.book_total() + self.unresolved_mass - self.initial_mass) / self.initial_mass}
+
+    def psd_snapshot(self, stage: str, p_target: float, p: float) -> dict:
+        """Diameters (m) and book masses (kg) of the current grains, (n,) each, with labels."""
+        ids = self._local("id").astype(np.int64)
+        return {"stage": stage, "target_pressure_Pa": float(p_target), "mean_stress_Pa": float(p),
+                "id": ids.copy(), "diameter": 2.0 * np.array(self._local("radius"), dtype=float),
+                "mass": self.book_mass[ids].copy(), "unresolved_mass_kg": self.unresolved_mass,
+                "crushed_mass_fraction": self.crushed_mass_fraction()}

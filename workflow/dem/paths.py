@@ -1,0 +1,369 @@
+"""Finite-strain loading paths of a periodic cell (dissertation ch. 5, "Ensemble Averaged Finite
+Strain Response"): isotropic compression with unload–reload, and confined triaxial compression
+(CTC), optionally with grain crushing (:mod:`dem.fragmentation`).
+
+A :class:`PeriodicPath` continues a confined periodic state from its LAMMPS restart (written by
+``dem.confine.confine(..., restart_path=...)``) and drives the cell with one
+``fix deform/pressure`` at a time (LAMMPS allows only one deform-type fix):
+
+* isotropic stage to a target mean stress p_t (loading or unloading): every normal component
+  is pressure-controlled toward p_t with the proportional law of the confinement servo,
+  strain-rate cap r_cap = I sqrt(p / rho) / d_mean evaluated at the *current* stress
+  p = min(measured, p_t) (floored at ``GAS_STRESS_FRACTION`` p_t), so the inertial number stays
+  at the scene's bound I all along the path, not only at its end; gain r_cap / servo_band.
+  The fix is re-issued when the cap has moved by more than ``RATE_REISSUE`` (relative).
+  A stage ends at equilibrium: every |sigma_ii - p_t| / p_t below the stress tolerance, the unbalanced-force
+  ratio below its tolerance, and (with crushing) a breakage check that finds no broken grain.
+* CTC: isotropic stage to sigma_c, then the axial (z) direction shortened at the constant true
+  strain rate r_a = I sqrt(sigma_c / rho) / d_mean (``z trate``), x and y pressure-controlled at
+  sigma_c with a stiffer servo (cap ``lateral_rate_factor`` r_a, band ``lateral_servo_band``);
+  the axial stress only grows, so the inertial number only falls below I.
+
+Measures (one history row every ``record_every`` steps, and at every stage end):
+
+* stress: the contact virial of the cell (``compute pressure ... virial``, compression
+  positive), *averaged over the steps since the last row* (``fix ave/time``, every step);
+  columns ``stress_xx_Pa`` ... ``stress_yz_Pa``, mean stress ``mean_stress_Pa`` = tr/3;
+* strain from the cell: F = diag(L / L0) with L0 the cell of the confined state read from the
+  restart; log strains e_i = ln(L_i / L0_i); ``volumetric_strain`` = -sum e_i and
+  ``axial_strain`` = -e_z (compression positive); in CTC also ``shear_axial_strain`` and
+  ``shear_volumetric_strain`` from the cell at the start of axial loading;
+* ``q_Pa`` = sigma_zz - sigma_xx (principal stress difference; the cell is loaded along its
+  axes), ``q_lateral_mean_Pa`` = sigma_zz - (sigma_xx + sigma_yy)/2, and in CTC
+  ``lateral_error_x``/``_y`` = sigma_ii / sigma_c - 1 (chunk averages);
+* ``porosity`` = 1 - (sum of sphere volumes) / cell volume (with crushing under the
+  ``keep_density`` rule the unresolved fines are not in it: they are off the DEM);
+* ``time_s``: simulated time since the restart; ``kinetic_energy_J``; grain count.
+
+Serial only (one MPI rank): the crushing replacement works on the local atom arrays.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from dem.engine import AtomTypes, Engine, pair_commands, restart_commands
+
+GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
+RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
+RUN_HORIZON = 1_000_000_000  # 'run ... stop' bound: fix deform's trate counts time from 'start'
+
+STRESS_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+PATH_SETTINGS_DEFAULTS = {
+    "pressure_levels_Pa": [5.0e6, 20.0e6, 50.0e6, 100.0e6, 200.0e6, 400.0e6],
+    "unload_levels_Pa": [5.0e6, 20.0e6, 50.0e6, 100.0e6, 200.0e6, 400.0e6],
+    "unload_fraction": 0.5,
+    "confinements_Pa": [5.0e6, 20.0e6, 50.0e6, 100.0e6, 200.0e6, 400.0e6],
+    "axial_strain": 0.15,
+    "lateral_rate_factor": 4.0,
+    "lateral_servo_band": 0.02,
+    "record_every": 200,
+}
+
+
+def path_settings(scene: dict) -> dict:
+    """The scene's ``path_settings`` with defaults filled (see the scene schema)."""
+    out = dict(PATH_SETTINGS_DEFAULTS)
+    out.update(scene.get("path_settings") or {})
+    return out
+
+
+@dataclass
+class PathResult:
+    """History table (one row per record), PSD snapshots (with crushing) and a summary row."""
+
+    history: pd.DataFrame
+    psd_snapshots: list = field(default_factory=list)
+    summary: dict = field(default_factory=dict)
+    commands: list = field(default_factory=list)
+
+
+class PeriodicPath:
+    """A confined periodic state continued from its restart and driven along a loading path.
+
+    Parameters
+    ----------
+    restart_path : LAMMPS restart of the confined periodic cell.
+    scene : validated scene (boundary 'periodic'); ``effects`` may list 'crushing', then the
+        scene's ``crushing`` object configures :class:`dem.fragmentation.Fragmentation`.
+    material : dem.material.Material (density, Poisson ratio, restitution, crush strength).
+    state : arrays of the confined state ordered by grain id, as ``confine`` returns or writes
+        them to HDF5: ``id`` (N,), ``radius`` (N,) m, ``type_youngs_modulus`` and
+        ``type_friction`` (n_types,), and ``survival_draw`` (N,) when crushing.
+    seed : seed of the fragment strengths and azimuths (crushing only).
+    """
+
+    def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
+                 log_path=None, progress=None):
+        if scene["boundary"] != "periodic":
+            raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
+                             f"'periodic', got '{scene['boundary']}'")
+        self.scene, self.material = scene, material
+        self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
+        self.settings = path_settings(scene)
+        self.effects = tuple(scene["effects"])
+        self.progress = progress or (lambda msg: print(msg, file=sys.stdout, flush=True))
+        for key in ("id", "radius", "type_youngs_modulus", "type_friction"):
+            if key not in state:
+                raise ValueError(f"state must hold '{key}' (the arrays of the confined state)")
+        radius = np.asarray(state["radius"], dtype=float)
+        self.d_mean = float(2.0 * radius.mean())
+        self.types = AtomTypes(np.asarray(state["type_youngs_modulus"], dtype=float),
+                               np.asarray(state["type_friction"], dtype=float),
+                               material.poisson_ratio, material.restitution)
+        self.record_every = int(self.settings["record_every"])
+        if self.record_every < 1:
+            raise ValueError("path_settings.record_every must be a positive number of steps")
+        self.engine = Engine(log_path)
+        cmds = restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
+                                self.numerics["neighbor_skin"] * self.d_mean)
+        # The pair model read back from a restart of this LAMMPS build does not reproduce the
+        # contact forces (the virial of the restarted cell differs from the one written, and
+        # a fixed cell gains energy).  Re-issuing the same pair style and coefficients right
+        # after read_restart restores them exactly and keeps the contact history.
+        at = next(k for k, c in enumerate(cmds) if c.startswith("read_restart")) + 1
+        cmds[at:at] = pair_commands(self.types, self.effects, scene.get("cohesion"), scene.get("rolling"))
+        self.engine.run_commands(cmds)
+        self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
+                            + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
+        self.dt = float(self.engine.lmp.extract_global("dt"))
+        self.box0 = self.engine.box()
+        self.length0 = self.box0[:, 1] - self.box0[:, 0]
+        self.shear_length0 = None
+        self.time_s = 0.0
+        self.step = 0
+        self.history: list[dict] = []
+        self.psd_snapshots: list[dict] = []
+        self._deform_spec = None
+        self._deform_target = None
+        self._deform_start = 0
+        self._needs_setup = True
+        self.crushing = None
+        if "crushing" in self.effects:
+            from dem.fragmentation import Fragmentation, crushing_settings
+            self.crushing = Fragmentation(self.engine, material, crushing_settings(scene), state,
+                                          self.numerics, seed=seed, progress=self.progress)
+            self.dt = self.crushing.time_step
+        self._align()
+
+    # -- running ------------------------------------------------------------------------
+    def _ntimestep(self) -> int:
+        return int(self.engine.lmp.extract_global("ntimestep"))
+
+    def _align(self):
+        """Bring the step counter to a multiple of record_every (fix ave/time outputs there)."""
+        # at least one interval, so that the first record has a stress average (the cell is
+        # held fixed meanwhile: the confined state is at equilibrium)
+        rest = (-self._ntimestep()) % self.record_every or self.record_every
+        self.engine.run(rest)
+        self._advance(rest)
+        self._needs_setup = False
+
+    def _advance(self, steps: int):
+        self.step += steps
+        self.time_s += steps * self.dt
+
+    def _set_deform(self, spec: str, rate_cap: float):
+        """One fix deform/pressure (the only deform fix) with per-axis ``spec`` and rate cap."""
+        if self._deform_spec is not None:
+            self.engine.command("unfix path_deform")
+        self.engine.command(f"fix path_deform all deform/pressure 1 {spec} normalize/pressure yes "
+                            f"max/rate {rate_cap:.10g} remap x")
+        self._deform_spec = (spec, rate_cap)
+        self._deform_start = self._ntimestep()
+        self._needs_setup = True
+
+    def _run(self, steps: int):
+        """Advance ``steps``; a re-initialised run re-issues the deform fix first, because
+        fix deform takes its reference cell at initialisation and counts trate time from
+        the run's ``start`` step."""
+        if self._needs_setup and self._deform_spec is not None:
+            self._set_deform(*self._deform_spec)
+        start = self._deform_start
+        self.engine.command(f"run {int(steps)} start {start} stop {start + RUN_HORIZON} post no"
+                            + ("" if self._needs_setup else " pre no"))
+        self._needs_setup = False
+        self._advance(steps)
+
+    def _crushing_due(self) -> bool:
+        return self.crushing is not None and self.crushing.due(self.step)
+
+    def _crush(self) -> int:
+        """Breakage check (and replacement); True when grains were replaced (model changed)."""
+        n = self.crushing.check_and_replace(self.step)
+        if n:
+            self.dt = self.crushing.time_step
+            self._needs_setup = True
+        return n
+
+    def unbalanced_ratio(self) -> float:
+        damped = "cundall_damping" in self.effects
+        value = self.engine.unbalanced_force_ratio(self.numerics["damping"] if damped else None)
+        self._needs_setup = True
+        return value
+
+    # -- measurement --------------------------------------------------------------------
+    def stress(self) -> np.ndarray:
+        """Contact-virial stress averaged over the last record_every steps (Pa, (6,), compression +)."""
+        if self._ntimestep() % self.record_every:
+            raise RuntimeError("stress average read off a record step")
+        return np.array([self.engine.lmp.extract_fix("path_stress", 0, 1, k) for k in range(6)])
+
+    def _local(self, name):
+        nlocal = self.engine.lmp.extract_global("nlocal")
+        return self.engine.lmp.numpy.extract_atom(name)[:nlocal]
+
+    def record(self, stage: str, sigma_c: float | None = None, unbalanced: float = math.nan) -> dict:
+        sigma = self.stress()
+        box = self.engine.box()
+        length = box[:, 1] - box[:, 0]
+        log_strain = np.log(length / self.length0)
+        volume = float(np.prod(length))
+        radius = self._local("radius")
+        solid = 4.0 / 3.0 * math.pi * float(np.sum(radius ** 3))
+        row = {"stage": stage, "step": self.step, "time_s": self.time_s, "time_step_s": self.dt,
+               "mean_stress_Pa": float(sigma[:3].mean()),
+               "q_Pa": float(sigma[2] - sigma[0]),
+               "q_lateral_mean_Pa": float(sigma[2] - 0.5 * (sigma[0] + sigma[1])),
+               "volumetric_strain": float(-log_strain.sum()), "axial_strain": float(-log_strain[2]),
+               "volume_m3": volume, "porosity": 1.0 - solid / volume,
+               "kinetic_energy_J": self.engine.compute_scalar("kinetic"),
+               "unbalanced_force_ratio": unbalanced, "n_grains": self.engine.natoms}
+        for k, name in enumerate(STRESS_NAMES):
+            row[f"stress_{name}_Pa"] = float(sigma[k])
+        for k, name in enumerate("xyz"):
+            row[f"log_strain_{name}"] = float(log_strain[k])
+        if self.shear_length0 is not None:
+            shear = np.log(length / self.shear_length0)
+            row["shear_axial_strain"] = float(-shear[2])
+            row["shear_volumetric_strain"] = float(-shear.sum())
+        if sigma_c is not None:
+            row["lateral_error_x"] = float(sigma[0] / sigma_c - 1.0)
+            row["lateral_error_y"] = float(sigma[1] / sigma_c - 1.0)
+        if self.crushing is not None:
+            row.update(self.crushing.books())
+        self.history.append(row)
+        return row
+
+    # -- stages -------------------------------------------------------------------------
+    def _rate_cap(self, p: float, p_target: float) -> float:
+        p_eff = max(min(p, p_target), GAS_STRESS_FRACTION * p_target)
+        return self.numerics["inertial_number"] * math.sqrt(p_eff / self.material.density) / self.d_mean
+
+    def isotropic_stage(self, p_target: float, stage: str) -> dict:
+        """Drive the mean stress to ``p_target`` (Pa) and hold it to equilibrium; returns the last row."""
+        if not (p_target > 0 and math.isfinite(p_target)):
+            raise ValueError(f"target pressure must be a positive stress in Pa, got {p_target!r}")
+        tol_s = self.equilibrium["stress_tolerance"]
+        tol_u = self.equilibrium["unbalanced_force_tolerance"]
+        band = self.numerics["servo_band"]
+        start, t0, last_report = self.step, time.time(), time.time()
+        while True:
+            row = self.record(stage)
+            p = row["mean_stress_Pa"]
+            error = (p_target - p) / p_target
+            # every normal component within tolerance, not only their mean: a CTC starts
+            # from this state with the lateral components held at p_target
+            worst = max(abs(p_target - row[f"stress_{a}_Pa"]) for a in ("xx", "yy", "zz")) / p_target
+            if worst < tol_s:
+                unbalanced = self.unbalanced_ratio()
+                if unbalanced < tol_u and not (self.crushing is not None and self._crush()):
+                    row = self.record(stage, unbalanced=unbalanced)
+                    row["stage_end"] = True
+                    if self.crushing is not None:
+                        self.psd_snapshots.append(self.crushing.psd_snapshot(stage, p_target, p))
+                    return row
+            if self.step - start > self.equilibrium["max_steps"]:
+                raise RuntimeError(
+                    f"isotropic stage '{stage}' to {p_target:.4g} Pa did not reach equilibrium in "
+                    f"{self.equilibrium['max_steps']} steps (p = {p:.4g} Pa); raise equilibrium.max_steps "
+                    f"in scene '{self.scene['name']}'")
+            cap = self._rate_cap(p, p_target)
+            spec = " ".join(f"{a} pressure {p_target:.10g} {cap / band:.10g}" for a in "xyz")
+            current = self._deform_spec
+            if current is None or self._deform_target != p_target or abs(cap / current[1] - 1.0) > RATE_REISSUE:
+                self._set_deform(spec, cap)
+                self._deform_target = p_target
+            self._run(self.record_every)
+            if self._crushing_due():
+                self._crush()
+            if time.time() - last_report > 5.0:
+                last_report = time.time()
+                self.progress(f"[{stage}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  error {error:+.2e}  "
+                              f"wall {last_report - t0:6.1f} s")
+
+    def isotropic(self, levels_Pa, unload_levels_Pa=(), unload_fraction: float | None = None) -> PathResult:
+        """Isotropic compression through ``levels_Pa`` (increasing, Pa); at each level also in
+        ``unload_levels_Pa`` the cell is unloaded to ``unload_fraction`` x level and reloaded."""
+        levels = [float(v) for v in levels_Pa]
+        if not levels or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] <= 0:
+            raise ValueError(f"levels_Pa must be a non-empty increasing list of positive stresses, got {levels_Pa!r}")
+        fraction = self.settings["unload_fraction"] if unload_fraction is None else float(unload_fraction)
+        if not 0.0 < fraction < 1.0:
+            raise ValueError(f"unload_fraction must lie in (0, 1), got {fraction!r}")
+        unload = {float(v) for v in unload_levels_Pa}
+        for level in levels:
+            self.isotropic_stage(level, f"load_{level:.4g}")
+            if any(math.isclose(level, u, rel_tol=1e-9) for u in unload):
+                self.isotropic_stage(fraction * level, f"unload_{level:.4g}")
+                self.isotropic_stage(level, f"reload_{level:.4g}")
+        return self.result()
+
+    def ctc(self, sigma_c: float, axial_strain: float | None = None) -> PathResult:
+        """Isotropic to ``sigma_c`` (Pa), then axial compression at constant lateral stress to
+        ``axial_strain`` (log strain of the cell from the start of axial loading)."""
+        target = self.settings["axial_strain"] if axial_strain is None else float(axial_strain)
+        if not 0.0 < target < 1.0:
+            raise ValueError(f"axial_strain must lie in (0, 1), got {target!r}")
+        self.isotropic_stage(float(sigma_c), "isotropic")
+        box = self.engine.box()
+        self.shear_length0 = box[:, 1] - box[:, 0]
+        rate = self.numerics["inertial_number"] * math.sqrt(sigma_c / self.material.density) / self.d_mean
+        cap = self.settings["lateral_rate_factor"] * rate
+        gain = cap / self.settings["lateral_servo_band"]
+        spec = (f"x pressure {sigma_c:.10g} {gain:.10g} y pressure {sigma_c:.10g} {gain:.10g} "
+                f"z trate {-rate:.10g}")
+        self._set_deform(spec, cap)
+        self._deform_target = None
+        t0, last_report = time.time(), time.time()
+        self.record("shear", sigma_c)
+        while True:
+            self._run(self.record_every)
+            if self._crushing_due():
+                self._crush()
+            row = self.record("shear", sigma_c)
+            if row["shear_axial_strain"] >= target:
+                break
+            if time.time() - last_report > 5.0:
+                last_report = time.time()
+                self.progress(f"[ctc {sigma_c / 1e6:.4g} MPa] axial strain {row['shear_axial_strain']:.4f}  "
+                              f"q = {row['q_Pa'] / 1e6:8.4f} MPa  wall {last_report - t0:6.1f} s")
+        return self.result()
+
+    def result(self) -> PathResult:
+        hist = pd.DataFrame(self.history)
+        summary = {"steps": self.step, "time_s": self.time_s, "n_grains": self.engine.natoms,
+                   "final_mean_stress_Pa": float(hist["mean_stress_Pa"].iloc[-1]),
+                   "final_volumetric_strain": float(hist["volumetric_strain"].iloc[-1])}
+        if "lateral_error_x" in hist:
+            shear = hist[hist["stage"] == "shear"]
+            summary["max_lateral_error"] = float(np.max(np.abs(shear[["lateral_error_x", "lateral_error_y"]].to_numpy())))
+            summary["final_q_Pa"] = float(shear["q_Pa"].iloc[-1])
+        if self.crushing is not None:
+            summary.update(self.crushing.books())
+        return PathResult(hist, list(self.psd_snapshots), summary, list(self.engine.commands))
+
+    def close(self):
+        self.engine.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
