@@ -17,6 +17,24 @@ scenes:
   box: inputs/scenes/box_confine.yaml
   periodic: inputs/scenes/periodic_confine.yaml
   subc: inputs/scenes/subc_confine.yaml
+hep:
+  library: inputs/hep/dsoil3.yaml
+  settings:
+    pop_size: 20
+    n_gen: 15
+    seed: 1
+    cycle_pressures_Pa: [5.0e+6, 50.0e+6]
+    final_pressure_Pa: 100.0e+6
+    confinements_Pa: [5.0e+6, 50.0e+6]
+    n_realizations: 3
+    sweep_points: 5
+    sweep_pop_size: 8
+    sweep_n_gen: 4
+    moga_pop_size: 12
+    moga_n_gen: 6
+    realization_pop_size: 8
+    realization_n_gen: 5
+    polish_starts: 1
 benchmark:
   n_grains: 2000
   steps: 200

@@ -17,6 +17,18 @@ scenes:
   box: inputs/scenes/box_confine.yaml
   periodic: inputs/scenes/periodic_confine.yaml
   subc: inputs/scenes/subc_confine.yaml
+hep:
+  library: inputs/hep/dsoil3.yaml
+  settings:
+    pop_size: 60
+    n_gen: 100
+    seed: 1
+    cycle_pressures_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6]
+    final_pressure_Pa: 400.0e+6
+    confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+    n_realizations: 8
+    sweep_points: 15
+    truth_factors: {ASUBC: 1.15, PSUBC: 0.85, USUBC: 1.1}   # stand-in curves differ from the library start
 benchmark:
   n_grains: 10000
   steps: 1000

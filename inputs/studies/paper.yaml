@@ -20,6 +20,17 @@ scenes:
 mpi:
   tasks: 16
   min_grains: 100000
+hep:
+  library: inputs/hep/dsoil3.yaml
+  settings:
+    pop_size: 200
+    n_gen: 300
+    seed: 1
+    cycle_pressures_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6]
+    final_pressure_Pa: 400.0e+6
+    confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+    n_realizations: 100
+    n_workers: 0
 benchmark:
   n_grains: 100000
   steps: 1000

@@ -1,7 +1,7 @@
 $schema: "http://json-schema.org/draft-07/schema#"
 title: study configuration
 type: object
-required: [study, material, seed, source, ensembles, confinements_Pa, property_bins, scenes, benchmark]
+required: [study, material, seed, source, ensembles, confinements_Pa, property_bins, scenes, hep, benchmark]
 properties:
   study: {type: string, pattern: "^[A-Za-z0-9_-]+$"}
   description: {type: string}
@@ -48,6 +48,21 @@ properties:
     properties:
       tasks: {type: integer, minimum: 1, default: 1}
       min_grains: {type: integer, minimum: 1, default: 100000}
+  hep:
+    type: object
+    required: [library]
+    additionalProperties: false
+    properties:
+      library: {type: string, description: HEP library fit (YAML) used as the GA start}
+      settings:
+        type: object
+        default: {}
+        description: >
+          analysis.calibrate settings: pop_size, n_gen, seed, ftol, period, n_workers, polish,
+          polish_starts, log_scale, parameters, bounds, sweep_pairs, sweep_points, sweep_ga,
+          sweep_pop_size, sweep_n_gen, moga_pop_size, moga_n_gen, realization_pop_size,
+          realization_n_gen, cycle_pressures_Pa, final_pressure_Pa, points_per_leg,
+          confinements_Pa, max_axial_strain, n_axial, n_realizations, scatter, truth_factors
   benchmark:
     type: object
     additionalProperties: false
