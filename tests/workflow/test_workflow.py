@@ -54,3 +54,18 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
                       "--allowed-rules", "confine", "--", target, cwd=project_copy)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "1 of 1 steps" in again.stderr
+
+
+@pytest.mark.slow
+def test_paper_study_dry_runs_on_the_slurm_profile_with_mpi_tasks():
+    """The cluster path: the paper study through the SLURM executor plugin's profile.
+
+    Realizations of n >= mpi.min_grains (1e5 in paper.yaml) run LAMMPS on mpi.tasks ranks:
+    3 sizes (1e5, 1e6, 5e6) x 100 realizations x 7 confinements x 2 boundaries = 4200 jobs.
+    """
+    out = snakemake("-n", "-F", "-p", "--profile", "workflow/profiles/slurm", "--configfile",
+                    "inputs/studies/paper.yaml")
+    assert out.returncode == 0, out.stderr[-3000:]
+    text = out.stdout + out.stderr
+    assert text.count("mpi=srun, tasks=16") == 4200
+    assert "srun -n 16 python -m dem.cli confine" in text

@@ -1,0 +1,39 @@
+# Cluster runs through the Snakemake SLURM executor plugin:
+#   snakemake --profile workflow/profiles/slurm --configfile inputs/studies/paper.yaml
+# Resources per rule live here (not in the rules), as the Snakemake docs advise.  The LAMMPS
+# rules of large realizations ask for MPI tasks (resources.tasks, set in the rule from the
+# study's mpi section); the plugin maps tasks to --ntasks and runs them with srun.
+executor: slurm
+jobs: 500
+latency-wait: 60
+rerun-incomplete: true
+retries: 1
+printshellcmds: true
+default-resources:
+  slurm_partition: "compute"
+  mem_mb: 4000
+  runtime: 60
+  cpus_per_task: 1
+set-resources:
+  source_model:
+    mem_mb: 16000
+    runtime: 240
+  confine:
+    mpi: "srun"
+    mem_mb_per_cpu: 2000
+    runtime: 720
+  subc_confine:
+    mem_mb: 8000
+    runtime: 720
+  hep_bulk_calibration:
+    cpus_per_task: 16
+    runtime: 120
+  hep_realization_calibration:
+    cpus_per_task: 16
+    runtime: 240
+# Many small realization jobs: drawing a realization takes seconds, so they are grouped
+# and submitted 200 to a SLURM job.
+groups:
+  realization: draw
+group-components:
+  draw: 200
