@@ -207,7 +207,6 @@ class Fragmentation:
 
     def replace(self, parent_ids, directions, step: int = -1) -> None:
         """Replace grains ``parent_ids`` (nb,) by their fragments, fracture axes along ``directions`` (nb,3)."""
-        lmp = self.engine.lmp
         box = self.engine.box()
         lo, length = box[:, 0], box[:, 1] - box[:, 0]
         ids_local = self._local("id").astype(np.int64)
@@ -251,18 +250,31 @@ class Fragmentation:
         self.strength[ids] = self._strength(2.0 * r_new, np.concatenate(new_draw))
         n_new = ids.size
         natoms_before = self.engine.natoms
-        created = lmp.create_atoms(n_new, ids.tolist(), np.concatenate(new_types).tolist(),
-                                   np.concatenate(new_x).ravel().tolist(), np.concatenate(new_v).ravel().tolist())
-        if created != n_new:
-            raise RuntimeError(f"LAMMPS created {created} of {n_new} fragments")
-        # radius, spin and mass of the new atoms (create_atoms gives defaults)
+        # The create_atoms command numbers new atoms from the largest id present; the parents
+        # are still present (deleted below), so that is the largest id ever used and ids run
+        # on as planned.  (The library call lammps_create_atoms with explicit ids leaves the
+        # atom map short of the new ids in this build and crashes.)
+        types_new = np.concatenate(new_types)
+        x_new = np.concatenate(new_x)
+        self.engine.run_commands([f"create_atoms {int(t)} single {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} units box remap yes"
+                                  for t, p in zip(types_new, x_new)])
+        # radius, mass, velocity and spin of the new atoms (create_atoms gives defaults)
         ids_local = self._local("id").astype(np.int64)
+        if self.engine.natoms != natoms_before + n_new or ids_local.max() != self.max_id:
+            raise RuntimeError(f"LAMMPS did not create the {n_new} fragments with ids up to {self.max_id}")
         pos_new = np.full(self.strength.size, -1, dtype=np.int64)
         pos_new[ids_local] = np.arange(ids_local.size)
         rows = pos_new[ids]
+        if np.any(rows < 0):
+            raise RuntimeError("a fragment id is missing after create_atoms")
+        gap = self._local("x")[rows] - x_new
+        gap -= length * np.round(gap / length)
+        if np.max(np.abs(gap)) > 1e-9 * float(length.min()):
+            raise RuntimeError("fragments were not numbered in the order they were created")
         self._local("radius")[rows] = r_new
-        self._local("omega")[rows] = np.concatenate(new_omega)
         self._local("rmass")[rows] = self.book_mass[ids]
+        self._local("v")[rows] = np.concatenate(new_v)
+        self._local("omega")[rows] = np.concatenate(new_omega)
         group = " ".join(str(int(p)) for p in parent_ids)
         self.engine.run_commands([f"group crush_parents id {group}",
                                   "delete_atoms group crush_parents compress no",

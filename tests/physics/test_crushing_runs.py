@@ -1,0 +1,208 @@
+"""Crushing runs (dem.fragmentation through dem.paths): mass books, atom ids, strengths at
+equilibrium, time step, and the contact-list layout the criterion relies on.  Small cells."""
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from dem.confine import confine
+from dem.crushing import brazilian_tensile_stress, grain_stress
+from dem.engine import AtomTypes, Engine, rayleigh_time_step, setup_commands, write_data_file
+from dem.material import sample_grains
+from dem.paths import PeriodicPath
+
+BINS = {"youngs_modulus": 2, "friction": 2}
+
+
+def _scene(root, name):
+    from dem.config import load_config
+    return copy.deepcopy(load_config(root / f"inputs/scenes/{name}.yaml", "scene"))
+
+
+def _confined(tmp_path_factory, eglin, scene, n, sigma_c, seed):
+    work = tmp_path_factory.mktemp(f"confined{n}_{int(sigma_c)}")
+    grains = sample_grains(eglin, np.random.default_rng(seed), n)
+    restart = work / "confined.restart"
+    result = confine(grains, eglin, scene, sigma_c, BINS, seed=seed, workdir=work / "w",
+                     restart_path=str(restart), progress=lambda m: None)
+    return restart, result.arrays
+
+
+def test_pair_local_layout_on_two_grains(tmp_path):
+    """compute pair/local on granular pairs: fx fy fz + p1..p3 is the force on patom1 and
+    p10..p12 is x_patom1 - x_patom2 (so dem.crushing's branch x_j - x_i is its negative).
+
+    Two grains in contact across the periodic boundary, one of them sliding so that there is a
+    tangential force; compared with LAMMPS' own per-atom forces and positions (1e-9 relative:
+    the same doubles summed in another order)."""
+    types = AtomTypes(np.array([70.0e9]), np.array([0.5]), 0.17, 0.5)
+    bounds = np.array([[0.0, 1.0e-3]] * 3)
+    pos = np.array([[0.95e-3, 0.5e-3, 0.5e-3], [0.95e-3 + 0.185e-3 - 1.0e-3, 0.55e-3, 0.46e-3]])
+    write_data_file(tmp_path / "two.data", pos, np.array([1.0e-4, 1.0e-4]), np.array([1, 1]), 2700.0,
+                    bounds, 1)
+    engine = Engine()
+    try:
+        engine.run_commands(setup_commands("periodic", bounds, str(tmp_path / "two.data"), types, ["friction"],
+                                           {}, 1.0e-9, 2.0e-5))
+        engine.run_commands(["set atom 1 vx 0.0 vy 0.3 vz 0.1",
+                             "compute pl all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius",
+                             "compute pp all property/local patom1 patom2 cutoff radius"])
+        engine.run(20)
+        engine.run(0)
+        local = np.array(np.atleast_2d(engine.lmp.numpy.extract_compute("pl", 2, 2)))
+        tags = np.array(np.atleast_2d(engine.lmp.numpy.extract_compute("pp", 2, 2))).astype(int)
+        x, f = engine.gather("x", 3), engine.gather("f", 3)
+        box = engine.box()
+    finally:
+        engine.close()
+    assert local.shape == (1, 9)  # one contact, listed once
+    a, b = tags[0] - 1
+    tangential = local[0, 3:6]
+    assert np.linalg.norm(tangential) > 1e-3 * np.linalg.norm(local[0, 0:3])  # sliding: friction acts
+    np.testing.assert_allclose(local[0, 0:3] + tangential, f[a], rtol=1e-9, atol=1e-12 * np.abs(f).max())
+    length = box[:, 1] - box[:, 0]
+    d = x[a] - x[b]
+    d -= length * np.round(d / length)  # minimum image
+    np.testing.assert_allclose(local[0, 6:9], d, rtol=1e-9, atol=1e-15)
+    # normal part along the line of centres
+    normal = local[0, 0:3]
+    assert abs(np.dot(normal, d)) == pytest.approx(np.linalg.norm(normal) * np.linalg.norm(d), rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def crush_run(root, tmp_path_factory, eglin, periodic_scene):
+    """300 grains confined to 5 MPa, then isotropic with crushing to 20 and 40 MPa.
+
+    Every replacement is watched from outside the module: LAMMPS' own atom arrays before and
+    after, with the book mass recomputed from LAMMPS masses and radii by the mass-scaling rule.
+    """
+    restart, state = _confined(tmp_path_factory, eglin, periodic_scene, 300, 5.0e6, seed=21)
+    scene = _scene(root, "isotropic_crushing")
+    scene["crushing"]["check_interval"] = 400
+    q = scene["numerics"]["mass_scaling_quantile"]
+    initial_mass = eglin.density * 4.0 / 3.0 * math.pi * float(np.sum(state["radius"] ** 3))
+    watch = []
+    path = PeriodicPath(restart, scene, eglin, state, seed=4, progress=lambda m: None)
+
+    def lammps_view():
+        lmp = path.engine.lmp
+        nlocal = lmp.extract_global("nlocal")
+        ids = lmp.numpy.extract_atom("id")[:nlocal].astype(np.int64).copy()
+        r = np.array(lmp.numpy.extract_atom("radius")[:nlocal])
+        m = np.array(lmp.numpy.extract_atom("rmass")[:nlocal])
+        r_q = np.quantile(r, q)
+        book = m / np.maximum(1.0, (r_q / r) ** 2)
+        return ids, r, m, book, path.engine.natoms, float(lmp.extract_global("dt"))
+
+    frag = path.crushing
+    original = frag.replace
+
+    def watched(parent_ids, directions, step=-1):
+        before = lammps_view()
+        original(parent_ids, directions, step)
+        watch.append({"parents": np.array(parent_ids), "before": before, "after": lammps_view()})
+
+    frag.replace = watched
+    first = lammps_view()
+    try:
+        result = path.isotropic([20.0e6, 40.0e6], [])
+        ids, r, m, book, natoms, dt = lammps_view()
+        tags, force, branch = frag.contacts()
+        strength = frag.strength[ids]
+        youngs_max = float(np.max(state["type_youngs_modulus"]))
+    finally:
+        path.close()
+    return dict(result=result, watch=watch, first=first, final=(ids, r, m, book, natoms, dt),
+                contacts=(tags, force, branch), strength=strength, initial_mass=initial_mass,
+                n0=len(state["id"]), max_id0=int(np.max(state["id"])), frag=frag, youngs_max=youngs_max,
+                scene=scene)
+
+
+def test_grains_break_and_books_close(crush_run):
+    """Total (book) mass conserved to 1e-9 relative through every replacement, recomputed from
+    LAMMPS' masses and radii; the count of grains is exact (no lost atoms); new ids are fresh.
+
+    1e-9: the mass is a sum of ~1e3 doubles, rounding is ~1e-15 relative; 1e-9 is the issue's
+    bound and far above rounding."""
+    watch = crush_run["watch"]
+    assert len(watch) >= 2, "the run must exercise several replacements"
+    seen_max = crush_run["max_id0"]
+    m0 = crush_run["initial_mass"]
+    for event in watch:
+        ids_b, _, _, book_b, natoms_b, _ = event["before"]
+        ids_a, r_a, _, book_a, natoms_a, _ = event["after"]
+        assert abs(book_a.sum() - m0) / m0 < 1e-9
+        assert abs(book_b.sum() - m0) / m0 < 1e-9
+        new = np.setdiff1d(ids_a, ids_b)
+        gone = np.setdiff1d(ids_b, ids_a)
+        np.testing.assert_array_equal(np.sort(gone), np.sort(event["parents"]))
+        assert natoms_a == natoms_b - gone.size + new.size == ids_a.size
+        assert np.unique(ids_a).size == ids_a.size
+        assert new.min() > seen_max  # never reused
+        seen_max = max(seen_max, int(new.max()))
+        # fragments are smaller than their parents and at least d_min
+        assert 2.0 * r_a[np.isin(ids_a, new)].min() >= crush_run["scene"]["crushing"]["d_min"] * (1 - 1e-12)
+    ids, r, m, book, natoms, dt = crush_run["final"]
+    frag = crush_run["frag"]
+    assert natoms == crush_run["n0"] - frag.n_broken + frag.n_fragments
+    assert abs(book.sum() - m0) / m0 < 1e-9
+    hist = crush_run["result"].history
+    assert hist["n_grains"].iloc[-1] > crush_run["n0"]
+    cmf = hist["crushed_mass_fraction"].to_numpy()
+    assert np.all(np.diff(cmf) >= 0) and 0.0 < cmf[-1] < 1.0
+    # the PSD snapshot at each level carries all the mass
+    for snap in crush_run["result"].psd_snapshots:
+        assert abs(snap["mass"].sum() + snap["unresolved_mass_kg"] - m0) / m0 < 1e-9
+
+
+def test_no_grain_above_strength_at_equilibrium(crush_run):
+    """At the end of the last stage (equilibrium), the full Love stress of every grain is below its
+    strength (no cheap bound: every grain's eigenvalues)."""
+    ids, r, *_ = crush_run["final"]
+    tags, force, branch = crush_run["contacts"]
+    index = np.full(ids.max() + 1, -1)
+    index[ids] = np.arange(ids.size)
+    stress = grain_stress(index[tags[:, 0]], index[tags[:, 1]], force, branch, r)
+    sigma_t = brazilian_tensile_stress(stress)
+    strength = crush_run["strength"]
+    assert np.all(sigma_t < strength)
+    # and the criterion is not vacuous: some grain is loaded to a sizeable part of its strength
+    assert np.max(sigma_t / strength) > 0.3
+
+
+def test_time_step_shrinks_with_fragments(crush_run):
+    """The time step falls as fragments move the mass-scaling radius down, and equals the Rayleigh
+    step of the grain with the smallest R sqrt(rho) recomputed from LAMMPS' arrays."""
+    dt0 = crush_run["first"][5]
+    ids, r, m, book, natoms, dt = crush_run["final"]
+    assert dt < dt0
+    # fragments lowered the mass-scaling radius: the 10 % radius quantile fell
+    q = crush_run["scene"]["numerics"]["mass_scaling_quantile"]
+    assert np.quantile(r, q) < np.quantile(crush_run["first"][1], q)
+    rho = m / (4.0 / 3.0 * math.pi * r ** 3)
+    k = np.argmin(r * np.sqrt(rho))
+    scene = crush_run["scene"]
+    expected = rayleigh_time_step(r[k], rho[k], crush_run["youngs_max"], 0.17, scene["numerics"]["dt_safety"])
+    assert dt == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def low_pressure(tmp_path_factory, eglin, periodic_scene):
+    return _confined(tmp_path_factory, eglin, periodic_scene, 300, 1.0e6, seed=22)
+
+
+def test_no_replacement_at_1_mpa(root, eglin, low_pressure):
+    """A crushing scene held at 1 MPa breaks nothing (Weibull strengths of these grain sizes are
+    tens of MPa), although it checks every grain several times."""
+    restart, state = low_pressure
+    scene = _scene(root, "isotropic_crushing")
+    scene["crushing"]["check_interval"] = 200
+    with PeriodicPath(restart, scene, eglin, state, progress=lambda m: None) as path:
+        path.isotropic([1.0e6], [])
+        path._run(2000)
+        path._crush()
+        frag = path.crushing
+        natoms = path.engine.natoms
+    assert frag.n_broken == 0 and natoms == len(state["id"])
+    assert frag.last_check >= 2000  # checks happened
