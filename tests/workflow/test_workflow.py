@@ -27,6 +27,16 @@ def test_default_study_is_demo():
     assert "results/demo/" in out.stdout
 
 
+def report_categories(path):
+    """The figure list per report category, read from the report's embedded JSON."""
+    import json
+    import re
+    text = path.read_text()
+    match = re.search(r"var categories = (\{.*?\});\s*</script>", text, re.S)
+    assert match, "no category table in the report"
+    return json.loads(match.group(1))
+
+
 @pytest.fixture
 def project_copy(tmp_path):
     for name in ("Snakefile", "workflow", "inputs"):
@@ -48,6 +58,17 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     # every rule left a log and a benchmark
     assert list((project_copy / "logs/ci/confined").rglob("*.log"))
     assert list((project_copy / "benchmarks/out/ci/confined").rglob("*.tsv"))
+    # the HTML report has every stage's figures, grouped by stage
+    report = project_copy / "results/ci/report.html"
+    rep = snakemake("--report", str(report), "--configfile", "inputs/studies/ci.yaml", cwd=project_copy)
+    assert rep.returncode == 0, rep.stderr[-3000:]
+    categories = report_categories(report)
+    expected = {"Ensembles": 1, "Micro-boundaries": 1, "HEP model": 10}
+    for stage, count in expected.items():
+        figures = [f for group in categories.get(stage, {}).values() for f in group]
+        assert len(figures) >= count, (stage, figures)
+        for f in figures:
+            assert (project_copy / f).stat().st_size > 5_000, f
     # rerun one realization's confinement alone by naming its output
     target = "results/ci/confined/periodic/1MPa/n150/r1.summary.csv"
     again = snakemake("--cores", "1", "--configfile", "inputs/studies/ci.yaml", "--forcerun", "confine",
