@@ -111,3 +111,29 @@ def test_bad_input(root, eglin, confined):
         PeriodicPath(restart, walls, eglin, state)
     with pytest.raises(ValueError, match="radius"):
         PeriodicPath(restart, scene, eglin, {"id": state["id"]})
+
+
+def test_rule_entry_point_writes_tables(root, tmp_path, eglin, confined):
+    """run_path_rule reads the confined state (HDF5) and restart and writes history and summary
+    tables whose last stage ends at the requested level (the scene's stress tolerance)."""
+    import pandas as pd
+
+    from dem.paths import run_path_rule
+    from dem.state import write_state
+
+    restart, state = confined
+    state_path = tmp_path / "state.h5"
+    write_state(state_path, state, {"study": "test"})
+    scene = _scene(root, "isotropic")
+    outputs = {"history": tmp_path / "history.csv", "summary": tmp_path / "summary.csv"}
+    run_path_rule(state_path, restart, {"study": "test", "seed": 3}, root / "inputs/materials/eglin_sand.yaml",
+                  scene, 0, outputs, tmp_path / "path.log", levels_Pa=[5.0e6, 10.0e6], unload_levels_Pa=[])
+    hist = pd.read_csv(outputs["history"])
+    summary = pd.read_csv(outputs["summary"])
+    assert abs(summary["final_mean_stress_Pa"].iloc[0] / 10.0e6 - 1.0) < scene["equilibrium"]["stress_tolerance"]
+    assert hist["stage"].iloc[-1] == "load_1e+07"
+    assert summary["n_grains"].iloc[0] == len(state["id"])
+    bad = dict(scene, path="confine")
+    with pytest.raises(ValueError, match="path"):
+        run_path_rule(state_path, restart, {"study": "test", "seed": 3}, root / "inputs/materials/eglin_sand.yaml",
+                      bad, 0, outputs, tmp_path / "bad.log")

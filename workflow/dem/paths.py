@@ -339,6 +339,8 @@ class PeriodicPath:
                 self._crush()
             row = self.record("shear", sigma_c)
             if row["shear_axial_strain"] >= target:
+                if self.crushing is not None:
+                    self.psd_snapshots.append(self.crushing.psd_snapshot("shear", sigma_c, row["mean_stress_Pa"]))
                 break
             if time.time() - last_report > 5.0:
                 last_report = time.time()
@@ -367,3 +369,77 @@ class PeriodicPath:
 
     def __exit__(self, *exc):
         self.close()
+
+
+# --------------------------------------------------------------------------------------
+# Rule entry point
+# --------------------------------------------------------------------------------------
+
+FRAGMENT_STREAM = 6  # seed stream of the fragment draws of a realization's path run
+
+
+def write_psd_snapshots(path, snapshots: list, attrs: dict) -> None:
+    """PSD snapshots to HDF5: one group per snapshot (``snapshot_000`` ...) with datasets
+    ``id``, ``diameter`` (m), ``mass`` (kg) and the snapshot's scalars as attributes."""
+    import h5py
+
+    from dem.state import atomic_path, _attr_value
+
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as h5:
+            for key, value in attrs.items():
+                h5.attrs[key] = _attr_value(value)
+            for k, snap in enumerate(snapshots):
+                group = h5.create_group(f"snapshot_{k:03d}")
+                for name in ("id", "diameter", "mass"):
+                    group.create_dataset(name, data=np.asarray(snap[name]), compression="gzip")
+                for name, value in snap.items():
+                    if name not in ("id", "diameter", "mass"):
+                        group.attrs[name] = value
+
+
+def run_path_rule(state_path, restart_path, study: dict, material_path, scene: dict, realization: int,
+                  outputs: dict, log_path, sigma_c: float | None = None, levels_Pa=None,
+                  unload_levels_Pa=None, axial_strain: float | None = None) -> PathResult:
+    """Rule entry point: continue a confined periodic state along the scene's path.
+
+    state_path: HDF5 of the confined state (dem.confine.run_confinement_rule); restart_path: its
+    LAMMPS restart.  scene['path'] 'isotropic' uses levels_Pa / unload_levels_Pa (default: the
+    scene's path_settings); 'ctc' needs sigma_c (Pa) and uses axial_strain (default: the
+    scene's).  outputs: 'history' (CSV), 'summary' (one-row CSV), and 'psd' (HDF5 of the PSD
+    snapshots; written, possibly empty, when given).  The LAMMPS log goes to ``<log>.lammps``.
+    """
+    from dem.material import Material
+    from dem.provenance import logging_to, provenance
+    from dem.state import atomic_path, read_state
+
+    with logging_to(log_path):
+        state, attrs = read_state(state_path)
+        material = Material.from_yaml(material_path)
+        n = len(state["id"])
+        seed = int(np.random.SeedSequence([study["seed"], FRAGMENT_STREAM, n, realization]).generate_state(1)[0])
+        settings = path_settings(scene)
+        wall0 = time.time()
+        with PeriodicPath(restart_path, scene, material, state, seed=seed, log_path=f"{log_path}.lammps") as run:
+            if scene["path"] == "isotropic":
+                result = run.isotropic(settings["pressure_levels_Pa"] if levels_Pa is None else levels_Pa,
+                                       settings["unload_levels_Pa"] if unload_levels_Pa is None else unload_levels_Pa)
+            elif scene["path"] == "ctc":
+                if sigma_c is None:
+                    raise ValueError("run_path_rule: a 'ctc' scene needs sigma_c (Pa)")
+                result = run.ctc(float(sigma_c), axial_strain)
+            else:
+                raise ValueError(f"scene '{scene['name']}' field 'path': a periodic path is 'isotropic' or 'ctc', "
+                                 f"got '{scene['path']}'")
+        result.summary["wall_time_s"] = time.time() - wall0
+        meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization,
+                          sigma_c_Pa=sigma_c if sigma_c is not None else "none")
+        row = {"study": study["study"], "realization": realization, "scene": scene["name"], **result.summary}
+        with atomic_path(outputs["summary"]) as tmp:
+            pd.DataFrame([row]).to_csv(tmp, index=False)
+        with atomic_path(outputs["history"]) as tmp:
+            result.history.assign(realization=realization).to_csv(tmp, index=False)
+        if outputs.get("psd"):
+            write_psd_snapshots(outputs["psd"], result.psd_snapshots, meta)
+        print(f"[{scene['name']}] done: {result.summary}")
+    return result
