@@ -98,10 +98,31 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
     frag = path.crushing
     original = frag.replace
 
+    path.engine.run_commands(["compute tw_dist all pair/local dist cutoff radius",
+                              "compute tw_ids all property/local patom1 patom2 cutoff radius"])
+
+    def overlaps():
+        """(ids (nc,2), overlap (nc,) m) of the last force evaluation, from LAMMPS' own distances."""
+        lmp = path.engine.lmp
+        dist = np.array(lmp.numpy.extract_compute("tw_dist", 2, 1)).ravel()
+        tags = np.array(np.atleast_2d(lmp.numpy.extract_compute("tw_ids", 2, 2))).astype(np.int64)
+        ids, r = lammps_view()[:2]
+        radius = np.zeros(ids.max() + 1)
+        radius[ids] = r
+        return tags, radius[tags[:, 0]] + radius[tags[:, 1]] - dist
+
     def watched(parent_ids, directions, step=-1):
         before = lammps_view()
+        tags, ov = overlaps()
+        parent_overlap = ov[np.isin(tags, parent_ids).any(axis=1)]
         original(parent_ids, directions, step)
-        watch.append({"parents": np.array(parent_ids), "before": before, "after": lammps_view()})
+        after = lammps_view()
+        path.engine.command("run 0 post no")  # contacts of the fragments
+        tags, ov = overlaps()
+        new = np.setdiff1d(after[0], before[0])
+        fragment_overlap = ov[np.isin(tags, new).any(axis=1)]
+        watch.append({"parents": np.array(parent_ids), "before": before, "after": after,
+                      "parent_overlap": parent_overlap, "fragment_overlap": fragment_overlap})
 
     frag.replace = watched
     first = lammps_view()
@@ -154,6 +175,27 @@ def test_grains_break_and_books_close(crush_run):
     # the PSD snapshot at each level carries all the mass
     for snap in crush_run["result"].psd_snapshots:
         assert abs(snap["mass"].sum() + snap["unresolved_mass_kg"] - m0) / m0 < 1e-9
+
+
+def test_fragments_overlap_no_more_than_their_parents(crush_run):
+    """A fragment lies inside its parent, so its overlap with any grain is at most the parent's
+    overlap with that grain (triangle inequality), and fragments of one parent only touch.
+    Checked on LAMMPS' distances right after every replacement; slack 1e-9 of the parent scale
+    for the rounding of the packing's tangencies."""
+    for event in crush_run["watch"]:
+        scale = 2.0 * float(event["before"][1].max())
+        bound = max(float(event["parent_overlap"].max(initial=0.0)), 0.0)
+        assert float(event["fragment_overlap"].max(initial=0.0)) <= bound + 1e-9 * scale
+
+
+def test_bad_crushing_settings():
+    from dem.fragmentation import crushing_settings
+    with pytest.raises(ValueError, match="d_min"):
+        crushing_settings({"name": "x", "crushing": {"check_interval": 10}})
+    with pytest.raises(ValueError, match="strength_rule"):
+        crushing_settings({"name": "x", "crushing": {"d_min": 1e-4, "strength_rule": "lab"}})
+    with pytest.raises(ValueError, match="density_rule"):
+        crushing_settings({"name": "x", "crushing": {"d_min": 1e-4, "density_rule": "none"}})
 
 
 def test_no_grain_above_strength_at_equilibrium(crush_run):

@@ -156,8 +156,9 @@ class Fragmentation:
         diameter = np.asarray(diameter, dtype=float)
         sigma_q = weibull_strength(diameter, draw, *self._weibull)
         out = characteristic_to_tensile(sigma_q) if self.settings["strength_rule"] == "tensile" else sigma_q
-        breakable = 2.0 * np.array([first_generation_radius(0.5 * d) for d in np.atleast_1d(diameter)]) >= self.d_min
-        return np.where(breakable.reshape(np.shape(out)), out, UNBREAKABLE)
+        # largest fragment diameter = D x (first-generation radius of a unit sphere)
+        breakable = diameter * first_generation_radius(1.0) >= self.d_min
+        return np.where(breakable, out, UNBREAKABLE)
 
     # -- contacts -------------------------------------------------------------------------
     def contacts(self):
