@@ -130,6 +130,7 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
         result = path.isotropic([20.0e6, 40.0e6], [])
         ids, r, m, book, natoms, dt = lammps_view()
         tags, force, branch = frag.contacts()
+        final_state = path.state_arrays()
         strength = frag.strength[ids]
         youngs_max = float(np.max(state["type_youngs_modulus"]))
     finally:
@@ -137,7 +138,7 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
     return dict(result=result, watch=watch, first=first, final=(ids, r, m, book, natoms, dt),
                 contacts=(tags, force, branch), strength=strength, initial_mass=initial_mass,
                 n0=len(state["id"]), max_id0=int(np.max(state["id"])), frag=frag, youngs_max=youngs_max,
-                scene=scene)
+                scene=scene, final_state=final_state)
 
 
 def test_grains_break_and_books_close(crush_run):
@@ -172,6 +173,11 @@ def test_grains_break_and_books_close(crush_run):
     assert hist["n_grains"].iloc[-1] > crush_run["n0"]
     cmf = hist["crushed_mass_fraction"].to_numpy()
     assert np.all(np.diff(cmf) >= 0) and 0.0 < cmf[-1] < 1.0
+    # the id-ordered state (ids have gaps now) holds the same grains and mass
+    st = crush_run["final_state"]
+    np.testing.assert_array_equal(st["id"], np.sort(ids))
+    assert abs(st["book_mass"].sum() - m0) / m0 < 1e-9
+    np.testing.assert_allclose(np.sort(st["radius"]), np.sort(r), rtol=0, atol=0)
     # the PSD snapshot at each level carries all the mass
     for snap in crush_run["result"].psd_snapshots:
         assert abs(snap["mass"].sum() + snap["unresolved_mass_kg"] - m0) / m0 < 1e-9

@@ -100,6 +100,8 @@ class Fragmentation:
 
     def __init__(self, engine, material, settings: dict, state: dict, numerics: dict, *, seed: int = 0,
                  progress=None):
+        if int(engine.lmp.extract_setting("world_size")) != 1:
+            raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
         self.engine, self.material, self.settings = engine, material, settings
         self.numerics, self.seed = numerics, int(seed)
         self.progress = progress or (lambda msg: None)

@@ -348,6 +348,23 @@ class PeriodicPath:
                               f"q = {row['q_Pa'] / 1e6:8.4f} MPa  wall {last_report - t0:6.1f} s")
         return self.result()
 
+    def state_arrays(self) -> dict:
+        """Current grains ordered by id (serial; works when ids have gaps after crushing):
+        ``id``, ``type`` (N,), ``position``, ``velocity``, ``angular_velocity`` (N,3) in m, m/s,
+        rad/s, ``radius`` (N,) m, ``mass`` (N,) kg (inertial, with mass scaling), ``box`` (3,2) m,
+        and with crushing ``book_mass`` (N,) kg and ``strength`` (N,) Pa."""
+        ids = np.array(self._local("id"), dtype=np.int64)
+        order = np.argsort(ids)
+        out = {"id": ids[order]}
+        for key, name in (("type", "type"), ("position", "x"), ("velocity", "v"),
+                          ("angular_velocity", "omega"), ("radius", "radius"), ("mass", "rmass")):
+            out[key] = np.array(self._local(name))[order]
+        out["box"] = self.engine.box()
+        if self.crushing is not None:
+            out["book_mass"] = self.crushing.book_mass[out["id"]]
+            out["strength"] = self.crushing.strength[out["id"]]
+        return out
+
     def result(self) -> PathResult:
         hist = pd.DataFrame(self.history)
         summary = {"steps": self.step, "time_s": self.time_s, "n_grains": self.engine.natoms,
