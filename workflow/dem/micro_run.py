@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling
-from dem.engine import Engine, cundall_command, restart_commands
+from dem.engine import Engine, cundall_command, ghost_cutoff_command, restart_commands, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
 
 
@@ -41,6 +41,8 @@ class MicroRun:
     restart_file: LAMMPS restart of a confined state.  scene: validated scene with boundary
     'subc' | 'kubc' | 'mubc'.  density: grain material density (kg/m^3, for the inertial number).
     sigma_ref: reference confinement (Pa, > 0) setting the target boundary speed.
+    setup: instead of a restart, the full list of LAMMPS set-up commands of a fresh model
+    (see :meth:`from_data_file`); restart_file is then only a label and may be None.
     """
 
     restart_file: str
@@ -52,18 +54,28 @@ class MicroRun:
     velocity_gradient: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     kinematic_axes: tuple = (False, False, False)
     progress: object = print
+    setup: list | None = None
 
     def __post_init__(self):
         s, n = self.scene, self.scene["numerics"]
         self.kind = s["boundary"]
+        if self.kind not in ("subc", "kubc", "mubc"):
+            raise ValueError(f"scene '{s.get('name')}' field 'boundary': a micro-boundary run needs "
+                             f"'subc', 'kubc' or 'mubc', got '{self.kind}'")
+        if not self.sigma_ref > 0:
+            raise ValueError(f"sigma_ref must be a positive stress (Pa), got {self.sigma_ref}")
         self.effects = tuple(s["effects"])
         self.engine = Engine(self.log_path)
-        # neighbour skin is relative to the mean diameter; read it from the restart first
-        self.engine.run_commands(restart_commands(self.restart_file, self.kind, self.effects, n, 1.0e-6,
-                                                  self.kinematic_axes))
+        if self.setup is not None:
+            self.engine.run_commands(self.setup)
+        else:
+            # neighbour skin is relative to the mean diameter; read it from the restart first
+            self.engine.run_commands(restart_commands(self.restart_file, self.kind, self.effects, n, 1.0e-6,
+                                                      self.kinematic_axes))
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
         self.engine.command(f"neighbor {n['neighbor_skin'] * self.d_mean:.10g} bin")
+        self.engine.command(ghost_cutoff_command(float(radii_probe.max()), n["neighbor_skin"] * self.d_mean))
         self.gamma = n["damping"] if "cundall_damping" in self.effects else None
         self.step = 0
         self.coupling = BoundaryCoupling(self.engine, self.kind, stress=self.stress,
@@ -73,11 +85,43 @@ class MicroRun:
         self.engine.run(0)
         x, r = self.coupling.positions()
         self.coupling.update(0, x, r)
+        # a fresh force evaluation with the boundary group in place, so that the stored
+        # reactions (KUBC, MUBC) and every measure are current from the start
+        self.engine.run(0)
         self.reference_positions = x
         self.grid = AncillaryGrid.from_reference(x, self.coupling.caps.ids)
         self.volume0 = self.coupling.caps.volume
         self.history: list[dict] = []
         self._needs_setup = True
+
+    @classmethod
+    def from_data_file(cls, data_file, bounds, types, scene: dict, density: float, sigma_ref: float,
+                       time_step: float, log_path=None, stress=None, velocity_gradient=None,
+                       kinematic_axes=(False, False, False), progress=print) -> "MicroRun":
+        """A fresh model from a LAMMPS data file (dem.engine.write_data_file) under the scene's
+        micro-boundary, with no contact history (e.g. a constructed lattice).
+
+        bounds: (3,2) box lo/hi (m) of the data file; types: dem.engine.AtomTypes;
+        time_step: s; stress (3,3) Pa and velocity_gradient (3,3) 1/s as for the constructor.
+        """
+        radii = _data_file_radii(data_file)
+        skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
+        cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
+                              scene["effects"], scene["numerics"], time_step, skin,
+                              scene.get("cohesion"), scene.get("rolling"), kinematic_axes=kinematic_axes)
+        return cls(str(data_file), scene, density, sigma_ref, log_path,
+                   stress=np.zeros((3, 3)) if stress is None else stress,
+                   velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
+                   kinematic_axes=kinematic_axes, progress=progress, setup=cmds)
+
+    @property
+    def time_step(self) -> float:
+        """The model's time step (s)."""
+        return float(self.engine.lmp.extract_global("dt"))
+
+    def write_restart(self, path) -> None:
+        """Write a LAMMPS restart of the current state (atoms, contact history, time step)."""
+        self.engine.command(f"write_restart {path}")
 
     # -- loads --------------------------------------------------------------------------
     def set_load(self, stress=None, velocity_gradient=None) -> None:
@@ -144,12 +188,28 @@ class MicroRun:
             self.gamma = gamma
             self._needs_setup = True
 
+    def remove_rigid_motion(self) -> None:
+        """SUBC: remove the aggregate's rigid-body translation and rotation (velocities only).
+
+        A free aggregate under self-equilibrated tractions (sum sigma.A_q = 0, no moment) has
+        no restoring force against rigid motion, and Cundall damping, which acts grain by
+        grain on the sign of each velocity component, does not conserve momentum: the
+        centre-of-mass velocity random-walks (tenths of a m/s after 1e4 steps at 5 MPa),
+        moves the grains past the boundary skin and keeps the unbalanced force from falling.
+        Rigid motion does not change any measure (stress, F up to a rotation, V), so it is
+        removed before every chunk.  Kinematic boundaries hold the aggregate themselves.
+        """
+        if self.kind == "subc":
+            self.engine.command("velocity all zero linear")
+            self.engine.command("velocity all zero angular")
+
     def advance(self, steps: int) -> None:
         """Advance ``steps`` time steps in chunks, keeping the boundary current."""
         interval = self.scene["numerics"]["check_interval"]
         done = 0
         while done < steps:
             chunk = min(interval, steps - done)
+            self.remove_rigid_motion()
             updated = self.coupling.maybe_update(self.step)
             self._adapt_damping()
             self.engine.run(chunk, setup=updated or self._needs_setup)
@@ -214,6 +274,15 @@ class MicroRun:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _data_file_radii(path) -> np.ndarray:
+    """Radii (m) from the Atoms section of a data file written by dem.engine.write_data_file."""
+    with open(path) as fh:
+        lines = fh.read().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("Atoms")) + 2
+    rows = [line.split() for line in lines[start:] if line.strip()]
+    return 0.5 * np.array([float(r[2]) for r in rows])
 
 
 def isotropic(sigma_c: float) -> np.ndarray:

@@ -42,6 +42,7 @@ properties:
       initial_solid_fraction: {type: number, exclusiveMinimum: 0, maximum: 0.45, default: 0.30}
       target_solid_fraction: {type: number, exclusiveMinimum: 0, maximum: 0.74, default: 0.60}
       servo_band: {type: number, exclusiveMinimum: 0, default: 0.2}
+      checkpoint_seconds: {type: number, minimum: 0, default: 120, description: "wall time between checkpoints (0: none)"}
       boundary_skin: {type: number, exclusiveMinimum: 0, default: 0.1}
       boundary_every: {type: integer, minimum: 0, default: 0}
       probe_strain: {type: number, exclusiveMinimum: 0, maximum: 0.01, default: 1.0e-4}

@@ -78,7 +78,8 @@ class BoundaryCoupling:
     SUBC and MUBC traction directions).  velocity_gradient: (3,3) 1/s (KUBC, MUBC kinematic
     directions).  skin: displacement fraction of the radius that triggers a surface update;
     every: forced update interval in steps (0: skin only).  alpha: alpha-shape parameter (m^2)
-    or None for the default rule of alpha_caps.
+    or None for the default rule of alpha_caps.  closure: one dict per surface update
+    (step, closure = |sum A_q| / sum |A_q|, n_boundary, volume_m3).
     """
 
     engine: object
@@ -92,6 +93,7 @@ class BoundaryCoupling:
     centre: np.ndarray | None = None
     caps: object = None
     n_updates: int = 0
+    closure: list = field(default_factory=list)
     _x_last: np.ndarray | None = None
     _step_last: int = 0
 
@@ -128,6 +130,12 @@ class BoundaryCoupling:
             self.centre = x.mean(axis=0)
         self.caps, self._x_last, self._step_last = caps, x.copy(), step
         self.n_updates += 1
+        # closure of the surface at this update: |sum A_q| / sum |A_q| (0 for a closed
+        # surface), boundary count and enclosed volume, kept for the run's checks
+        total = float(np.linalg.norm(caps.area, axis=1).sum())
+        self.closure.append({"step": int(step), "closure": float(np.linalg.norm(caps.area.sum(axis=0))) / total
+                             if total > 0 else float("inf"), "n_boundary": int(len(caps.ids)),
+                             "volume_m3": float(caps.volume)})
         self._write_boundary_data(len(x))
         self.apply_kinematics(x)
 

@@ -1,0 +1,29 @@
+name: kubc-probe
+description: >
+  Ch. 5 moduli probes under kinematic uniform boundary conditions (KUBC, upper bound): from the
+  SUBC-confined state, six strain probes (three normal, three shear) and an isotropic one of
+  size probe_strain, each prescribed as v_q = L . (x_q - c) on the alpha-shape boundary grains
+  over the ramp, then held (L = 0) until equilibrium; stiffness C^d from the contact-based
+  stress and the ancillary-grid F.
+boundary: kubc
+path: moduli-probe
+effects: [friction, cundall_damping]
+numerics:
+  dt_safety: 0.2
+  inertial_number: 1.0e-3
+  damping: 0.7              # strong Cundall damping: the hold only has to reach equilibrium
+  adaptive_damping: false   # the boundary is still during the hold, adaptive damping would drop to damping_min
+  neighbor_skin: 0.3
+  check_interval: 50
+  boundary_skin: 0.1
+  boundary_every: 0
+  probe_strain: 1.0e-4
+  probe_ramp_steps: 200
+  probe_substeps: 4
+  probe_hold_steps: 1000
+equilibrium:
+  stress_tolerance: 0.005
+  # below the confinement's 1e-2; rattlers keep a random packing under SUBC near 3e-3, so a
+  # tighter value would not be reached (the minimum hold probe_hold_steps comes first)
+  unbalanced_force_tolerance: 5.0e-3
+  max_steps: 200000

@@ -1,0 +1,29 @@
+name: subc-probe
+description: >
+  Ch. 5 moduli probes under static uniform boundary conditions (SUBC, lower bound): from the
+  SUBC-confined state at sigma_c I, six stress probes (three normal, three shear) and an
+  isotropic one, sized to give strains of probe_strain, applied as f_q = sigma . A_q in
+  probe_substeps sub-increments over the ramp and held until equilibrium; compliance S^t from
+  the applied stress and the ancillary-grid F.
+boundary: subc
+path: moduli-probe
+effects: [friction, cundall_damping]
+numerics:
+  dt_safety: 0.2
+  inertial_number: 1.0e-3
+  damping: 0.7              # strong Cundall damping: the hold only has to reach equilibrium
+  adaptive_damping: false   # a constant, strong damping settles the small increment fastest
+  neighbor_skin: 0.3
+  check_interval: 50
+  boundary_skin: 0.1
+  boundary_every: 0
+  probe_strain: 1.0e-4
+  probe_ramp_steps: 200
+  probe_substeps: 4
+  probe_hold_steps: 1000
+equilibrium:
+  stress_tolerance: 0.005
+  # below the confinement's 1e-2; rattlers keep a random packing under SUBC near 3e-3, so a
+  # tighter value would not be reached (the minimum hold probe_hold_steps comes first)
+  unbalanced_force_tolerance: 5.0e-3
+  max_steps: 200000

@@ -1,0 +1,57 @@
+"""KUBC on a confined random packing: the measured deformation gradient is the prescribed one."""
+import numpy as np
+import pytest
+from scipy.linalg import logm
+
+from dem.cloud import draw_realization, write_source_model
+from dem.config import load_config
+from dem.confine import confine
+from dem.micro_run import MicroRun, subc_confine
+
+BINS = {"youngs_modulus": 3, "friction": 3}
+SIGMA_C = 5.0e6  # Pa
+N_GRAINS = 300
+
+
+@pytest.fixture(scope="module")
+def confined_restart(tmp_path_factory, eglin, root):
+    """A random packing of N_GRAINS Eglin grains, box-confined then SUBC-confined at SIGMA_C."""
+    work = tmp_path_factory.mktemp("kubc")
+    src = work / "source.h5"
+    write_source_model(src, eglin, 20_000, seed=3, chunk=20_000)
+    grains = draw_realization(src, N_GRAINS, seed=3, realization=0)
+    box = load_config(root / "inputs/scenes/box_confine.yaml", "scene")
+    confine(grains, eglin, box, SIGMA_C, BINS, seed=4, workdir=work, restart_path=str(work / "box.restart"),
+            progress=lambda m: None)
+    subc = load_config(root / "inputs/scenes/subc_confine.yaml", "scene")
+    run, _ = subc_confine(str(work / "box.restart"), subc, SIGMA_C, eglin.density, progress=lambda m: None)
+    with run:
+        run.write_restart(str(work / "subc.restart"))
+    return str(work / "subc.restart")
+
+
+@pytest.mark.slow
+def test_kubc_prescribed_isotropic_F(confined_restart, eglin, root):
+    """F = (1 - 1e-3) I prescribed as L = log(F) / T on the boundary grains: measured F within 1e-4.
+
+    1e-4 is the issue's tolerance.  The grid follows the reference boundary grains, which
+    KUBC moves by the prescribed field, so the residual is the chunk-wise (forward Euler)
+    integration of v = L (x - c), of order |log F|^2 / n_chunks, far below 1e-4; a wrong
+    centre, a missed spin or velocity reset, or grains left off the kinematic group fail it.
+    """
+    scene = load_config(root / "inputs/scenes/kubc_probe.yaml", "scene")
+    target = (1.0 - 1.0e-3) * np.eye(3)
+    with MicroRun(confined_restart, scene, eglin.density, SIGMA_C, progress=lambda m: None) as run:
+        steps = 2000
+        F0 = run.deformation_gradient()
+        sigma0 = run.contact_stress()
+        run.set_load(velocity_gradient=np.real(logm(target)) / (steps * run.time_step))
+        run.advance(steps)
+        run.set_load(velocity_gradient=np.zeros((3, 3)))
+        run.equilibrate(label="hold")
+        F = run.deformation_gradient() @ np.linalg.inv(F0)
+        sigma = run.contact_stress()
+        assert run.engine.natoms == N_GRAINS
+    assert np.abs(F - target).max() < 1e-4
+    # a compression of a packing at 5 MPa raises its mean stress (the response is loaded)
+    assert -np.trace(sigma) / 3.0 > -np.trace(sigma0) / 3.0

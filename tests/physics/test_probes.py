@@ -1,0 +1,161 @@
+"""Moduli probes against closed-form answers: the bulk modulus of a frictionless FCC block.
+
+An FCC lattice of equal Hertz spheres (radius R) with a uniform overlap delta at every
+nearest-neighbour contact carries the isotropic pressure
+
+    p = Z f l / (6 v) = 4 sqrt(2) f / a^2,   f = (4/3) E* sqrt(R*) delta^1.5,
+
+(Z = 12 contacts of branch length l = a / sqrt(2) = 2R - delta, v = a^3 / 4 the volume per
+grain, R* = R/2, E* = E / (2 (1 - nu^2)) for equal grains).  Every site is a centre of
+inversion, so a homogeneous strain is followed affinely and the bulk modulus is
+
+    K = Z n_s k_n l^2 / 18,   n_s = 4 / a^3,   k_n = 2 E* sqrt(R* delta),
+
+up to corrections of order p/K from the pre-stress.  Under KUBC the boundary layer is the
+lattice's own outer layer moved affinely; under SUBC the block is held by f_q = sigma.A_q
+on its caps, which balances the missing outer contacts only if the caps sit where the
+lattice cells end.  Both probes therefore also test the surface and volume of the caps.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from dem.config import load_config
+from dem.engine import AtomTypes, rayleigh_time_step, write_data_file
+from dem.micro_run import MicroRun, isotropic
+from dem.probes import bulk_modulus_from_isotropic, kubc_probe, stiffness, strain_direction, subc_probe
+
+RADIUS = 2.0e-4       # m
+YOUNGS = 95.9e9       # Pa, Eglin sand grain scale modulus
+POISSON = 0.17
+DENSITY = 2720.0      # kg/m^3
+RESTITUTION = 0.5
+PRESSURE = 5.0e6      # Pa
+CELLS = 8             # the issue asks for at least 8 x 8 x 8 unit cells
+# Probe strain: the secant stiffness of a Hertz contact over an overlap change d exceeds the
+# tangent one by about d / (4 delta); 2e-5 changes delta (about 5.7e-7 m at 5 MPa) by 1.4 %,
+# a 0.35 % bias, well inside the tolerances.
+PROBE = 2.0e-5
+
+
+def _e_star():
+    return YOUNGS / (2.0 * (1.0 - POISSON ** 2))
+
+
+def _overlap_for_pressure(p):
+    """Uniform overlap delta (m) at which the FCC lattice carries pressure p (Pa)."""
+    e_star, r_star = _e_star(), RADIUS / 2.0
+    delta = 1e-9
+    for _ in range(200):  # fixed point; a changes by a fraction delta/R only
+        a = math.sqrt(2.0) * (2.0 * RADIUS - delta)
+        f = p * a * a / (4.0 * math.sqrt(2.0))
+        delta = (f / (4.0 / 3.0 * e_star * math.sqrt(r_star))) ** (2.0 / 3.0)
+    return delta, math.sqrt(2.0) * (2.0 * RADIUS - delta)
+
+
+def _bulk_modulus_closed_form(delta, a, z=12.0, n_s=None):
+    """K = Z n_s k_n l^2 / 18 (Pa); defaults: the infinite lattice (Z = 12, n_s = 4 / a^3)."""
+    k_n = 2.0 * _e_star() * math.sqrt(RADIUS / 2.0 * delta)
+    n_s = 4.0 / a ** 3 if n_s is None else n_s
+    l = a / math.sqrt(2.0)
+    return z * n_s * k_n * l * l / 18.0
+
+
+def _coordination(x, a):
+    """Mean number of nearest-neighbour contacts per grain of a finite block."""
+    # between the first (a / sqrt 2) and second (a) neighbour distances
+    pairs = cKDTree(x).query_pairs(0.5 * (a / math.sqrt(2.0) + a))
+    return 2.0 * len(pairs) / len(x)
+
+
+def _fcc_sites(cells, a):
+    """Sites of a block of cells^3 cubic FCC unit cells, centred at the origin (m)."""
+    m = 2 * cells + 1
+    g = np.stack(np.meshgrid(*[np.arange(m)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    g = g[g.sum(1) % 2 == 0]
+    return (g - cells) * (a / 2.0)
+
+
+def _scene(root, boundary):
+    scene = load_config(root / f"inputs/scenes/{boundary}_probe.yaml", "scene")
+    scene["effects"] = ["cundall_damping"]  # frictionless
+    # a perfect lattice has no rattlers; equilibrium can be asked for much tighter
+    scene["equilibrium"]["unbalanced_force_tolerance"] = 1e-4
+    return scene
+
+
+def _fcc_run(tmp_path, root, boundary):
+    delta, a = _overlap_for_pressure(PRESSURE)
+    x = _fcc_sites(CELLS, a)
+    radii = np.full(len(x), RADIUS)
+    half = CELLS * a / 2.0 + 4.0 * RADIUS
+    bounds = np.array([[-half, half]] * 3)
+    data = tmp_path / "fcc.data"
+    write_data_file(data, x, radii, np.ones(len(x), dtype=int), DENSITY, bounds, 1)
+    types = AtomTypes(np.array([YOUNGS]), np.array([0.0]), POISSON, RESTITUTION)
+    scene = _scene(root, boundary)
+    dt = rayleigh_time_step(RADIUS, DENSITY, YOUNGS, POISSON, scene["numerics"]["dt_safety"])
+    stress = isotropic(PRESSURE) if boundary == "subc" else None
+    run = MicroRun.from_data_file(data, bounds, types, scene, DENSITY, PRESSURE, dt,
+                                  log_path=str(tmp_path / f"{boundary}.lammps"), stress=stress,
+                                  progress=lambda s: None)
+    return run, delta, a, len(x)
+
+
+def _edge_factor(cells):
+    """Load a cube of cells^3 FCC unit cells at uniform overlap carries, relative to the lattice.
+
+    The bonds crossing any lattice plane parallel to a face number 2 m (m - 1), m = 2 cells + 1,
+    each with normal force f / sqrt(2); the lattice's own cells end a / 4 outside the outer
+    layer, so the cross-section is ((cells + 1/2) a)^2.  With p = 4 sqrt(2) f / a^2 the ratio
+    is 2 m (m - 1) a^2 / (8 (cells + 1/2)^2 a^2) = 2 cells / (2 cells + 1): the bonds missing
+    along the cube's edges.  Stress and every stiffness of the block (all bonds at the same
+    overlap, affine response) carry the same factor; it tends to 1 as the block grows.
+    """
+    return 2.0 * cells / (2.0 * cells + 1.0)
+
+
+def test_fcc_bulk_modulus_kubc(tmp_path, root):
+    """KUBC isotropic probe of an 8^3-cell FCC block at uniform overlap (every contact at the
+    delta of p): K = (2c / (2c + 1)) Z n_s k_n l^2 / 18 within 3 % (the issue's tolerance).
+
+    The block at uniform overlap is the state the closed form describes contact by contact;
+    held by its outer layer it is in equilibrium as built.  Its average stress and stiffness
+    carry the factor 2c/(2c+1) of the bonds missing along the edges (_edge_factor), exactly
+    for the lattice's own volume; the cap volume and surface enter both the stress (1/V) and
+    its lever arms, so a cap surface half a layer off would shift them by about 3/(4c) = 9 %.
+    Known biases: secant versus tangent 0.35 %, p/K 0.3 %.
+    """
+    run, delta, a, n = _fcc_run(tmp_path, root, "kubc")
+    factor = _edge_factor(CELLS)
+    k_expected = factor * _bulk_modulus_closed_form(delta, a)
+    # pre-stress of the block as built: -factor p I; 1 % (no bias beyond the caps' own)
+    sigma0 = run.contact_stress()
+    assert np.allclose(sigma0, -factor * PRESSURE * np.eye(3), rtol=0, atol=0.01 * PRESSURE)
+    result = kubc_probe(lambda: run, "iso", PRESSURE, DENSITY, size=PROBE)
+    # the measured strain is the prescribed one (F of the grid follows the boundary layer)
+    assert np.allclose(result.strain(0, 2), PROBE * strain_direction("iso"), rtol=0, atol=0.02 * PROBE)
+    assert bulk_modulus_from_isotropic(result, "secant", "contact") == pytest.approx(k_expected, rel=0.03)
+    assert bulk_modulus_from_isotropic(result, "secant", "love_weber") == pytest.approx(k_expected, rel=0.03)
+    assert result.n_grains == n
+
+
+def test_fcc_bulk_modulus_subc(tmp_path, root):
+    """SUBC: the 8^3-cell block held by f_q = -p A_q, equilibrated, then an isotropic stress
+    probe: K = Z n_s k_n l^2 / 18 within 5 % (the issue's tolerance).
+
+    Under a uniform traction the block settles with the edges pressed in until they carry
+    their share, so the factor of the KUBC test is not applied; the response lies between
+    the edge-weakened and the infinite lattice (2c/(2c+1) = 0.94 and 1), inside 5 %.
+    """
+    run, delta, a, n = _fcc_run(tmp_path, root, "subc")
+    run.equilibrate(label="FCC at p")
+    # SUBC equilibrium: contact stress = applied -p I (0.1 %: unbalanced ratio below 1e-4)
+    assert np.allclose(run.contact_stress(), -PRESSURE * np.eye(3), rtol=0, atol=1e-3 * PRESSURE)
+    k_expected = _bulk_modulus_closed_form(delta, a)
+    moduli = {"E": k_expected, "G": k_expected, "K": k_expected}  # only K sizes the isotropic probe
+    result = subc_probe(lambda: run, "iso", PRESSURE, DENSITY, moduli, size=PROBE)
+    assert result.n_grains == n
+    assert bulk_modulus_from_isotropic(result, "secant", "applied") == pytest.approx(k_expected, rel=0.05)

@@ -1,0 +1,423 @@
+"""Apparent moduli of a confined realization from small probes (dissertation ch. 2 and 5).
+
+From the SUBC-confined state at sigma_c I (a LAMMPS restart), every probe starts afresh from
+the same state and adds one small increment:
+
+* KUBC (displacement boundary, upper bound): a strain increment Delta eps is prescribed on
+  the boundary grains through a constant velocity gradient L = Delta eps / T over T =
+  ramp steps x dt, then the boundary is held (L = 0) until the interior is in equilibrium.
+  The stress is measured twice: the contact-based average over the grains (primary) and
+  the Love-Weber sum of the boundary reactions; the strain from the ancillary grid's F.
+  Least squares over the probes gives the apparent stiffness C^d (6x6 Voigt).
+* SUBC (traction boundary, lower bound): a stress increment Delta sigma is added to
+  -sigma_c I in a few equal sub-increments over the same ramp, then held until equilibrium;
+  the strain is measured from F.  Least squares gives the apparent compliance S^t.
+
+Probe set (``PROBES``): three normal probes, three shear probes and an isotropic one.
+Directions: normal probe ii compresses along e_i (strain -eps_p e_i (x) e_i); shear probe
+ij has engineering shear strain +eps_p (tensor components eps_ij = eps_ji = eps_p / 2);
+the isotropic probe compresses by eps_p along every axis (volumetric strain -3 eps_p).
+Compressive normal probes keep the loading direction of the confinement, so no contact
+opens that the confinement closed.  SUBC stress increments are sized to give strains of
+the same size: E eps_p (normal), G eps_p (shear), 3 K eps_p (isotropic), with E, G, K the
+KUBC secant moduli of the same call (or an estimate the caller gives).
+
+Each probe is done in two equal halves, each ending at equilibrium (the probe scene's
+``equilibrium.unbalanced_force_tolerance``): the *secant* tensor is fitted from the
+confined state to the probe end, the *tangent* tensor from the second half alone (the last
+increment of the probe).  Strain increments are the symmetric part of F_b F_a^-1 - I
+between two states a, b (small strains); stress increments are differences of Cauchy
+stresses (tension positive, Pa).
+
+Isotropic projection: Voigt-type from a stiffness, Reuss-type from a compliance
+(:func:`analysis.bounds.isotropic_from_stiffness`, :func:`analysis.bounds.isotropic_from_compliance`;
+formulas in that module), both exact for an isotropic tensor.
+
+Scene numerics used (defaults in workflow/schemas/scene.schema.yaml): ``probe_strain``
+(eps_p, default 1e-4), ``probe_ramp_steps`` (minimum steps of each half's ramp; the ramp is
+lengthened when its strain rate would exceed the quasi-static rate
+I sqrt(sigma_c / rho) / d_mean of the scene's inertial number I), ``probe_substeps`` (SUBC
+sub-increments per half), ``probe_hold_steps`` (steps held after each ramp before the
+equilibrium checks start).
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from analysis.bounds import (compliance_from_stress_probes, isotropic_from_compliance, isotropic_from_stiffness,
+                             stiffness_from_strain_probes)
+from dem.micro_run import MicroRun, isotropic
+
+PROBES = ("11", "22", "33", "23", "13", "12", "iso")
+VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
+BOUNDARIES = ("kubc", "subc")
+
+
+def strain_direction(name: str) -> np.ndarray:
+    """Unit strain increment (3,3) of probe ``name`` (module docstring gives the convention)."""
+    if name == "iso":
+        return -np.eye(3)
+    i, j = _pair(name)
+    d = np.zeros((3, 3))
+    if i == j:
+        d[i, i] = -1.0
+    else:
+        d[i, j] = d[j, i] = 0.5
+    return d
+
+
+def stress_direction(name: str) -> tuple[np.ndarray, str]:
+    """Unit stress increment (3,3) of probe ``name`` and the modulus ('E', 'G', 'K3') sizing it."""
+    if name == "iso":
+        return -np.eye(3), "K3"
+    i, j = _pair(name)
+    d = np.zeros((3, 3))
+    if i == j:
+        d[i, i] = -1.0
+        return d, "E"
+    d[i, j] = d[j, i] = 1.0
+    return d, "G"
+
+
+def _pair(name: str) -> tuple[int, int]:
+    if name not in PROBES:
+        raise ValueError(f"probe name must be one of {PROBES}, got '{name}'")
+    return VOIGT[PROBES.index(name)]
+
+
+def strain_increment(F_from, F_to) -> np.ndarray:
+    """Small-strain increment (3,3) between two states: sym(F_to F_from^-1) - I."""
+    G = np.asarray(F_to, dtype=float) @ np.linalg.inv(np.asarray(F_from, dtype=float))
+    return 0.5 * (G + G.T) - np.eye(3)
+
+
+@dataclass
+class ProbeState:
+    """Measures at one equilibrium state of a probe.
+
+    contact, love_weber, applied: (3,3) Cauchy stresses (Pa, tension positive): contact-based
+    average, Love-Weber sum of the boundary forces, and the applied SUBC stress (zeros
+    under KUBC).  F: (3,3) deformation gradient from the ancillary grid (reference: the
+    confined state).  volume: m^3; step; unbalanced: unbalanced-force ratio.
+    """
+
+    contact: np.ndarray
+    love_weber: np.ndarray
+    applied: np.ndarray
+    F: np.ndarray
+    volume: float
+    step: int
+    unbalanced: float
+
+
+def _snapshot(run: MicroRun, unbalanced: float) -> ProbeState:
+    return ProbeState(run.contact_stress(), run.love_weber_stress(), run.coupling.stress.copy(),
+                      run.deformation_gradient(), run.volume(), run.step, float(unbalanced))
+
+
+@dataclass
+class ProbeResult:
+    """One probe: its name, boundary, the three states (confined, half, end), the prescribed
+    increment (strain for KUBC, stress in Pa for SUBC; (3,3), whole probe), steps, wall time (s)."""
+
+    name: str
+    boundary: str
+    states: list
+    prescribed: np.ndarray
+    steps: int
+    wall_s: float
+    n_grains: int = 0
+    solid_volume: float = 0.0
+
+    def strain(self, a: int, b: int) -> np.ndarray:
+        """Measured strain increment from state a to state b (indices into ``states``)."""
+        return strain_increment(self.states[a].F, self.states[b].F)
+
+    def stress(self, a: int, b: int, measure: str = "contact") -> np.ndarray:
+        """Stress increment (Pa) from state a to b: 'contact', 'love_weber' or 'applied'."""
+        return getattr(self.states[b], measure) - getattr(self.states[a], measure)
+
+
+def _check_probe_scene(scene: dict, boundary: str) -> dict:
+    if scene.get("boundary") != boundary:
+        raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a {boundary.upper()} probe needs "
+                         f"'{boundary}', got '{scene.get('boundary')}'")
+    n = scene["numerics"]
+    for key in ("probe_strain", "probe_ramp_steps", "probe_substeps", "probe_hold_steps"):
+        if key not in n:
+            raise ValueError(f"scene '{scene.get('name')}' field 'numerics.{key}' is missing "
+                             "(load the scene with dem.config.load_config to fill the defaults)")
+    if not 0 < n["probe_strain"] < 0.01:
+        raise ValueError(f"scene '{scene.get('name')}' field 'numerics.probe_strain' must be in (0, 0.01) "
+                         f"(a small increment), got {n['probe_strain']}")
+    return n
+
+
+def _ramp_steps(run: MicroRun, strain: float, sigma_c: float, density: float) -> int:
+    """Steps of one half's ramp: the scene minimum, or longer if the strain rate would exceed
+    the quasi-static rate of the scene's inertial number."""
+    n = run.scene["numerics"]
+    rate_qs = n["inertial_number"] * math.sqrt(sigma_c / density) / run.d_mean
+    return max(int(n["probe_ramp_steps"]), int(math.ceil(abs(strain) / (rate_qs * run.time_step))))
+
+
+def _finish_half(run: MicroRun, label: str, tolerance) -> ProbeState:
+    # a minimum hold lets the increment's wave cross the aggregate before the first check
+    run.advance(int(run.scene["numerics"]["probe_hold_steps"]))
+    row = run.equilibrate(tolerance=tolerance, label=label)
+    return _snapshot(run, row["unbalanced_force_ratio"])
+
+
+def _start_state(run: MicroRun) -> ProbeState:
+    return _snapshot(run, run.unbalanced_ratio())
+
+
+def kubc_probe(start, name: str, sigma_c: float, density: float, size: float | None = None,
+               tolerance: float | None = None) -> ProbeResult:
+    """One KUBC strain probe.
+
+    start: callable returning a fresh MicroRun (boundary 'kubc') at the confined state;
+    name: one of PROBES; sigma_c: confinement (Pa, for the ramp rate); density: kg/m^3;
+    size: probe strain eps_p (default the scene's numerics.probe_strain); tolerance:
+    unbalanced-force tolerance (default the scene's).
+    """
+    t0 = time.time()
+    run = start()
+    try:
+        n = _check_probe_scene(run.scene, "kubc")
+        size = n["probe_strain"] if size is None else float(size)
+        half = 0.5 * size * strain_direction(name)
+        states = [_start_state(run)]
+        steps0 = run.step
+        for k in (1, 2):
+            ramp = _ramp_steps(run, 0.5 * size, sigma_c, density)
+            run.set_load(velocity_gradient=half / (ramp * run.time_step))
+            run.advance(ramp)
+            run.set_load(velocity_gradient=np.zeros((3, 3)))
+            states.append(_finish_half(run, f"KUBC probe {name} half {k}", tolerance))
+        return ProbeResult(name, "kubc", states, 2.0 * half, run.step - steps0, time.time() - t0,
+                           run.engine.natoms, _solid_volume(run))
+    finally:
+        run.close()
+
+
+def subc_probe(start, name: str, sigma_c: float, density: float, moduli: dict, size: float | None = None,
+               tolerance: float | None = None) -> ProbeResult:
+    """One SUBC stress probe from -sigma_c I.
+
+    start: callable returning a fresh MicroRun (boundary 'subc') loaded at -sigma_c I;
+    moduli: {'E', 'G', 'K'} estimates (Pa) that size the stress increment (module docstring).
+    Other arguments as :func:`kubc_probe`.
+    """
+    for key in ("E", "G", "K"):
+        if not (key in moduli and np.isfinite(moduli[key]) and moduli[key] > 0):
+            raise ValueError(f"moduli must give positive finite 'E', 'G', 'K' (Pa) to size SUBC probes, got {moduli}")
+    t0 = time.time()
+    run = start()
+    try:
+        n = _check_probe_scene(run.scene, "subc")
+        size = n["probe_strain"] if size is None else float(size)
+        direction, which = stress_direction(name)
+        modulus = 3.0 * moduli["K"] if which == "K3" else moduli[which]
+        half = 0.5 * size * modulus * direction
+        base = run.coupling.stress.copy()
+        states = [_start_state(run)]
+        steps0 = run.step
+        subs = int(n["probe_substeps"])
+        for k in (1, 2):
+            ramp = _ramp_steps(run, 0.5 * size, sigma_c, density)
+            for j in range(1, subs + 1):
+                run.set_load(stress=base + (k - 1 + j / subs) * half)
+                run.advance(max(1, ramp // subs))
+            states.append(_finish_half(run, f"SUBC probe {name} half {k}", tolerance))
+        return ProbeResult(name, "subc", states, 2.0 * half, run.step - steps0, time.time() - t0,
+                           run.engine.natoms, _solid_volume(run))
+    finally:
+        run.close()
+
+
+def _solid_volume(run: MicroRun) -> float:
+    r = run.engine.gather("radius", 1)
+    return float(np.sum(4.0 / 3.0 * np.pi * r ** 3))
+
+
+# --------------------------------------------------------------------------------------
+# Assembly
+# --------------------------------------------------------------------------------------
+
+SPANS = {"secant": (0, 2), "tangent": (1, 2)}
+
+
+def stiffness(results: list[ProbeResult], kind: str = "secant", measure: str = "contact") -> np.ndarray:
+    """Apparent stiffness C^d (6x6 Voigt, Pa) from KUBC probe results.
+
+    kind: 'secant' (confined state to probe end) or 'tangent' (second half);
+    measure: 'contact' or 'love_weber' stress.
+    """
+    a, b = _span(kind)
+    eps = np.array([r.strain(a, b) for r in results])
+    sig = np.array([r.stress(a, b, measure) for r in results])
+    return stiffness_from_strain_probes(eps, sig)
+
+
+def compliance(results: list[ProbeResult], kind: str = "secant") -> np.ndarray:
+    """Apparent compliance S^t (6x6 Voigt, 1/Pa, engineering shears) from SUBC probe results."""
+    a, b = _span(kind)
+    sig = np.array([r.stress(a, b, "applied") for r in results])
+    eps = np.array([r.strain(a, b) for r in results])
+    return compliance_from_stress_probes(sig, eps)
+
+
+def _span(kind: str) -> tuple[int, int]:
+    if kind not in SPANS:
+        raise ValueError(f"modulus kind must be one of {tuple(SPANS)}, got '{kind}'")
+    return SPANS[kind]
+
+
+def bulk_modulus_from_isotropic(result: ProbeResult, kind: str = "secant", measure: str | None = None) -> float:
+    """K = Delta p / (-Delta eps_v) of an isotropic probe alone (Pa), p = -tr(sigma)/3.
+
+    measure: stress measure (default 'contact' for KUBC, 'applied' for SUBC).
+    """
+    if result.name != "iso":
+        raise ValueError(f"bulk_modulus_from_isotropic needs the 'iso' probe, got '{result.name}'")
+    a, b = _span(kind)
+    measure = measure or ("contact" if result.boundary == "kubc" else "applied")
+    dp = -np.trace(result.stress(a, b, measure)) / 3.0
+    dev = np.trace(result.strain(a, b))
+    if dev == 0.0:
+        raise ValueError("the isotropic probe produced no volumetric strain")
+    return float(dp / -dev)
+
+
+def _rows(boundary: str, results: list[ProbeResult], confined: ProbeState, sigma_c: float, base: dict) -> list[dict]:
+    rows = []
+    volume = confined.volume
+    common = {**base, "boundary": boundary, "sigma_c_Pa": float(sigma_c), "n_grains": results[0].n_grains,
+              "volume_m3": volume, "window_size_m": float(np.cbrt(volume)),
+              "porosity": 1.0 - results[0].solid_volume / volume,
+              "steps": int(sum(r.steps for r in results)), "wall_s": float(sum(r.wall_s for r in results)),
+              "max_unbalanced_ratio": float(max(s.unbalanced for r in results for s in r.states[1:]))}
+    for r in results:
+        common[f"probe_{r.name}_s"] = r.wall_s
+        common[f"probe_{r.name}_steps"] = r.steps
+    for kind in SPANS:
+        if boundary == "kubc":
+            tensor = stiffness(results, kind)
+            iso = isotropic_from_stiffness(tensor)
+            lw = isotropic_from_stiffness(stiffness(results, kind, "love_weber"))
+            extra = {"tensor": "stiffness", "E_love_weber_Pa": lw.E, "G_love_weber_Pa": lw.G,
+                     "K_love_weber_Pa": lw.K}
+        else:
+            tensor = compliance(results, kind)
+            iso = isotropic_from_compliance(tensor)
+            extra = {"tensor": "compliance"}
+        row = {**common, "modulus_kind": kind, "E_Pa": iso.E, "G_Pa": iso.G, "K_Pa": iso.K, "nu": iso.nu, **extra}
+        iso_probe = [r for r in results if r.name == "iso"]
+        if iso_probe:
+            row["K_isotropic_probe_Pa"] = bulk_modulus_from_isotropic(iso_probe[0], kind)
+        for i in range(6):
+            for j in range(6):
+                row[f"T{i + 1}{j + 1}"] = float(tensor[i, j])
+        rows.append(row)
+    return rows
+
+
+def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print):
+    """Factory of fresh MicroRuns at the confined state of ``restart_file`` under ``scene``'s
+    boundary (SUBC loaded at -sigma_c I, KUBC held)."""
+    stress = isotropic(sigma_c) if scene["boundary"] == "subc" else np.zeros((3, 3))
+
+    def start():
+        return MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress)
+    return start
+
+
+def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, out_restart, log_path=None,
+                    progress=print) -> dict:
+    """Hold the confined state of ``restart_file`` under SUBC at -sigma_c I until the probe
+    scene's equilibrium tolerance holds and write it to ``out_restart``; return the final
+    history row.  The confinement stage stops at a looser tolerance than a probe needs: the
+    residual relaxation would otherwise be measured as part of every increment.
+    """
+    sc = dict(scene, boundary="subc")
+    with restart_start(restart_file, sc, sigma_c, density, log_path, progress)() as run:
+        row = run.equilibrate(label="settle before probes")
+        run.write_restart(out_restart)
+    return row
+
+
+def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=None, progress=print,
+               moduli: dict | None = None, probes=PROBES, base: dict | None = None,
+               settle: bool = True) -> tuple[list[dict], dict]:
+    """The full probe set from the SUBC-confined state in ``restart_file``.
+
+    scene: one probe scene (boundary 'kubc' or 'subc') or a list of them; KUBC runs first
+    and its secant moduli size the SUBC stress increments unless ``moduli``
+    ({'E', 'G', 'K'} in Pa) is given.  sigma_c: Pa; density: kg/m^3; log_path: LAMMPS log
+    prefix (one file per probe, '<log_path>.<boundary>_<probe>') or None.  probes: names
+    (at least six spanning all Voigt components for the tensors).  base: columns copied
+    into every row (study, realization, ...).
+
+    Returns (rows, results): one row per boundary x modulus kind (secant, tangent) with E,
+    G, K (Pa), nu, the 36 tensor entries T11..T66 (stiffness in Pa for KUBC, compliance in
+    1/Pa for SUBC; 'tensor' names which), n_grains, porosity, window size (m), steps, wall
+    time (s) and per-probe time/steps; results maps boundary -> list of ProbeResult.
+    settle: first hold the confined state to the probe tolerance (:func:`settle_confined`)
+    and start every probe from that state; settle_steps and settle_s are in every row.
+    """
+    scenes = [scene] if isinstance(scene, dict) else list(scene)
+    by_boundary = {}
+    for sc in scenes:
+        if sc.get("boundary") not in BOUNDARIES:
+            raise ValueError(f"scene '{sc.get('name')}' field 'boundary': probes need 'kubc' or 'subc', "
+                             f"got '{sc.get('boundary')}'")
+        if sc["boundary"] in by_boundary:
+            raise ValueError(f"two probe scenes with boundary '{sc['boundary']}'")
+        by_boundary[sc["boundary"]] = sc
+    for p in probes:
+        if p not in PROBES:
+            raise ValueError(f"probes: unknown probe '{p}'; allowed: {PROBES}")
+    base = dict(base or {})
+    with tempfile.TemporaryDirectory(prefix="probes_") as tmp:
+        if settle:
+            t0 = time.time()
+            settled = str(Path(tmp) / "settled.restart")
+            row = settle_confined(restart_file, scenes[0], sigma_c, density, settled,
+                                  f"{log_path}.settle" if log_path else None, progress)
+            base.update(settle_steps=int(row["step"]), settle_s=time.time() - t0)
+            restart_file = settled
+        return _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base)
+
+
+def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base):
+    rows, results = [], {}
+    for boundary in BOUNDARIES:
+        if boundary not in by_boundary:
+            continue
+        sc = by_boundary[boundary]
+        out = []
+        for p in probes:
+            log = f"{log_path}.{boundary}_{p}" if log_path else None
+            start = restart_start(restart_file, sc, sigma_c, density, log, progress)
+            if boundary == "kubc":
+                r = kubc_probe(start, p, sigma_c, density)
+            else:
+                if moduli is None:
+                    if "kubc" not in results:
+                        raise ValueError("SUBC probes need modulus estimates: run KUBC in the same call "
+                                         "or pass moduli={'E': ..., 'G': ..., 'K': ...} (Pa)")
+                    iso = isotropic_from_stiffness(stiffness(results["kubc"], "secant"))
+                    moduli = {"E": iso.E, "G": iso.G, "K": iso.K}
+                r = subc_probe(start, p, sigma_c, density, moduli)
+            progress(f"[{boundary} probe {p}] {r.steps} steps, {r.wall_s:.1f} s")
+            out.append(r)
+        results[boundary] = out
+        rows += _rows(boundary, out, out[0].states[0], sigma_c, base)
+    return rows, results
