@@ -26,6 +26,7 @@ compression), as LAMMPS' pressure tensor is.
 """
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -34,8 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, mass_scaling, rayleigh_time_step, setup_commands, wall_commands,
-                        write_data_file)
+from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, ghost_cutoff_command, mass_scaling,
+                        rayleigh_time_step,
+                        restart_commands, setup_commands, wall_commands, write_data_file)
+from dem.state import atomic_path, mpi_rank
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
 
@@ -58,6 +61,41 @@ def servo_strain_rate(error: float, p: float, sigma_c: float, numerics: dict, d_
     rate_qs = numerics["inertial_number"] * math.sqrt(sigma_c / density) / d_mean
     rate_max = rate_qs * (numerics["gas_rate_factor"] if p < GAS_STRESS_FRACTION * sigma_c else 1.0)
     return math.copysign(min(rate_max, rate_max * abs(error) / numerics["servo_band"]), error), rate_max
+
+
+def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: dict, seed: int) -> str:
+    """Hash of everything a confinement depends on: a checkpoint resumes only the same run."""
+    import hashlib
+    h = hashlib.sha256()
+    for key in sorted(realization):
+        h.update(key.encode())
+        h.update(np.ascontiguousarray(realization[key]).tobytes())
+    h.update(json.dumps([scene, float(sigma_c), property_bins, int(seed)], sort_keys=True, default=str).encode())
+    return h.hexdigest()[:20]
+
+
+class Checkpoint:
+    """A LAMMPS restart plus the Python-side servo state, in a run's work folder.
+
+    Written every numerics.checkpoint_seconds of wall time; both files are renamed into place,
+    the JSON last, so a job killed at any moment leaves either the previous complete
+    checkpoint or the new one.  A checkpoint of other inputs (fingerprint) is ignored.
+    """
+
+    def __init__(self, workdir: Path, key: str):
+        self.restart, self.state, self.key = workdir / "checkpoint.restart", workdir / "checkpoint.json", key
+
+    def load(self) -> dict | None:
+        if not (self.state.exists() and self.restart.exists()):
+            return None
+        saved = json.loads(self.state.read_text())
+        return saved if saved.get("fingerprint") == self.key else None
+
+    def save(self, engine, state: dict) -> None:
+        with atomic_path(self.restart) as tmp:
+            engine.command(f"write_restart {tmp}")
+        with atomic_path(self.state) as tmp:
+            Path(tmp).write_text(json.dumps({**state, "fingerprint": self.key}))
 
 
 class _Confinement:
@@ -93,20 +131,53 @@ class _Confinement:
         radii0 = self.radii_true * self.multiplier
         self.densities, self.r_time_step = mass_scaling(self.radii_true, material.density,
                                                         n["mass_scaling_quantile"])
-        positions = random_sequential_placement(radii0, edge, rng, periodic=self.boundary == "periodic")
-        self.bounds = np.array([[0.0, edge]] * 3)
-        workdir.mkdir(parents=True, exist_ok=True)
-        data_file = workdir / "initial.data"
-        write_data_file(data_file, positions, radii0, types, self.densities, self.bounds, self.types.n_types)
-        self.dt = self._time_step()
-        self.engine = Engine(log_path)
-        self.engine.run_commands(setup_commands(
-            self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
-            self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
-            scene.get("wall_friction", 0.0)))
-        self._define_measures()
         self.step = 0
         self.history: list[dict] = []
+        workdir.mkdir(parents=True, exist_ok=True)
+        self.checkpoint = Checkpoint(workdir, fingerprint(realization, scene, sigma_c, property_bins, seed))
+        self.engine = Engine(log_path)
+        saved = self.checkpoint.load()
+        if saved is not None:
+            self._resume(saved)
+        else:
+            positions = random_sequential_placement(radii0, edge, rng, periodic=self.boundary == "periodic")
+            self.bounds = np.array([[0.0, edge]] * 3)
+            data_file = workdir / "initial.data"
+            write_data_file(data_file, positions, radii0, types, self.densities, self.bounds, self.types.n_types)
+            self.dt = self._time_step()
+            self.engine.run_commands(setup_commands(
+                self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
+                self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
+                scene.get("wall_friction", 0.0)))
+        self._define_measures()
+        self._last_checkpoint = time.time()
+
+    # -- checkpoints ------------------------------------------------------------------------
+    def _resume(self, saved: dict) -> None:
+        """Continue from the checkpoint's LAMMPS restart and servo state."""
+        self.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
+        self.bounds = np.asarray(saved["bounds"])
+        self.history = saved["history"]
+        walls = (wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0), self.effects)
+                 if self.boundary == "walls" else None)
+        self.engine.run_commands(restart_commands(str(self.checkpoint.restart), self.boundary, self.effects,
+                                                  self.numerics, self.numerics["neighbor_skin"] * self.d_mean,
+                                                  walls=walls, types=self.types, cohesion=self.scene.get("cohesion"),
+                                                  rolling=self.scene.get("rolling")))
+        self.engine.command(ghost_cutoff_command(float(self.radii_true.max() * self.multiplier),
+                                                 self.numerics["neighbor_skin"] * self.d_mean))
+        self.engine.command(f"timestep {self.dt:.10g}")
+        self._deform_id = "deform_pressure_resumed"
+        self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
+
+    def _maybe_checkpoint(self) -> None:
+        every = self.numerics["checkpoint_seconds"]
+        if every <= 0 or time.time() - self._last_checkpoint < every:
+            return
+        self.checkpoint.save(self.engine, {"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
+                                           "bounds": self.bounds.tolist(), "history": self.history})
+        self._last_checkpoint = time.time()
+        self._needs_setup = True
 
     # -- measurement ----------------------------------------------------------------------
     def _time_step(self) -> float:
@@ -159,16 +230,19 @@ class _Confinement:
             # fix deform/pressure runs the same proportional law every step:
             # rate = gain |e| capped at max/rate, with gain = rate_max / band.
             if self._deform_rate_max is not None:
-                self.engine.command("unfix deform_pressure")
+                self.engine.command(f"unfix {self._deform_id}")
             gain = rate_max / self.numerics["servo_band"]
             parts = " ".join(f"{a} pressure {self.sigma_c:.10g} {gain:.10g}" for a in "xyz")
-            self.engine.command(f"fix deform_pressure all deform/pressure 1 {parts} "
+            self.engine.command(f"fix {self._deform_id} all deform/pressure 1 {parts} "
                                 f"normalize/pressure yes max/rate {rate_max:.10g} remap x")
             self._deform_rate_max = rate_max
             return True
         return False
 
     _deform_rate_max = None
+    # a restart carries the deform fix's own restart data; a fix of the same ID defined after
+    # read_restart would take it up and reset its box reference, so a resumed run uses another ID
+    _deform_id = "deform_pressure"
     _needs_setup = True
 
     def _rescale_to_sampled_radii(self):
@@ -232,6 +306,7 @@ class _Confinement:
                 last_report = time.time()
                 self.progress(f"[confine {self.boundary}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  "
                               f"error {error:+.2e}  unbalanced {unbalanced:.2e}  wall {last_report - t0:6.1f} s")
+            self._maybe_checkpoint()
             changed = self._apply_rate(rate, rate_max, interval)
             self.engine.run(interval, setup=changed or self._needs_setup)
             self._needs_setup = False

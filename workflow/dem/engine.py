@@ -244,12 +244,8 @@ def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: Ato
     ]
     cmds += pair_commands(types, effects, cohesion, rolling)
     cmds.append(f"timestep {time_step:.10g}")
-    cmds += model_commands(boundary, effects, numerics, neighbor_skin, thermo_every, kinematic_axes)
-    if boundary == "walls":
-        # the walls go before the damping fix (model_commands put it last): Cundall damping
-        # must see the wall forces to damp them
-        at = next(i for i, c in enumerate(cmds) if c.startswith("fix integrate")) + 1
-        cmds[at:at] = wall_commands(bounds, types, wall_friction, effects)
+    walls = wall_commands(bounds, types, wall_friction, effects) if boundary == "walls" else None
+    cmds += model_commands(boundary, effects, numerics, neighbor_skin, thermo_every, kinematic_axes, walls)
     return cmds
 
 
@@ -260,9 +256,13 @@ BOUNDARY_FLAGS = {"walls": "m m m", "periodic": "p p p", "subc": "m m m", "kubc"
 
 
 def model_commands(boundary: str, effects, numerics: dict, neighbor_skin: float, thermo_every: int = 1000,
-                   kinematic_axes=(False, False, False)) -> list[str]:
+                   kinematic_axes=(False, False, False), walls: list[str] | None = None) -> list[str]:
     """Everything after the grains and the pair model exist: neighbour settings, integrator,
+    walls (``walls``: the commands of :func:`wall_commands`, boundary 'walls' only),
     micro-boundary coupling, damping, and the measurement computes.
+
+    The damping fix comes after every force fix (walls, boundary tractions): Cundall damping
+    must see those forces to damp them.
 
     Shared by a fresh model (:func:`setup_commands`) and a model read from a restart file
     (:func:`restart_commands`), whose restart holds atoms, pair model and time step only.
@@ -270,6 +270,8 @@ def model_commands(boundary: str, effects, numerics: dict, neighbor_skin: float,
     effects = tuple(effects)
     cmds = [f"neighbor {neighbor_skin:.10g} bin", "neigh_modify delay 0 every 1 check yes",
             "fix integrate all nve/sphere"]
+    if walls:
+        cmds += walls
     if boundary in ("subc", "kubc", "mubc"):
         from dem.boundary.micro import coupling_commands
         cmds += coupling_commands(boundary, kinematic_axes)
@@ -297,15 +299,33 @@ MEASURE_COMMANDS = [
 ]
 
 
+def ghost_cutoff_command(radius_max: float, neighbor_skin: float) -> str:
+    """Explicit ghost-atom cutoff (m): two largest radii plus the neighbour skin.
+
+    After read_restart, pair granular has no radius-based cutoff yet when communication is
+    set up, so LAMMPS would build no ghost atoms (no periodic images, no contacts across MPI
+    subdomains); the cutoff must be given.
+    """
+    return f"comm_modify vel yes cutoff {2.0 * radius_max + neighbor_skin:.10g}"
+
+
 def restart_commands(restart_file: str, boundary: str, effects, numerics: dict, neighbor_skin: float,
-                     kinematic_axes=(False, False, False)) -> list[str]:
+                     kinematic_axes=(False, False, False), walls: list[str] | None = None,
+                     types: AtomTypes | None = None, cohesion: dict | None = None,
+                     rolling: dict | None = None) -> list[str]:
     """Commands that continue a model from a LAMMPS restart (contact history kept) under a new
     boundary: the restart restores atoms, pair model and time step; walls and fixes are not kept.
     The restart's boundary flags must match the new boundary's (walls and micro-boundaries
-    share 'm m m'; a periodic restart continues periodic only)."""
-    check_effects(effects, boundary)
-    return ["atom_modify map array", f"read_restart {restart_file}", "comm_modify vel yes"] + \
-        model_commands(boundary, effects, numerics, neighbor_skin, kinematic_axes=kinematic_axes)
+    share 'm m m'; a periodic restart continues periodic only).  Follow these commands with
+    :func:`ghost_cutoff_command` once the radii are known, before the first run."""
+    effects = check_effects(effects, boundary)
+    # With ``types`` the pair model is issued again: a periodic restart otherwise comes back
+    # with contact forces that differ from those it saved (5.04 MPa saved, 3.85 MPa read back
+    # on a 400-grain cell); re-issuing pair_style and every pair_coeff restores them exactly,
+    # contact history included.
+    pair = pair_commands(types, effects, cohesion, rolling) if types is not None else []
+    return ["atom_modify map array", f"read_restart {restart_file}", *pair, "comm_modify vel yes"] + \
+        model_commands(boundary, effects, numerics, neighbor_skin, kinematic_axes=kinematic_axes, walls=walls)
 
 
 def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, atom_types: np.ndarray,
