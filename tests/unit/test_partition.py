@@ -1,0 +1,109 @@
+"""Domain partitioning of a periodic realization: exact cover, tiling, face grains, comparison table."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from dem.partition import (assign_cells, compare_modulus_distributions, partition,
+                           subdomain_faces, subdomain_state, wrap_positions)
+
+
+def _realization(n=2000, seed=3):
+    rng = np.random.default_rng(seed)
+    box = np.array([[-1.0e-3, 2.0e-3], [0.5e-3, 3.1e-3], [0.0, 2.7e-3]])
+    length = box[:, 1] - box[:, 0]
+    pos = box[:, 0] + rng.random((n, 3)) * length
+    # grains several periodic images away (unwrapped coordinates of a long run)
+    pos += rng.integers(-3, 4, size=(n, 3)) * length
+    radii = rng.uniform(20e-6, 60e-6, n)
+    return pos, radii, box
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_union_is_grain_set_and_disjoint(k):
+    pos, radii, box = _realization()
+    ids = np.arange(1, len(radii) + 1)
+    subs = partition(pos, radii, box, k, properties={"id": ids})
+    assert len(subs) == k ** 3
+    all_ids = np.concatenate([s.arrays["id"] for s in subs])
+    # exact cover: every id once, none twice
+    assert len(all_ids) == len(ids)
+    assert np.array_equal(np.sort(all_ids), ids)
+    # carried properties follow their grain
+    for s in subs:
+        assert np.array_equal(s.arrays["id"], ids[s.grain_index])
+        assert np.array_equal(s.arrays["radius"], radii[s.grain_index])
+
+
+def test_cells_tile_the_box_and_contain_their_centres():
+    pos, radii, box = _realization()
+    k = 3
+    subs = partition(pos, radii, box, k)
+    length = box[:, 1] - box[:, 0]
+    # volumes sum to the box volume (relative 1e-12: floating-point rounding of the faces)
+    vol = sum(np.prod(s.cell[:, 1] - s.cell[:, 0]) for s in subs)
+    assert vol == pytest.approx(np.prod(length), rel=1e-12)
+    faces = subdomain_faces(box, k)
+    assert np.array_equal(faces[:, 0], box[:, 0]) and np.array_equal(faces[:, -1], box[:, 1])
+    for s in subs:
+        # neighbouring cells share the same face numbers: no gap or overlap
+        for a in range(3):
+            assert s.origin[a] == faces[a, s.index[a]]
+        # shifted centres lie in the half-open cell [0, size)
+        p = s.arrays["position"]
+        assert np.all(p >= 0.0)
+        assert np.all(p < s.cell[:, 1])
+        # the bounding box holds every grain entirely
+        bb = s.bounding_box()
+        assert np.all(p - s.arrays["radius"][:, None] >= bb[:, 0])
+        assert np.all(p + s.arrays["radius"][:, None] <= bb[:, 1])
+
+
+def test_grains_on_box_faces():
+    box = np.array([[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
+    # centres exactly on lo, exactly on hi (the same periodic point as lo), on an interior face,
+    # and a hair below hi
+    pos = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.5, 0.5, 0.5], [1.0 - 1e-17, 0.2, 0.2],
+                    [-1e-18, 0.7, 0.7]])
+    radii = np.full(len(pos), 0.01)
+    wrapped = wrap_positions(pos, box)
+    assert np.all(wrapped >= box[:, 0]) and np.all(wrapped < box[:, 1])
+    cells = assign_cells(pos, box, 2)
+    assert cells.tolist()[0] == [0, 0, 0]
+    assert cells.tolist()[1] == [0, 0, 0]      # hi is the image of lo
+    assert cells.tolist()[2] == [1, 1, 1]      # an interior face belongs to the upper cell
+    subs = partition(pos, radii, box, 2)
+    assert sum(s.n_grains for s in subs) == len(pos)
+
+
+def test_subdomain_state_and_bad_input():
+    pos, radii, box = _realization(200)
+    sub = partition(pos, radii, box, 2)[5]
+    arrays, attrs = subdomain_state(sub, {"study": "demo"})
+    assert np.array_equal(arrays["parent_index"], sub.grain_index)
+    assert attrs["subdomain_index"] == list(sub.index) and attrs["study"] == "demo"
+    with pytest.raises(ValueError, match="k"):
+        partition(pos, radii, box, 0)
+    with pytest.raises(ValueError, match="radii"):
+        partition(pos, radii[:-1], box, 2)
+    with pytest.raises(ValueError, match="properties"):
+        partition(pos, radii, box, 2, properties={"id": np.arange(3)})
+    with pytest.raises(ValueError, match="box"):
+        partition(pos, radii, box[:, ::-1], 2)
+
+
+def test_comparison_table():
+    rng = np.random.default_rng(0)
+    a = pd.DataFrame({"realization": range(400), "bulk_modulus_Pa": rng.normal(1e9, 1e8, 400)})
+    b_same = pd.DataFrame({"realization": range(400), "bulk_modulus_Pa": rng.normal(1e9, 1e8, 400)})
+    b_shift = pd.DataFrame({"realization": range(400), "bulk_modulus_Pa": rng.normal(1.5e9, 1e8, 400)})
+    same = compare_modulus_distributions(a, b_same).iloc[0]
+    shift = compare_modulus_distributions(a, b_shift).iloc[0]
+    assert list(compare_modulus_distributions(a, b_same)["modulus"]) == ["bulk_modulus_Pa"]
+    # W1 of two normals with equal spread is the shift of the means: 5e8 Pa; sampling error of
+    # the means with 400 draws each is ~7e6 Pa, so 5 % (2.5e7) is a safe bound
+    assert shift["wasserstein_Pa"] == pytest.approx(5e8, rel=0.05)
+    # same law: W1 of order of the sampling error (<< 0.1 sigma), KS not rejected at 1e-3
+    assert same["wasserstein_Pa"] < 2e7
+    assert same["ks_pvalue"] > 1e-3 and shift["ks_pvalue"] < 1e-10
+    with pytest.raises(ValueError, match="no modulus column"):
+        compare_modulus_distributions(a[["realization"]], b_same[["realization"]])
