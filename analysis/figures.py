@@ -524,3 +524,36 @@ def subc_history_figure(history_paths: Sequence, path: str | PathLike, dpi: floa
     fig = plot_histories(histories, panels)
     fig.axes[0].set_title("SUBC confinement of box-confined realizations")
     return save_figure(fig, path, dpi)
+
+
+def _run_label(path) -> tuple[str, str]:
+    """(scene, 'n<N> r<R>' or '<P>MPa n<N> r<R>') from a results/<study>/paths/... file name."""
+    parts = Path(path).parts
+    i = parts.index("paths")
+    return parts[i + 1], " ".join(list(parts[i + 2:-1]) + [Path(path).name.split(".")[0]])
+
+
+def path_curves_figure(history_paths: Sequence, path, x: str, y: str, xlabel: str, ylabel: str, title: str,
+                       stage: str | None = None, dpi: float = DPI) -> Path:
+    """Curves of several path runs, one panel per scene (e.g. with and without crushing).
+
+    x, y: history columns (strains are plotted in per cent, stresses in MPa); stage: keep only
+    rows of that stage (e.g. 'shear' for the axial part of CTC).
+    """
+    runs: dict = {}
+    for p in history_paths:
+        scene, label = _run_label(p)
+        runs.setdefault(scene, {})[label] = pd.read_csv(p)
+    fig = _figure(None, (5.5 * len(runs), 4.2))
+    axes = fig.subplots(1, len(runs), squeeze=False)[0]
+    for ax, (scene, tables) in zip(axes, sorted(runs.items())):
+        for (label, t), color in zip(sorted(tables.items()), _colors(len(tables))):
+            if stage is not None and "stage" in t:
+                t = t[t["stage"] == stage]
+            ax.plot(100.0 * t[x], t[y] / 1e6, color=color, lw=1.0, label=label)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{title}: {scene}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    return save_figure(fig, path, dpi)

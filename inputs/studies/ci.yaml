@@ -17,6 +17,18 @@ scenes:
   box: inputs/scenes/box_confine.yaml
   periodic: inputs/scenes/periodic_confine.yaml
   subc: inputs/scenes/subc_confine.yaml
+  isotropic: inputs/scenes/isotropic.yaml
+  isotropic_crushing: inputs/scenes/isotropic_crushing.yaml
+  ctc: inputs/scenes/ctc.yaml
+  ctc_crushing: inputs/scenes/ctc_crushing.yaml
+finite_strain:
+  sizes: [150]
+  realizations: 2
+  start_confinement_Pa: 1.0e+6
+  isotropic_levels_Pa: [5.0e+6, 20.0e+6]
+  unload_levels_Pa: [5.0e+6]
+  ctc_confinements_Pa: [5.0e+6]
+  axial_strain: 0.03
 hep:
   library: inputs/hep/dsoil3.yaml
   settings:

@@ -17,9 +17,21 @@ scenes:
   box: inputs/scenes/box_confine.yaml
   periodic: inputs/scenes/periodic_confine.yaml
   subc: inputs/scenes/subc_confine.yaml
+  isotropic: inputs/scenes/isotropic.yaml
+  isotropic_crushing: inputs/scenes/isotropic_crushing.yaml
+  ctc: inputs/scenes/ctc.yaml
+  ctc_crushing: inputs/scenes/ctc_crushing.yaml
 mpi:
   tasks: 16
   min_grains: 100000
+finite_strain:
+  sizes: [10000]
+  realizations: 100
+  start_confinement_Pa: 5.0e+6
+  isotropic_levels_Pa: [20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  unload_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  ctc_confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  axial_strain: 0.15
 hep:
   library: inputs/hep/dsoil3.yaml
   settings:

@@ -1,7 +1,8 @@
 $schema: "http://json-schema.org/draft-07/schema#"
 title: study configuration
 type: object
-required: [study, material, seed, source, ensembles, confinements_Pa, property_bins, scenes, hep, benchmark]
+required: [study, material, seed, source, ensembles, confinements_Pa, property_bins, scenes, finite_strain, hep,
+           benchmark]
 properties:
   study: {type: string, pattern: "^[A-Za-z0-9_-]+$"}
   description: {type: string}
@@ -38,7 +39,7 @@ properties:
       friction: {type: integer, minimum: 1, default: 3}
   scenes:
     type: object
-    required: [box, periodic, subc]
+    required: [box, periodic, subc, isotropic, isotropic_crushing, ctc, ctc_crushing]
     additionalProperties: {type: string}
   mpi:
     type: object
@@ -48,6 +49,19 @@ properties:
     properties:
       tasks: {type: integer, minimum: 1, default: 1}
       min_grains: {type: integer, minimum: 1, default: 100000}
+  finite_strain:
+    type: object
+    required: [sizes, realizations, start_confinement_Pa, isotropic_levels_Pa, unload_levels_Pa,
+               ctc_confinements_Pa, axial_strain]
+    additionalProperties: false
+    properties:
+      sizes: {type: array, items: {type: integer, minimum: 2}, minItems: 1, uniqueItems: true}
+      realizations: {type: integer, minimum: 1}
+      start_confinement_Pa: {type: number, exclusiveMinimum: 0, description: "must be one of confinements_Pa"}
+      isotropic_levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
+      unload_levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}}
+      ctc_confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
+      axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
   hep:
     type: object
     required: [library]

@@ -1,0 +1,99 @@
+# Ch. 5: finite-strain responses of periodic cells, with and without crush-up.
+# Isotropic compression with unload-reload (scenes isotropic, isotropic_crushing) and confined
+# triaxial compression at each confinement (scenes ctc, ctc_crushing), each starting from the
+# periodic state confined at the study's finite_strain.start_confinement_Pa.
+
+FS = STUDY["finite_strain"]
+FS_START = pressure_label(FS["start_confinement_Pa"])
+FS_REALIZATIONS = list(range(FS["realizations"]))
+CTC_PRESSURES = [pressure_label(p) for p in FS["ctc_confinements_Pa"]]
+
+
+wildcard_constraints:
+    iso_scene="isotropic|isotropic_crushing",
+    ctc_scene="ctc|ctc_crushing",
+
+
+rule isotropic_path:
+    input:
+        state=f"{RESULTS}/confined/periodic/{FS_START}/n{{n}}/r{{r}}.h5",
+        restart=f"{RESULTS}/confined/periodic/{FS_START}/n{{n}}/r{{r}}.restart",
+    output:
+        history=f"{RESULTS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.history.csv",
+        summary=f"{RESULTS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.summary.csv",
+        psd=f"{RESULTS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.psd.h5",
+    params:
+        study=study_subset("seed"),
+        material_path=STUDY["material"],
+        scene=lambda wc: SCENES[wc.iso_scene],
+        levels=FS["isotropic_levels_Pa"],
+        unload=FS["unload_levels_Pa"],
+    log:
+        f"{LOGS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.log",
+    benchmark:
+        f"{BENCH}/paths/{{iso_scene}}/n{{n}}/r{{r}}.tsv"
+    script:
+        "../scripts/path.py"
+
+
+rule ctc_path:
+    input:
+        state=f"{RESULTS}/confined/periodic/{FS_START}/n{{n}}/r{{r}}.h5",
+        restart=f"{RESULTS}/confined/periodic/{FS_START}/n{{n}}/r{{r}}.restart",
+    output:
+        history=f"{RESULTS}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.history.csv",
+        summary=f"{RESULTS}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
+        psd=f"{RESULTS}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.psd.h5",
+    params:
+        study=study_subset("seed"),
+        material_path=STUDY["material"],
+        scene=lambda wc: SCENES[wc.ctc_scene],
+        sigma_c=lambda wc: pressure_from_label(wc.sigma),
+        axial_strain=FS["axial_strain"],
+    log:
+        f"{LOGS}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.log",
+    benchmark:
+        f"{BENCH}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.tsv"
+    script:
+        "../scripts/path.py"
+
+
+rule finite_strain_curves:
+    input:
+        iso=expand(f"{RESULTS}/paths/{{s}}/n{{n}}/r{{r}}.history.csv", s=["isotropic", "isotropic_crushing"],
+                   n=FS["sizes"], r=FS_REALIZATIONS),
+        ctc=expand(f"{RESULTS}/paths/{{s}}/{{sigma}}/n{{n}}/r{{r}}.history.csv", s=["ctc", "ctc_crushing"],
+                   sigma=CTC_PRESSURES, n=FS["sizes"], r=FS_REALIZATIONS),
+    output:
+        isotropic=report(f"{RESULTS}/figures/isotropic_paths.png", caption="../report/isotropic_paths.rst",
+                         category="Finite strain"),
+        ctc=report(f"{RESULTS}/figures/ctc_paths.png", caption="../report/ctc_paths.rst", category="Finite strain"),
+    log:
+        f"{LOGS}/finite_strain_curves.log",
+    benchmark:
+        f"{BENCH}/finite_strain_curves.tsv"
+    script:
+        "../scripts/finite_strain_curves.py"
+
+
+rule comminution:
+    input:
+        psd=expand(f"{RESULTS}/paths/isotropic_crushing/n{{n}}/r{{r}}.psd.h5", n=FS["sizes"], r=FS_REALIZATIONS),
+        realizations=expand(f"{RESULTS}/realizations/n{{n}}/r{{r}}.h5", n=FS["sizes"], r=FS_REALIZATIONS),
+    output:
+        crushing_table=f"{RESULTS}/tables/crushing_by_pressure.csv",
+        wasserstein_table=report(f"{RESULTS}/tables/psd_wasserstein.csv", caption="../report/psd_wasserstein.rst",
+                                 category="Crushing"),
+        psd_figure=report(f"{RESULTS}/figures/psd_evolution.png", caption="../report/psd_evolution.rst",
+                          category="Crushing"),
+        crushing_figure=report(f"{RESULTS}/figures/crushed_mass.png", caption="../report/crushed_mass.rst",
+                               category="Crushing"),
+    params:
+        sizes=FS["sizes"],
+        realizations=FS_REALIZATIONS,
+    log:
+        f"{LOGS}/comminution.log",
+    benchmark:
+        f"{BENCH}/comminution.tsv"
+    script:
+        "../scripts/comminution.py"
