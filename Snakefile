@@ -18,6 +18,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/ensembles.smk"
 include: "workflow/rules/confinement.smk"
 include: "workflow/rules/micro_boundaries.smk"
+include: "workflow/rules/homogenization.smk"
 include: "workflow/rules/finite_strain.smk"
 include: "workflow/rules/hep.smk"
 include: "workflow/rules/benchmarks.smk"
@@ -27,6 +28,7 @@ rule all:
     input:
         rules.ensemble_summary.output,
         rules.subc_summary.output,
+        rules.homogenization.output,
         rules.finite_strain_curves.output,
         rules.comminution.output,
         rules.hep.input,

@@ -10,6 +10,7 @@ ensembles:
   sizes: [250, 1000]
   realizations: 3
 confinements_Pa: [1.0e+6, 5.0e+6]
+rve_delta: 0.05
 property_bins:
   youngs_modulus: 3
   friction: 3
@@ -17,6 +18,8 @@ scenes:
   box: inputs/scenes/box_confine.yaml
   periodic: inputs/scenes/periodic_confine.yaml
   subc: inputs/scenes/subc_confine.yaml
+  kubc_probe: inputs/scenes/kubc_probe.yaml
+  subc_probe: inputs/scenes/subc_probe.yaml
   isotropic: inputs/scenes/isotropic.yaml
   isotropic_crushing: inputs/scenes/isotropic_crushing.yaml
   ctc: inputs/scenes/ctc.yaml

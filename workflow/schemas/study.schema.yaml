@@ -39,7 +39,7 @@ properties:
       friction: {type: integer, minimum: 1, default: 3}
   scenes:
     type: object
-    required: [box, periodic, subc, isotropic, isotropic_crushing, ctc, ctc_crushing]
+    required: [box, periodic, subc, kubc_probe, subc_probe, isotropic, isotropic_crushing, ctc, ctc_crushing]
     additionalProperties: {type: string}
   mpi:
     type: object
@@ -49,6 +49,7 @@ properties:
     properties:
       tasks: {type: integer, minimum: 1, default: 1}
       min_grains: {type: integer, minimum: 1, default: 100000}
+  rve_delta: {type: number, exclusiveMinimum: 0, default: 0.05, description: "RVE reached when all bound ratios are within 1 + delta"}
   finite_strain:
     type: object
     required: [sizes, realizations, start_confinement_Pa, isotropic_levels_Pa, unload_levels_Pa,
