@@ -43,7 +43,7 @@ hep:
     confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
     n_realizations: 8
     sweep_points: 15
-    truth_factors: {ASUBC: 1.15, PSUBC: 0.85, USUBC: 1.1}   # stand-in curves differ from the library start
+    truth_factors: {ASUBC: 1.15, ASUB1: 1.2, ASUB2: 1.1}   # stand-in curves differ from the library start
 benchmark:
   n_grains: 10000
   steps: 1000
