@@ -84,6 +84,149 @@ class PathResult:
     commands: list = field(default_factory=list)
 
 
+class EnergyAudit:
+    """Energy books of a :class:`PeriodicPath`, every term measured on its own route.
+
+    * ``work_J``: boundary work of the cell, V sum_i sigma_i (-d ln L_i) per sampled interval
+      with the contact-virial stress (compression positive) trapezoidal between samples and
+      the mean volume (normal components: the cell is loaded along its axes);
+    * ``stored_normal_J``: Hertz energy (8/15) E* sqrt(R*) delta^{5/2} summed over the contacts
+      of ``compute pair/local`` (distance), with each pair's E* from its grains' types and R*
+      from their radii (ids from ``compute property/local``), at the sample;
+    * ``stored_tangential_J``: |F_t|^2 / (2 k_t), F_t the contact's tangential force
+      (pair/local p1-p3), k_t = 8 G* a the Mindlin stiffness; F_t holds the tangential damping
+      force too, which is small in a quasi-static run;
+    * ``kinetic_J``: ``compute ke`` + ``compute erotate/sphere`` (velocities without the cell's
+      affine motion, which ``remap x`` keeps out of them);
+    * ``dissipated_cundall_J``: integral of gamma sum |F_k v_k| over forces and torques
+      (:func:`analysis.energy.cundall_power`, from the per-atom damped force and velocity);
+    * ``dissipated_viscous_normal_J``: integral of sum (F_n - F_H(delta)) delta_dot, the normal
+      damping force (total normal force of pair/local minus the Hertz force of the overlap)
+      times the overlap rate from the grains' velocities, spins and the cell's rate;
+    * ``dissipated_tangential_J`` (friction plus tangential damping): integral of the
+      tangential contact power sum -F_t . v_rel minus the change of ``stored_tangential_J``.
+      LAMMPS does not expose the Mindlin spring elongation, so the tangential spring energy
+      and the tangential dissipation are not separated from each other by an independent
+      measurement: their *sum* is measured (the tangential contact power, per contact), not
+      taken as the remainder of the books.  ``sliding_work_J`` (power of the contacts at the
+      Coulomb limit) is the friction part alone, a diagnostic.
+
+    Rates are sampled every ``every`` steps at the end of a step (the velocities then are a half
+    step later than the ones the damping forces used), and integrated trapezoidally; the
+    sampling error falls with ``every`` (1: every step).
+    """
+
+    SLIDING_TOLERANCE = 1e-6  # relative distance to the Coulomb limit that counts as sliding
+
+    def __init__(self, path: "PeriodicPath", every: int):
+        self.path, self.every = path, every
+        self.lmp = path.engine.lmp
+        eng = path.engine
+        eng.command("compute audit_pairs all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius")
+        eng.command("compute audit_ids all property/local patom1 patom2 cutoff radius")
+        eng.command("compute audit_erotate all erotate/sphere")
+        from dem.engine import pair_friction, pair_youngs_modulus
+        e, mu = path.types.youngs_modulus, path.types.friction_coefficient
+        n = path.types.n_types
+        pair_e = np.array([[pair_youngs_modulus(e[i], e[j]) for j in range(n)] for i in range(n)])
+        nu = path.types.poisson_ratio
+        from analysis.energy import hertz_effective_modulus, mindlin_effective_shear_modulus
+        self.e_star = hertz_effective_modulus(pair_e, nu)
+        self.g_star = mindlin_effective_shear_modulus(pair_e, nu)
+        self.mu = np.array([[pair_friction(mu[i], mu[j]) for j in range(n)] for i in range(n)])
+        self.gamma = path.numerics["damping"] if "cundall_damping" in path.effects else 0.0
+        self.frictional = "friction" in path.effects
+        self.totals = {"work_J": 0.0, "dissipated_cundall_J": 0.0, "dissipated_viscous_normal_J": 0.0,
+                       "tangential_work_J": 0.0, "sliding_work_J": 0.0}
+        self.previous = None
+        self.snapshot = {}
+
+    def _contacts(self, ids, pos, vel, omega, radius, types, rate):
+        from analysis.energy import (contact_powers, contact_relative_velocity, effective_radius,
+                                     hertz_force, hertz_normal_energy, mindlin_tangential_stiffness,
+                                     tangential_elastic_energy)
+        nrows = int(self.lmp.extract_compute("audit_pairs", 2, 4))
+        zero = {"normal_elastic_W": 0.0, "viscous_normal_W": 0.0, "tangential_W": 0.0, "sliding_W": 0.0,
+                "stored_normal_J": 0.0, "stored_tangential_J": 0.0}
+        if nrows == 0:
+            return zero
+        pairs = np.array(self.lmp.numpy.extract_compute("audit_pairs", 2, 2)).reshape(nrows, -1)
+        atoms = np.array(self.lmp.numpy.extract_compute("audit_ids", 2, 2)).reshape(nrows, 2).astype(np.int64)
+        lookup = np.full(int(ids.max()) + 1, -1, dtype=np.int64)
+        lookup[ids] = np.arange(len(ids))
+        i, j = lookup[atoms[:, 0]], lookup[atoms[:, 1]]
+        dist, fn, ft, branch = pairs[:, 0], pairs[:, 1], pairs[:, 2:5], pairs[:, 5:8]
+        ti, tj = types[i] - 1, types[j] - 1
+        r_star = effective_radius(radius[i], radius[j])
+        overlap = radius[i] + radius[j] - dist
+        e_star = self.e_star[ti, tj]
+        f_h = hertz_force(overlap, e_star, r_star)
+        rel = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], rate)
+        out = contact_powers(branch, fn, ft, rel, f_h)
+        k_t = mindlin_tangential_stiffness(overlap, self.g_star[ti, tj], r_star)
+        out["stored_normal_J"] = float(np.sum(hertz_normal_energy(overlap, e_star, r_star)))
+        out["stored_tangential_J"] = float(np.sum(tangential_elastic_energy(ft, k_t))) if self.frictional else 0.0
+        limit = self.mu[ti, tj] * np.clip(fn, 0.0, None)
+        sliding = np.linalg.norm(ft, axis=1) >= (1.0 - self.SLIDING_TOLERANCE) * limit
+        sliding &= limit > 0
+        out["sliding_W"] = float(-np.sum(np.einsum("ij,ij->i", ft[sliding], rel[sliding])))
+        return out
+
+    def sample(self, first: bool = False) -> None:
+        """Read the state at the current step and integrate the rates since the last sample."""
+        lmp, nlocal = self.lmp, self.lmp.extract_global("nlocal")
+        get = lambda name: np.array(lmp.numpy.extract_atom(name)[:nlocal])  # noqa: E731
+        ids = get("id").astype(np.int64)
+        pos, vel, omega = get("x"), get("v"), get("omega")
+        force, torque, radius, types = get("f"), get("torque"), get("radius"), get("type")
+        box = self.path.engine.box()
+        length = box[:, 1] - box[:, 0]
+        sigma = np.array(self.path.engine.compute_vector("pressure_virial", 3))
+        dt = float(lmp.extract_global("dt"))
+        if self.previous is None:
+            rate = np.zeros((3, 3))
+        else:
+            rate = np.diag(np.log(length / self.previous["length"]) / (dt * self.previous_gap()))
+        from analysis.energy import cundall_power
+        now = self._contacts(ids, pos, vel, omega, radius, types, rate)
+        now["cundall_W"] = cundall_power(force, vel, self.gamma, torque, omega) if self.gamma > 0 else 0.0
+        now["sigma"], now["length"], now["step"] = sigma, length, int(lmp.extract_global("ntimestep"))
+        now["kinetic_J"] = self.path.engine.compute_scalar("kinetic") + self.path.engine.compute_scalar("audit_erotate")
+        prev = self.previous
+        if prev is not None:
+            span = (now["step"] - prev["step"]) * dt
+            volume = 0.5 * (np.prod(length) + np.prod(prev["length"]))
+            strain = -np.log(length / prev["length"])
+            self.totals["work_J"] += volume * float(np.sum(0.5 * (sigma + prev["sigma"]) * strain))
+            for key, power in (("dissipated_cundall_J", "cundall_W"), ("dissipated_viscous_normal_J", "viscous_normal_W"),
+                               ("tangential_work_J", "tangential_W"), ("sliding_work_J", "sliding_W")):
+                self.totals[key] += 0.5 * (now[power] + prev[power]) * span
+        self.previous = now
+        if first:
+            self.origin = {k: now[k] for k in ("stored_normal_J", "stored_tangential_J")}
+
+    def previous_gap(self) -> int:
+        step = int(self.lmp.extract_global("ntimestep"))
+        return max(step - self.previous["step"], 1)
+
+    def books(self) -> dict:
+        """The book columns (J) at the last sample; dissipations and work cumulative from the
+        first sample, stored and kinetic energies as they are."""
+        if self.previous is None:
+            raise RuntimeError("energy audit read before its first sample")
+        now = self.previous
+        out = {"work_J": self.totals["work_J"], "stored_normal_J": now["stored_normal_J"],
+               "stored_tangential_J": now["stored_tangential_J"], "kinetic_J": now["kinetic_J"],
+               "dissipated_cundall_J": self.totals["dissipated_cundall_J"],
+               "dissipated_viscous_normal_J": self.totals["dissipated_viscous_normal_J"],
+               # tangential power minus the change of tangential spring energy since the start
+               "dissipated_tangential_J": self.totals["tangential_work_J"]
+               - (now["stored_tangential_J"] - self.origin["stored_tangential_J"]),
+               "tangential_work_J": self.totals["tangential_work_J"],
+               "sliding_work_J": self.totals["sliding_work_J"]}
+        return out
+
+
 class PeriodicPath:
     """A confined periodic state continued from its restart and driven along a loading path.
 
@@ -97,10 +240,15 @@ class PeriodicPath:
         them to HDF5: ``id`` (N,), ``radius`` (N,) m, ``type_youngs_modulus`` and
         ``type_friction`` (n_types,), and ``survival_draw`` (N,) when crushing.
     seed : seed of the fragment strengths and azimuths (crushing only).
+    energy_every : None (no energy books) or the sampling interval of the energy audit in
+        steps (1: every step, the audit's design point): the rates of the books are sampled
+        every ``energy_every`` steps and integrated (trapezoidal), and every history row gets
+        the columns of :data:`analysis.energy.BOOK_COLUMNS` (see :class:`EnergyAudit`).
+        Not with crushing (the replacement's energy is not in the books).
     """
 
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
-                 log_path=None, progress=None):
+                 log_path=None, progress=None, energy_every: int | None = None):
         if scene["boundary"] != "periodic":
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
                              f"'periodic', got '{scene['boundary']}'")
@@ -150,7 +298,17 @@ class PeriodicPath:
             self.crushing = Fragmentation(self.engine, material, crushing_settings(scene), state,
                                           self.numerics, seed=seed, progress=self.progress)
             self.dt = self.crushing.time_step
+        self.audit = None
+        if energy_every is not None:
+            if self.crushing is not None:
+                raise ValueError("energy_every: the energy audit does not book crushing; "
+                                 "run it on a scene without the 'crushing' effect")
+            if int(energy_every) < 1:
+                raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
+            self.audit = EnergyAudit(self, int(energy_every))
         self._align()
+        if self.audit is not None:
+            self.audit.sample(first=True)
 
     # -- running ------------------------------------------------------------------------
     def _ntimestep(self) -> int:
@@ -186,10 +344,22 @@ class PeriodicPath:
         if self._needs_setup and self._deform_spec is not None:
             self._set_deform(*self._deform_spec)
         start = self._deform_start
-        self.engine.command(f"run {int(steps)} start {start} stop {start + RUN_HORIZON} post no"
-                            + ("" if self._needs_setup else " pre no"))
-        self._needs_setup = False
-        self._advance(steps)
+        if self.audit is None:
+            self.engine.command(f"run {int(steps)} start {start} stop {start + RUN_HORIZON} post no"
+                                + ("" if self._needs_setup else " pre no"))
+            self._needs_setup = False
+            self._advance(steps)
+            return
+        left = int(steps)
+        while left > 0:
+            n = min(left, self.audit.every)
+            # the commands of a sampled run are not kept in Engine.commands (one per sample)
+            self.engine.lmp.command(f"run {n} start {start} stop {start + RUN_HORIZON} post no"
+                                    + ("" if self._needs_setup else " pre no"))
+            self._needs_setup = False
+            self._advance(n)
+            left -= n
+            self.audit.sample()
 
     def _crushing_due(self) -> bool:
         return self.crushing is not None and self.crushing.due(self.step)
@@ -248,6 +418,8 @@ class PeriodicPath:
             row["lateral_error_y"] = float(sigma[1] / sigma_c - 1.0)
         if self.crushing is not None:
             row.update(self.crushing.books())
+        if self.audit is not None:
+            row.update(self.audit.books())
         self.history.append(row)
         return row
 
