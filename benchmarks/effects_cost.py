@@ -10,8 +10,8 @@ from it with dem.engine.setup_commands and timed over the same steps in this one
 cost per step is added as one more row.
 
 Usage:
-    python benchmarks/effects_cost.py [OUT.csv] [--n-grains 2000] [--steps 2000] [--warmup 500]
-        [--repeats 3] [--sigma-c 1e6] [--surface-energy 0.1] [--rolling 1e3 0 0.1]
+    python benchmarks/effects_cost.py [OUT.csv] [--n-grains 2000] [--steps 5000] [--warmup 500]
+        [--repeats 5] [--sigma-c 1e6] [--surface-energy 0.1] [--rolling 1e3 0 0.1]
         [--crushing --crushing-level 50e6]
 
 Rows: variant, effects, n_grains, steps, repeats, cpu_s, wall_s, us_per_step (wall),
@@ -55,9 +55,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out", nargs="?", default="results/benchmarks/effects_cost.csv")
     ap.add_argument("--n-grains", type=int, default=2000)
-    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--warmup", type=int, default=500)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--sigma-c", type=float, default=1.0e6, help="confinement, Pa")
     ap.add_argument("--seed", type=int, default=20201)
     ap.add_argument("--surface-energy", type=float, default=0.1, help="DMT surface energy, J/m^2")

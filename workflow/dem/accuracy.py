@@ -299,7 +299,7 @@ def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: 
     interval (``level``, ``n_boot`` resamples) and the summed CPU time.
 
     Rows: knob 'ensemble.n_realizations', value k, cpu_s, wall_s, steps (summed), porosity
-    (ensemble mean), ci_low, ci_high, ci_width, err_porosity = |mean_k - mean_K| / mean_K,
+    (ensemble mean), ci_low, ci_high, ci_width, porosity_std (sample std of the k porosities), err_porosity = |mean_k - mean_K| / mean_K,
     error = ci_width / mean_K (relative interval width; 0 would need infinitely many
     realizations, so the tightest row has the narrowest, not a zero, error).
     """
@@ -325,6 +325,7 @@ def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: 
                      "cpu_s": float(sum(r[1] for r in results[:k])), "wall_s": float(sum(r[2] for r in results[:k])),
                      "steps": int(sum(r[0]["steps"] for r in results[:k])), "porosity": float(poro[:k].mean()),
                      "ci_low": lo, "ci_high": hi, "ci_width": hi - lo,
+                     "porosity_std": float(poro[:k].std(ddof=1)),
                      "err_porosity": abs(poro[:k].mean() - full) / full, "error": (hi - lo) / full,
                      "is_tightest": k == sizes[-1]})
     return rows
@@ -342,7 +343,7 @@ STUDY_KEYS = {
     "knobs": "{knob path: [values]} swept one at a time",
     "knob_scene": "optional {knob path: scene name}; default 'subc' for boundary_* knobs, "
                   "'crushing' for crushing.* knobs, otherwise 'periodic'",
-    "ensemble": "optional {n_grains, sizes: [k...], n_boot, level}",
+    "ensemble": "optional {n_grains, sizes: [k...], n_boot, level, default (the study's realizations)}",
     "crushing_level_Pa": "isotropic stress of the d_min sweep (Pa), needed with crushing.* knobs",
     "knee_tolerance": "relative error of the knee rule (see analysis.accuracy.choose_knee)",
 }
@@ -409,10 +410,11 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
         knees.append((knob, rows, default))
     ens = settings.get("ensemble")
     if ens:
-        rows = ensemble_sweep(material, loaded["periodic"], sigma_c, int(ens.get("n_grains", settings["n_grains"])),
-                              ens["sizes"], bins, seed, work / "ensemble", n_boot=int(ens.get("n_boot", 2000)),
-                              level=float(ens.get("level", 0.95)), progress=progress)
         default = ens.get("default")
+        sizes = sorted(set(int(k) for k in ens["sizes"]) | ({int(default)} if default is not None else set()))
+        rows = ensemble_sweep(material, loaded["periodic"], sigma_c, int(ens.get("n_grains", settings["n_grains"])),
+                              sizes, bins, seed, work / "ensemble", n_boot=int(ens.get("n_boot", 2000)),
+                              level=float(ens.get("level", 0.95)), progress=progress)
         for r in rows:
             r["is_default"] = default is not None and r["value"] == default
         all_rows += rows
@@ -422,6 +424,12 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
         knees.append(("ensemble.n_realizations", rows, default))
     table = write_table(all_rows, out / "accuracy.csv")
     drows = defaults_rows(knees, tolerance)
+    if ens:
+        # realization-to-realization spread of the porosity: a knob error below it cannot be
+        # told apart from the chaos of one packing's trajectory
+        spread = rows[-1]["porosity_std"] / rows[-1]["porosity"]
+        for d in drows:
+            d["porosity_realization_spread"] = spread
     defaults = out / "defaults.csv"
     pd.DataFrame(drows).to_csv(defaults, index=False)
     return {"table": str(table), "defaults": str(defaults), "figures": {k: str(v) for k, v in figures.items()}}
@@ -477,28 +485,17 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
     data = workdir / "packing.data"
     write_data_file(data, positions, radii, atype, densities, bounds, types.n_types)
     skin = n["neighbor_skin"] * 2.0 * float(radii.mean())
-    rows = []
-
-    def measure(label, effects, engine_run, natoms, status="ok"):
-        engine_run(warmup)
-        # the fastest of `repeats` timings: other processes on the machine only ever add time
-        timings = [_timed(lambda: engine_run(steps))[1:] for _ in range(repeats)]
-        cpu, wall = min(t[0] for t in timings), min(t[1] for t in timings)
-        rows.append({"variant": label, "effects": "+".join(effects) or "-", "n_grains": natoms, "steps": steps,
-                     "repeats": repeats, "cpu_s": cpu, "wall_s": wall, "us_per_step": 1e6 * wall / steps,
-                     "cpu_us_per_step": 1e6 * cpu / steps, "atom_steps_per_s": natoms * steps / wall,
-                     "status": status})
-        progress(f"[effects] {label}: {rows[-1]['us_per_step']:.1f} us/step ({status})")
-
-    for label, effects in EFFECT_VARIANTS.items():
-        cmds = setup_commands("periodic", bounds, str(data), types, effects, n, dt, skin, cohesion, rolling)
-        status = "ok"
-        for attempt in range(2):
-            engine = Engine(None)
-            try:
+    rows, live = [], []  # live: (row, advance function, closer) of every model that set up
+    try:
+        for label, effects in EFFECT_VARIANTS.items():
+            cmds = setup_commands("periodic", bounds, str(data), types, effects, n, dt, skin, cohesion, rolling)
+            status = "ok"
+            for attempt in range(2):
+                engine = Engine(None)
                 try:
                     engine.run_commands(cmds)
                 except Exception as err:  # LAMMPS refuses the model
+                    engine.close()
                     first = str(err).splitlines()[0]
                     if attempt == 0 and "cohesion" in effects and "coeff_restitution" in first:
                         # DMT cannot take restitution-based damping in this LAMMPS build; the
@@ -512,23 +509,66 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
                     progress(f"[effects] {label}: {rows[-1]['status']}")
                     break
                 engine.run(0)
-                measure(label, effects, lambda k: engine.run(k, setup=False), engine.natoms, status)
-                lost = len(radii) - engine.natoms
-                if lost:
-                    raise RuntimeError(f"effects variant '{label}' lost {lost} grains")
+                row = {"variant": label, "effects": "+".join(effects) or "-", "status": status}
+                rows.append(row)
+                live.append((row, (lambda e: lambda k: e.run(k, setup=False))(engine), engine))
                 break
-            finally:
-                engine.close()
-    if subc_scene is not None:
-        run = MicroRun.from_data_file(data, bounds, types, subc_scene, material.density, sigma_c, dt,
-                                      stress=isotropic(sigma_c), progress=_quiet)
-        try:
-            measure("subc_coupling+" + "+".join(subc_scene["effects"]), tuple(subc_scene["effects"]),
-                    run.advance, run.engine.natoms)
-        finally:
-            run.close()
+        if subc_scene is not None:
+            run = MicroRun.from_data_file(data, bounds, types, subc_scene, material.density, sigma_c, dt,
+                                          stress=isotropic(sigma_c), progress=_quiet)
+            row = {"variant": "subc_coupling+" + "+".join(subc_scene["effects"]),
+                   "effects": "+".join(subc_scene["effects"]), "status": "ok"}
+            rows.append(row)
+            live.append((row, run.advance, run))
+        for _, advance, _ in live:
+            advance(warmup)
+        # repeats interleaved over the variants, the fastest kept: a load that other processes
+        # put on the machine only ever adds time, and drifts alike over all variants
+        timings = {id(row): [] for row, _, _ in live}
+        for _ in range(repeats):
+            for row, advance, _ in live:
+                timings[id(row)].append(_timed(lambda: advance(steps))[1:])
+        for row, _, model in live:
+            natoms = model.natoms if hasattr(model, "natoms") else model.engine.natoms
+            if natoms != len(radii):
+                raise RuntimeError(f"effects variant '{row['variant']}' lost {len(radii) - natoms} grains")
+            cpu = min(t[0] for t in timings[id(row)])
+            wall = min(t[1] for t in timings[id(row)])
+            row.update({"n_grains": natoms, "steps": steps, "repeats": repeats, "cpu_s": cpu, "wall_s": wall,
+                        "us_per_step": 1e6 * wall / steps, "cpu_us_per_step": 1e6 * cpu / steps,
+                        "atom_steps_per_s": natoms * steps / wall})
+            progress(f"[effects] {row['variant']}: {row['us_per_step']:.1f} us/step ({row['status']})")
+    finally:
+        for _, _, model in live:
+            model.close()
     base = next(r["us_per_step"] for r in rows if r["variant"] == "none")  # 'none' is never refused
     for r in rows:
         if r["status"].startswith("ok"):
             r["relative_to_none"] = r["us_per_step"] / base
     return rows
+
+
+def main(argv=None) -> None:
+    """``python -m dem.accuracy SETTINGS.yaml OUT_DIR``: run :func:`run_accuracy_study`.
+
+    SETTINGS.yaml holds ``material`` (card path), ``scenes`` (name -> scene path), and
+    ``settings`` (the keys of ``STUDY_KEYS``); relative paths are taken from the current folder.
+    """
+    import argparse
+    import json
+
+    from dem.config import read_yaml
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("settings")
+    ap.add_argument("out_dir")
+    args = ap.parse_args(argv)
+    spec = read_yaml(args.settings)
+    for key in ("material", "scenes", "settings"):
+        if key not in spec:
+            raise ValueError(f"{args.settings}: missing key '{key}'")
+    paths = run_accuracy_study(spec["settings"], spec["material"], spec["scenes"], args.out_dir)
+    print(json.dumps(paths, indent=1))
+
+
+if __name__ == "__main__":
+    main()
