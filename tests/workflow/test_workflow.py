@@ -55,6 +55,12 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert ((table.mean_stress_Pa - table.sigma_c_Pa).abs() / table.sigma_c_Pa < 0.01).all()
     assert (table.lost_atoms == 0).all()
     assert (project_copy / "results/ci/figures/window_size_and_porosity.png").stat().st_size > 10_000
+    # homogenization: every realization has KUBC and SUBC moduli; positive, finite
+    moduli = pd.read_csv(project_copy / "results/ci/homogenization/moduli.csv")
+    assert len(moduli) == 2 * 2 * 2 * 2  # sizes x realizations x boundaries x kinds
+    assert (moduli[["E", "G", "K"]] > 0).all().all()
+    crushing = pd.read_csv(project_copy / "results/ci/tables/crushing_by_pressure.csv")
+    assert set(crushing.level_Pa) == {5e6, 20e6}  # finite_strain.isotropic_levels_Pa of ci.yaml
     # every rule left a log and a benchmark
     assert list((project_copy / "logs/ci/confined").rglob("*.log"))
     assert list((project_copy / "benchmarks/out/ci/confined").rglob("*.tsv"))
@@ -63,7 +69,8 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     rep = snakemake("--report", str(report), "--configfile", "inputs/studies/ci.yaml", cwd=project_copy)
     assert rep.returncode == 0, rep.stderr[-3000:]
     categories = report_categories(report)
-    expected = {"Ensembles": 1, "Micro-boundaries": 1, "HEP model": 10}
+    expected = {"Ensembles": 1, "Micro-boundaries": 1, "Homogenization": 6, "Finite strain": 2, "Crushing": 2,
+                "HEP model": 10}
     for stage, count in expected.items():
         figures = [f for group in categories.get(stage, {}).values() for f in group]
         assert len(figures) >= count, (stage, figures)
