@@ -268,6 +268,12 @@ class PeriodicPath:
         self.record_every = int(self.settings["record_every"])
         if self.record_every < 1:
             raise ValueError("path_settings.record_every must be a positive number of steps")
+        if energy_every is not None:
+            if "crushing" in self.effects:
+                raise ValueError("energy_every: the energy audit does not book crushing; "
+                                 "run it on a scene without the 'crushing' effect")
+            if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
+                raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
         self.engine = Engine(log_path)
         cmds = restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
                                 self.numerics["neighbor_skin"] * self.d_mean)
@@ -298,14 +304,7 @@ class PeriodicPath:
             self.crushing = Fragmentation(self.engine, material, crushing_settings(scene), state,
                                           self.numerics, seed=seed, progress=self.progress)
             self.dt = self.crushing.time_step
-        self.audit = None
-        if energy_every is not None:
-            if self.crushing is not None:
-                raise ValueError("energy_every: the energy audit does not book crushing; "
-                                 "run it on a scene without the 'crushing' effect")
-            if int(energy_every) < 1:
-                raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
-            self.audit = EnergyAudit(self, int(energy_every))
+        self.audit = EnergyAudit(self, int(energy_every)) if energy_every is not None else None
         self._align()
         if self.audit is not None:
             self.audit.sample(first=True)
