@@ -33,7 +33,12 @@ Measures (one history row every ``record_every`` steps, and at every stage end):
   ``lateral_error_x``/``_y`` = sigma_ii / sigma_c - 1 (chunk averages);
 * ``porosity`` = 1 - (sum of sphere volumes) / cell volume (with crushing under the
   ``keep_density`` rule the unresolved fines are not in it: they are off the DEM);
-* ``time_s``: simulated time since the restart; ``kinetic_energy_J``; grain count.
+* ``time_s``: simulated time since the restart; ``kinetic_energy_J``; grain count;
+* with ``energy_every`` (the energy audit, :class:`EnergyAudit`): the energy books
+  ``work_J``, ``stored_normal_J``, ``stored_tangential_J``, ``kinetic_J``,
+  ``dissipated_cundall_J``, ``dissipated_viscous_normal_J``, ``dissipated_tangential_J``
+  (plus ``tangential_work_J``, ``sliding_work_J``), and the closure in the summary
+  (``energy_relative_residual`` ...).
 
 Serial only (one MPI rank): the crushing replacement works on the local atom arrays.
 """
@@ -547,6 +552,10 @@ class PeriodicPath:
             summary["final_q_Pa"] = float(shear["q_Pa"].iloc[-1])
         if self.crushing is not None:
             summary.update(self.crushing.books())
+        if self.audit is not None:
+            from analysis.energy import closure
+            books = closure(hist)
+            summary.update({f"energy_{k}": v for k, v in books.items()})
         return PathResult(hist, list(self.psd_snapshots), summary, list(self.engine.commands))
 
     def close(self):
@@ -588,7 +597,8 @@ def write_psd_snapshots(path, snapshots: list, attrs: dict) -> None:
 
 def run_path_rule(state_path, restart_path, study: dict, material_path, scene: dict, realization: int,
                   outputs: dict, log_path, sigma_c: float | None = None, levels_Pa=None,
-                  unload_levels_Pa=None, axial_strain: float | None = None) -> PathResult:
+                  unload_levels_Pa=None, axial_strain: float | None = None,
+                  energy_every: int | None = None) -> PathResult:
     """Rule entry point: continue a confined periodic state along the scene's path.
 
     state_path: HDF5 of the confined state (dem.confine.run_confinement_rule); restart_path: its
@@ -596,6 +606,7 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
     scene's path_settings); 'ctc' needs sigma_c (Pa) and uses axial_strain (default: the
     scene's).  outputs: 'history' (CSV), 'summary' (one-row CSV), and 'psd' (HDF5 of the PSD
     snapshots; written, possibly empty, when given).  The LAMMPS log goes to ``<log>.lammps``.
+    energy_every: sampling interval (steps) of the energy audit, None for none.
     """
     from dem.material import Material
     from dem.provenance import logging_to, provenance
@@ -608,7 +619,8 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
         seed = int(np.random.SeedSequence([study["seed"], FRAGMENT_STREAM, n, realization]).generate_state(1)[0])
         settings = path_settings(scene)
         wall0 = time.time()
-        with PeriodicPath(restart_path, scene, material, state, seed=seed, log_path=f"{log_path}.lammps") as run:
+        with PeriodicPath(restart_path, scene, material, state, seed=seed, log_path=f"{log_path}.lammps",
+                          energy_every=energy_every) as run:
             if scene["path"] == "isotropic":
                 result = run.isotropic(settings["pressure_levels_Pa"] if levels_Pa is None else levels_Pa,
                                        settings["unload_levels_Pa"] if unload_levels_Pa is None else unload_levels_Pa)
