@@ -4,7 +4,8 @@ import pandas as pd
 import pytest
 
 from dem.partition import (assign_cells, compare_modulus_distributions, partition,
-                           subdomain_faces, subdomain_state, wrap_positions)
+                           partition_state, subdomain_faces, subdomain_state, wrap_positions,
+                           write_subdomain_data_file)
 
 
 def _realization(n=2000, seed=3):
@@ -107,3 +108,26 @@ def test_comparison_table():
     assert same["ks_pvalue"] > 1e-3 and shift["ks_pvalue"] < 1e-10
     with pytest.raises(ValueError, match="no modulus column"):
         compare_modulus_distributions(a[["realization"]], b_same[["realization"]])
+
+
+def test_partition_state_carries_arrays_and_writes_data_file(tmp_path):
+    pos, radii, box = _realization(300)
+    n = len(radii)
+    state = {"id": np.arange(1, n + 1), "type": np.arange(n) % 2 + 1, "position": pos, "radius": radii,
+             "box": box, "image": np.zeros((n, 3), int), "type_youngs_modulus": np.array([1e10, 2e10]),
+             "type_friction": np.array([0.5, 0.6])}
+    subs = partition_state(state, 2)
+    assert sum(s.n_grains for s in subs) == n
+    sub = max(subs, key=lambda s: s.n_grains)
+    assert np.array_equal(sub.arrays["type"], state["type"][sub.grain_index])
+    assert np.array_equal(sub.arrays["type_youngs_modulus"], state["type_youngs_modulus"])
+    assert "image" not in sub.arrays
+    path = tmp_path / "sub.data"
+    bounds = write_subdomain_data_file(sub, path, 2650.0, 2)
+    text = path.read_text().splitlines()
+    assert f"{sub.n_grains} atoms" in text
+    body = np.loadtxt(text[text.index("Atoms # sphere") + 2:])
+    # diameters and positions as carried; every grain inside the written box
+    assert np.allclose(body[:, 2], 2 * sub.arrays["radius"], rtol=1e-15)
+    assert np.all(body[:, 4:7] - body[:, [2]] / 2 >= bounds[:, 0] - 1e-18)
+    assert np.all(body[:, 4:7] + body[:, [2]] / 2 <= bounds[:, 1] + 1e-18)

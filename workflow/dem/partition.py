@@ -147,6 +147,48 @@ def subdomain_state(sub: Subdomain, attrs: dict | None = None) -> tuple[dict, di
     return arrays, meta
 
 
+def partition_state(state: dict, k: int, per_grain=None) -> list[Subdomain]:
+    """Partition a confined periodic state (``dem.confine`` arrays or their HDF5): ``position``
+    (N,3) m, ``radius`` (N,) m and ``box`` (3,2) m are required; ``per_grain``: the names of the
+    other per-grain arrays to carry (default: every array whose first axis has N entries,
+    except ``box``).  Arrays that are not per grain (``type_youngs_modulus``, ...) are copied
+    into every subdomain unchanged.  The ``image`` flags are dropped: the subdomain positions
+    are wrapped and shifted, so the parent's images no longer apply."""
+    for key in ("position", "radius", "box"):
+        if key not in state:
+            raise ValueError(f"state must hold '{key}'")
+    n = len(state["radius"])
+    if per_grain is None:
+        per_grain = [name for name, v in state.items()
+                     if name not in ("position", "radius", "box", "image") and np.ndim(v) >= 1 and len(v) == n]
+    shared = {name: v for name, v in state.items()
+              if name not in per_grain and name not in ("position", "radius", "box", "image")}
+    subs = partition(state["position"], state["radius"], state["box"], k,
+                     {name: state[name] for name in per_grain})
+    for sub in subs:
+        for name, v in shared.items():
+            sub.arrays[name] = np.array(v, copy=True)
+    return subs
+
+
+def write_subdomain_data_file(sub: Subdomain, path, density, n_types: int) -> np.ndarray:
+    """LAMMPS data file of a subdomain (``dem.engine.write_data_file``) whose box is the
+    subdomain's :meth:`Subdomain.bounding_box`, for a micro-boundary run
+    (``dem.micro_run.MicroRun.from_data_file``).  Needs the per-grain ``type`` array;
+    density: scalar or (M,) kg/m^3 (e.g. the parent's per-grain density with mass scaling).
+    Returns the box written ((3,2) m)."""
+    from dem.engine import write_data_file
+
+    if "type" not in sub.arrays:
+        raise ValueError("the subdomain carries no per-grain 'type' array (partition with properties={'type': ...})")
+    if sub.n_grains == 0:
+        raise ValueError(f"subdomain {sub.index} holds no grain")
+    bounds = sub.bounding_box()
+    write_data_file(path, sub.arrays["position"], sub.arrays["radius"], np.asarray(sub.arrays["type"], dtype=int),
+                    density, bounds, int(n_types))
+    return bounds
+
+
 # --------------------------------------------------------------------------------------
 # Partition versus periodic cells
 # --------------------------------------------------------------------------------------
