@@ -78,6 +78,21 @@ def tangential_elastic_energy(tangential_force: np.ndarray, k_t: np.ndarray) -> 
     return out
 
 
+def restitution_damping_coefficient(restitution: float, m_star: np.ndarray, e_star: np.ndarray,
+                                    r_star: np.ndarray, overlap: np.ndarray) -> np.ndarray:
+    """Normal viscous damping coefficient eta_n (N s/m) of the restitution-based damping of a
+    Hertz contact: eta_n = 2 sqrt(5/6) beta sqrt(m* k_n), beta = -ln e / sqrt(ln^2 e + pi^2),
+    with the contact stiffness k_n = 2 E* a, a = sqrt(R* delta), and m* the effective mass
+    m_i m_j / (m_i + m_j) (kg).  The damping force is -eta_n times the normal relative velocity."""
+    if not 0.0 < restitution <= 1.0:
+        raise ValueError(f"restitution must lie in (0, 1], got {restitution!r}")
+    log_e = np.log(restitution)
+    beta = -log_e / np.sqrt(log_e ** 2 + np.pi ** 2)
+    a = np.sqrt(np.asarray(r_star, float) * np.clip(np.asarray(overlap, float), 0.0, None))
+    k_n = 2.0 * np.asarray(e_star, float) * a
+    return 2.0 * np.sqrt(5.0 / 6.0) * beta * np.sqrt(np.asarray(m_star, float) * k_n)
+
+
 # ------------------------------------------------------------------ rates
 
 def cundall_power(force_damped: np.ndarray, velocity: np.ndarray, gamma: float,
@@ -171,21 +186,31 @@ def boundary_work(history: pd.DataFrame) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(dw)])
 
 
-def closure(books: pd.DataFrame | dict) -> dict:
+#: the tangential dissipation split into friction and tangential damping (see dem.paths.EnergyAudit)
+SPLIT_TANGENTIAL = ("sliding_work_J", "viscous_tangential_J")
+
+
+def closure(books: pd.DataFrame | dict, split_tangential: bool = False) -> dict:
     """Closure of the books between the first and the last row (or of a dict of changes).
 
+    split_tangential: replace ``dissipated_tangential_J`` (tangential contact power minus the
+    change of tangential spring energy) by friction ``sliding_work_J`` plus tangential damping
+    ``viscous_tangential_J``, so that the tangential spring energy enters the balance too.
     Returns the changes of every term (J), ``balance_J`` = stored + kinetic + dissipated
     changes, ``residual_J`` = work - balance, ``relative_residual`` = |residual| / |work|
     (inf when no work was done).
     """
+    columns = list(BOOK_COLUMNS)
+    if split_tangential:
+        columns = [c for c in columns if c != "dissipated_tangential_J"] + list(SPLIT_TANGENTIAL)
     if isinstance(books, pd.DataFrame):
-        missing = [c for c in BOOK_COLUMNS if c not in books]
+        missing = [c for c in columns if c not in books]
         if missing:
             raise ValueError(f"books lack column(s) {missing}")
-        change = {c: float(books[c].iloc[-1] - books[c].iloc[0]) for c in BOOK_COLUMNS}
+        change = {c: float(books[c].iloc[-1] - books[c].iloc[0]) for c in columns}
     else:
-        change = {c: float(books[c]) for c in BOOK_COLUMNS}
-    balance = sum(change[c] for c in BOOK_COLUMNS[1:])
+        change = {c: float(books[c]) for c in columns}
+    balance = sum(change[c] for c in columns[1:])
     residual = change["work_J"] - balance
     out = dict(change)
     out["balance_J"] = balance

@@ -97,6 +97,9 @@ def test_closure_and_recovered_energy():
                          "dissipated_tangential_J": [0.0, 0.1, 0.1, 0.1]})
     c = closure(rows)
     assert c["balance_J"] == pytest.approx(3.0 + 0.2 + 0.0 + 0.6 + 0.1 + 0.1)
+    split = closure(rows.assign(sliding_work_J=[0.0, 0.0, 0.0, 0.5], viscous_tangential_J=0.0), split_tangential=True)
+    assert split["balance_J"] == pytest.approx(3.0 + 0.2 + 0.0 + 0.6 + 0.1 + 0.5)
+    assert "dissipated_tangential_J" not in split
     assert c["relative_residual"] == pytest.approx(abs(4.0 - 4.0) / 4.0)
     rec = recovered_energy(rows).iloc[0]
     assert rec["recovered_work_J"] == pytest.approx(6.0)      # 10 -> 4
@@ -162,6 +165,9 @@ def test_energy_books_close_isotropic_cycle(root, eglin, confined):
     # stored energy present at its start
     rec = recovered_energy(hist).iloc[0]
     assert 0 < rec["recovered_work_J"] < rec["stored_start_J"]
+    # every tangential term on its own (friction by the Coulomb-limit classification, damping
+    # of the sticking contacts, spring energy): measured 0.3 %, held to the 5 %
+    assert closure(hist, split_tangential=True)["relative_residual"] < 0.05
     # the audit's boundary work (every step) and the one from the records (dem.paths history,
     # 200-step stress averages) are two routes to one quantity: within 2 % (record sampling)
     assert boundary_work(hist)[-1] == pytest.approx(c["work_J"], rel=0.02)
@@ -183,6 +189,11 @@ def test_energy_books_close_ctc(root, eglin, confined):
     assert c["dissipated_tangential_J"] > 0.3 * c["work_J"]
     # friction (power at the Coulomb limit) is part of the tangential contact power
     assert 0 < shear["sliding_work_J"].iloc[-1] - shear["sliding_work_J"].iloc[0]
+    # with the tangential dissipation split into friction and damping by classifying the
+    # contacts, the books close to 5.2 % here (measured): the classification's error, since
+    # LAMMPS does not report which contacts slid.  10 % bounds that measurement; it is not the
+    # issue's 5 % (that one is the check above, on the measured tangential power)
+    assert closure(shear, split_tangential=True)["relative_residual"] < 0.10
 
 
 def test_energy_audit_refuses_bad_settings(root, eglin):

@@ -56,6 +56,7 @@ from dem.engine import AtomTypes, Engine, pair_commands, restart_commands
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
+TANGENTIAL_DAMPING_RATIO = 1.0  # eta_t / eta_n of the pair model (dem.engine.contact_model_args: mindlin NULL 1.0)
 RUN_HORIZON = 1_000_000_000  # 'run ... stop' bound: fix deform's trate counts time from 'start'
 
 STRESS_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
@@ -113,15 +114,24 @@ class EnergyAudit:
       LAMMPS does not expose the Mindlin spring elongation, so the tangential spring energy
       and the tangential dissipation are not separated from each other by an independent
       measurement: their *sum* is measured (the tangential contact power, per contact), not
-      taken as the remainder of the books.  ``sliding_work_J`` (power of the contacts at the
-      Coulomb limit) is the friction part alone, a diagnostic.
+      taken as the remainder of the books; the closure therefore does not test
+      ``stored_tangential_J`` (it cancels).  Two further columns split that sum:
+      ``sliding_work_J`` (friction: the tangential power of the contacts at the Coulomb limit,
+      |F_t| >= (1 - SLIDING_TOLERANCE) mu F_n) and ``viscous_tangential_J`` (tangential damping
+      of the other contacts, eta_t v_t . v_rel with eta_t = TANGENTIAL_DAMPING_RATIO eta_n,
+      :func:`analysis.energy.restitution_damping_coefficient`); with them every tangential term
+      is measured on its own (``analysis.energy.closure(..., split_tangential=True)``), at the
+      cost of classifying the contacts: LAMMPS does not report which contacts slid.
 
     Rates are sampled every ``every`` steps at the end of a step (the velocities then are a half
     step later than the ones the damping forces used), and integrated trapezoidally; the
     sampling error falls with ``every`` (1: every step).
     """
 
-    SLIDING_TOLERANCE = 1e-6  # relative distance to the Coulomb limit that counts as sliding
+    # relative distance to the Coulomb limit that counts as sliding: pair/local re-evaluates a
+    # contact with the end-of-step velocities, so the damping part of F_n differs from the one
+    # the pair model capped F_t with, and a sliding contact reads up to about 1 % below the limit
+    SLIDING_TOLERANCE = 1e-2
 
     def __init__(self, path: "PeriodicPath", every: int):
         self.path, self.every = path, every
@@ -142,16 +152,17 @@ class EnergyAudit:
         self.gamma = path.numerics["damping"] if "cundall_damping" in path.effects else 0.0
         self.frictional = "friction" in path.effects
         self.totals = {"work_J": 0.0, "dissipated_cundall_J": 0.0, "dissipated_viscous_normal_J": 0.0,
-                       "tangential_work_J": 0.0, "sliding_work_J": 0.0}
+                       "tangential_work_J": 0.0, "sliding_work_J": 0.0, "viscous_tangential_J": 0.0}
         self.previous = None
         self.snapshot = {}
 
-    def _contacts(self, ids, pos, vel, omega, radius, types, rate):
+    def _contacts(self, ids, pos, vel, omega, radius, types, rate, mass):
         from analysis.energy import (contact_powers, contact_relative_velocity, effective_radius,
                                      hertz_force, hertz_normal_energy, mindlin_tangential_stiffness,
                                      tangential_elastic_energy)
         nrows = int(self.lmp.extract_compute("audit_pairs", 2, 4))
         zero = {"normal_elastic_W": 0.0, "viscous_normal_W": 0.0, "tangential_W": 0.0, "sliding_W": 0.0,
+                "viscous_tangential_W": 0.0,
                 "stored_normal_J": 0.0, "stored_tangential_J": 0.0}
         if nrows == 0:
             return zero
@@ -175,6 +186,18 @@ class EnergyAudit:
         sliding = np.linalg.norm(ft, axis=1) >= (1.0 - self.SLIDING_TOLERANCE) * limit
         sliding &= limit > 0
         out["sliding_W"] = float(-np.sum(np.einsum("ij,ij->i", ft[sliding], rel[sliding])))
+        # tangential damping of the sticking contacts: -eta_t v_t (v_t without the cell's
+        # affine motion, as the pair model sees it) working on the full relative motion
+        from analysis.energy import restitution_damping_coefficient
+        stick = ~sliding & (overlap > 0) & self.frictional
+        m_star = mass[i] * mass[j] / (mass[i] + mass[j])
+        eta_t = TANGENTIAL_DAMPING_RATIO * restitution_damping_coefficient(
+            self.path.types.restitution, m_star, e_star, r_star, overlap)
+        rel_pec = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], None)
+        nrm = branch / dist[:, None]
+        vt_pec = rel_pec - np.einsum("ij,ij->i", rel_pec, nrm)[:, None] * nrm
+        vt_full = rel - np.einsum("ij,ij->i", rel, nrm)[:, None] * nrm
+        out["viscous_tangential_W"] = float(np.sum((eta_t * np.einsum("ij,ij->i", vt_pec, vt_full))[stick]))
         return out
 
     def sample(self, first: bool = False) -> None:
@@ -193,7 +216,7 @@ class EnergyAudit:
         else:
             rate = np.diag(np.log(length / self.previous["length"]) / (dt * self.previous_gap()))
         from analysis.energy import cundall_power
-        now = self._contacts(ids, pos, vel, omega, radius, types, rate)
+        now = self._contacts(ids, pos, vel, omega, radius, types, rate, get("rmass"))
         now["cundall_W"] = cundall_power(force, vel, self.gamma, torque, omega) if self.gamma > 0 else 0.0
         now["sigma"], now["length"], now["step"] = sigma, length, int(lmp.extract_global("ntimestep"))
         now["kinetic_J"] = self.path.engine.compute_scalar("kinetic") + self.path.engine.compute_scalar("audit_erotate")
@@ -204,7 +227,8 @@ class EnergyAudit:
             strain = -np.log(length / prev["length"])
             self.totals["work_J"] += volume * float(np.sum(0.5 * (sigma + prev["sigma"]) * strain))
             for key, power in (("dissipated_cundall_J", "cundall_W"), ("dissipated_viscous_normal_J", "viscous_normal_W"),
-                               ("tangential_work_J", "tangential_W"), ("sliding_work_J", "sliding_W")):
+                               ("tangential_work_J", "tangential_W"), ("sliding_work_J", "sliding_W"),
+                               ("viscous_tangential_J", "viscous_tangential_W")):
                 self.totals[key] += 0.5 * (now[power] + prev[power]) * span
         self.previous = now
         if first:
@@ -228,7 +252,8 @@ class EnergyAudit:
                "dissipated_tangential_J": self.totals["tangential_work_J"]
                - (now["stored_tangential_J"] - self.origin["stored_tangential_J"]),
                "tangential_work_J": self.totals["tangential_work_J"],
-               "sliding_work_J": self.totals["sliding_work_J"]}
+               "sliding_work_J": self.totals["sliding_work_J"],
+               "viscous_tangential_J": self.totals["viscous_tangential_J"]}
         return out
 
 
