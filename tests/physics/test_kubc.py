@@ -30,7 +30,6 @@ def confined_restart(tmp_path_factory, eglin, root):
     return str(work / "subc.restart")
 
 
-@pytest.mark.slow
 def test_kubc_prescribed_isotropic_F(confined_restart, eglin, root):
     """F = (1 - 1e-3) I prescribed as L = log(F) / T on the boundary grains: measured F within 1e-4.
 

@@ -159,3 +159,67 @@ def test_fcc_bulk_modulus_subc(tmp_path, root):
     result = subc_probe(lambda: run, "iso", PRESSURE, DENSITY, moduli, size=PROBE)
     assert result.n_grains == n
     assert bulk_modulus_from_isotropic(result, "secant", "applied") == pytest.approx(k_expected, rel=0.05)
+
+
+# ------------------------------------------------------------------ assembly (no LAMMPS)
+
+def _synthetic(boundary, K, G, size=1e-4, sigma_c=5e6):
+    """Probe results of a linear isotropic solid (K, G in Pa), built from its exact response."""
+    from analysis.bounds import isotropic_compliance, isotropic_stiffness, strain_from_voigt, stress_from_voigt, \
+        voigt_strain, voigt_stress
+    from dem.probes import PROBES, ProbeResult, ProbeState, stress_direction
+    C, S = isotropic_stiffness(K, G), isotropic_compliance(K, G)
+    s0 = -sigma_c * np.eye(3)
+    moduli = {"E": 9 * K * G / (3 * K + G), "G": G, "K3": 3 * K}
+    out = []
+    for name in PROBES:
+        states = []
+        for frac in (0.0, 0.5, 1.0):
+            if boundary == "kubc":
+                eps = frac * size * strain_direction(name)
+                dsig = stress_from_voigt(C @ voigt_strain(eps))
+                applied = np.zeros((3, 3))
+            else:
+                direction, which = stress_direction(name)
+                dsig = frac * size * moduli[which] * direction
+                eps = strain_from_voigt(S @ voigt_stress(dsig))
+                applied = s0 + dsig
+            # F = exp(eps) makes sym(F_b F_a^-1) - I the exact increment to O(eps^2)
+            w, v = np.linalg.eigh(eps)
+            F = v @ np.diag(np.exp(w)) @ v.T
+            states.append(ProbeState(s0 + dsig, s0 + dsig, applied, F, 1e-6, 0, 0.0))
+        out.append(ProbeResult(name, boundary, states, states[-1].F - np.eye(3), 100, 0.1, 1000, 6e-7))
+    return out
+
+
+@pytest.mark.parametrize("boundary", ["kubc", "subc"])
+@pytest.mark.parametrize("kind", ["secant", "tangent"])
+def test_assembly_recovers_isotropic_moduli(boundary, kind):
+    """Exact linear responses in, K and G out: checks signs, Voigt order, engineering shears,
+    the SUBC sizing (strain of about the probe size) and the secant/tangent spans.
+    Tolerance 1e-3: the small-strain increments differ from the exact ones by O(eps) = 1e-4."""
+    from dem.probes import compliance, stiffness
+    from analysis.bounds import isotropic_from_compliance, isotropic_from_stiffness
+    K, G = 8.0e8, 4.5e8
+    results = _synthetic(boundary, K, G)
+    if boundary == "kubc":
+        iso = isotropic_from_stiffness(stiffness(results, kind))
+    else:
+        iso = isotropic_from_compliance(compliance(results, kind))
+        # stress probes were sized to give strains of the probe size
+        assert abs(results[0].strain(0, 2)[0, 0]) == pytest.approx(1e-4, rel=0.5)
+    assert iso.K == pytest.approx(K, rel=1e-3)
+    assert iso.G == pytest.approx(G, rel=1e-3)
+    iso_probe = [r for r in results if r.name == "iso"][0]
+    assert bulk_modulus_from_isotropic(iso_probe, kind) == pytest.approx(K, rel=1e-3)
+
+
+def test_run_probes_rejects_bad_input(tmp_path, root):
+    from dem.probes import run_probes
+    scene = load_config(root / "inputs/scenes/kubc_probe.yaml", "scene")
+    with pytest.raises(ValueError, match="probes"):
+        run_probes(tmp_path / "none.restart", scene, 5e6, 2720.0, probes=("11", "xy"), settle=False)
+    with pytest.raises(ValueError, match="boundary"):
+        run_probes(tmp_path / "none.restart", dict(scene, boundary="walls"), 5e6, 2720.0, settle=False)
+    with pytest.raises(ValueError, match="modulus kind"):
+        stiffness(_synthetic("kubc", 1e9, 1e9), "chord")

@@ -335,8 +335,31 @@ def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log
     stress = isotropic(sigma_c) if scene["boundary"] == "subc" else np.zeros((3, 3))
 
     def start():
-        return MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress)
+        # The state read back must be the confined one: its contact mean stress within
+        # RESTART_CHECK of sigma_c.  In about one process start in ten during development a
+        # model read from a restart came up with wrong contact forces (mean stress half of
+        # sigma_c, or a LAMMPS binning error) and was right when read again; the check makes
+        # such a start fail loudly or be retried instead of being measured.
+        last = None
+        for _ in range(RESTART_ATTEMPTS):
+            try:
+                run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress)
+            except Exception as err:  # LAMMPS raises plain Exception
+                last = err
+                continue
+            p = -float(np.trace(run.contact_stress())) / 3.0
+            if np.isfinite(p) and abs(p - sigma_c) <= RESTART_CHECK * sigma_c:
+                return run
+            run.close()
+            last = f"contact mean stress {p:.4g} Pa"
+            progress(f"restart {restart_file}: read back at {p:.4g} Pa instead of {sigma_c:.4g} Pa; reading again")
+        raise RuntimeError(f"restart {restart_file}: the confined state at sigma_c = {sigma_c:.4g} Pa was not "
+                           f"recovered in {RESTART_ATTEMPTS} attempts ({last})")
     return start
+
+
+RESTART_ATTEMPTS = 3
+RESTART_CHECK = 0.1  # relative; the confinement ends within its 0.5 % stress tolerance
 
 
 def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, out_restart, log_path=None,
@@ -356,7 +379,8 @@ def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, o
 def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=None, progress=print,
                moduli: dict | None = None, probes=PROBES, base: dict | None = None,
                settle: bool = True) -> tuple[list[dict], dict]:
-    """The full probe set from the SUBC-confined state in ``restart_file``.
+    """The full probe set from the SUBC-confined state in ``restart_file`` (a LAMMPS restart
+    path, or a live MicroRun after :func:`dem.micro_run.subc_confine`, left open).
 
     scene: one probe scene (boundary 'kubc' or 'subc') or a list of them; KUBC runs first
     and its secant moduli size the SUBC stress increments unless ``moduli``
@@ -386,6 +410,11 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
             raise ValueError(f"probes: unknown probe '{p}'; allowed: {PROBES}")
     base = dict(base or {})
     with tempfile.TemporaryDirectory(prefix="probes_") as tmp:
+        if isinstance(restart_file, MicroRun):
+            # a live confined run (e.g. from subc_confine): its state becomes the probes' start
+            live = str(Path(tmp) / "confined.restart")
+            restart_file.write_restart(live)
+            restart_file = live
         if settle:
             t0 = time.time()
             settled = str(Path(tmp) / "settled.restart")
