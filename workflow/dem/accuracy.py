@@ -360,6 +360,27 @@ def _scene_for(knob: str, settings: dict) -> str:
     return "periodic"
 
 
+def _cached(path: Path, values, sweep) -> list[dict]:
+    """Rows of one sweep from ``path`` when it holds exactly ``values``; else run ``sweep`` and store them.
+
+    A study interrupted after some knobs resumes at the next knob (a knob is the unit of work).
+    The cache lives in the study's work folder; delete it to measure again.
+    """
+    import pandas as pd
+    if path.exists():
+        df = pd.read_csv(path)
+        if sorted(df["value"].tolist()) == sorted(float(v) for v in values):
+            rows = df.to_dict("records")
+            for r in rows:  # integer knobs come back as floats from the CSV
+                match = [v for v in values if float(v) == r["value"]]
+                r["value"] = match[0]
+            return rows
+    rows = sweep()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_csv(path, index=False)
+    return rows
+
+
 def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, progress=print) -> dict:
     """All sweeps of ``settings`` (keys: ``STUDY_KEYS``), with tables and Pareto figures.
 
@@ -402,9 +423,9 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
         values = list(values)
         if default not in values:  # the default is always measured, to be marked on the curve
             values.append(default)
-        rows = knob_sweep(realization, material, scene, sigma_c, knob, values, bins, seed, work / knob,
-                          default=default, box_scene=loaded.get("box"),
-                          path_level_Pa=settings.get("crushing_level_Pa"), progress=progress)
+        rows = _cached(work / f"{knob}.rows.csv", values, lambda: knob_sweep(
+            realization, material, scene, sigma_c, knob, values, bins, seed, work / knob, default=default,
+            box_scene=loaded.get("box"), path_level_Pa=settings.get("crushing_level_Pa"), progress=progress))
         all_rows += rows
         figures[knob] = pareto_figure(rows, knob, out / f"pareto_{knob.replace('.', '_')}.png", tolerance=tolerance)
         knees.append((knob, rows, default))
@@ -412,9 +433,10 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
     if ens:
         default = ens.get("default")
         sizes = sorted(set(int(k) for k in ens["sizes"]) | ({int(default)} if default is not None else set()))
-        rows = ensemble_sweep(material, loaded["periodic"], sigma_c, int(ens.get("n_grains", settings["n_grains"])),
-                              sizes, bins, seed, work / "ensemble", n_boot=int(ens.get("n_boot", 2000)),
-                              level=float(ens.get("level", 0.95)), progress=progress)
+        rows = _cached(work / "ensemble.rows.csv", sizes, lambda: ensemble_sweep(
+            material, loaded["periodic"], sigma_c, int(ens.get("n_grains", settings["n_grains"])), sizes, bins, seed,
+            work / "ensemble", n_boot=int(ens.get("n_boot", 2000)), level=float(ens.get("level", 0.95)),
+            progress=progress))
         for r in rows:
             r["is_default"] = default is not None and r["value"] == default
         all_rows += rows
