@@ -279,3 +279,46 @@ def plot_energy_books(history: pd.DataFrame, strain: str = "volumetric_strain", 
     ax.set_ylabel("energy" + ("" if scale == 1.0 else f" (x{scale:g} J)") + (" [J]" if scale == 1.0 else ""))
     ax.legend(fontsize="x-small")
     return ax.figure
+
+
+def plot_recovered_energy(history: pd.DataFrame, strain: str = "volumetric_strain", ax=None, scale: float = 1.0):
+    """Work against strain with the unloading stages highlighted and the stored elastic energy
+    (normal + tangential) beside it: the recovered energy of an unload is the drop of the
+    work curve over the stage (:func:`recovered_energy` tabulates it).  Returns the figure."""
+    for c in (strain, "stage", "work_J", "stored_normal_J", "stored_tangential_J"):
+        if c not in history:
+            raise ValueError(f"history lacks column '{c}'")
+    if ax is None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(5.0, 3.6), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+    x = history[strain].to_numpy(float)
+    work = (history["work_J"] - history["work_J"].iloc[0]).to_numpy(float) * scale
+    stored = (history["stored_normal_J"] + history["stored_tangential_J"]).to_numpy(float) * scale
+    ax.plot(x, work, color="C0", lw=1.2, label="boundary work W")
+    ax.plot(x, stored, color="C1", lw=1.2, label="stored elastic energy")
+    unload = history["stage"].astype(str).str.startswith("unload").to_numpy()
+    ax.plot(np.where(unload, x, np.nan), np.where(unload, work, np.nan), color="C3", lw=2.4,
+            label="unloading (recovered)")
+    ax.set_xlabel(strain)
+    ax.set_ylabel("energy [J]" if scale == 1.0 else f"energy (x{scale:g} J)")
+    ax.legend(fontsize="x-small")
+    return ax.figure
+
+
+def energy_figures(history: pd.DataFrame, out_dir, strain: str = "volumetric_strain", dpi: float = 150) -> list:
+    """Write the books figure and the recovered-energy figure of one history as PNG files
+    (``energy_books.png``, ``energy_recovered.png``) in ``out_dir``; returns the paths."""
+    from pathlib import Path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in (("energy_books.png", plot_energy_books(history, strain)),
+                      ("energy_recovered.png", plot_recovered_energy(history, strain))):
+        fig.savefig(out / name, dpi=dpi)
+        paths.append(out / name)
+    return paths

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from scipy.integrate import quad
 
-from analysis.energy import (BOOK_COLUMNS, boundary_work, closure, contact_powers,
+from analysis.energy import (BOOK_COLUMNS, boundary_work, closure, contact_powers, energy_figures,
                              contact_relative_velocity, cundall_power, hertz_effective_modulus,
                              hertz_force, hertz_normal_energy, mindlin_effective_shear_modulus,
                              mindlin_tangential_stiffness, plot_energy_books, recovered_energy,
@@ -106,6 +106,8 @@ def test_closure_and_recovered_energy():
     assert rec["stored_start_J"] == pytest.approx(9.5) and rec["stored_drop_J"] == pytest.approx(5.3)
     fig = plot_energy_books(rows.assign(volumetric_strain=[0, 1, 0.8, 0.6]))
     assert len(fig.axes[0].lines) == len(BOOK_COLUMNS) + 1
+    # the figures plot the data they are given: the work curve's end is the work change
+    assert fig.axes[0].lines[0].get_ydata()[-1] == pytest.approx(4.0)
 
 
 # ------------------------------------------------------------------ books of a cell (slow)
@@ -136,7 +138,7 @@ def _scene(root, name):
 def _check_books(hist):
     c = closure(hist)
     # the issue's bound: |W - (stored + kinetic + dissipated)| below 5 % of W, every term on
-    # its own route (analysis.energy / dem.paths.EnergyAudit); measured about 0.15 %
+    # its own route (analysis.energy / dem.paths.EnergyAudit); measured 0.14 % (isotropic), 0.12 % (CTC)
     assert c["work_J"] > 0
     assert c["relative_residual"] < 0.05, c
     # the books are not closed by one term alone: stored energy and dissipation both matter
@@ -149,7 +151,7 @@ def _check_books(hist):
 
 
 @pytest.mark.slow
-def test_energy_books_close_isotropic_cycle(root, eglin, confined):
+def test_energy_books_close_isotropic_cycle(root, eglin, confined, tmp_path):
     """Load 5 -> 10 MPa, unload to 5, reload to 10, every step sampled (about 25 s)."""
     from dem.paths import PeriodicPath
 
@@ -166,8 +168,10 @@ def test_energy_books_close_isotropic_cycle(root, eglin, confined):
     rec = recovered_energy(hist).iloc[0]
     assert 0 < rec["recovered_work_J"] < rec["stored_start_J"]
     # every tangential term on its own (friction by the Coulomb-limit classification, damping
-    # of the sticking contacts, spring energy): measured 0.3 %, held to the issue's 5 %
+    # of the sticking contacts, spring energy): measured 1.1 %, held to the issue's 5 %
     assert closure(hist, split_tangential=True)["relative_residual"] < 0.05
+    paths = energy_figures(hist, tmp_path)
+    assert all(p.stat().st_size > 0 for p in paths)
     # the audit's boundary work (every step) and the one from the records (dem.paths history,
     # 200-step stress averages) are two routes to one quantity: within 2 % (record sampling)
     assert boundary_work(hist)[-1] == pytest.approx(c["work_J"], rel=0.02)
@@ -190,7 +194,7 @@ def test_energy_books_close_ctc(root, eglin, confined):
     # friction (power at the Coulomb limit) is part of the tangential contact power
     assert 0 < shear["sliding_work_J"].iloc[-1] - shear["sliding_work_J"].iloc[0]
     # with the tangential dissipation split into friction and damping by classifying the
-    # contacts, the books close to 5.2 % here (measured): the classification's error, since
+    # contacts, the books close to 5.5 % here (measured): the classification's error, since
     # LAMMPS does not report which contacts slid.  10 % bounds that measurement; it is not the
     # issue's 5 % (that one is the check above, on the measured tangential power)
     assert closure(shear, split_tangential=True)["relative_residual"] < 0.10
