@@ -214,7 +214,7 @@ class EnergyAudit:
         if self.previous is None:
             rate = np.zeros((3, 3))
         else:
-            rate = np.diag(np.log(length / self.previous["length"]) / (dt * self.previous_gap()))
+            rate = np.diag(np.log(length / self.previous["length"]) / (dt * self._previous_gap()))
         from analysis.energy import cundall_power
         now = self._contacts(ids, pos, vel, omega, radius, types, rate, get("rmass"))
         now["cundall_W"] = cundall_power(force, vel, self.gamma, torque, omega) if self.gamma > 0 else 0.0
@@ -234,7 +234,7 @@ class EnergyAudit:
         if first:
             self.origin = {k: now[k] for k in ("stored_normal_J", "stored_tangential_J")}
 
-    def previous_gap(self) -> int:
+    def _previous_gap(self) -> int:
         step = int(self.lmp.extract_global("ntimestep"))
         return max(step - self.previous["step"], 1)
 
