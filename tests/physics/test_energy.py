@@ -214,3 +214,7 @@ def test_energy_audit_refuses_bad_settings(root, eglin):
     crushing["effects"] = list(crushing["effects"]) + ["crushing"]
     with pytest.raises(ValueError, match="crushing"):
         PeriodicPath("missing.restart", crushing, eglin, state, progress=lambda m: None, energy_every=1)
+    rolling = _scene(root, "isotropic")
+    rolling["effects"] = list(rolling["effects"]) + ["rolling"]
+    with pytest.raises(ValueError, match="rolling"):
+        PeriodicPath("missing.restart", rolling, eglin, state, progress=lambda m: None, energy_every=1)

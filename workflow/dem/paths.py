@@ -302,6 +302,9 @@ class PeriodicPath:
             if "crushing" in self.effects:
                 raise ValueError("energy_every: the energy audit does not book crushing; "
                                  "run it on a scene without the 'crushing' effect")
+            if {"cohesion", "rolling"} & set(self.effects):
+                raise ValueError("energy_every: the energy audit books Hertz-Mindlin contacts only; "
+                                 "the scene's 'cohesion'/'rolling' energies are not measured")
             if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
                 raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
         self.engine = Engine(log_path)
