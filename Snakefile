@@ -29,7 +29,6 @@ rule all:
         rules.ensemble_summary.output,
         rules.subc_summary.output,
         rules.homogenization.output,
-        rules.finite_strain_curves.output,
-        rules.comminution.output,
+        rules.finite_strain.input,
         rules.hep.input,
     default_target: True

@@ -28,6 +28,8 @@ rule isotropic_path:
         scene=lambda wc: SCENES[wc.iso_scene],
         levels=FS["isotropic_levels_Pa"],
         unload=FS["unload_levels_Pa"],
+        # the energy audit samples every energy_every steps (refused with crushing)
+        energy_every=lambda wc: None if "crushing" in wc.iso_scene else FS["energy_every"],
     log:
         f"{LOGS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.log",
     benchmark:
@@ -50,6 +52,7 @@ rule ctc_path:
         scene=lambda wc: SCENES[wc.ctc_scene],
         sigma_c=lambda wc: pressure_from_label(wc.sigma),
         axial_strain=FS["axial_strain"],
+        energy_every=lambda wc: None if "crushing" in wc.ctc_scene else FS["energy_every"],
     log:
         f"{LOGS}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.log",
     benchmark:
@@ -97,3 +100,66 @@ rule comminution:
         f"{BENCH}/comminution.tsv"
     script:
         "../scripts/comminution.py"
+
+
+CURVES = f"{RESULTS}/curves"
+
+
+rule isotropic_ensemble_curve:
+    input:
+        expand(f"{RESULTS}/paths/{{{{iso_scene}}}}/n{{{{n}}}}/r{{r}}.history.csv", r=FS_REALIZATIONS),
+    output:
+        mean=f"{CURVES}/{{iso_scene}}_n{{n}}.csv",
+        per_realization=f"{CURVES}/{{iso_scene}}_n{{n}}_realizations.csv",
+        figure=report(f"{CURVES}/{{iso_scene}}_n{{n}}.png", caption="../report/ensemble_curves.rst",
+                      category="Finite strain"),
+    log:
+        f"{LOGS}/curves/{{iso_scene}}_n{{n}}.log",
+    benchmark:
+        f"{BENCH}/curves/{{iso_scene}}_n{{n}}.tsv"
+    script:
+        "../scripts/ensemble_curves.py"
+
+
+rule ctc_ensemble_curves:
+    input:
+        expand(f"{RESULTS}/paths/{{{{ctc_scene}}}}/{{sigma}}/n{{{{n}}}}/r{{r}}.history.csv", sigma=CTC_PRESSURES,
+               r=FS_REALIZATIONS),
+    output:
+        mean=f"{CURVES}/{{ctc_scene}}_n{{n}}.csv",
+        per_realization=f"{CURVES}/{{ctc_scene}}_n{{n}}_realizations.csv",
+        figure=report(f"{CURVES}/{{ctc_scene}}_n{{n}}.png", caption="../report/ensemble_curves.rst",
+                      category="Finite strain"),
+    params:
+        confinements=[pressure_from_label(s) for s in CTC_PRESSURES],
+        realizations=FS_REALIZATIONS,
+    log:
+        f"{LOGS}/curves/{{ctc_scene}}_n{{n}}.log",
+    benchmark:
+        f"{BENCH}/curves/{{ctc_scene}}_n{{n}}.tsv"
+    script:
+        "../scripts/ensemble_curves.py"
+
+
+rule energy_books:
+    input:
+        isotropic=f"{RESULTS}/paths/isotropic/n{FS['sizes'][0]}/r0.history.csv",
+        ctc=f"{RESULTS}/paths/ctc/{CTC_PRESSURES[0]}/n{FS['sizes'][0]}/r0.history.csv",
+    output:
+        report(directory(f"{RESULTS}/energy"), patterns=["{path}.png"], caption="../report/energy.rst",
+               category="Energy"),
+    log:
+        f"{LOGS}/energy_books.log",
+    benchmark:
+        f"{BENCH}/energy_books.tsv"
+    script:
+        "../scripts/energy_books.py"
+
+
+rule finite_strain:
+    input:
+        rules.finite_strain_curves.output,
+        rules.comminution.output,
+        rules.energy_books.output,
+        expand(f"{CURVES}/{{s}}_n{{n}}.csv", s=["isotropic", "isotropic_crushing", "ctc", "ctc_crushing"],
+               n=FS["sizes"]),

@@ -63,6 +63,7 @@ properties:
       unload_levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}}
       ctc_confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
       axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+      energy_every: {type: integer, minimum: 1, default: 20, description: "energy-audit sampling interval (steps)"}
   hep:
     type: object
     required: [library]
