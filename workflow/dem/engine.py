@@ -93,6 +93,12 @@ class AtomTypes:
     def n_types(self) -> int:
         return len(self.youngs_modulus)
 
+    @classmethod
+    def from_state(cls, arrays: dict, poisson_ratio: float, restitution: float) -> "AtomTypes":
+        """The types of a saved state (its ``type_youngs_modulus`` and ``type_friction`` tables)."""
+        return cls(np.asarray(arrays["type_youngs_modulus"], dtype=float),
+                   np.asarray(arrays["type_friction"], dtype=float), poisson_ratio, restitution)
+
 
 def pair_youngs_modulus(e_i: float, e_j: float) -> float:
     """Young's modulus to give ``pair_coeff I J hertz/material`` for grains of moduli e_i, e_j (Pa).

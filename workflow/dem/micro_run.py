@@ -55,6 +55,7 @@ class MicroRun:
     kinematic_axes: tuple = (False, False, False)
     progress: object = print
     setup: list | None = None
+    types: object = None
 
     def __post_init__(self):
         s, n = self.scene, self.scene["numerics"]
@@ -71,7 +72,8 @@ class MicroRun:
         else:
             # neighbour skin is relative to the mean diameter; read it from the restart first
             self.engine.run_commands(restart_commands(self.restart_file, self.kind, self.effects, n, 1.0e-6,
-                                                      self.kinematic_axes))
+                                                      self.kinematic_axes, types=self.types,
+                                                      cohesion=s.get("cohesion"), rolling=s.get("rolling")))
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
         self.engine.command(f"neighbor {n['neighbor_skin'] * self.d_mean:.10g} bin")
@@ -290,13 +292,15 @@ def isotropic(sigma_c: float) -> np.ndarray:
     return -float(sigma_c) * np.eye(3)
 
 
-def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print):
+def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print,
+                 types=None):
     """Replace the walls of a box-confined state by SUBC at sigma_c I and equilibrate.
 
+    types: the model's dem.engine.AtomTypes (pair model issued again after the restart).
     Returns (MicroRun still open, final history row).  The caller writes outputs and closes.
     """
     run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=isotropic(sigma_c),
-                   progress=progress)
+                   progress=progress, types=types)
     run.record(unbalanced_force_ratio=math.nan, phase="start")
     final = run.equilibrate(label="SUBC confinement")
     return run, final

@@ -329,9 +329,11 @@ def _rows(boundary: str, results: list[ProbeResult], confined: ProbeState, sigma
     return rows
 
 
-def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print):
+def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print,
+                  types=None):
     """Factory of fresh MicroRuns at the confined state of ``restart_file`` under ``scene``'s
-    boundary (SUBC loaded at -sigma_c I, KUBC held)."""
+    boundary (SUBC loaded at -sigma_c I, KUBC held).  types: the model's AtomTypes, to issue the
+    pair model again after the restart is read (see dem.engine.restart_commands)."""
     stress = isotropic(sigma_c) if scene["boundary"] == "subc" else np.zeros((3, 3))
 
     def start():
@@ -343,7 +345,8 @@ def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log
         last = None
         for _ in range(RESTART_ATTEMPTS):
             try:
-                run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress)
+                run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress,
+                               types=types)
             except Exception as err:  # LAMMPS raises plain Exception
                 last = err
                 continue
@@ -363,14 +366,14 @@ RESTART_CHECK = 0.1  # relative; the confinement ends within its 0.5 % stress to
 
 
 def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, out_restart, log_path=None,
-                    progress=print) -> dict:
+                    progress=print, types=None) -> dict:
     """Hold the confined state of ``restart_file`` under SUBC at -sigma_c I until the probe
     scene's equilibrium tolerance holds and write it to ``out_restart``; return the final
     history row.  The confinement stage stops at a looser tolerance than a probe needs: the
     residual relaxation would otherwise be measured as part of every increment.
     """
     sc = dict(scene, boundary="subc")
-    with restart_start(restart_file, sc, sigma_c, density, log_path, progress)() as run:
+    with restart_start(restart_file, sc, sigma_c, density, log_path, progress, types)() as run:
         row = run.equilibrate(label="settle before probes")
         run.write_restart(out_restart)
     return row
@@ -378,7 +381,7 @@ def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, o
 
 def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=None, progress=print,
                moduli: dict | None = None, probes=PROBES, base: dict | None = None,
-               settle: bool = True) -> tuple[list[dict], dict]:
+               settle: bool = True, types=None) -> tuple[list[dict], dict]:
     """The full probe set from the SUBC-confined state in ``restart_file`` (a LAMMPS restart
     path, or a live MicroRun after :func:`dem.micro_run.subc_confine`, left open).
 
@@ -395,6 +398,8 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
     time (s) and per-probe time/steps; results maps boundary -> list of ProbeResult.
     settle: first hold the confined state to the probe tolerance (:func:`settle_confined`)
     and start every probe from that state; settle_steps and settle_s are in every row.
+    types: the model's dem.engine.AtomTypes; every restart read then issues the pair model
+    again, which a restart otherwise does not always restore (see restart_commands).
     """
     scenes = [scene] if isinstance(scene, dict) else list(scene)
     by_boundary = {}
@@ -419,13 +424,13 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
             t0 = time.time()
             settled = str(Path(tmp) / "settled.restart")
             row = settle_confined(restart_file, scenes[0], sigma_c, density, settled,
-                                  f"{log_path}.settle" if log_path else None, progress)
+                                  f"{log_path}.settle" if log_path else None, progress, types=types)
             base.update(settle_steps=int(row["step"]), settle_s=time.time() - t0)
             restart_file = settled
-        return _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base)
+        return _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types)
 
 
-def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base):
+def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types=None):
     rows, results = [], {}
     for boundary in BOUNDARIES:
         if boundary not in by_boundary:
@@ -434,7 +439,7 @@ def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, mo
         out = []
         for p in probes:
             log = f"{log_path}.{boundary}_{p}" if log_path else None
-            start = restart_start(restart_file, sc, sigma_c, density, log, progress)
+            start = restart_start(restart_file, sc, sigma_c, density, log, progress, types)
             if boundary == "kubc":
                 r = kubc_probe(start, p, sigma_c, density)
             else:

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from dem.boundary.alpha import write_surface_vtk
+from dem.engine import AtomTypes
 from dem.material import Material
 from dem.provenance import logging_to, provenance
 from dem.state import atomic_path, read_state, write_state, write_text
@@ -32,7 +33,9 @@ def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path
         grains, attrs = read_state(box_state)
         box_summary = json.loads(attrs["summary"])
         material = Material.from_yaml(material_path)
-        run, final = subc_confine(box_restart, scene, sigma_c, material.density, log_path=f"{log_path}.lammps")
+        types = AtomTypes.from_state(grains, material.poisson_ratio, material.restitution)
+        run, final = subc_confine(box_restart, scene, sigma_c, material.density, log_path=f"{log_path}.lammps",
+                                  types=types)
         try:
             stress = run.contact_stress()
             love_weber = run.love_weber_stress()
@@ -41,6 +44,7 @@ def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path
             for key in ("diameter", "youngs_modulus", "friction_angle_deg", "survival_draw", "source_index"):
                 if key in grains:
                     arrays[key] = np.asarray(grains[key])[order]
+            arrays["type_youngs_modulus"], arrays["type_friction"] = types.youngs_modulus, types.friction_coefficient
             n = len(order)
             summary = {"study": study["study"], "realization": int(attrs.get("realization", -1)), "boundary": "subc",
                        "n_grains": n, "sigma_c_Pa": sigma_c, "volume_m3": run.volume(),

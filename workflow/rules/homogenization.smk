@@ -5,6 +5,7 @@
 rule moduli_probes:
     input:
         restart=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.restart",
+        state=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.h5",
     output:
         f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv",
     params:

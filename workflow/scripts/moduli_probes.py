@@ -1,13 +1,16 @@
 """Rule moduli_probes: KUBC and SUBC probe sets of one SUBC-confined realization."""
+from dem.engine import AtomTypes
 from dem.material import Material
 from dem.probes import run_probes
 from dem.provenance import logging_to
 from dem.stages import write_table
+from dem.state import read_state
 
 sm = snakemake  # noqa: F821
 with logging_to(sm.log[0]):
     material = Material.from_yaml(sm.params.material_path)
+    types = AtomTypes.from_state(read_state(sm.input.state)[0], material.poisson_ratio, material.restitution)
     rows, _ = run_probes(sm.input.restart, sm.params.scenes, sm.params.sigma_c, material.density,
-                         log_path=f"{sm.log[0]}.lammps",
+                         log_path=f"{sm.log[0]}.lammps", types=types,
                          base={"study": sm.params.study, "realization": int(sm.wildcards.r)})
     write_table(sm.output[0], rows)
