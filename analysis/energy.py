@@ -316,9 +316,8 @@ def energy_figures(history: pd.DataFrame, out_dir, strain: str = "volumetric_str
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, fig in (("energy_books.png", plot_energy_books(history, strain)),
-                      ("energy_recovered.png", plot_recovered_energy(history, strain))):
-        fig.savefig(out / name, dpi=dpi)
-        paths.append(out / name)
-    return paths
+    from analysis.figures import save_figure
+
+    return [save_figure(fig, out / name, dpi) for name, fig in
+            (("energy_books.png", plot_energy_books(history, strain)),
+             ("energy_recovered.png", plot_recovered_energy(history, strain)))]

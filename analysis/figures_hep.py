@@ -14,7 +14,6 @@ stresses and moduli in MPa, strains in per cent.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Sequence
 
@@ -24,6 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from analysis import hep
+from analysis.figures import save_figure
 
 __all__ = [
     "save_figure",
@@ -61,16 +61,6 @@ def _figure(figsize=(6.0, 4.5)) -> Figure:
     fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
     return fig
-
-
-def save_figure(fig: Figure, path, dpi: float = DPI) -> Path:
-    """Write ``fig`` as PNG to ``path`` atomically; returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=dpi, format="png")
-    os.replace(tmp, path)
-    return path
 
 
 def _display(name: str, values):
