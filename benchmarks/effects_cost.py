@@ -15,7 +15,11 @@ Usage:
         [--crushing --crushing-level 50e6]
 
 Rows: variant, effects, n_grains, steps, repeats, cpu_s, wall_s, us_per_step (wall),
-cpu_us_per_step, atom_steps_per_s (wall), relative_to_none, status, plus load average and host.
+cpu_us_per_step, atom_steps_per_s (wall), atom_steps_per_cpu_s, relative_to_none (CPU time per
+step over that of 'none': on a shared machine wall time also counts other processes' time
+slices), status, plus the 1-minute load average and host.  The crushing row is one loading
+path (servo, breakage checks, replacements; the grain count grows), so its cost per step is
+an average over the path, with n_grains the final count.
 """
 from __future__ import annotations
 
@@ -47,6 +51,7 @@ def crushing_row(material, grains, sigma_c, level, bins, seed, workdir) -> dict:
             "repeats": 1, "cpu_s": row["cpu_s"], "wall_s": row["wall_s"],
             "us_per_step": 1e6 * row["wall_s"] / row["steps"], "cpu_us_per_step": 1e6 * row["cpu_s"] / row["steps"],
             "atom_steps_per_s": row["n_grains"] * row["steps"] / row["wall_s"],
+            "atom_steps_per_cpu_s": row["n_grains"] * row["steps"] / row["cpu_s"],
             "status": f"ok (a loading path: includes servo, breakage checks and replacements; "
                       f"crushed mass fraction {row['crushed_mass_fraction']:.4f})"}
 
@@ -81,15 +86,16 @@ def main(argv=None):
                         rolling=dict(zip(("stiffness", "damping", "friction"), args.rolling)), subc_scene=subc)
     if args.crushing:
         row = crushing_row(material, grains, args.sigma_c, args.crushing_level, bins, args.seed, work / "crushing")
-        base = next(r["us_per_step"] for r in rows if r["variant"] == "none")
-        rows.append({**row, "relative_to_none": row["us_per_step"] / base})
+        base = next(r["cpu_us_per_step"] for r in rows if r["variant"] == "none")
+        rows.append({**row, "relative_to_none": row["cpu_us_per_step"] / base})
     df = pd.DataFrame(rows)
     df["load_average_1min"] = os.getloadavg()[0]
     df["host"] = platform.node()
     df["date_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     out.parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(out, index=False)
-    print(df[["variant", "n_grains", "us_per_step", "atom_steps_per_s", "relative_to_none"]].to_string(index=False))
+    print(df[["variant", "n_grains", "cpu_us_per_step", "us_per_step", "atom_steps_per_cpu_s",
+              "relative_to_none"]].to_string(index=False))
 
 
 if __name__ == "__main__":

@@ -482,7 +482,8 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
     ``repeats`` times (the fastest timing is kept).
     cohesion: {'surface_energy': J/m^2}; rolling: {'stiffness', 'damping', 'friction'} (the
     scene fields of the same name).  Rows: variant, effects, n_grains, steps, cpu_s, wall_s,
-    us_per_step (wall), atom_steps_per_s (wall), cpu_us_per_step, relative_to_none, status
+    us_per_step (wall), atom_steps_per_s (wall), cpu_us_per_step, atom_steps_per_cpu_s,
+    relative_to_none (CPU per step over that of 'none'), status
     ('ok', or the first line of LAMMPS' message when it refuses the model; such a row has no
     timings).
     """
@@ -558,15 +559,17 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
             wall = min(t[1] for t in timings[id(row)])
             row.update({"n_grains": natoms, "steps": steps, "repeats": repeats, "cpu_s": cpu, "wall_s": wall,
                         "us_per_step": 1e6 * wall / steps, "cpu_us_per_step": 1e6 * cpu / steps,
-                        "atom_steps_per_s": natoms * steps / wall})
+                        "atom_steps_per_s": natoms * steps / wall, "atom_steps_per_cpu_s": natoms * steps / cpu})
             progress(f"[effects] {row['variant']}: {row['us_per_step']:.1f} us/step ({row['status']})")
     finally:
         for _, _, model in live:
             model.close()
-    base = next(r["us_per_step"] for r in rows if r["variant"] == "none")  # 'none' is never refused
+    # CPU time of this process: on a shared machine the wall time also counts the time slices
+    # other processes take, the CPU time does not
+    base = next(r["cpu_us_per_step"] for r in rows if r["variant"] == "none")  # 'none' is never refused
     for r in rows:
         if r["status"].startswith("ok"):
-            r["relative_to_none"] = r["us_per_step"] / base
+            r["relative_to_none"] = r["cpu_us_per_step"] / base
     return rows
 
 
