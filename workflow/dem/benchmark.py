@@ -26,16 +26,15 @@ def _dense_packing(material: Material, scene: dict, n: int, sigma_c: float, bins
     return grains, result, time.perf_counter() - t0
 
 
-def throughput_rows(material: Material, scene: dict, n: int, steps: int, sigma_c: float, bins: dict,
-                    seed: int, workdir) -> list[dict]:
-    """Rows: confinement time of the packing itself, bare LAMMPS and engine throughput."""
+def dense_packing(material: Material, scene: dict, n: int, sigma_c: float, bins: dict, seed: int,
+                  workdir) -> tuple[list[str], dict]:
+    """Confine n sampled grains in a periodic cell; return (LAMMPS set-up commands of the dense
+    packing from a data file in ``workdir``, a row describing the confinement run)."""
     workdir = Path(workdir)
     grains, confined, t_confine = _dense_packing(material, scene, n, sigma_c, bins, seed, workdir / "confine")
-    rows = [{"case": "confinement", "n_grains": n, "steps": confined.summary["steps"],
-             "wall_time_s": t_confine,
-             "atom_steps_per_s": n * confined.summary["steps"] / t_confine,
-             "note": f"periodic confinement to {sigma_c / 1e6:g} MPa from a loose placement"}]
-    # the dense packing as a data file for both measured runs
+    row = {"case": "confinement", "n_grains": n, "steps": confined.summary["steps"], "wall_time_s": t_confine,
+           "atom_steps_per_s": n * confined.summary["steps"] / t_confine,
+           "note": f"periodic confinement to {sigma_c / 1e6:g} MPa from a loose placement"}
     setup = _Confinement(grains, material, scene, sigma_c, bins, seed, workdir / "setup", None, lambda m: None)
     types_table, densities, dt = setup.types, setup.densities, setup.dt
     setup.engine.close()
@@ -46,6 +45,15 @@ def throughput_rows(material: Material, scene: dict, n: int, steps: int, sigma_c
                     arrays["box"], types_table.n_types)
     cmds = setup_commands("periodic", arrays["box"], str(data), types_table, scene["effects"], scene["numerics"],
                           dt, scene["numerics"]["neighbor_skin"] * float(np.mean(arrays["diameter"])))
+    return cmds, row
+
+
+def throughput_rows(material: Material, scene: dict, n: int, steps: int, sigma_c: float, bins: dict,
+                    seed: int, workdir) -> list[dict]:
+    """Rows: confinement time of the packing itself, bare LAMMPS and engine throughput."""
+    workdir = Path(workdir)
+    cmds, confinement = dense_packing(material, scene, n, sigma_c, bins, seed, workdir)
+    rows = [confinement]
     interval = scene["numerics"]["check_interval"]
 
     with Engine(str(workdir / "bare.lammps")) as bare:
@@ -89,3 +97,19 @@ def confinement_timing_rows(material: Material, scenes: dict, n: int, sigma_c: f
                      "wall_time_s": wall, "atom_steps_per_s": n * result.summary["steps"] / wall,
                      "note": f"to {sigma_c / 1e6:g} MPa, porosity {result.summary['porosity']:.3f}"})
     return rows
+
+
+def replicated_run_seconds(commands: list[str], replicate: int, steps: int, log_path=None) -> tuple[int, float]:
+    """Run a dense periodic packing replicated ``replicate``^3 times for ``steps`` steps.
+
+    Under mpiexec every rank calls this; returns (grains, wall seconds of the run command).
+    Periodic cells tile seamlessly, so a confined cell replicated is a dense packing of
+    replicate^3 times as many grains at the same stress, without confining it again.
+    """
+    with Engine(log_path) as eng:
+        at = next(i for i, c in enumerate(commands) if c.startswith("read_data")) + 1
+        eng.run_commands(commands[:at] + [f"replicate {replicate} {replicate} {replicate}"] + commands[at:])
+        eng.run(0)
+        t0 = time.perf_counter()
+        eng.run(steps)
+        return eng.natoms, time.perf_counter() - t0

@@ -27,6 +27,17 @@ def _confine(args) -> None:
                           "history": args.history}, args.log)
 
 
+def _replicated(args) -> None:
+    import json
+
+    from dem.benchmark import replicated_run_seconds
+    from dem.state import mpi_rank
+    commands = json.loads(open(args.commands).read())
+    n, seconds = replicated_run_seconds(commands, args.replicate, args.steps)
+    if mpi_rank() == 0:
+        print(json.dumps({"n_grains": n, "steps": args.steps, "wall_time_s": seconds}))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m dem.cli", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -40,6 +51,11 @@ def main(argv=None) -> int:
     c.add_argument("--bins", type=int, nargs=2, required=True, metavar=("E_BINS", "FRICTION_BINS"))
     c.add_argument("--realization-index", type=int, required=True)
     c.set_defaults(func=_confine)
+    b = sub.add_parser("replicated-run", help="time a replicated dense periodic packing (benchmarks)")
+    b.add_argument("--commands", required=True, help="JSON list of set-up commands (dem.benchmark.dense_packing)")
+    b.add_argument("--replicate", type=int, required=True)
+    b.add_argument("--steps", type=int, required=True)
+    b.set_defaults(func=_replicated)
     args = parser.parse_args(argv)
     args.func(args)
     return 0
