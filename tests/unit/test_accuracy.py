@@ -132,3 +132,13 @@ def test_tiny_sweep_error_is_zero_at_tightest(scene, tmp_path):
         assert abs(r["mean_stress_Pa"] / 1.0e6 - 1.0) < scene["equilibrium"]["stress_tolerance"]
         assert r["cpu_s"] > 0 and r["steps"] > 0
     assert [r["is_default"] for r in rows] == [False, True]  # the scene default is 0.2
+
+
+def test_realization_spread_is_the_largest_relative_std_of_the_largest_ensemble():
+    from dem.accuracy import realization_spread
+    rows = [{"value": 2, "porosity": 0.4, "porosity_std": 0.1, "coordination_number": 4.0, "coordination_std": 2.0,
+             "mean_stress_Pa": 1e6, "mean_stress_std": 1e5},
+            {"value": 8, "porosity": 0.4, "porosity_std": 0.004, "coordination_number": 4.0, "coordination_std": 0.12,
+             "mean_stress_Pa": 1e6, "mean_stress_std": 1e3}]
+    # largest k only: 0.12 / 4 = 3 % beats 1 % (porosity) and 0.1 % (stress)
+    assert realization_spread(rows) == pytest.approx(0.03, rel=1e-12)

@@ -19,9 +19,12 @@ result is its relative difference to the tightest run, |m - m_tight| / |m_tight|
 primary ``error`` of a row is the largest of those relative errors (so it is exactly 0 at the
 tightest value, and a knob cannot hide a wrong porosity behind a right stress).
 
-Ensemble size (:func:`ensemble_sweep`): the width of the percentile-bootstrap interval of the
-ensemble-mean porosity from the first k realizations, against the total CPU time of those k
-confinements; the error of k is the width itself (its tightest is the largest k).
+Ensemble size (:func:`ensemble_sweep`): the width of the 95 % interval of the ensemble-mean
+porosity from the first k realizations, against the total CPU time of those k confinements.
+Both a percentile bootstrap and a Student-t interval are tabulated; the error of k is the
+Student-t width relative to the mean (the bootstrap of 2-4 values has at most k^k distinct
+resamples and is far too narrow there).  The realization spread (:func:`realization_spread`)
+is the noise floor of every one-realization knob comparison.
 
 Knee (:func:`analysis.accuracy.choose_knee`): the cheapest value whose error is at most the
 study's ``knee_tolerance`` (relative; see that function).
@@ -42,6 +45,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from scipy.stats import t as student_t
 
 from dem.config import ConfigError, validate
 
@@ -299,9 +304,10 @@ def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: 
     interval (``level``, ``n_boot`` resamples) and the summed CPU time.
 
     Rows: knob 'ensemble.n_realizations', value k, cpu_s, wall_s, steps (summed), porosity
-    (ensemble mean), ci_low, ci_high, ci_width, porosity_std (sample std of the k porosities), err_porosity = |mean_k - mean_K| / mean_K,
-    error = ci_width / mean_K (relative interval width; 0 would need infinitely many
-    realizations, so the tightest row has the narrowest, not a zero, error).
+    (ensemble mean), ci_low, ci_high, ci_width (bootstrap), porosity_std (sample std of the k
+    porosities), t_ci_width (Student-t interval, 2 t_{k-1} s / sqrt(k)), coordination_number,
+    coordination_std, mean_stress_Pa, mean_stress_std, err_porosity = |mean_k - mean_K| / mean_K,
+    error = t_ci_width / mean_K (relative interval width; no finite ensemble has a zero error).
     """
     from dem.material import sample_grains
     sizes = sorted(int(k) for k in sizes)
@@ -316,6 +322,8 @@ def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: 
         results.append((row, cpu, wall))
         progress(f"[accuracy] ensemble realization {i}: cpu {cpu:.2f} s, porosity {row['porosity']:.5f}")
     poro = np.array([r[0]["porosity"] for r in results])
+    coord = np.array([r[0]["coordination_number"] for r in results])
+    stress = np.array([r[0]["mean_stress_Pa"] for r in results])
     boot = np.random.default_rng(seed + 7919)
     full = poro.mean()
     rows = []
@@ -326,9 +334,27 @@ def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: 
                      "steps": int(sum(r[0]["steps"] for r in results[:k])), "porosity": float(poro[:k].mean()),
                      "ci_low": lo, "ci_high": hi, "ci_width": hi - lo,
                      "porosity_std": float(poro[:k].std(ddof=1)),
-                     "err_porosity": abs(poro[:k].mean() - full) / full, "error": (hi - lo) / full,
+                     "t_ci_width": 2.0 * float(student_t.ppf(0.5 * (1.0 + level), k - 1)) * float(poro[:k].std(ddof=1))
+                     / math.sqrt(k),
+                     "coordination_number": float(coord[:k].mean()), "coordination_std": float(coord[:k].std(ddof=1)),
+                     "mean_stress_Pa": float(stress[:k].mean()), "mean_stress_std": float(stress[:k].std(ddof=1)),
+                     "err_porosity": abs(poro[:k].mean() - full) / full,
                      "is_tightest": k == sizes[-1]})
+    for r in rows:
+        r["error"] = r["t_ci_width"] / full
     return rows
+
+
+def realization_spread(ensemble_rows: list[dict]) -> float:
+    """Largest relative standard deviation between realizations of the confinement metrics
+    (porosity, coordination number, mean stress) in the largest ensemble of ensemble_sweep rows.
+
+    A one-realization knob error below it cannot be told apart from the chaos of a packing's
+    trajectory (any change of a knob sends one realization to another, equally likely packing).
+    """
+    big = max(ensemble_rows, key=lambda r: r["value"])
+    return max(big["porosity_std"] / big["porosity"], big["coordination_std"] / big["coordination_number"],
+               big["mean_stress_std"] / big["mean_stress_Pa"])
 
 
 # --------------------------------------------------------------------------------------
@@ -442,16 +468,18 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
         all_rows += rows
         figures["ensemble.n_realizations"] = pareto_figure(rows, "ensemble.n_realizations",
                                                            out / "pareto_ensemble_n_realizations.png",
-                                                           error_label="relative 95 % interval width of mean porosity")
+                                                           error_label="relative 95 % t-interval width of mean porosity (-)")
         knees.append(("ensemble.n_realizations", rows, default))
     table = write_table(all_rows, out / "accuracy.csv")
     drows = defaults_rows(knees, tolerance)
     if ens:
-        # realization-to-realization spread of the porosity: a knob error below it cannot be
-        # told apart from the chaos of one packing's trajectory
-        spread = rows[-1]["porosity_std"] / rows[-1]["porosity"]
-        for d in drows:
-            d["porosity_realization_spread"] = spread
+        # the knee again with the tolerance raised to the realization spread: the knee a
+        # one-realization comparison can resolve
+        spread = realization_spread(rows)
+        for d, (knob, krows, _) in zip(drows, knees):
+            d["realization_spread"] = spread
+            d["knee_at_spread"] = choose_knee(krows, max(tolerance, spread))["value"] \
+                if knob != "ensemble.n_realizations" else d["knee"]
     defaults = out / "defaults.csv"
     pd.DataFrame(drows).to_csv(defaults, index=False)
     return {"table": str(table), "defaults": str(defaults), "figures": {k: str(v) for k, v in figures.items()}}
