@@ -89,10 +89,12 @@ def write_table(rows: list[dict], path) -> Path:
 
 
 def draw_pareto(ax, rows: list[dict], knob: str, error_key: str = "error", error_label: str | None = None,
-                tolerance: float | None = None):
+                tolerance: float | None = None, spread: float | None = None):
     """Draw error against CPU time on ``ax``: one labelled point per row, the default boxed.
 
-    Returns the Line2D of the runs (its data are the (cpu_s, error) points, one per row).
+    tolerance: knee tolerance (dashed line); spread: realization spread (dotted line, the noise
+    floor of a one-realization comparison).  Returns the Line2D of the runs (its data are the
+    (cpu_s, error) points, one per row).
     """
     _check_rows(rows, error_key)
     cpu = np.array([float(r["cpu_s"]) for r in rows])
@@ -106,6 +108,8 @@ def draw_pareto(ax, rows: list[dict], knob: str, error_key: str = "error", error
         ax.plot(cpu[d], err[d], "s", mfc="none", mec="C3", ms=12, label="current default")
     if tolerance is not None:
         ax.axhline(tolerance, color="0.5", lw=0.8, ls="--", label="knee tolerance")
+    if spread is not None:
+        ax.axhline(spread, color="C2", lw=0.8, ls=":", label="realization spread")
     positive = err[err > 0]
     # log axes where the data allow; the tightest value (error exactly 0) needs symlog
     if positive.size and np.all(err > 0):
@@ -123,7 +127,7 @@ def draw_pareto(ax, rows: list[dict], knob: str, error_key: str = "error", error
 
 
 def pareto_figure(rows: list[dict], knob: str, path, error_key: str = "error", error_label: str | None = None,
-                  tolerance: float | None = None) -> Path:
+                  tolerance: float | None = None, spread: float | None = None) -> Path:
     """Pareto figure of one knob (:func:`draw_pareto`) written as a PNG to ``path``; returns the path."""
     import matplotlib
     matplotlib.use("Agg")
@@ -131,7 +135,7 @@ def pareto_figure(rows: list[dict], knob: str, path, error_key: str = "error", e
 
     fig, ax = plt.subplots(figsize=(5.0, 3.8))
     try:
-        draw_pareto(ax, rows, knob, error_key, error_label, tolerance)
+        draw_pareto(ax, rows, knob, error_key, error_label, tolerance, spread)
         fig.tight_layout()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

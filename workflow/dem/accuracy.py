@@ -453,7 +453,6 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
             realization, material, scene, sigma_c, knob, values, bins, seed, work / knob, default=default,
             box_scene=loaded.get("box"), path_level_Pa=settings.get("crushing_level_Pa"), progress=progress))
         all_rows += rows
-        figures[knob] = pareto_figure(rows, knob, out / f"pareto_{knob.replace('.', '_')}.png", tolerance=tolerance)
         knees.append((knob, rows, default))
     ens = settings.get("ensemble")
     if ens:
@@ -466,9 +465,6 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
         for r in rows:
             r["is_default"] = default is not None and r["value"] == default
         all_rows += rows
-        figures["ensemble.n_realizations"] = pareto_figure(rows, "ensemble.n_realizations",
-                                                           out / "pareto_ensemble_n_realizations.png",
-                                                           error_label="relative 95 % t-interval width of mean porosity (-)")
         knees.append(("ensemble.n_realizations", rows, default))
     table = write_table(all_rows, out / "accuracy.csv")
     drows = defaults_rows(knees, tolerance)
@@ -482,6 +478,13 @@ def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, pro
                 if knob != "ensemble.n_realizations" else d["knee"]
     defaults = out / "defaults.csv"
     pd.DataFrame(drows).to_csv(defaults, index=False)
+    spread = realization_spread(rows) if ens else None
+    for knob, krows, _ in knees:
+        ensemble = knob == "ensemble.n_realizations"
+        figures[knob] = pareto_figure(
+            krows, knob, out / f"pareto_{knob.replace('.', '_')}.png", tolerance=tolerance,
+            spread=None if ensemble else spread,
+            error_label="relative 95 % t-interval width of mean porosity (-)" if ensemble else None)
     return {"table": str(table), "defaults": str(defaults), "figures": {k: str(v) for k, v in figures.items()}}
 
 
