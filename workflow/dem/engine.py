@@ -292,11 +292,9 @@ def model_commands(boundary: str, effects, numerics: dict, neighbor_skin: float,
 
 
 # Global measurements, evaluated only when read (no per-atom stress is tallied):
-# contact virial, mean resultant force, mean contact normal force, coordination, kinetic energy.
+# contact virial, mean contact normal force, contacts per grain, coordination, kinetic energy.
 MEASURE_COMMANDS = [
     "compute pressure_virial all pressure NULL virial",
-    "variable force_resultant atom sqrt(fx*fx+fy*fy+fz*fz)",
-    "compute resultant_mean all reduce ave v_force_resultant",
     "compute contact_pairs all pair/local force cutoff radius",
     "compute contact_force_mean all reduce ave c_contact_pairs inputs local",
     "compute contacts_atom all contact/atom",
@@ -436,11 +434,15 @@ class Engine:
             "image": self.gather("image", 1, int),
         }
 
-    def gather_fix_peratom(self, fix_id: str, ncols: int) -> np.ndarray:
-        """A fix's per-atom array of all atoms ordered by atom id, (N, ncols)."""
-        data = self.lmp.gather(f"f_{fix_id}", 1, ncols)
+    def gather_peratom(self, name: str, ncols: int) -> np.ndarray:
+        """A compute's (``c_ID``) or fix's (``f_ID``) per-atom data of all atoms by atom id, (N, ncols)."""
+        data = self.lmp.gather(name, 1, ncols)
         arr = np.ctypeslib.as_array(data).copy()
         return arr.reshape(-1, ncols) if ncols > 1 else arr
+
+    def gather_fix_peratom(self, fix_id: str, ncols: int) -> np.ndarray:
+        """A fix's per-atom array of all atoms ordered by atom id, (N, ncols)."""
+        return self.gather_peratom(f"f_{fix_id}", ncols)
 
     def compute_scalar(self, compute_id: str) -> float:
         return float(self.lmp.extract_compute(compute_id, 0, 0))
@@ -462,11 +464,17 @@ class Engine:
         if cundall_gamma is not None:
             self.command("unfix cundall")
         self.command("run 0 post no")
-        resultant = self.compute_scalar("resultant_mean")
+        # the mean runs over grains that touch something: rattlers (no contact, no force)
+        # would otherwise dilute it, and a skeleton of a few loaded grains among many free
+        # fines would pass for equilibrium
+        force = self.gather("f", 3)
+        in_contact = self.gather_peratom("c_contacts_atom", 1) > 0
         contact = self.compute_scalar("contact_force_mean")
         if cundall_gamma is not None:
             self.command(cundall_command(cundall_gamma))
-        return resultant / contact if contact > 0 else math.inf
+        if contact <= 0 or not in_contact.any():
+            return math.inf
+        return float(np.linalg.norm(force[in_contact], axis=1).mean()) / contact
 
     def scale_radii(self, factor: float) -> None:
         """Multiply every grain radius by ``factor`` keeping density (mass scales as factor^3).

@@ -1,0 +1,78 @@
+"""Hard cases of the confinement: extreme size ratio, friction and stiffness contrast.
+
+Each case confines a small periodic cell to 1 MPa and must end at the target with no lost
+grain, finite state arrays, bounded kinetic energy and overlaps far below a radius.
+"""
+import numpy as np
+import pytest
+
+from dem.confine import confine
+
+BINS = {"youngs_modulus": 2, "friction": 2}
+SIGMA_C = 1.0e6
+
+
+def _grains(rng, n, diameter, youngs, angle):
+    return {"diameter": np.asarray(diameter, float), "youngs_modulus": np.broadcast_to(youngs, (n,)).astype(float),
+            "friction_angle_deg": np.broadcast_to(angle, (n,)).astype(float), "survival_draw": rng.uniform(size=n)}
+
+
+def _check(result, n):
+    s, a = result.summary, result.arrays
+    assert s["lost_atoms"] == 0 and len(a["radius"]) == n
+    for key in ("position", "velocity", "angular_velocity", "radius"):
+        assert np.isfinite(a[key]).all(), key
+    assert abs(s["mean_stress_Pa"] - SIGMA_C) / SIGMA_C < 0.01
+    # bounded kinetic energy at the end: far below the elastic work scale p V
+    volume = float(np.prod(a["box"][:, 1] - a["box"][:, 0]))
+    assert result.history[-1]["kinetic_energy_J"] < 1e-3 * SIGMA_C * volume
+    # no grain pair overlapping a sizeable part of the smaller radius (minimum image)
+    x, r = a["position"], a["radius"]
+    box = a["box"][:, 1] - a["box"][:, 0]
+    d = x[:, None, :] - x[None, :, :]
+    d -= box * np.round(d / box)
+    dist = np.linalg.norm(d, axis=2) + np.eye(len(r)) * 1e9
+    overlap = (r[:, None] + r[None, :] - dist) / np.minimum(r[:, None], r[None, :])
+    assert overlap.max() < 0.05
+
+
+@pytest.mark.slow
+def test_size_ratio_one_to_fifty(eglin, periodic_scene):
+    rng = np.random.default_rng(3)
+    n = 300
+    # log-uniform diameters from 0.02 mm to 1 mm, both ends present: size ratio 1:50
+    d = np.exp(rng.uniform(np.log(0.02e-3), np.log(1.0e-3), n))
+    d[0], d[1] = 0.02e-3, 1.0e-3
+    result = confine(_grains(rng, n, d, 95.9e9, 19.1), eglin, periodic_scene, SIGMA_C, BINS, seed=1,
+                     workdir=_tmp(), progress=lambda m: None)
+    _check(result, n)
+    # the time step follows the mass-scaled small grains, not the big ones
+    assert result.summary["time_step_s"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("angle", [0.01, 1.0, 44.0])
+def test_near_zero_and_very_high_friction(eglin, periodic_scene, angle):
+    rng = np.random.default_rng(4)
+    n = 150
+    d = eglin.diameter.sample(rng, n)
+    result = confine(_grains(rng, n, d, 95.9e9, angle), eglin, periodic_scene, SIGMA_C, BINS, seed=2,
+                     workdir=_tmp(), progress=lambda m: None)
+    _check(result, n)
+
+
+@pytest.mark.slow
+def test_stiffness_contrast_hundred_to_one(eglin, periodic_scene):
+    rng = np.random.default_rng(5)
+    n = 150
+    d = eglin.diameter.sample(rng, n)
+    youngs = rng.permutation(np.repeat([95.9e9, 0.959e9], n // 2))  # two equal-count bins, each pure
+    result = confine(_grains(rng, n, d, youngs, 19.1), eglin, periodic_scene, SIGMA_C, BINS, seed=3,
+                     workdir=_tmp(), progress=lambda m: None)
+    _check(result, n)
+    assert result.arrays["type_youngs_modulus"].max() / result.arrays["type_youngs_modulus"].min() == pytest.approx(100)
+
+
+def _tmp():
+    import tempfile
+    return tempfile.mkdtemp(prefix="hard_case_")
