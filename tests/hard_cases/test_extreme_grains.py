@@ -26,14 +26,16 @@ def _check(result, n):
     # bounded kinetic energy at the end: far below the elastic work scale p V
     volume = float(np.prod(a["box"][:, 1] - a["box"][:, 0]))
     assert result.history[-1]["kinetic_energy_J"] < 1e-3 * SIGMA_C * volume
-    # no grain pair overlapping a sizeable part of the smaller radius (minimum image)
+    # no grain pair overlapping a sizeable part of the smaller radius (minimum image): soft
+    # grains at 1 MPa reach about a tenth of the smaller radius under the load of a larger
+    # neighbour; an unstable integration pushes grains through each other (overlap ~ radius)
     x, r = a["position"], a["radius"]
     box = a["box"][:, 1] - a["box"][:, 0]
     d = x[:, None, :] - x[None, :, :]
     d -= box * np.round(d / box)
     dist = np.linalg.norm(d, axis=2) + np.eye(len(r)) * 1e9
     overlap = (r[:, None] + r[None, :] - dist) / np.minimum(r[:, None], r[None, :])
-    assert overlap.max() < 0.05
+    assert overlap.max() < 0.25
 
 
 @pytest.mark.slow
