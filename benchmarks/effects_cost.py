@@ -56,6 +56,16 @@ def crushing_row(material, grains, sigma_c, level, bins, seed, workdir) -> dict:
                       f"crushed mass fraction {row['crushed_mass_fraction']:.4f})"}
 
 
+def write(rows, out: Path, load: float) -> pd.DataFrame:
+    df = pd.DataFrame(rows)
+    df["load_average_1min"] = load
+    df["host"] = platform.node()
+    df["date_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    out.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(out, index=False)
+    return df
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out", nargs="?", default="results/benchmarks/effects_cost.csv")
@@ -84,18 +94,22 @@ def main(argv=None):
     rows = effects_cost(material, grains, scene, args.sigma_c, bins, args.seed, work, steps=args.steps,
                         warmup=args.warmup, repeats=args.repeats, cohesion={"surface_energy": args.surface_energy},
                         rolling=dict(zip(("stiffness", "damping", "friction"), args.rolling)), subc_scene=subc)
+    load = os.getloadavg()[0]
+    write(rows, out, load)  # the per-step table stands even if the crushing path fails
     if args.crushing:
-        row = crushing_row(material, grains, args.sigma_c, args.crushing_level, bins, args.seed, work / "crushing")
-        base = next(r["cpu_us_per_step"] for r in rows if r["variant"] == "none")
-        rows.append({**row, "relative_to_none": row["cpu_us_per_step"] / base})
-    df = pd.DataFrame(rows)
-    df["load_average_1min"] = os.getloadavg()[0]
-    df["host"] = platform.node()
-    df["date_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    out.parent.mkdir(parents=True, exist_ok=True)
-    df.to_csv(out, index=False)
-    print(df[["variant", "n_grains", "cpu_us_per_step", "us_per_step", "atom_steps_per_cpu_s",
-              "relative_to_none"]].to_string(index=False))
+        try:
+            row = crushing_row(material, grains, args.sigma_c, args.crushing_level, bins, args.seed, work / "crushing")
+            base = next(r["cpu_us_per_step"] for r in rows if r["variant"] == "none")
+            rows.append({**row, "relative_to_none": row["cpu_us_per_step"] / base})
+        except Exception as err:  # recorded in the table: a failed path is a result too
+            rows.append({"variant": f"friction+cundall_damping+crushing (isotropic to {args.crushing_level:.3g} Pa)",
+                         "effects": "friction+cundall_damping+crushing", "n_grains": args.n_grains, "steps": 0,
+                         "status": f"failed: {type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"})
+        df = write(rows, out, load)
+    else:
+        df = write(rows, out, load)
+    print(df[[c for c in ("variant", "n_grains", "cpu_us_per_step", "us_per_step", "atom_steps_per_cpu_s",
+                          "relative_to_none", "status") if c in df]].to_string(index=False))
 
 
 if __name__ == "__main__":
