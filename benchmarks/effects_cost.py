@@ -76,6 +76,7 @@ def main(argv=None):
     ap.add_argument("--sigma-c", type=float, default=1.0e6, help="confinement, Pa")
     ap.add_argument("--seed", type=int, default=20201)
     ap.add_argument("--surface-energy", type=float, default=0.1, help="DMT surface energy, J/m^2")
+    ap.add_argument("--viscoelastic-damping", type=float, default=0.0, help="eta_n0 of the cohesive model's viscoelastic damping (1/(s m))")
     ap.add_argument("--rolling", type=float, nargs=3, default=[1.0e3, 0.0, 0.1],
                     metavar=("STIFFNESS", "DAMPING", "FRICTION"), help="rolling sds parameters (SI)")
     ap.add_argument("--crushing", action="store_true", help="also time an isotropic path with crushing")
@@ -92,7 +93,8 @@ def main(argv=None):
     out = Path(args.out)
     work = Path(args.workdir) if args.workdir else out.with_suffix(".work")
     rows = effects_cost(material, grains, scene, args.sigma_c, bins, args.seed, work, steps=args.steps,
-                        warmup=args.warmup, repeats=args.repeats, cohesion={"surface_energy": args.surface_energy},
+                        warmup=args.warmup, repeats=args.repeats, cohesion={"surface_energy": args.surface_energy,
+                                                                        "viscoelastic_damping": args.viscoelastic_damping},
                         rolling=dict(zip(("stiffness", "damping", "friction"), args.rolling)), subc_scene=subc)
     load = os.getloadavg()[0]
     write(rows, out, load)  # the per-step table stands even if the crushing path fails

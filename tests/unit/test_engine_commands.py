@@ -27,7 +27,8 @@ def test_effects_switch_their_commands():
     assert "crush" not in plain and "fix external" not in plain and "stress/atom" not in plain
     assert "mindlin" in emitted("periodic", ["friction"])
     assert "damping/cundall" in emitted("periodic", ["cundall_damping"])
-    assert "dmt" in emitted("periodic", ["cohesion"], cohesion={"surface_energy": 0.1})
+    cohesive = emitted("periodic", ["cohesion"], cohesion={"surface_energy": 0.1, "viscoelastic_damping": 1e3})
+    assert "dmt" in cohesive and "damping viscoelastic" in cohesive and "coeff_restitution" not in cohesive
     rolling = {"stiffness": 1e3, "damping": 0.1, "friction": 0.1}
     assert "rolling sds" in emitted("periodic", ["friction", "rolling"], rolling=rolling)
 

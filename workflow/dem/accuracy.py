@@ -511,7 +511,7 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
     coupling through :class:`dem.micro_run.MicroRun` when ``subc_scene`` is given, with the
     subc scene's effects) is set up from it, run ``warmup`` steps, then timed over ``steps``
     ``repeats`` times (the fastest timing is kept).
-    cohesion: {'surface_energy': J/m^2}; rolling: {'stiffness', 'damping', 'friction'} (the
+    cohesion: {'surface_energy': J/m^2, 'viscoelastic_damping': 1/(s m)}; rolling: {'stiffness', 'damping', 'friction'} (the
     scene fields of the same name).  Rows: variant, effects, n_grains, steps, cpu_s, wall_s,
     us_per_step (wall), atom_steps_per_s (wall), cpu_us_per_step, atom_steps_per_cpu_s,
     relative_to_none (CPU per step over that of 'none'), status
@@ -543,30 +543,19 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
     try:
         for label, effects in EFFECT_VARIANTS.items():
             cmds = setup_commands("periodic", bounds, str(data), types, effects, n, dt, skin, cohesion, rolling)
-            status = "ok"
-            for attempt in range(2):
-                engine = Engine(None)
-                try:
-                    engine.run_commands(cmds)
-                except Exception as err:  # LAMMPS refuses the model
-                    engine.close()
-                    first = str(err).splitlines()[0]
-                    if attempt == 0 and "cohesion" in effects and "coeff_restitution" in first:
-                        # DMT cannot take restitution-based damping in this LAMMPS build; the
-                        # cost of the cohesive normal model is measured with viscoelastic
-                        # damping instead, and the row says so
-                        cmds = [c.replace("damping coeff_restitution", "damping viscoelastic") for c in cmds]
-                        status = f"ok with 'damping viscoelastic' (setup_commands refused by LAMMPS: {first})"
-                        continue
-                    rows.append({"variant": label, "effects": "+".join(effects), "n_grains": len(radii),
-                                 "steps": 0, "status": f"refused by LAMMPS: {first}"})
-                    progress(f"[effects] {label}: {rows[-1]['status']}")
-                    break
-                engine.run(0)
-                row = {"variant": label, "effects": "+".join(effects) or "-", "status": status}
-                rows.append(row)
-                live.append((row, (lambda e: lambda k: e.run(k, setup=False))(engine), engine))
-                break
+            engine = Engine(None)
+            try:
+                engine.run_commands(cmds)
+            except Exception as err:  # LAMMPS refuses the model: the row says so
+                engine.close()
+                rows.append({"variant": label, "effects": "+".join(effects), "n_grains": len(radii),
+                             "steps": 0, "status": f"refused by LAMMPS: {str(err).splitlines()[0]}"})
+                progress(f"[effects] {label}: {rows[-1]['status']}")
+                continue
+            engine.run(0)
+            row = {"variant": label, "effects": "+".join(effects) or "-", "status": "ok"}
+            rows.append(row)
+            live.append((row, (lambda e: lambda k: e.run(k, setup=False))(engine), engine))
         if subc_scene is not None:
             run = MicroRun.from_data_file(data, bounds, types, subc_scene, material.density, sigma_c, dt,
                                           stress=isotropic(sigma_c), progress=_quiet)

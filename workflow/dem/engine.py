@@ -123,17 +123,23 @@ def contact_model_args(youngs: float, poisson: float, restitution: float, fricti
     scene lists ``cohesion``.  Tangential: Mindlin with Coulomb friction when ``friction`` is
     listed, otherwise a zero-stiffness no-history model (frictionless; LAMMPS needs a tangential
     model).  Rolling resistance (``rolling sds``) only with ``rolling``.
-    Damping: restitution-based viscous damping (``damping coeff_restitution``).
+    Damping: restitution-based viscous damping (``damping coeff_restitution``); with cohesion
+    viscoelastic damping with the scene's coefficient (``cohesion.viscoelastic_damping``).
     """
     if "cohesion" in effects:
-        normal = f"dmt {youngs:.10g} {restitution:.10g} {poisson:.10g} {cohesion['surface_energy']:.10g}"
+        # LAMMPS refuses restitution-based damping with a cohesive normal model, so cohesion
+        # scenes give a viscoelastic damping coefficient (eta_n0, 1/(s m)) of their own
+        normal = (f"dmt {youngs:.10g} {cohesion['viscoelastic_damping']:.10g} {poisson:.10g} "
+                  f"{cohesion['surface_energy']:.10g}")
+        damping = "damping viscoelastic"
     else:
         normal = f"hertz/material {youngs:.10g} {restitution:.10g} {poisson:.10g}"
+        damping = "damping coeff_restitution"
     if "friction" in effects and friction > 0.0:
         tangential = f"tangential mindlin NULL 1.0 {friction:.10g}"
     else:
         tangential = "tangential linear_nohistory 0.0 0.0"
-    parts = [normal, "damping coeff_restitution", tangential]
+    parts = [normal, damping, tangential]
     if "rolling" in effects:
         parts.append(
             f"rolling sds {rolling['stiffness']:.10g} {rolling['damping']:.10g} {rolling['friction']:.10g}")
@@ -467,8 +473,10 @@ class Engine:
         # the mean runs over grains that touch something: rattlers (no contact, no force)
         # would otherwise dilute it, and a skeleton of a few loaded grains among many free
         # fines would pass for equilibrium
-        force = self.gather("f", 3)
-        in_contact = self.gather_peratom("c_contacts_atom", 1) > 0
+        # gather_concat: atom ids need not be consecutive (fragments leave gaps); both arrays
+        # come in the same rank-local order since nothing moves between the two calls
+        force = np.ctypeslib.as_array(self.lmp.gather_concat("f", 1, 3)).reshape(-1, 3).copy()
+        in_contact = np.ctypeslib.as_array(self.lmp.gather_concat("c_contacts_atom", 1, 1)).copy() > 0
         contact = self.compute_scalar("contact_force_mean")
         if cundall_gamma is not None:
             self.command(cundall_command(cundall_gamma))

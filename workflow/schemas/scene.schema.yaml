@@ -16,8 +16,9 @@ properties:
   cohesion:
     type: object
     properties:
-      surface_energy: {type: number, minimum: 0}
-    required: [surface_energy]
+      surface_energy: {type: number, minimum: 0, description: "DMT surface energy (J/m^2)"}
+      viscoelastic_damping: {type: number, minimum: 0, description: "eta_n0 of LAMMPS 'damping viscoelastic' (1/(s m)); restitution damping is not available with cohesion"}
+    required: [surface_energy, viscoelastic_damping]
   rolling:
     type: object
     properties:
