@@ -21,6 +21,7 @@ include: "workflow/rules/micro_boundaries.smk"
 include: "workflow/rules/homogenization.smk"
 include: "workflow/rules/finite_strain.smk"
 include: "workflow/rules/hep.smk"
+include: "workflow/rules/accuracy.smk"
 include: "workflow/rules/benchmarks.smk"
 
 

@@ -32,6 +32,14 @@ finite_strain:
   unload_levels_Pa: [5.0e+6]
   ctc_confinements_Pa: [5.0e+6]
   axial_strain: 0.03
+accuracy:
+  n_grains: 100
+  sigma_c_Pa: 1.0e+6
+  seed: 7
+  property_bins: {youngs_modulus: 2, friction: 2}
+  knobs:
+    numerics.dt_safety: [0.1, 0.2]
+  ensemble: {n_grains: 100, sizes: [2, 3], n_boot: 200, level: 0.95, default: 2}
 hep:
   library: inputs/hep/dsoil3.yaml
   settings:

@@ -32,6 +32,25 @@ finite_strain:
   unload_levels_Pa: [20.0e+6, 50.0e+6]
   ctc_confinements_Pa: [5.0e+6, 20.0e+6]
   axial_strain: 0.08
+accuracy:
+  n_grains: 400
+  sigma_c_Pa: 1.0e+6
+  seed: 20201
+  property_bins: {youngs_modulus: 3, friction: 3}
+  knee_tolerance: 0.01
+  crushing_level_Pa: 50.0e+6
+  knobs:
+    numerics.dt_safety: [0.05, 0.1, 0.2, 0.4]
+    numerics.inertial_number: [1.0e-4, 3.0e-4, 1.0e-3, 3.0e-3]
+    numerics.mass_scaling_quantile: [0.0, 0.05, 0.1, 0.2]
+    numerics.damping: [0.05, 0.15, 0.3, 0.6]
+    equilibrium.unbalanced_force_tolerance: [1.0e-3, 3.0e-3, 1.0e-2, 3.0e-2]
+    equilibrium.stress_tolerance: [1.0e-3, 2.0e-3, 5.0e-3, 1.0e-2]
+    property_bins.youngs_modulus: [1, 3, 5, 10]
+    property_bins.friction: [1, 3, 5, 10]
+    numerics.boundary_skin: [0.025, 0.05, 0.1, 0.2]
+    crushing.d_min: [0.07e-3, 0.1e-3, 0.15e-3]
+  ensemble: {n_grains: 400, sizes: [2, 4, 8, 16], n_boot: 2000, level: 0.95, default: 3}
 hep:
   library: inputs/hep/dsoil3.yaml
   settings:

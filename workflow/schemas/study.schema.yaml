@@ -1,8 +1,8 @@
 $schema: "http://json-schema.org/draft-07/schema#"
 title: study configuration
 type: object
-required: [study, material, seed, source, ensembles, confinements_Pa, property_bins, scenes, finite_strain, hep,
-           benchmark]
+required: [study, material, seed, source, ensembles, confinements_Pa, property_bins, scenes, finite_strain,
+           accuracy, hep, benchmark]
 properties:
   study: {type: string, pattern: "^[A-Za-z0-9_-]+$"}
   description: {type: string}
@@ -64,6 +64,15 @@ properties:
       ctc_confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
       axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       energy_every: {type: integer, minimum: 1, default: 20, description: "energy-audit sampling interval (steps)"}
+  accuracy:
+    type: object
+    required: [n_grains, sigma_c_Pa, seed, property_bins, knobs]
+    description: settings of dem.accuracy.run_accuracy_study (knobs maps a scene or bins field to its values)
+    properties:
+      n_grains: {type: integer, minimum: 2}
+      sigma_c_Pa: {type: number, exclusiveMinimum: 0}
+      seed: {type: integer, minimum: 0}
+      knobs: {type: object, minProperties: 1}
   hep:
     type: object
     required: [library]
