@@ -23,7 +23,8 @@ numerics:
   probe_hold_steps: 1000
 equilibrium:
   stress_tolerance: 0.005
-  # below the confinement's 1e-2; rattlers keep a random packing under SUBC near 3e-3, so a
-  # tighter value would not be reached (the minimum hold probe_hold_steps comes first)
-  unbalanced_force_tolerance: 5.0e-3
+  # the ratio is averaged over grains in contact; under SUBC the few grains with one or two
+  # contacts keep it near 5e-3 to 9e-3 on small aggregates, so the confinement's 1e-2 is the
+  # tightest value reached reliably (the minimum hold probe_hold_steps comes first)
+  unbalanced_force_tolerance: 1.0e-2
   max_steps: 200000
