@@ -5,10 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from dem.cloud import draw_realization, write_source_model
+from conftest import subc_confined_restart
 from dem.config import load_config
-from dem.confine import confine
-from dem.micro_run import MicroRun, isotropic, subc_confine
+from dem.micro_run import MicroRun, isotropic
 
 BINS = {"youngs_modulus": 3, "friction": 3}
 SIGMA_C = 5.0e6          # Pa
@@ -21,19 +20,8 @@ CLOSURE = 1e-9
 
 
 @pytest.fixture(scope="module")
-def confined_restart(tmp_path_factory, eglin, root):
-    work = tmp_path_factory.mktemp("large_strain")
-    src = work / "source.h5"
-    write_source_model(src, eglin, 20_000, seed=5, chunk=20_000)
-    grains = draw_realization(src, N_GRAINS, seed=5, realization=0)
-    box = load_config(root / "inputs/scenes/box_confine.yaml", "scene")
-    confine(grains, eglin, box, SIGMA_C, BINS, seed=6, workdir=work, restart_path=str(work / "box.restart"),
-            progress=lambda m: None)
-    subc = load_config(root / "inputs/scenes/subc_confine.yaml", "scene")
-    run, _ = subc_confine(str(work / "box.restart"), subc, SIGMA_C, eglin.density, progress=lambda m: None)
-    with run:
-        run.write_restart(str(work / "subc.restart"))
-    return str(work / "subc.restart")
+def confined_restart(tmp_path_factory, eglin):
+    return subc_confined_restart(tmp_path_factory.mktemp("large_strain"), eglin, N_GRAINS, SIGMA_C, BINS, seed=5)
 
 
 def _scene(root, boundary):

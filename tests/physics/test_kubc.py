@@ -3,10 +3,9 @@ import numpy as np
 import pytest
 from scipy.linalg import logm
 
-from dem.cloud import draw_realization, write_source_model
+from conftest import subc_confined_restart
 from dem.config import load_config
-from dem.confine import confine
-from dem.micro_run import MicroRun, subc_confine
+from dem.micro_run import MicroRun
 
 BINS = {"youngs_modulus": 3, "friction": 3}
 SIGMA_C = 5.0e6  # Pa
@@ -14,20 +13,9 @@ N_GRAINS = 300
 
 
 @pytest.fixture(scope="module")
-def confined_restart(tmp_path_factory, eglin, root):
+def confined_restart(tmp_path_factory, eglin):
     """A random packing of N_GRAINS Eglin grains, box-confined then SUBC-confined at SIGMA_C."""
-    work = tmp_path_factory.mktemp("kubc")
-    src = work / "source.h5"
-    write_source_model(src, eglin, 20_000, seed=3, chunk=20_000)
-    grains = draw_realization(src, N_GRAINS, seed=3, realization=0)
-    box = load_config(root / "inputs/scenes/box_confine.yaml", "scene")
-    confine(grains, eglin, box, SIGMA_C, BINS, seed=4, workdir=work, restart_path=str(work / "box.restart"),
-            progress=lambda m: None)
-    subc = load_config(root / "inputs/scenes/subc_confine.yaml", "scene")
-    run, _ = subc_confine(str(work / "box.restart"), subc, SIGMA_C, eglin.density, progress=lambda m: None)
-    with run:
-        run.write_restart(str(work / "subc.restart"))
-    return str(work / "subc.restart")
+    return subc_confined_restart(tmp_path_factory.mktemp("kubc"), eglin, N_GRAINS, SIGMA_C, BINS, seed=3)
 
 
 def test_kubc_prescribed_isotropic_F(confined_restart, eglin, root):

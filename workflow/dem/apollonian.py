@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dem.crushing import positive_finite
+
 __all__ = [
     "first_generation_radius",
     "apollonian_packing",
@@ -68,18 +70,8 @@ def first_generation_radius(radius: float) -> float:
     of edge 2r, whose circumradius is r sqrt(3/2); internal tangency with the parent
     gives R = r + r sqrt(3/2).
     """
-    radius = _positive_scalar(radius, "radius")
+    radius = positive_finite(radius, "radius")
     return radius / (1.0 + math.sqrt(1.5))
-
-
-def _positive_scalar(value, name: str) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return value
 
 
 # Duplicate lookup. A sphere of curvature k (unit-parent frame) lives at level
@@ -131,8 +123,8 @@ def apollonian_packing(radius: float, min_radius: float, *, order: str = "bfs",
     Cost: about 2e5 fragments per ten seconds on one core (pure Python recursion);
     the count grows as (radius / min_radius)^2.47.
     """
-    radius = _positive_scalar(radius, "radius")
-    min_radius = _positive_scalar(min_radius, "min_radius")
+    radius = positive_finite(radius, "radius")
+    min_radius = positive_finite(min_radius, "min_radius")
     if order not in ("bfs", "dfs", "shuffled"):
         raise ValueError(f"order must be 'bfs', 'dfs' or 'shuffled', got {order!r}")
     # Work in the unit-parent frame (curvature 1 = parent size) and scale at the end,
@@ -289,7 +281,7 @@ def overlap_report(centres: np.ndarray, radii: np.ndarray, parent_radius: float)
     """
     centres = np.asarray(centres, dtype=float)
     radii = np.asarray(radii, dtype=float)
-    parent_radius = _positive_scalar(parent_radius, "parent_radius")
+    parent_radius = positive_finite(parent_radius, "parent_radius")
     if centres.ndim != 2 or centres.shape[1] != 3 or radii.shape != (centres.shape[0],):
         raise ValueError("centres must be (n, 3) and radii (n,)")
     from scipy.spatial import cKDTree
@@ -435,8 +427,8 @@ def comminution_limit(radii: np.ndarray, parent_radius: float, parent_density: f
     radii = np.asarray(radii, dtype=float)
     if radii.ndim != 1 or not np.all(np.isfinite(radii)) or np.any(radii <= 0):
         raise ValueError("radii must be a 1-D array of positive finite values")
-    parent_radius = _positive_scalar(parent_radius, "parent_radius")
-    parent_density = _positive_scalar(parent_density, "parent_density")
+    parent_radius = positive_finite(parent_radius, "parent_radius")
+    parent_density = positive_finite(parent_density, "parent_density")
     try:
         d_min = float(d_min)
     except (TypeError, ValueError):

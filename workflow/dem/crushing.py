@@ -62,7 +62,8 @@ DIAMETRAL_LOVE_FACTOR = 3.0 / math.pi
 
 
 # --------------------------------------------------------------------------- checks
-def _positive(value, name):
+def positive_finite(value, name: str) -> float:
+    """``value`` as a float; ValueError naming ``name`` unless it is a positive finite number."""
     try:
         value = float(value)
     except (TypeError, ValueError):
@@ -80,7 +81,7 @@ def _positive_array(values, name):
 
 
 def _weibull_params(sigma0, d0, m):
-    return _positive(sigma0, "sigma0"), _positive(d0, "d0"), _positive(m, "m")
+    return positive_finite(sigma0, "sigma0"), positive_finite(d0, "d0"), positive_finite(m, "m")
 
 
 # ------------------------------------------------------------------------ strengths
