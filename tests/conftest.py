@@ -50,3 +50,40 @@ def subc_confined_restart(work, material, n_grains, sigma_c, bins, seed):
     with run:
         run.write_restart(str(work / "subc.restart"))
     return str(work / "subc.restart")
+
+
+def periodic_confined_restart(work, material, scene, n_grains, sigma_c, bins, seed=3):
+    """(restart path, state arrays) of n_grains sampled grains confined in a periodic cell."""
+    import numpy as np
+
+    from dem.confine import confine
+    from dem.material import sample_grains
+
+    grains = sample_grains(material, np.random.default_rng(seed), n_grains)
+    restart = work / "confined.restart"
+    result = confine(grains, material, scene, sigma_c, bins, seed=1, workdir=work / "w",
+                     restart_path=str(restart), progress=lambda m: None)
+    return restart, result.arrays
+
+
+def scene_copy(name):
+    """A deep copy of the validated scene inputs/scenes/<name>.yaml, free to modify."""
+    import copy
+
+    from dem.config import load_config
+    return copy.deepcopy(load_config(ROOT / f"inputs/scenes/{name}.yaml", "scene"))
+
+
+@pytest.fixture(scope="session")
+def hep_library():
+    """The HEP library fit DSOIL3 (SI units)."""
+    from analysis import hep
+    return hep.load_params(ROOT / "inputs/hep/dsoil3.yaml")
+
+
+@pytest.fixture(scope="session")
+def hep_demo_params(hep_library):
+    """Library fit with a demo-like bulk curve: Region 1 of positive width (mu1 = 0.0125), both
+    power exponents > 1 (4.9 and 6.25), void closure at 600 MPa."""
+    return hep_library.replace(K_0=800e6, P_1=10e6, K_1=300e6, mu_2=0.2, P_2=150e6, K_2=2500e6,
+                               mu_c=0.3, P_c=600e6, K_c=15000e6)

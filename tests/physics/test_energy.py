@@ -1,11 +1,13 @@
 """Energy books: closed-form contact energies and rates (fast), and closure of the books of a
 periodic cell on an isotropic load-unload-reload cycle and on a CTC run (slow, LAMMPS)."""
-import copy
 
 import numpy as np
 import pandas as pd
 import pytest
+
 from scipy.integrate import quad
+
+from conftest import periodic_confined_restart, scene_copy
 
 from analysis.energy import (BOOK_COLUMNS, boundary_work, closure, contact_powers, energy_figures,
                              contact_relative_velocity, cundall_power, hertz_effective_modulus,
@@ -119,20 +121,7 @@ SIGMA_C = 5.0e6  # Pa, confinement of the cell the paths start from
 @pytest.fixture(scope="module")
 def confined(tmp_path_factory, eglin, periodic_scene):
     """200 grains confined in a periodic cell to 5 MPa, with the restart of that state."""
-    from dem.confine import confine
-    from dem.material import sample_grains
-
-    work = tmp_path_factory.mktemp("energy")
-    grains = sample_grains(eglin, np.random.default_rng(3), 200)
-    restart = work / "confined.restart"
-    result = confine(grains, eglin, periodic_scene, SIGMA_C, BINS, seed=1, workdir=work / "w",
-                     restart_path=str(restart), progress=lambda m: None)
-    return restart, result.arrays
-
-
-def _scene(root, name):
-    from dem.config import load_config
-    return copy.deepcopy(load_config(root / f"inputs/scenes/{name}.yaml", "scene"))
+    return periodic_confined_restart(tmp_path_factory.mktemp("energy"), eglin, periodic_scene, 200, SIGMA_C, BINS)
 
 
 def _check_books(hist):
@@ -156,7 +145,7 @@ def test_energy_books_close_isotropic_cycle(root, eglin, confined, tmp_path):
     from dem.paths import PeriodicPath
 
     restart, state = confined
-    with PeriodicPath(restart, _scene(root, "isotropic"), eglin, state, progress=lambda m: None,
+    with PeriodicPath(restart, scene_copy("isotropic"), eglin, state, progress=lambda m: None,
                       energy_every=1) as path:
         result = path.isotropic([10.0e6], unload_levels_Pa=[10.0e6], unload_fraction=0.5)
     hist = result.history
@@ -183,7 +172,7 @@ def test_energy_books_close_ctc(root, eglin, confined):
     from dem.paths import PeriodicPath
 
     restart, state = confined
-    with PeriodicPath(restart, _scene(root, "ctc"), eglin, state, progress=lambda m: None,
+    with PeriodicPath(restart, scene_copy("ctc"), eglin, state, progress=lambda m: None,
                       energy_every=1) as path:
         result = path.ctc(SIGMA_C, axial_strain=0.01)
     hist = result.history
@@ -208,13 +197,13 @@ def test_energy_audit_refuses_bad_settings(root, eglin):
              "type_friction": np.array([0.5])}
     for bad in (0, 2.5):
         with pytest.raises(ValueError, match="energy_every"):
-            PeriodicPath("missing.restart", _scene(root, "isotropic"), eglin, state,
+            PeriodicPath("missing.restart", scene_copy("isotropic"), eglin, state,
                          progress=lambda m: None, energy_every=bad)
-    crushing = _scene(root, "isotropic")
+    crushing = scene_copy("isotropic")
     crushing["effects"] = list(crushing["effects"]) + ["crushing"]
     with pytest.raises(ValueError, match="crushing"):
         PeriodicPath("missing.restart", crushing, eglin, state, progress=lambda m: None, energy_every=1)
-    rolling = _scene(root, "isotropic")
+    rolling = scene_copy("isotropic")
     rolling["effects"] = list(rolling["effects"]) + ["rolling"]
     with pytest.raises(ValueError, match="rolling"):
         PeriodicPath("missing.restart", rolling, eglin, state, progress=lambda m: None, energy_every=1)

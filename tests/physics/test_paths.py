@@ -1,13 +1,11 @@
 """Periodic loading paths (dem.paths): CTC lateral stress control, isotropic unload-reload,
 strain measures from the cell.  Small cells (400 grains), a few per cent of strain."""
-import copy
 import math
 
 import numpy as np
 import pytest
 
-from dem.confine import confine
-from dem.material import sample_grains
+from conftest import periodic_confined_restart, scene_copy
 from dem.paths import PeriodicPath
 
 BINS = {"youngs_modulus": 2, "friction": 2}
@@ -17,17 +15,7 @@ SIGMA_C = 5.0e6  # Pa, the issue's CTC confinement for the lateral-stress check
 @pytest.fixture(scope="module")
 def confined(tmp_path_factory, eglin, periodic_scene):
     """400 grains confined in a periodic cell to 5 MPa, with the restart of that state."""
-    work = tmp_path_factory.mktemp("confined")
-    grains = sample_grains(eglin, np.random.default_rng(3), 400)
-    restart = work / "confined.restart"
-    result = confine(grains, eglin, periodic_scene, SIGMA_C, BINS, seed=1, workdir=work / "w",
-                     restart_path=str(restart), progress=lambda m: None)
-    return restart, result.arrays
-
-
-def _scene(root, name):
-    from dem.config import load_config
-    return copy.deepcopy(load_config(root / f"inputs/scenes/{name}.yaml", "scene"))
+    return periodic_confined_restart(tmp_path_factory.mktemp("confined"), eglin, periodic_scene, 400, SIGMA_C, BINS)
 
 
 def test_ctc_lateral_stress_within_one_percent(root, eglin, confined):
@@ -40,7 +28,7 @@ def test_ctc_lateral_stress_within_one_percent(root, eglin, confined):
     and growing), else the test would pass on a cell that is not being loaded.
     """
     restart, state = confined
-    scene = _scene(root, "ctc")
+    scene = scene_copy("ctc")
     with PeriodicPath(restart, scene, eglin, state, progress=lambda m: None) as path:
         result = path.ctc(SIGMA_C, axial_strain=0.03)
     shear = result.history[result.history["stage"] == "shear"]
@@ -64,7 +52,7 @@ def test_isotropic_unload_reload(root, eglin, confined):
     scene's stress tolerance on every normal component; the strain measures agree with the
     cell volume; unloading recovers part of the strain and reloading takes it back."""
     restart, state = confined
-    scene = _scene(root, "isotropic")
+    scene = scene_copy("isotropic")
     tol = scene["equilibrium"]["stress_tolerance"]
     with PeriodicPath(restart, scene, eglin, state, progress=lambda m: None) as path:
         v0 = float(np.prod(path.length0))
@@ -98,7 +86,7 @@ def test_isotropic_unload_reload(root, eglin, confined):
 
 def test_bad_input(root, eglin, confined):
     restart, state = confined
-    scene = _scene(root, "isotropic")
+    scene = scene_copy("isotropic")
     with PeriodicPath(restart, scene, eglin, state, progress=lambda m: None) as path:
         with pytest.raises(ValueError, match="levels_Pa"):
             path.isotropic([20.0e6, 5.0e6])
@@ -124,7 +112,7 @@ def test_rule_entry_point_writes_tables(root, tmp_path, eglin, confined):
     restart, state = confined
     state_path = tmp_path / "state.h5"
     write_state(state_path, state, {"study": "test"})
-    scene = _scene(root, "isotropic")
+    scene = scene_copy("isotropic")
     outputs = {"history": tmp_path / "history.csv", "summary": tmp_path / "summary.csv"}
     run_path_rule(state_path, restart, {"study": "test", "seed": 3}, root / "inputs/materials/eglin_sand.yaml",
                   scene, 0, outputs, tmp_path / "path.log", levels_Pa=[5.0e6, 10.0e6], unload_levels_Pa=[])

@@ -9,20 +9,17 @@ import pytest
 from analysis import calibrate as cal
 from analysis import hep
 
-ROOT = Path(__file__).resolve().parents[2]
-DSOIL3 = ROOT / "inputs" / "hep" / "dsoil3.yaml"
 
 
 @pytest.fixture(scope="module")
-def lib():
-    return hep.load_params(DSOIL3)
+def lib(hep_library):
+    return hep_library
 
 
 @pytest.fixture(scope="module")
-def truth(lib):
+def truth(hep_demo_params):
     # demo-like truth: Region 1 of positive width, exponents 4.9 and 6.25, void closure at 600 MPa
-    return lib.replace(K_0=800e6, P_1=10e6, K_1=300e6, mu_2=0.2, P_2=150e6, K_2=2500e6,
-                       mu_c=0.3, P_c=600e6, K_c=15000e6)
+    return hep_demo_params
 
 
 @pytest.fixture(scope="module")

@@ -14,16 +14,15 @@ DSOIL3 = ROOT / "inputs" / "hep" / "dsoil3.yaml"
 
 
 @pytest.fixture(scope="module")
-def lib():
-    return hep.load_params(DSOIL3)
+def lib(hep_library):
+    return hep_library
 
 
 @pytest.fixture(scope="module")
-def demo(lib):
+def demo(hep_demo_params):
     # Region 1 of positive width (mu1 = 0.0125) and both power exponents > 1 (4.9 and 6.25),
     # so P and dP/dmu continuity at mu2 and mu_c are implied by eqs. 3.44-3.47
-    return lib.replace(K_0=800e6, P_1=10e6, K_1=300e6, mu_2=0.2, P_2=150e6, K_2=2500e6,
-                       mu_c=0.3, P_c=600e6, K_c=15000e6)
+    return hep_demo_params
 
 
 # ----------------------------------------------------------------------------- units, file
