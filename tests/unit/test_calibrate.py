@@ -10,7 +10,6 @@ from analysis import calibrate as cal
 from analysis import hep
 
 
-
 @pytest.fixture(scope="module")
 def lib(hep_library):
     return hep_library
