@@ -30,7 +30,9 @@ def box_scene():
 
 
 def subc_confined_restart(work, material, n_grains, sigma_c, bins, seed):
-    """Restart (path) of n_grains Eglin grains box-confined, then SUBC-confined at sigma_c (Pa).
+    """(restart path, AtomTypes) of n_grains Eglin grains box-confined, then SUBC-confined at
+    sigma_c (Pa).  Pass the types to every MicroRun of the restart: the pair model is then
+    issued again after read_restart, as the workflow does.
 
     Seeds seed (source and draw) and seed + 1 (placement); files go into ``work``.
     """
@@ -43,13 +45,17 @@ def subc_confined_restart(work, material, n_grains, sigma_c, bins, seed):
     write_source_model(src, material, 20_000, seed=seed, chunk=20_000)
     grains = draw_realization(src, n_grains, seed=seed, realization=0)
     box = load_config(ROOT / "inputs/scenes/box_confine.yaml", "scene")
-    confine(grains, material, box, sigma_c, bins, seed=seed + 1, workdir=work,
-            restart_path=str(work / "box.restart"), progress=lambda m: None)
+    from dem.engine import AtomTypes
+
+    result = confine(grains, material, box, sigma_c, bins, seed=seed + 1, workdir=work,
+                     restart_path=str(work / "box.restart"), progress=lambda m: None)
+    types = AtomTypes.from_state(result.arrays, material.poisson_ratio, material.restitution)
     subc = load_config(ROOT / "inputs/scenes/subc_confine.yaml", "scene")
-    run, _ = subc_confine(str(work / "box.restart"), subc, sigma_c, material.density, progress=lambda m: None)
+    run, _ = subc_confine(str(work / "box.restart"), subc, sigma_c, material.density, progress=lambda m: None,
+                          types=types)
     with run:
         run.write_restart(str(work / "subc.restart"))
-    return str(work / "subc.restart")
+    return str(work / "subc.restart"), types
 
 
 def periodic_confined_restart(work, material, scene, n_grains, sigma_c, bins, seed=3):

@@ -43,7 +43,7 @@ def test_kubc_isotropic_compression_24_percent(confined_restart, eglin, root):
     prescribed J within 1 % (the grid follows the reference boundary grains, which leave the
     kinematic set as the boundary is re-found, so F is exact only up to their later motion)."""
     scene = _scene(root, "kubc")
-    with MicroRun(confined_restart, scene, eglin.density, SIGMA_C, progress=lambda m: None) as run:
+    with MicroRun(confined_restart[0], scene, eglin.density, SIGMA_C, types=confined_restart[1], progress=lambda m: None) as run:
         target_j = 1.0 - VOLUMETRIC_STRAIN
         rate = math.log(target_j) / 3.0 / (STEPS * run.time_step)
         run.set_load(velocity_gradient=rate * np.eye(3))
@@ -60,7 +60,7 @@ def test_subc_isotropic_compression_24_percent(confined_restart, eglin, root):
     """SUBC: the applied pressure grows geometrically (2 % per 100 steps) until the grid's
     det F reaches 0.76; every grain is kept and the surface closes at every update."""
     scene = _scene(root, "subc")
-    with MicroRun(confined_restart, scene, eglin.density, SIGMA_C, stress=isotropic(SIGMA_C),
+    with MicroRun(confined_restart[0], scene, eglin.density, SIGMA_C, types=confined_restart[1], stress=isotropic(SIGMA_C),
                   progress=lambda m: None) as run:
         p, j = SIGMA_C, 1.0
         for _ in range(3000):

@@ -28,7 +28,7 @@ def test_kubc_prescribed_isotropic_F(confined_restart, eglin, root):
     """
     scene = load_config(root / "inputs/scenes/kubc_probe.yaml", "scene")
     target = (1.0 - 1.0e-3) * np.eye(3)
-    with MicroRun(confined_restart, scene, eglin.density, SIGMA_C, progress=lambda m: None) as run:
+    with MicroRun(confined_restart[0], scene, eglin.density, SIGMA_C, types=confined_restart[1], progress=lambda m: None) as run:
         steps = 2000
         F0 = run.deformation_gradient()
         sigma0 = run.contact_stress()
