@@ -64,6 +64,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -386,11 +387,30 @@ def _n_workers(settings):
     return (os.cpu_count() or 1) if n == 0 else n
 
 
-def _pool(n_workers):
+@contextmanager
+def _worker_pool(n_workers):
+    """A process pool of n_workers (None for one worker), closed and joined on exit."""
     if n_workers <= 1:
-        return None
+        yield None
+        return
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-    return ctx.Pool(n_workers)
+    pool = ctx.Pool(n_workers)
+    try:
+        yield pool
+    finally:
+        pool.close()
+        pool.join()
+
+
+def _ctc_fit_table(curves: pd.DataFrame, params_at) -> pd.DataFrame:
+    """Curve and HEP response of every confinement: columns confinement_Pa, axial_strain, q_Pa,
+    q_fit_Pa; ``params_at(confinement_Pa)`` gives the parameter set driven at that confinement."""
+    fits = []
+    for c, ea, q in _ctc_groups(curves):
+        p = params_at(c)
+        out = hep.single_element(p, hep.ctc_path(p, c, ea))
+        fits.append(pd.DataFrame({"confinement_Pa": c, "axial_strain": ea, "q_Pa": q, "q_fit_Pa": out["q"][-ea.size:]}))
+    return pd.concat(fits, ignore_index=True)
 
 
 def _initial_population(pop_size, n_var, seed, x0=None):
@@ -645,14 +665,8 @@ def calibrate_realizations(curves: pd.DataFrame, start: hep.HEPParams, settings:
     _check_columns(curves, ISO_COLUMNS + ("realization",))
     jobs = [(int(r), g.reset_index(drop=True), start, dict(settings or {}))
             for r, g in curves.groupby("realization", sort=True)]
-    nw = _n_workers(settings)
-    pool = _pool(min(nw, len(jobs)))
-    try:
+    with _worker_pool(min(_n_workers(settings), len(jobs))) as pool:
         rows = pool.map(_calibrate_one, jobs) if pool is not None else [_calibrate_one(j) for j in jobs]
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
     return pd.DataFrame(rows)
 
 
@@ -784,14 +798,8 @@ def run_bulk_calibration(curves, library_yaml, settings: Mapping[str, Any] | Non
         grids.append(sw["grid"])
         if "best" in sw:
             optima.append(sw["best"])
-    nw = _n_workers(s)
-    pool = _pool(nw)
-    try:
+    with _worker_pool(_n_workers(s)) as pool:
         res = calibrate_bulk(curves, lib, s, pool=pool)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
     p = res["params"]
     paths = {k: out_dir / v for k, v in dict(params="bulk_params.yaml", table="bulk_table.csv",
                                               history="bulk_history.csv", sweeps="bulk_sweeps.csv",
@@ -831,27 +839,14 @@ def run_deviatoric_calibration(curves, bulk_params_yaml, settings: Mapping[str, 
     curves = _read_curves(curves)
     bulk = hep.load_params(bulk_params_yaml)
     s = dict(settings or {})
-    nw = _n_workers(s)
-    pool = _pool(nw)
-    try:
+    with _worker_pool(_n_workers(s)) as pool:
         table = calibrate_deviatoric(curves, bulk, s, pool=pool)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
     names = [c for c in table.columns if c in hep.DEVIATORIC_NAMES]
-    fits = []
-    for _, row in table.iterrows():
-        c = float(row["confinement_Pa"])
-        g = curves[curves["confinement_Pa"] == c]
-        p = bulk.replace(**{hep.SOURCE_NAMES[nm]: float(row[nm]) for nm in names})
-        ea = g["axial_strain"].to_numpy(float)
-        out = hep.single_element(p, hep.ctc_path(p, c, ea))
-        fits.append(pd.DataFrame({"confinement_Pa": c, "axial_strain": ea, "q_Pa": g["q_Pa"].to_numpy(float),
-                                  "q_fit_Pa": out["q"][-ea.size:]}))
+    optimum = {float(row["confinement_Pa"]): bulk.replace(**{hep.SOURCE_NAMES[nm]: float(row[nm]) for nm in names})
+               for _, row in table.iterrows()}
     paths = {"table": out_dir / "deviatoric_soga.csv", "fit": out_dir / "deviatoric_fit.csv"}
     _atomic_csv(table, paths["table"])
-    _atomic_csv(pd.concat(fits, ignore_index=True), paths["fit"])
+    _atomic_csv(_ctc_fit_table(curves, lambda c: optimum[c]), paths["fit"])
     return paths
 
 
@@ -864,25 +859,14 @@ def run_moga_calibration(curves, bulk_params_yaml, settings: Mapping[str, Any] |
     curves = _read_curves(curves)
     bulk = hep.load_params(bulk_params_yaml)
     s = dict(settings or {})
-    nw = _n_workers(s)
-    pool = _pool(nw)
-    try:
+    with _worker_pool(_n_workers(s)) as pool:
         res = calibrate_moga(curves, bulk, s, pool=pool)
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
     paths = {"front": out_dir / "moga_front.csv", "params": out_dir / "moga_params.yaml", "fit": out_dir / "moga_fit.csv"}
     _atomic_csv(res["front"], paths["front"])
     hep.save_params(res["compromise"], paths["params"], name=f"{bulk.name} MOGA compromise",
                     extra={"rule": "min Euclidean distance to the ideal point after min-max normalization over the front",
                            "seed": int(_setting(s, "seed"))})
-    p = res["compromise"]
-    fits = []
-    for c, ea, q in _ctc_groups(curves):
-        out = hep.single_element(p, hep.ctc_path(p, c, ea))
-        fits.append(pd.DataFrame({"confinement_Pa": c, "axial_strain": ea, "q_Pa": q, "q_fit_Pa": out["q"][-ea.size:]}))
-    _atomic_csv(pd.concat(fits, ignore_index=True), paths["fit"])
+    _atomic_csv(_ctc_fit_table(curves, lambda c: res["compromise"]), paths["fit"])
     return paths
 
 
