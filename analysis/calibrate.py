@@ -8,6 +8,10 @@ Curve tables (pandas DataFrames, rows in path order, SI units, compression posit
 * isotropic: ``volumetric_strain`` [-] = 1 - V/V0 from the state that plays rho0 (so
   ``mu = eps_v/(1 - eps_v)``), ``mean_stress_Pa`` [Pa]; unload-reload cycles are simply rows
   where the strain goes back; optional ``realization`` (int) for per-realization tables;
+  optional ``reference_mean_stress_Pa`` (one value per curve): the strains are measured from
+  a confined state at that pressure instead of from rho0, as DEM curves are (their V0 is the
+  realization confined at sigma_c); the HEP element is then first loaded on its own virgin
+  curve to that pressure and driven from there (:func:`analysis.hep.compression_from_reference`);
 * CTC: ``confinement_Pa`` [Pa], ``axial_strain`` [-] = 1 - L/L_conf from the start of axial
   loading, ``q_Pa`` [Pa] = sigma_a - sigma_r; optional ``volumetric_strain`` (not used by the
   loss: the HEP model cannot dilate) and ``realization``.
@@ -88,6 +92,9 @@ __all__ = [
     "DEFAULT_SWEEP_PAIRS",
     "default_bounds",
     "synthetic_curves",
+    "reference_pressure",
+    "curve_compressions",
+    "isotropic_model_pressure",
     "isotropic_loss",
     "ctc_loss",
     "is_non_dominated",
@@ -254,15 +261,41 @@ def _rel_l2(h: np.ndarray, y: np.ndarray) -> np.ndarray:
     return num / den
 
 
-def isotropic_loss(params: hep.HEPParams, curves: pd.DataFrame) -> np.ndarray:
-    """Relative L2 error of the mean stress along one isotropic curve (scalar or (n,))."""
-    _check_columns(curves, ISO_COLUMNS)
+def reference_pressure(curves: pd.DataFrame) -> float:
+    """Pressure [Pa] of the state an isotropic curve's strains are measured from.
+
+    DEM curves start at the confined state (``volumetric_strain`` 0 at sigma_c, whose density
+    relative to the unconfined rho0 is unknown) and carry it in the constant column
+    ``reference_mean_stress_Pa``; curves without it are measured from rho0 (0 Pa).
+    """
+    if "reference_mean_stress_Pa" not in curves.columns:
+        return 0.0
+    ref = curves["reference_mean_stress_Pa"].to_numpy(float)
+    if ref.size == 0 or not np.all(np.isfinite(ref)) or np.any(ref < 0) or np.ptp(ref) > 1e-9 * max(abs(ref[0]), 1.0):
+        raise ValueError("curves['reference_mean_stress_Pa'] must be one finite pressure >= 0 for the whole curve")
+    return float(ref[0])
+
+
+def curve_compressions(curves: pd.DataFrame) -> np.ndarray:
+    """Compressions mu = eps_v / (1 - eps_v) of an isotropic curve's ``volumetric_strain`` (T,)."""
     ev = curves["volumetric_strain"].to_numpy(float)
     if np.any(ev >= 1.0):
         raise ValueError("curves['volumetric_strain'] must be < 1")
-    mu = ev / (1.0 - ev)
-    P, _ = hep.isotropic_response(params, mu)
-    return _rel_l2(P, curves["mean_stress_Pa"].to_numpy(float))
+    return ev / (1.0 - ev)
+
+
+def isotropic_model_pressure(params: hep.HEPParams, curves: pd.DataFrame) -> np.ndarray:
+    """HEP pressure [Pa] driven through an isotropic curve's strain points, from the curve's
+    reference state (:func:`reference_pressure`); (T,) or (T, n) for a batch."""
+    P, _ = hep.isotropic_response(params, curve_compressions(curves),
+                                  reference_pressure_Pa=reference_pressure(curves))
+    return P
+
+
+def isotropic_loss(params: hep.HEPParams, curves: pd.DataFrame) -> np.ndarray:
+    """Relative L2 error of the mean stress along one isotropic curve (scalar or (n,))."""
+    _check_columns(curves, ISO_COLUMNS)
+    return _rel_l2(isotropic_model_pressure(params, curves), curves["mean_stress_Pa"].to_numpy(float))
 
 
 def _ctc_groups(curves: pd.DataFrame):
@@ -451,8 +484,6 @@ def _polish_iso(objective: _Objective, x, f, max_nfev_per_var: int = 30):
     The finite-difference Jacobian is evaluated as one batch of k + 1 parameter sets.
     """
     y = objective.curves["mean_stress_Pa"].to_numpy(float)
-    ev = objective.curves["volumetric_strain"].to_numpy(float)
-    mu = ev / (1.0 - ev)
     norm = math.sqrt(float(np.sum(y * y)))
     pen = PENALTY / math.sqrt(y.size)
 
@@ -461,7 +492,7 @@ def _polish_iso(objective: _Objective, x, f, max_nfev_per_var: int = 30):
         batch = hep.stack_params(objective.base, {nm: V[:, i] for i, nm in enumerate(objective.names)})
         bad = np.broadcast_to(hep.constraint_violation(batch) > 0, (V.shape[0],))
         with np.errstate(all="ignore"):
-            P, _ = hep.isotropic_response(batch, mu)
+            P = isotropic_model_pressure(batch, objective.curves)
         R = ((P - y[:, None]) / norm).T
         R[bad] = pen
         return np.where(np.isfinite(R), R, pen)
@@ -821,10 +852,10 @@ def run_bulk_calibration(curves, library_yaml, settings: Mapping[str, Any] | Non
     _atomic_csv(pd.concat(grids, ignore_index=True) if grids else pd.DataFrame(columns=["x_name", "y_name", "x", "y", "loss"]),
                 paths["sweeps"])
     _atomic_csv(pd.DataFrame(optima, columns=["x_name", "y_name", "x", "y", "loss"]), paths["sweep_optima"])
-    ev = curves["volumetric_strain"].to_numpy(float)
-    mu = ev / (1 - ev)
-    fit = pd.DataFrame({"volumetric_strain": ev, "mean_stress_Pa": curves["mean_stress_Pa"].to_numpy(float),
-                        "library_Pa": hep.isotropic_response(lib, mu)[0], "fit_Pa": hep.isotropic_response(p, mu)[0]})
+    fit = pd.DataFrame({"volumetric_strain": curves["volumetric_strain"].to_numpy(float),
+                        "mean_stress_Pa": curves["mean_stress_Pa"].to_numpy(float),
+                        "library_Pa": isotropic_model_pressure(lib, curves), "fit_Pa": isotropic_model_pressure(p, curves),
+                        "reference_mean_stress_Pa": reference_pressure(curves)})
     _atomic_csv(fit, paths["fit"])
     return paths
 

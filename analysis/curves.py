@@ -7,7 +7,8 @@ concatenated table with a ``realization`` column).  Strain measures of the outpu
 the engineering ones :mod:`analysis.calibrate` reads:
 
 * isotropic: ``volumetric_strain`` = 1 - V/V0 (V0: the cell of the first history row, the
-  confined state), ``mean_stress_Pa``; the loading branch only (rows of the ``load_*`` stages
+  confined state), ``mean_stress_Pa``, ``reference_mean_stress_Pa`` (the mean stress of that
+  first row; one value per curve); the loading branch only (rows of the ``load_*`` stages
   where the strain exceeds every earlier strain, so unload-reload loops are left out);
 * CTC: ``confinement_Pa``, ``axial_strain`` = 1 - L/L_conf and ``volumetric_strain`` =
   1 - V/V_conf from the start of axial loading (the history's log strains
@@ -65,7 +66,9 @@ def monotone_branch(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 def isotropic_loading_curve(history: pd.DataFrame) -> pd.DataFrame:
     """Loading branch of one isotropic history: ``volumetric_strain`` (1 - V/V0) and
-    ``mean_stress_Pa``, strictly increasing in strain."""
+    ``mean_stress_Pa``, strictly increasing in strain, with ``reference_mean_stress_Pa``: the
+    mean stress of the first history row, the state V0 belongs to (the confined realization),
+    so a continuum model can be driven from the same state (:mod:`analysis.calibrate`)."""
     _require(history, ("stage", "volume_m3", "mean_stress_Pa"), "isotropic history")
     v0 = float(history["volume_m3"].iloc[0])
     load = history[history["stage"].astype(str).str.startswith("load")]
@@ -73,7 +76,8 @@ def isotropic_loading_curve(history: pd.DataFrame) -> pd.DataFrame:
         raise ValueError("isotropic history has no 'load_*' rows")
     ev = 1.0 - load["volume_m3"].to_numpy(float) / v0
     x, y = monotone_branch(ev, load["mean_stress_Pa"].to_numpy(float))
-    return pd.DataFrame({"volumetric_strain": x, "mean_stress_Pa": y})
+    return pd.DataFrame({"volumetric_strain": x, "mean_stress_Pa": y,
+                         "reference_mean_stress_Pa": float(history["mean_stress_Pa"].iloc[0])})
 
 
 def ctc_shear_curve(history: pd.DataFrame, confinement_Pa: float) -> pd.DataFrame:
@@ -148,7 +152,13 @@ def isotropic_ensemble(histories, n_points: int = 101) -> tuple[pd.DataFrame, pd
     pairs = _split(histories)
     curves = [isotropic_loading_curve(h) for _, h in pairs]
     grid = common_grid(curves, "volumetric_strain", n_points)
-    return ensemble_on_grid(curves, "volumetric_strain", ["mean_stress_Pa"], grid, [r for r, _ in pairs])
+    mean, per = ensemble_on_grid(curves, "volumetric_strain", ["mean_stress_Pa"], grid, [r for r, _ in pairs])
+    # the reference state of each curve travels with it: the realization's own for its rows,
+    # the ensemble mean for the mean curve
+    refs = {r: float(c["reference_mean_stress_Pa"].iloc[0]) for (r, _), c in zip(pairs, curves)}
+    mean["reference_mean_stress_Pa"] = float(np.mean(list(refs.values())))
+    per["reference_mean_stress_Pa"] = per["realization"].map(refs).astype(float)
+    return mean, per
 
 
 def ctc_ensemble(histories, confinement_Pa: float, n_points: int = 101) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -78,7 +78,8 @@ def _display(name: str, values):
 
 def plot_isotropic(table, title: str = "Isotropic compression") -> Figure:
     """Mean stress [MPa] against volumetric strain [%]; columns ``volumetric_strain`` and
-    ``mean_stress_Pa`` (curve), optional ``library_Pa`` and ``fit_Pa`` (HEP responses)."""
+    ``mean_stress_Pa`` (curve), optional ``library_Pa`` and ``fit_Pa`` (HEP responses) and
+    ``reference_mean_stress_Pa`` (the state the strain counts from)."""
     df = _frame(table)
     _need(df, ("volumetric_strain", "mean_stress_Pa"), "table")
     fig = _figure()
@@ -88,7 +89,10 @@ def plot_isotropic(table, title: str = "Isotropic compression") -> Figure:
     for col, style, lab in (("library_Pa", "C0--", "HEP library fit"), ("fit_Pa", "C3-", "HEP calibrated")):
         if col in df.columns:
             ax.plot(ev, 1e-6 * df[col], style, lw=1.2, label=lab)
-    ax.set_xlabel("volumetric strain 1 - V/V0 [%]")
+    ref = float(df["reference_mean_stress_Pa"].iloc[0]) if "reference_mean_stress_Pa" in df.columns else 0.0
+    # DEM curves count V0 at the confined state; say so on the axis
+    ax.set_xlabel("volumetric strain 1 - V/V0 [%]" if ref == 0.0
+                  else f"volumetric strain 1 - V/V0 [%], V0 at p = {ref / 1e6:.3g} MPa")
     ax.set_ylabel("mean stress p [MPa]")
     ax.set_title(title)
     ax.grid(alpha=0.3)

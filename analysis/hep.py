@@ -104,6 +104,7 @@ __all__ = [
     "ctc_path",
     "single_element",
     "isotropic_response",
+    "compression_from_reference",
     "invert_loading",
 ]
 
@@ -858,30 +859,75 @@ def ctc_path(params: HEPParams, confinement_Pa: float, axial_strain, confine_poi
     return LoadPath(ctrl, stretch, stress, reference_index=Tc - 1, label=f"ctc_{confinement_Pa:g}Pa")
 
 
-def isotropic_response(params: HEPParams, mu, mu_max0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Pressure [Pa] and branch slope [Pa] along a strain-driven compression sequence.
+def compression_from_reference(params: HEPParams, mu, reference_pressure_Pa: float) -> np.ndarray:
+    """Compressions relative to rho0 from compressions relative to a confined reference state.
 
-    ``mu`` : (T,) compressions in path order (the same for every member of a batch).
-    Returns (T,) arrays for scalar params, (T, n) for a batch of n.  Fully vectorized; the
-    energy term (when on) is integrated explicitly along the sequence.
+    ``mu`` : (T,) compressions rho/rho_ref - 1 measured from a state on the virgin loading
+    curve at ``reference_pressure_Pa`` [Pa] (a DEM realization confined at sigma_c: its
+    unconfined density is not known, the confined one is).  Densities compose,
+    rho/rho0 = (rho/rho_ref)(rho_ref/rho0), so mu_total = (1 + mu_ref)(1 + mu) - 1 with
+    mu_ref the virgin compression of ``params`` at the reference pressure.  Returns (T,) for
+    scalar params, (T, n) for a batch of n (mu_ref differs per member).
     """
     mu = np.asarray(mu, float)
-    mu_max, mu_min = compression_history(mu, mu_max0)
+    p_ref = float(reference_pressure_Pa)
+    if not np.isfinite(p_ref) or p_ref < 0:
+        raise ValueError(f"reference_pressure_Pa must be finite and >= 0, got {reference_pressure_Pa!r}")
+    mu_ref = invert_loading(params, p_ref)
+    if params.batch_size is not None:
+        return (1.0 + mu_ref[None, :]) * (1.0 + mu[:, None]) - 1.0
+    return (1.0 + float(mu_ref)) * (1.0 + mu) - 1.0
+
+
+def isotropic_response(params: HEPParams, mu, mu_max0: float = 0.0,
+                       reference_pressure_Pa: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Pressure [Pa] and branch slope [Pa] along a strain-driven compression sequence.
+
+    ``mu`` : (T,) compressions in path order (the same for every member of a batch), relative
+    to rho0, or, with ``reference_pressure_Pa`` > 0, relative to the state on the virgin
+    loading curve at that pressure (:func:`compression_from_reference`; the element has been
+    loaded to that state, so ``mu_max0`` counts from it as well).
+    Returns (T,) arrays for scalar params, (T, n) for a batch of n.  Fully vectorized; the
+    energy term (when on) is integrated explicitly along the sequence (from rho0, through
+    the virgin loading up to the reference state when there is one).
+    """
+    mu = np.asarray(mu, float)
+    rel_max, rel_min = compression_history(mu, mu_max0)
     b = params.batch_size
-    if b is not None:
-        mu_, mmax, mmin = mu[:, None], mu_max[:, None], mu_min[:, None]
+    if reference_pressure_Pa:
+        # the map from the reference measure to rho0's is increasing, so running maxima and
+        # minima map onto running maxima and minima
+        mu_, mmax, mmin = (compression_from_reference(params, m, reference_pressure_Pa) for m in (mu, rel_max, rel_min))
+    elif b is not None:
+        mu_, mmax, mmin = mu[:, None], rel_max[:, None], rel_min[:, None]
     else:
-        mu_, mmax, mmin = mu, mu_max, mu_min
+        mu_, mmax, mmin = mu, rel_max, rel_min
     P, dP = hydrostatic_pressure(params, mu_, mmax, mmin)
     if params.energy:
+        e = np.zeros(np.shape(P)[1:])
+        if reference_pressure_Pa:
+            # internal energy gathered on the virgin loading from rho0 to the reference state
+            mu_ref = invert_loading(params, float(reference_pressure_Pa))
+            prefix = np.linspace(0.0, 1.0, 201).reshape((-1,) + (1,) * np.ndim(mu_ref)) * mu_ref
+            P_pre, _ = hydrostatic_pressure(params, prefix, prefix, prefix)
+            e = _integrate_energy(params, prefix, P_pre.copy(), e)[1]
         P = P.copy()
-        e = np.zeros(P.shape[1:])
-        for k in range(1, mu.size):
-            # de = -P dv with v = 1/(rho0 (1+mu)); previous-step pressure (explicit)
-            dv = (1.0 / (1.0 + mu[k]) - 1.0 / (1.0 + mu[k - 1])) / _f(params, "rho_0")
-            e = e - P[k - 1] * dv
-            P[k] = P[k] + energy_pressure(params, e, mu[k])
+        P, _ = _integrate_energy(params, mu_, P, e, first=True)
     return P, dP
+
+
+def _integrate_energy(params: HEPParams, mu, P, e, first: bool = False):
+    """Add the energy pressure along a compression sequence in place (explicit: de = -P dv
+    with the previous step's pressure, v = 1/(rho0 (1 + mu))).  ``mu``, ``P`` : (T[, n]);
+    ``e`` : internal energy per unit mass before the first point.  With ``first`` the first
+    point gets the energy pressure of ``e`` as well.  Returns (P, e at the last point)."""
+    if first:
+        P[0] = P[0] + energy_pressure(params, e, mu[0])
+    for k in range(1, mu.shape[0]):
+        dv = (1.0 / (1.0 + mu[k]) - 1.0 / (1.0 + mu[k - 1])) / _f(params, "rho_0")
+        e = e - P[k - 1] * dv
+        P[k] = P[k] + energy_pressure(params, e, mu[k])
+    return P, e
 
 
 def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e_old, G_l, G_u):

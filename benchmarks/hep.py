@@ -4,8 +4,12 @@ Usage: python benchmarks/hep.py [OUT_CSV] [--library inputs/hep/dsoil3.yaml] [--
 
 Rows (one per case): case, wall time [s] (median over repeats for the single-element paths),
 repeats, target [s], and a detail column (path length, loss, evaluations).  Targets: one
-isotropic single-element path < 5 ms; the nine-parameter bulk GA on demo-like synthetic
-curves < 120 s.  No assertion is made on the times; the table records them.
+isotropic single-element path < 5 ms; the nine-parameter bulk GA on the demo curves
+< 120 s: on the demo study's DEM ensemble curve (``--dem-curve``, default
+results/demo/curves/isotropic_crushing_n500.csv when the demo study has been run; started from
+the library fit, as the workflow's bulk step) and on a demo-like curve made from known
+constants (which also reports the parameter error).  No assertion is made on the times; the
+table records them.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ def main(argv=None):
                     help="worker counts for the GA case (0 = all cores)")
     ap.add_argument("--pop-size", type=int, default=60)
     ap.add_argument("--n-gen", type=int, default=100)
+    ap.add_argument("--dem-curve", default=str(ROOT / "results" / "demo" / "curves" / "isotropic_crushing_n500.csv"),
+                    help="DEM ensemble isotropic curve (skipped when the file does not exist)")
     args = ap.parse_args(argv)
 
     lib = hep.load_params(args.library)
@@ -74,25 +80,29 @@ def main(argv=None):
     start = truth.replace(K_0=1.2 * truth.K_0, P_1=0.85 * truth.P_1, K_1=1.15 * truth.K_1, mu_2=0.9 * truth.mu_2,
                           P_2=1.1 * truth.P_2, K_2=0.85 * truth.K_2, mu_c=1.05 * truth.mu_c,
                           P_c=0.9 * truth.P_c, K_c=1.2 * truth.K_c)
-    for nw in args.workers:
-        for polish in (False, True):
-            s = dict(pop_size=args.pop_size, n_gen=args.n_gen, seed=0, n_workers=nw, polish=polish)
-            pool = cal._pool(cal._n_workers(s))
-            t0 = time.perf_counter()
-            try:
-                res = cal.calibrate_bulk(curves, start, s, pool=pool)
-            finally:
-                if pool is not None:
-                    pool.close()
-                    pool.join()
-            t = time.perf_counter() - t0
-            errs = [abs(getattr(res["params"], hep.SOURCE_NAMES[n]) / getattr(truth, hep.SOURCE_NAMES[n]) - 1)
-                    for n in hep.BULK_NAMES]
-            rows.append(dict(case=f"bulk_ga_nine_parameters_workers{nw}{'_polish' if polish else ''}", seconds=t,
-                             repeats=1, target_seconds=120.0,
-                             detail=(f"pop {args.pop_size}, {len(res['history'])} generations, "
-                                     f"{int(res['history']['n_eval'].iloc[-1])} evaluations, {len(curves)} curve points, "
-                                     f"loss {res['loss']:.3e}, max parameter error {max(errs):.2e}")))
+    cases = [("synthetic", curves, start, truth)]
+    dem_curve = Path(args.dem_curve)
+    if dem_curve.exists():
+        cases.append(("dem_curve", pd.read_csv(dem_curve), lib, None))
+    else:
+        print(f"{dem_curve} not found: run the demo study for the DEM-curve case")
+    for label, table, begin, known in cases:
+        for nw in args.workers:
+            for polish in (False, True):
+                s = dict(pop_size=args.pop_size, n_gen=args.n_gen, seed=0, n_workers=nw, polish=polish)
+                t0 = time.perf_counter()
+                with cal._worker_pool(cal._n_workers(s)) as pool:
+                    res = cal.calibrate_bulk(table, begin, s, pool=pool)
+                t = time.perf_counter() - t0
+                detail = (f"pop {args.pop_size}, {len(res['history'])} generations, "
+                          f"{int(res['history']['n_eval'].iloc[-1])} evaluations, {len(table)} curve points, "
+                          f"loss {res['loss_start']:.3e} -> {res['loss']:.3e}")
+                if known is not None:
+                    errs = [abs(getattr(res["params"], hep.SOURCE_NAMES[n]) / getattr(known, hep.SOURCE_NAMES[n]) - 1)
+                            for n in hep.BULK_NAMES]
+                    detail += f", max parameter error {max(errs):.2e}"
+                rows.append(dict(case=f"bulk_ga_nine_parameters_{label}_workers{nw}{'_polish' if polish else ''}",
+                                 seconds=t, repeats=1, target_seconds=120.0, detail=detail))
     df = pd.DataFrame(rows)
     df["machine"] = f"{platform.machine()} {os.cpu_count()} cores, python {platform.python_version()}"
     out = Path(args.out)

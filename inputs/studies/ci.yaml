@@ -42,6 +42,8 @@ accuracy:
   ensemble: {n_grains: 100, sizes: [2, 3], n_boot: 200, level: 0.95, default: 2}
 hep:
   library: inputs/hep/dsoil3.yaml
+  # the DEM ensemble curves the calibrations read (default n_grains: the largest finite-strain size)
+  curves: {isotropic: isotropic_crushing, ctc: ctc_crushing}
   settings:
     pop_size: 20
     n_gen: 15
@@ -49,7 +51,6 @@ hep:
     cycle_pressures_Pa: [5.0e+6, 50.0e+6]
     final_pressure_Pa: 100.0e+6
     confinements_Pa: [5.0e+6, 50.0e+6]
-    n_realizations: 3
     sweep_points: 5
     sweep_pop_size: 8
     sweep_n_gen: 4

@@ -53,6 +53,8 @@ accuracy:
   ensemble: {n_grains: 400, sizes: [2, 4, 8, 16], n_boot: 2000, level: 0.95, default: 3}
 hep:
   library: inputs/hep/dsoil3.yaml
+  # the DEM ensemble curves the calibrations read (default n_grains: the largest finite-strain size)
+  curves: {isotropic: isotropic_crushing, ctc: ctc_crushing}
   settings:
     pop_size: 60
     n_gen: 100
@@ -60,9 +62,7 @@ hep:
     cycle_pressures_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6]
     final_pressure_Pa: 400.0e+6
     confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
-    n_realizations: 8
     sweep_points: 15
-    truth_factors: {ASUBC: 1.15, ASUB1: 1.2, ASUB2: 1.1}   # stand-in curves differ from the library start
 benchmark:
   n_grains: 10000
   steps: 1000

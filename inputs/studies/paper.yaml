@@ -56,6 +56,8 @@ accuracy:
   ensemble: {n_grains: 10000, sizes: [2, 4, 8, 16, 32], n_boot: 2000, level: 0.95, default: 8}
 hep:
   library: inputs/hep/dsoil3.yaml
+  # the DEM ensemble curves the calibrations read (default n_grains: the largest finite-strain size)
+  curves: {isotropic: isotropic_crushing, ctc: ctc_crushing}
   settings:
     pop_size: 200
     n_gen: 300
@@ -63,7 +65,6 @@ hep:
     cycle_pressures_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6]
     final_pressure_Pa: 400.0e+6
     confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
-    n_realizations: 100
     n_workers: 0
 benchmark:
   n_grains: 100000

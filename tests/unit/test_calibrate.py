@@ -182,3 +182,79 @@ def test_recovery_with_default_library_bounds(truth, iso_curve, seed):
     for nm in hep.BULK_NAMES:
         f = hep.SOURCE_NAMES[nm]
         assert getattr(res["params"], f) == pytest.approx(getattr(truth, f), rel=0.02), nm
+
+
+# ------------------------------------------------------------------ reference state (DEM curves)
+
+def _rereferenced(curve, params, p_ref):
+    """The part of an HEP-made isotropic loading curve above p_ref, with its strains counted
+    from the state at p_ref (1 - V/V_ref), as a DEM curve confined at p_ref counts them."""
+    mu_ref = float(hep.invert_loading(params, p_ref))
+    ev = curve["volumetric_strain"].to_numpy(float)
+    keep = (ev / (1 - ev) >= mu_ref) & (np.maximum.accumulate(ev) == ev)
+    ev_ref = mu_ref / (1 + mu_ref)
+    rel = 1.0 - (1.0 - ev[keep]) / (1.0 - ev_ref)
+    return pd.DataFrame({"volumetric_strain": np.concatenate(([0.0], rel)),
+                         "mean_stress_Pa": np.concatenate(([p_ref], curve["mean_stress_Pa"].to_numpy(float)[keep])),
+                         "reference_mean_stress_Pa": p_ref})
+
+
+def test_reference_state_composes_densities(truth):
+    """rho/rho0 = (rho/rho_ref)(rho_ref/rho0): the HEP pressure of a strain counted from the
+    state at p_ref equals that of the total strain counted from rho0 (round-off)."""
+    p_ref = 5e6
+    mu_rel = np.linspace(0.0, 0.2, 41)
+    total = hep.compression_from_reference(truth, mu_rel, p_ref)
+    mu_ref = float(hep.invert_loading(truth, p_ref))
+    assert total[0] == pytest.approx(mu_ref, rel=1e-14)
+    P_rel, _ = hep.isotropic_response(truth, mu_rel, reference_pressure_Pa=p_ref)
+    P_tot, _ = hep.isotropic_response(truth, np.concatenate(([0.0], total)))
+    np.testing.assert_allclose(P_rel, P_tot[1:], rtol=1e-12)
+    assert P_rel[0] == pytest.approx(p_ref, rel=1e-12)
+    with pytest.raises(ValueError, match="reference_pressure_Pa"):
+        hep.compression_from_reference(truth, mu_rel, -1.0)
+
+
+def test_loss_of_a_curve_counted_from_a_confined_state(truth, iso_curve):
+    """A curve cut at 5 MPa and counted from there has zero loss for the parameters that made
+    it only when the reference state is honoured; read from rho0 instead, the loss is large."""
+    curve = _rereferenced(iso_curve, truth, 5e6)
+    assert float(cal.isotropic_loss(truth, curve)) == pytest.approx(0.0, abs=1e-12)
+    as_if_from_rho0 = curve.drop(columns="reference_mean_stress_Pa")
+    assert float(cal.isotropic_loss(truth, as_if_from_rho0)) > 0.05
+    # batched evaluation: one reference compression per member, same losses as one by one
+    batch = hep.stack_params(truth, {"ASUBC": np.array([1.0, 1.2]) * truth.K_c})
+    members = [truth.replace(K_c=truth.K_c * f) for f in (1.0, 1.2)]
+    np.testing.assert_allclose(cal.isotropic_loss(batch, curve),
+                               [float(cal.isotropic_loss(m, curve)) for m in members], rtol=1e-12)
+    with pytest.raises(ValueError, match="reference_mean_stress_Pa"):
+        cal.isotropic_loss(truth, curve.assign(reference_mean_stress_Pa=np.linspace(1e6, 2e6, len(curve))))
+
+
+def test_bulk_fit_from_a_confined_state(truth):
+    """The GA plus polish, started off the truth, fits a curve counted from 5 MPa back to
+    within round-off of the data (the constants below 5 MPa are constrained only through the
+    reference compression, so the test asserts the fit, not each constant)."""
+    curve = _rereferenced(cal.synthetic_curves(truth, "isotropic", final_pressure_Pa=800e6, points_per_leg=30),
+                          truth, 5e6)
+    start = _start(truth)
+    res = cal.calibrate_bulk(curve, start, dict(pop_size=30, n_gen=30, seed=3, bounds=_bounds(truth)))
+    assert res["loss_start"] > 0.05
+    assert res["loss"] < 1e-3 * res["loss_start"]
+
+
+def test_reference_state_with_the_energy_term(truth):
+    """With the energy term on, the element reaches the reference state along its virgin curve
+    in 200 equal steps (the internal energy gathered there feeds the energy pressure): the same
+    as an explicit path from rho0 through those 200 steps, to round-off."""
+    p = truth.replace(energy=True)
+    p_ref = 20e6
+    mu_rel = np.linspace(0.0, 0.1, 21)
+    P_rel, _ = hep.isotropic_response(p, mu_rel, reference_pressure_Pa=p_ref)
+    mu_ref = float(hep.invert_loading(p, p_ref))
+    prefix = np.linspace(0.0, 1.0, 201) * mu_ref
+    total = np.concatenate((prefix, hep.compression_from_reference(p, mu_rel, p_ref)[1:]))
+    P_tot, _ = hep.isotropic_response(p, total)
+    np.testing.assert_allclose(P_rel[1:], P_tot[201:], rtol=1e-10)
+    # and the energy pressure is switched on: it differs from the energy-free response
+    assert np.max(np.abs(P_rel - hep.isotropic_response(truth, mu_rel, reference_pressure_Pa=p_ref)[0])) > 0

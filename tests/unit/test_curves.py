@@ -95,3 +95,21 @@ def test_bad_input():
         ctc_ensemble([_ctc_history(1e8, 5e6)], -1.0)
     with pytest.raises(ValueError, match="lacks"):
         isotropic_ensemble([pd.DataFrame({"stage": ["load"]})])
+
+
+def test_isotropic_reference_state_travels_with_the_curves():
+    """DEM strains count from the first history row (the confined state): its mean stress is
+    each curve's reference; the ensemble mean curve carries the mean of the references."""
+    slopes = [0.9, 1.1]
+    hist = []
+    for r, a in enumerate(slopes):
+        h = _iso_history(a)
+        h["mean_stress_Pa"] += 1e6 * (r + 1)      # confined at 1 and 2 MPa
+        hist.append(h.assign(realization=r))
+    mean, per = isotropic_ensemble(pd.concat(hist), n_points=11)
+    np.testing.assert_allclose(mean["reference_mean_stress_Pa"], 1.5e6, rtol=1e-12)
+    for r in (0, 1):
+        assert (per.loc[per["realization"] == r, "reference_mean_stress_Pa"] == 1e6 * (r + 1)).all()
+    # the first grid point is the reference state itself
+    assert mean["volumetric_strain"].iloc[0] == 0.0
+    assert mean["mean_stress_Pa"].iloc[0] == pytest.approx(1.5e6, rel=1e-12)

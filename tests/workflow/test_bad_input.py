@@ -45,6 +45,8 @@ CASES = {
                        "effects.2", "allowed"),
     "empty ensemble list": (dict(edit_study=lambda s: s["ensembles"].update(sizes=[])),
                             "ensembles.sizes", "non-empty"),
+    "HEP curves of a size not simulated": (dict(edit_study=lambda s: s["hep"]["curves"].update(n_grains=777)),
+                                           "hep.curves.n_grains", "finite_strain.sizes"),
 }
 
 

@@ -1,10 +1,18 @@
 # Ch. 6: the HEP continuum model — library fit response, then genetic-algorithm calibration
-# to ensemble curves (bulk SOGA with pairwise sweeps, deviatoric SOGA per confinement, NSGA-II,
-# per-realization bulk fits).  Until the finite-strain stage provides DEM ensemble curves the
-# calibrations read stand-in curves made from a known parameter set (rule hep_synthetic_curves).
+# to the DEM ensemble curves of the finite-strain stage (bulk SOGA with pairwise sweeps on the
+# isotropic crush-up curve, deviatoric SOGA per confinement and NSGA-II on the CTC curves,
+# per-realization bulk fits on every realization's own isotropic curve).
 
 HEP = STUDY["hep"]
 HEP_DIR = f"{RESULTS}/hep"
+HEP_CURVES = HEP.get("curves", {})
+HEP_N = HEP_CURVES.get("n_grains", max(FS["sizes"]))
+if HEP_N not in FS["sizes"]:
+    sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'hep.curves.n_grains': {HEP_N} is not one of "
+                     f"finite_strain.sizes {FS['sizes']} (the calibrations read that ensemble's curves)\n")
+    sys.exit(1)
+HEP_ISOTROPIC = f"{CURVES}/{HEP_CURVES.get('isotropic', 'isotropic_crushing')}_n{HEP_N}"
+HEP_CTC = f"{CURVES}/{HEP_CURVES.get('ctc', 'ctc_crushing')}_n{HEP_N}.csv"
 
 
 def hep_rule_dir(step):
@@ -27,24 +35,9 @@ rule hep_library_curves:
         "../scripts/hep_step.py"
 
 
-rule hep_synthetic_curves:
-    input:
-        HEP["library"],
-    output:
-        directory(f"{HEP_DIR}/synthetic"),
-    params:
-        settings=HEP["settings"],
-    log:
-        f"{LOGS}/hep/synthetic.log",
-    benchmark:
-        f"{BENCH}/hep/synthetic.tsv"
-    script:
-        "../scripts/hep_step.py"
-
-
 rule hep_bulk_calibration:
     input:
-        curves=f"{HEP_DIR}/synthetic",
+        curves=f"{HEP_ISOTROPIC}.csv",
         library=HEP["library"],
     output:
         hep_rule_dir("bulk"),
@@ -60,7 +53,7 @@ rule hep_bulk_calibration:
 
 use rule hep_bulk_calibration as hep_deviatoric_calibration with:
     input:
-        curves=f"{HEP_DIR}/synthetic",
+        curves=HEP_CTC,
         bulk=f"{HEP_DIR}/bulk",
     output:
         hep_rule_dir("deviatoric"),
@@ -80,6 +73,9 @@ use rule hep_deviatoric_calibration as hep_moga_calibration with:
 
 
 use rule hep_deviatoric_calibration as hep_realization_calibration with:
+    input:
+        curves=f"{HEP_ISOTROPIC}_realizations.csv",
+        bulk=f"{HEP_DIR}/bulk",
     output:
         hep_rule_dir("realizations"),
     log:
@@ -88,10 +84,14 @@ use rule hep_deviatoric_calibration as hep_realization_calibration with:
         f"{BENCH}/hep/realizations.tsv"
 
 
+# NSGA-II trades the confinements' losses against each other: it needs two or more
+HEP_MOGA = [rules.hep_moga_calibration.output] if len(FS["ctc_confinements_Pa"]) > 1 else []
+
+
 rule hep:
     input:
         rules.hep_library_curves.output,
         rules.hep_bulk_calibration.output,
         rules.hep_deviatoric_calibration.output,
-        rules.hep_moga_calibration.output,
+        HEP_MOGA,
         rules.hep_realization_calibration.output,

@@ -79,6 +79,20 @@ properties:
     additionalProperties: false
     properties:
       library: {type: string, description: HEP library fit (YAML) used as the GA start}
+      curves:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: >
+          which DEM ensemble curves of the finite-strain stage the calibrations read:
+          results/<study>/curves/<scene>_n<n_grains>.csv (and its _realizations table)
+        properties:
+          isotropic: {type: string, enum: [isotropic, isotropic_crushing], default: isotropic_crushing,
+                      description: isotropic path scene of the bulk and per-realization calibrations}
+          ctc: {type: string, enum: [ctc, ctc_crushing], default: ctc_crushing,
+                description: CTC path scene of the deviatoric and NSGA-II calibrations}
+          n_grains: {type: integer, minimum: 2,
+                     description: ensemble size (one of finite_strain.sizes; default the largest)}
       settings:
         type: object
         default: {}
@@ -87,7 +101,7 @@ properties:
           polish_starts, log_scale, parameters, bounds, sweep_pairs, sweep_points, sweep_ga,
           sweep_pop_size, sweep_n_gen, moga_pop_size, moga_n_gen, realization_pop_size,
           realization_n_gen, cycle_pressures_Pa, final_pressure_Pa, points_per_leg,
-          confinements_Pa, max_axial_strain, n_axial, n_realizations, scatter, truth_factors
+          confinements_Pa, max_axial_strain, n_axial (the last six shape the library curves)
   benchmark:
     type: object
     additionalProperties: false

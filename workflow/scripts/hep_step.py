@@ -8,8 +8,6 @@ with logging_to(sm.log[0]):
     step = sm.rule.removeprefix("hep_")
     if step == "library_curves":
         hep_stage.library_step(sm.input[0], settings, out)
-    elif step == "synthetic_curves":
-        hep_stage.synthetic_step(sm.input[0], settings, out)
     elif step == "bulk_calibration":
         hep_stage.bulk_step(sm.input.curves, sm.input.library, settings, out)
     else:
