@@ -447,10 +447,13 @@ def hill_mandel_residual(forces, displacements, positions, area, volume, stress=
     residual a test of those measures against the boundary work.
     Raises ValueError when macro_work is zero (the relative residual is undefined).
     """
-    f = _vec_rows(forces, "forces")
-    u = _vec_rows(displacements, "displacements", f.shape[0])
-    x = _vec_rows(positions, "positions", f.shape[0])
-    A = _vec_rows(area, "area", f.shape[0])
+    # one (Q, 3) check for boundary arrays: the measures module's (pure numpy, no LAMMPS)
+    from dem.measure import vector_rows
+
+    f = vector_rows(forces, "forces")
+    u = vector_rows(displacements, "displacements", f.shape[0])
+    x = vector_rows(positions, "positions", f.shape[0])
+    A = vector_rows(area, "area", f.shape[0])
     V = float(volume)
     if not (np.isfinite(V) and V > 0.0):
         raise ValueError(f"volume must be positive and finite, got {volume}")
@@ -471,14 +474,3 @@ def _one_tensor(a, name: str) -> np.ndarray:
     if t.shape != (3, 3):
         raise ValueError(f"{name} must have shape (3, 3), got {t.shape}")
     return t
-
-
-def _vec_rows(a, name: str, n: int | None = None) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    if a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (Q, 3), got {a.shape}")
-    if n is not None and a.shape[0] != n:
-        raise ValueError(f"{name} must have {n} rows like forces, got {a.shape[0]}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a

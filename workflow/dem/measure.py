@@ -54,7 +54,9 @@ __all__ = [
 # ----------------------------------------------------------------------------- input checks
 
 
-def _rows3(a, name: str, n: int | None = None) -> np.ndarray:
+def vector_rows(a, name: str, n: int | None = None) -> np.ndarray:
+    """``a`` as a finite float array of shape (n, 3) (rows: points or vectors), or a
+    ValueError naming ``name``; with ``n`` the row count is checked too."""
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3), got {a.shape}")
@@ -136,8 +138,8 @@ def love_weber_stress(forces, positions, volume) -> StressAverage:
     Valid in static equilibrium (the inertial term of eq. 4.47 is dropped). Returns the
     symmetric part as `stress` and the skew part's size separately.
     """
-    f = _rows3(forces, "forces")
-    x = _rows3(positions, "positions", f.shape[0])
+    f = vector_rows(forces, "forces")
+    x = vector_rows(positions, "positions", f.shape[0])
     V = _volume(volume)
     return _split(f.T @ x / V, f.sum(axis=0))
 
@@ -157,8 +159,8 @@ def contact_stress(forces, branches, volume) -> StressAverage:
     compressive, negative, stress. Each contact is listed once. In static equilibrium the
     result equals the Love-Weber sum of the external forces applied at the grain centres.
     """
-    f = _rows3(forces, "forces")
-    l = _rows3(branches, "branches", f.shape[0])
+    f = vector_rows(forces, "forces")
+    l = vector_rows(branches, "branches", f.shape[0])
     V = _volume(volume)
     return _split(f.T @ l / V, None)
 
@@ -175,8 +177,8 @@ def deformation_gradient(positions, ref_area, ref_volume) -> np.ndarray:
     (sum A_q0 = 0, sum X_q (x) A_q0 = V0 I). The set of points must be the same in both
     configurations; with a changing boundary use `AncillaryGrid`.
     """
-    A = _rows3(ref_area, "ref_area")
-    x = _rows3(positions, "positions", A.shape[0])
+    A = vector_rows(ref_area, "ref_area")
+    x = vector_rows(positions, "positions", A.shape[0])
     return x.T @ A / _volume(ref_volume, "ref_volume")
 
 
@@ -185,8 +187,8 @@ def velocity_gradient(velocities, area, volume) -> np.ndarray:
 
     velocities : (Q, 3) m/s; area : (Q, 3) current outward area vectors, m^2; volume : m^3.
     """
-    A = _rows3(area, "area")
-    v = _rows3(velocities, "velocities", A.shape[0])
+    A = vector_rows(area, "area")
+    v = vector_rows(velocities, "velocities", A.shape[0])
     return v.T @ A / _volume(volume)
 
 
@@ -204,7 +206,7 @@ def _triangles(triangles, n_vertices: int) -> np.ndarray:
 
 def triangle_area_vectors(vertices, triangles) -> np.ndarray:
     """(T, 3) area vectors a_T = (x1 - x0) x (x2 - x0) / 2 of oriented triangles, m^2."""
-    x = _rows3(vertices, "vertices")
+    x = vector_rows(vertices, "vertices")
     t = _triangles(triangles, x.shape[0])
     return 0.5 * np.cross(x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]])
 
@@ -215,7 +217,7 @@ def vertex_area_vectors(vertices, triangles) -> np.ndarray:
     For a piecewise-linear closed surface, sum_T int_T x (x) n dS = sum_k x_k (x) B_k exactly,
     so sum_k x_k (x) B_k = V I and (1/V) sum_k (F x_k) (x) B_k = F for any F.
     """
-    x = _rows3(vertices, "vertices")
+    x = vector_rows(vertices, "vertices")
     t = _triangles(triangles, x.shape[0])
     a = triangle_area_vectors(x, t) / 3.0
     B = np.zeros_like(x)
@@ -321,7 +323,7 @@ class AncillaryGrid:
         center : (3,) projection centre, m; default the mean of the boundary centres. The
             boundary grains must surround it, else ValueError.
         """
-        X_all = _rows3(centers, "centers")
+        X_all = vector_rows(centers, "centers")
         ids = np.asarray(boundary_ids)
         if ids.ndim != 1 or not np.issubdtype(ids.dtype, np.integer):
             raise ValueError("boundary_ids must be a 1-D integer array")
@@ -379,7 +381,7 @@ class AncillaryGrid:
 
     def points(self, centers) -> np.ndarray:
         """(M, 3) current grid points y_k = sum_m w_km x_im from all grain centres (N, 3), m."""
-        x = _rows3(centers, "centers")
+        x = vector_rows(centers, "centers")
         if self.grain_ids.max() >= x.shape[0]:
             raise ValueError("centers has fewer grains than the reference configuration")
         return np.einsum("km,kmi->ki", self.weights, x[self.grain_ids])
@@ -391,7 +393,7 @@ class AncillaryGrid:
     def velocity_gradient(self, centers, velocities) -> np.ndarray:
         """L = F_dot F^-1 (1/s) from current centres (N, 3), m, and velocities (N, 3), m/s."""
         F, _ = _deformation(self.deformation_gradient(centers))
-        v = _rows3(velocities, "velocities", np.asarray(centers).shape[0])
+        v = vector_rows(velocities, "velocities", np.asarray(centers).shape[0])
         Fdot = np.einsum("km,kmi->ki", self.weights, v[self.grain_ids]).T @ self.ref_area / self.ref_volume
         return Fdot @ np.linalg.inv(F)
 
