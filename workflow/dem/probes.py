@@ -283,12 +283,13 @@ def _span(kind: str) -> tuple[int, int]:
 def bulk_modulus_from_isotropic(result: ProbeResult, kind: str = "secant", measure: str | None = None) -> float:
     """K = Delta p / (-Delta eps_v) of an isotropic probe alone (Pa), p = -tr(sigma)/3.
 
-    measure: stress measure (default 'contact' for KUBC, 'applied' for SUBC).
+    measure: stress measure (default 'applied' for SUBC, 'contact' otherwise: KUBC and
+    periodic cells, dem.periodic_probe).
     """
     if result.name != "iso":
         raise ValueError(f"bulk_modulus_from_isotropic needs the 'iso' probe, got '{result.name}'")
     a, b = _span(kind)
-    measure = measure or ("contact" if result.boundary == "kubc" else "applied")
+    measure = measure or ("applied" if result.boundary == "subc" else "contact")
     dp = -np.trace(result.stress(a, b, measure)) / 3.0
     dev = np.trace(result.strain(a, b))
     if dev == 0.0:
@@ -308,7 +309,11 @@ def _rows(boundary: str, results: list[ProbeResult], confined: ProbeState, sigma
         common[f"probe_{r.name}_s"] = r.wall_s
         common[f"probe_{r.name}_steps"] = r.steps
     for kind in SPANS:
-        if boundary == "kubc":
+        if boundary == "periodic":  # strain probes of a periodic cell (dem.periodic_probe): no boundary forces
+            tensor = stiffness(results, kind)
+            iso = isotropic_from_stiffness(tensor)
+            extra = {"tensor": "stiffness"}
+        elif boundary == "kubc":
             tensor = stiffness(results, kind)
             iso = isotropic_from_stiffness(tensor)
             lw = isotropic_from_stiffness(stiffness(results, kind, "love_weber"))

@@ -1,0 +1,300 @@
+"""Apparent moduli of a periodic cell from small strain probes of the cell itself.
+
+The periodic counterpart of the KUBC probes of :mod:`dem.probes`: from the confined periodic
+state (its LAMMPS restart), every probe starts afresh from the same settled state and
+prescribes one small strain increment on the *cell* (``fix deform`` with ``remap x``: the
+grains are carried affinely with the cell, then relax), holds the cell fixed until the
+interior is in equilibrium, and measures
+
+* the stress: the contact virial of the cell, (1/V) sum_c f_c (x) l_c over every contact
+  (``compute pressure ... virial``; tension positive here, Pa).  A periodic cell has no
+  boundary, so there is no boundary-force (Love-Weber) estimate;
+* the strain: from the cell matrix h (columns: the cell's edge vectors, m),
+  F = h h_ref^-1, exact for a periodic cell.
+
+Probe set, directions, sizes (scene ``numerics.probe_strain``), ramp lengths (the scene's
+inertial-number bound, :func:`dem.probes._ramp_steps`), the two halves (secant: confined state
+to the probe end; tangent: second half) and the equilibrium test are those of the KUBC probe,
+so the two are compared like with like.  A shear probe ij is applied as a tilt of the cell
+(simple shear of engineering strain probe_strain: LAMMPS cells are upper-triangular), whose
+symmetric part is the KUBC probe's pure shear; the measured strain is the symmetric part of
+F_b F_a^-1 - I either way, so the difference is a rotation of order probe_strain.
+
+Assembly (least-squares stiffness, Voigt-type isotropic projection, the isotropic probe's
+bulk modulus) and the row format are those of :func:`dem.probes._rows` with boundary
+'periodic' (``tensor`` 'stiffness', no Love-Weber columns).
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, restart_commands
+from dem.probes import (PROBES, RESTART_ATTEMPTS, RESTART_CHECK, ProbeResult, ProbeState, _check_probe_scene,
+                        _ramp_steps, _rows, strain_direction)
+
+
+def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
+    """Cell matrix h (3,3) m of a LAMMPS box: columns a = (lx,0,0), b = (xy,ly,0), c = (xz,yz,lz)."""
+    lx, ly, lz = (np.asarray(box_hi, dtype=float) - np.asarray(box_lo, dtype=float))
+    return np.array([[lx, xy, xz], [0.0, ly, yz], [0.0, 0.0, lz]])
+
+
+def tilt_increment(strain: np.ndarray) -> np.ndarray:
+    """Upper-triangular displacement gradient D (3,3) whose symmetric part is ``strain``.
+
+    strain: symmetric small-strain increment (3,3).  The cell goes to (I + D) h, which stays
+    upper-triangular (a LAMMPS cell) when h is: normal parts on the diagonal, each shear
+    eps_ij (i < j) as a tilt D_ij = 2 eps_ij (simple shear of engineering strain 2 eps_ij).
+    """
+    e = np.asarray(strain, dtype=float)
+    if e.shape != (3, 3) or not np.allclose(e, e.T, rtol=0, atol=1e-15 * max(1.0, np.abs(e).max())):
+        raise ValueError(f"strain must be a symmetric (3,3) tensor, got {e.tolist()}")
+    return np.diag(np.diag(e)) + 2.0 * np.triu(e, 1)
+
+
+class PeriodicCell:
+    """A confined periodic state read from its restart, cell made triclinic, held or deformed.
+
+    restart_file: LAMMPS restart of a periodic state; scene: validated scene with boundary
+    'periodic' (numerics and equilibrium of the probes); types: the model's AtomTypes (the
+    pair model is issued again after the restart, see dem.engine.restart_commands);
+    radius: (N,) grain radii, m (neighbour skin and ghost cutoff).
+    """
+
+    def __init__(self, restart_file, scene: dict, types: AtomTypes, radius, log_path=None):
+        if scene.get("boundary") != "periodic":
+            raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic-cell probe needs "
+                             f"'periodic', got '{scene.get('boundary')}'")
+        self.scene = scene
+        n = scene["numerics"]
+        self.effects = check_effects(scene["effects"], "periodic")
+        radius = np.asarray(radius, dtype=float)
+        self.d_mean = float(2.0 * radius.mean())
+        skin = n["neighbor_skin"] * self.d_mean
+        self.engine = Engine(log_path)
+        self.engine.run_commands(restart_commands(str(restart_file), "periodic", self.effects, n, skin, types=types,
+                                                  cohesion=scene.get("cohesion"), rolling=scene.get("rolling")))
+        # shear probes tilt the cell; a restart of a probe state is triclinic already
+        if not int(self.engine.lmp.extract_global("triclinic")):
+            self.engine.command("change_box all triclinic")
+        self.engine.command(ghost_cutoff_command(float(radius.max()), skin))
+        self.gamma = n["damping"] if "cundall_damping" in self.effects else None
+        self.step = 0
+        self.engine.run(0)
+        self._needs_setup = False
+        self.h_ref = self.cell()
+
+    @property
+    def time_step(self) -> float:
+        return float(self.engine.lmp.extract_global("dt"))
+
+    def cell(self) -> np.ndarray:
+        """Current cell matrix h (3,3), m (:func:`cell_matrix`)."""
+        lo, hi, xy, yz, xz, *_ = self.engine.lmp.extract_box()
+        return cell_matrix(lo, hi, xy, yz, xz)
+
+    def deformation_gradient(self) -> np.ndarray:
+        """F = h h_ref^-1 (3,3), reference: the cell when this run was read in."""
+        return self.cell() @ np.linalg.inv(self.h_ref)
+
+    def volume(self) -> float:
+        return float(abs(np.linalg.det(self.cell())))
+
+    def contact_stress(self) -> np.ndarray:
+        """Contact-virial stress of the cell (3,3) Pa, tension positive."""
+        xx, yy, zz, xy, xz, yz = -self.engine.compute_vector("pressure_virial", 6)
+        return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+    def unbalanced_ratio(self) -> float:
+        self._needs_setup = True
+        return self.engine.unbalanced_force_ratio(self.gamma)
+
+    def advance(self, steps: int) -> None:
+        if steps <= 0:
+            return
+        self.engine.run(int(steps), setup=self._needs_setup)
+        self._needs_setup = False
+        self.step += int(steps)
+
+    def deform(self, displacement_gradient: np.ndarray, steps: int) -> None:
+        """Take the cell from h to (I + D) h linearly over ``steps`` (D upper-triangular,
+        :func:`tilt_increment`), grains carried affinely (``remap x``), then stop the cell."""
+        D = np.asarray(displacement_gradient, dtype=float)
+        if np.any(np.tril(D, -1) != 0.0):
+            raise ValueError("the displacement gradient of a LAMMPS cell must be upper-triangular")
+        lo, hi, *_ = self.engine.lmp.extract_box()
+        h_end = (np.eye(3) + D) @ self.cell()
+        centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
+        spec = " ".join(f"{a} final {centre[i] - 0.5 * h_end[i, i]:.17g} {centre[i] + 0.5 * h_end[i, i]:.17g}"
+                        for i, a in enumerate("xyz"))
+        spec += f" xy final {h_end[0, 1]:.17g} xz final {h_end[0, 2]:.17g} yz final {h_end[1, 2]:.17g}"
+        # fix deform changes the cell linearly from the run's first to its last step
+        self.engine.command(f"fix probe_deform all deform 1 {spec} remap x")
+        self._needs_setup = True
+        self.advance(int(steps))
+        self.engine.command("unfix probe_deform")
+        self._needs_setup = True
+
+    def equilibrate(self, tolerance: float | None = None, label: str = "", progress=None) -> float:
+        """Hold the cell until the unbalanced-force ratio is below ``tolerance`` (default the
+        scene's); returns the ratio.  Raises RuntimeError after equilibrium.max_steps."""
+        eq = self.scene["equilibrium"]
+        tolerance = eq["unbalanced_force_tolerance"] if tolerance is None else tolerance
+        interval = self.scene["numerics"]["check_interval"]
+        start, last = self.step, time.time()
+        while True:
+            ratio = self.unbalanced_ratio()
+            if ratio < tolerance:
+                return ratio
+            if self.step - start >= eq["max_steps"]:
+                raise RuntimeError(
+                    f"periodic {label}: no equilibrium after {eq['max_steps']} steps (unbalanced force ratio "
+                    f"{ratio:.3g} > {tolerance:g}); raise equilibrium.max_steps in scene '{self.scene['name']}'")
+            if progress is not None and time.time() - last > 5.0:
+                last = time.time()
+                progress(f"[periodic {label}] step {self.step:>8d}  unbalanced {ratio:.2e}")
+            self.advance(10 * interval)
+
+    def snapshot(self, unbalanced: float) -> ProbeState:
+        nan = np.full((3, 3), math.nan)  # no boundary forces in a periodic cell
+        return ProbeState(self.contact_stress(), nan, np.zeros((3, 3)), self.deformation_gradient(), self.volume(),
+                          self.step, float(unbalanced))
+
+    def solid_volume(self) -> float:
+        r = self.engine.gather("radius", 1)
+        return float(np.sum(4.0 / 3.0 * np.pi * r ** 3))
+
+    def close(self) -> None:
+        self.engine.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def periodic_probe(start, name: str, sigma_c: float, density: float, size: float | None = None,
+                   tolerance: float | None = None) -> ProbeResult:
+    """One strain probe of a periodic cell.
+
+    start: callable returning a fresh :class:`PeriodicCell` at the settled confined state;
+    name: one of dem.probes.PROBES; sigma_c: confinement (Pa, for the ramp rate); density:
+    kg/m^3; size: probe strain eps_p (default the scene's numerics.probe_strain); tolerance:
+    unbalanced-force tolerance (default the scene's).  Returns a ProbeResult (boundary
+    'periodic'; ``applied`` zeros and ``love_weber`` NaN in its states).
+    """
+    t0 = time.time()
+    run = start()
+    try:
+        n = _check_probe_scene(run.scene, "periodic")
+        size = n["probe_strain"] if size is None else float(size)
+        half = 0.5 * size * strain_direction(name)
+        states = [run.snapshot(run.unbalanced_ratio())]
+        steps0 = run.step
+        for k in (1, 2):
+            run.deform(tilt_increment(half), _ramp_steps(run, 0.5 * size, sigma_c, density))
+            # a minimum hold lets the increment's wave cross the cell before the first check
+            run.advance(int(n["probe_hold_steps"]))
+            states.append(run.snapshot(run.equilibrate(tolerance, f"probe {name} half {k}")))
+        return ProbeResult(name, "periodic", states, 2.0 * half, run.step - steps0, time.time() - t0,
+                           run.engine.natoms, run.solid_volume())
+    finally:
+        run.close()
+
+
+def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_pressure: float | None = None,
+               log_path=None, progress=print):
+    """Factory of fresh PeriodicCells read from ``restart_file``.  With ``expected_pressure``
+    (Pa, compression positive) the contact mean stress read back must lie within
+    dem.probes.RESTART_CHECK of it, else the restart is read again (see
+    dem.probes.restart_start for why)."""
+
+    def start():
+        last = None
+        for _ in range(RESTART_ATTEMPTS):
+            cell = PeriodicCell(restart_file, scene, types, radius, log_path)
+            if expected_pressure is None:
+                return cell
+            p = -float(np.trace(cell.contact_stress())) / 3.0
+            if np.isfinite(p) and abs(p - expected_pressure) <= RESTART_CHECK * expected_pressure:
+                return cell
+            cell.close()
+            last = f"contact mean stress {p:.4g} Pa"
+            progress(f"restart {restart_file}: read back at {p:.4g} Pa instead of {expected_pressure:.4g} Pa; "
+                     "reading again")
+        raise RuntimeError(f"restart {restart_file}: the state at {expected_pressure:.4g} Pa was not recovered in "
+                           f"{RESTART_ATTEMPTS} attempts ({last})")
+    return start
+
+
+def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: float, types: AtomTypes, radius,
+                        log_path=None, progress=print, probes=PROBES, base: dict | None = None,
+                        settle: bool = True) -> tuple[list[dict], list[ProbeResult]]:
+    """The probe set of a confined periodic cell.
+
+    restart_file: LAMMPS restart of the confined cell (dem.confine); scene: the periodic probe
+    scene (boundary 'periodic', numerics probe_*); sigma_c: Pa; density: kg/m^3; types:
+    AtomTypes of the state; radius: (N,) m; probes: names (at least six spanning all Voigt
+    components); base: columns copied into every row.  settle: first hold the cell fixed until
+    the scene's equilibrium tolerance holds (the confinement stops at a looser one) and start
+    every probe from that state; settle_steps, settle_s and the settled mean stress
+    (``settled_mean_stress_Pa``) are then in every row.
+
+    Returns (rows, results): one row per modulus kind (secant, tangent) in the format of
+    dem.probes.run_probes (boundary 'periodic'), and the ProbeResults.
+    """
+    for p in probes:
+        if p not in PROBES:
+            raise ValueError(f"probes: unknown probe '{p}'; allowed: {PROBES}")
+    _check_probe_scene(scene, "periodic")
+    base = dict(base or {})
+    with tempfile.TemporaryDirectory(prefix="periodic_probes_") as tmp:
+        if settle:
+            t0 = time.time()
+            settled = str(Path(tmp) / "settled.restart")
+            with PeriodicCell(restart_file, scene, types, radius, f"{log_path}.settle" if log_path else None) as cell:
+                cell.equilibrate(label="settle before probes", progress=progress)
+                p_settled = -float(np.trace(cell.contact_stress())) / 3.0
+                cell.engine.command(f"write_restart {settled}")
+                base.update(settle_steps=cell.step, settle_s=time.time() - t0, settled_mean_stress_Pa=p_settled)
+            restart_file, expected = settled, p_settled
+        else:
+            expected = None
+        results = []
+        for p in probes:
+            log = f"{log_path}.periodic_{p}" if log_path else None
+            start = cell_start(restart_file, scene, types, radius, expected, log, progress)
+            r = periodic_probe(start, p, sigma_c, density)
+            progress(f"[periodic probe {p}] {r.steps} steps, {r.wall_s:.1f} s")
+            results.append(r)
+    return _rows("periodic", results, results[0].states[0], sigma_c, base), results
+
+
+def run_periodic_probes_rule(state_path, restart_path, study: dict, material_path, scene: dict, sigma_c: float,
+                             realization: int, output, log_path, base: dict | None = None) -> list[dict]:
+    """Rule entry point: the probe set of one confined periodic cell (dem.confine's state HDF5
+    and restart) to a CSV of probe rows (columns ``study``, ``realization``, ``sve`` 'periodic'
+    plus ``base``).  The LAMMPS logs go to ``<log>.lammps.*``."""
+    from dem.material import Material
+    from dem.provenance import logging_to
+    from dem.stages import write_table
+    from dem.state import read_state
+
+    with logging_to(log_path):
+        state, _ = read_state(state_path)
+        material = Material.from_yaml(material_path)
+        types = AtomTypes.from_state(state, material.poisson_ratio, material.restitution)
+        rows, _ = run_periodic_probes(restart_path, scene, sigma_c, material.density, types, state["radius"],
+                                      log_path=f"{log_path}.lammps",
+                                      base={"study": study["study"], "realization": int(realization),
+                                            "sve": "periodic", **(base or {})})
+        write_table(output, rows)
+        print(f"periodic cell r{realization}: {rows[0]['n_grains']} grains, "
+              + ", ".join(f"{r['modulus_kind']} K = {r['K_Pa'] / 1e6:.1f} MPa G = {r['G_Pa'] / 1e6:.1f} MPa" for r in rows))
+    return rows
