@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 
 from dem.config import load_config
 from dem.engine import AtomTypes, rayleigh_time_step, write_data_file
@@ -33,7 +32,12 @@ POISSON = 0.17
 DENSITY = 2720.0      # kg/m^3
 RESTITUTION = 0.5
 PRESSURE = 5.0e6      # Pa
-CELLS = 8             # the issue asks for at least 8 x 8 x 8 unit cells
+CELLS = 8             # the issue asks for at least 8 x 8 x 8 unit cells (SUBC block)
+# KUBC block: its K falls short of the infinite lattice's by the edge factor 2c/(2c+1)
+# (_edge_factor) and exceeds the edge-corrected value by +0.64 % (measured at c = 17; +0.98 %
+# at c = 8, +0.74 % at 12, +0.66 % at 16), so K / K_lattice = 0.9777 at c = 17 (21438
+# grains): the smallest block inside the issue's 3 % with a 0.7 % margin (c = 16: 0.9761).
+KUBC_CELLS = 17
 # Probe strain: the secant stiffness of a Hertz contact over an overlap change d exceeds the
 # tangent one by about d / (4 delta); 2e-5 changes delta (about 5.7e-7 m at 5 MPa) by 1.4 %,
 # a 0.35 % bias, well inside the tolerances.
@@ -55,19 +59,11 @@ def _overlap_for_pressure(p):
     return delta, math.sqrt(2.0) * (2.0 * RADIUS - delta)
 
 
-def _bulk_modulus_closed_form(delta, a, z=12.0, n_s=None):
-    """K = Z n_s k_n l^2 / 18 (Pa); defaults: the infinite lattice (Z = 12, n_s = 4 / a^3)."""
+def _bulk_modulus_closed_form(delta, a):
+    """K = Z n_s k_n l^2 / 18 (Pa) of the infinite lattice: Z = 12, n_s = 4 / a^3, l = a / sqrt 2."""
     k_n = 2.0 * _e_star() * math.sqrt(RADIUS / 2.0 * delta)
-    n_s = 4.0 / a ** 3 if n_s is None else n_s
     l = a / math.sqrt(2.0)
-    return z * n_s * k_n * l * l / 18.0
-
-
-def _coordination(x, a):
-    """Mean number of nearest-neighbour contacts per grain of a finite block."""
-    # between the first (a / sqrt 2) and second (a) neighbour distances
-    pairs = cKDTree(x).query_pairs(0.5 * (a / math.sqrt(2.0) + a))
-    return 2.0 * len(pairs) / len(x)
+    return 12.0 * (4.0 / a ** 3) * k_n * l * l / 18.0
 
 
 def _fcc_sites(cells, a):
@@ -86,11 +82,11 @@ def _scene(root, boundary):
     return scene
 
 
-def _fcc_run(tmp_path, root, boundary):
+def _fcc_run(tmp_path, root, boundary, cells):
     delta, a = _overlap_for_pressure(PRESSURE)
-    x = _fcc_sites(CELLS, a)
+    x = _fcc_sites(cells, a)
     radii = np.full(len(x), RADIUS)
-    half = CELLS * a / 2.0 + 4.0 * RADIUS
+    half = cells * a / 2.0 + 4.0 * RADIUS
     bounds = np.array([[-half, half]] * 3)
     data = tmp_path / "fcc.data"
     write_data_file(data, x, radii, np.ones(len(x), dtype=int), DENSITY, bounds, 1)
@@ -113,33 +109,64 @@ def _edge_factor(cells):
     is 2 m (m - 1) a^2 / (8 (cells + 1/2)^2 a^2) = 2 cells / (2 cells + 1): the bonds missing
     along the cube's edges.  Stress and every stiffness of the block (all bonds at the same
     overlap, affine response) carry the same factor; it tends to 1 as the block grows.
+
+    The block's own bond count does not give K: it has 3 m (m - 1)^2 bonds, so Z_b N =
+    Z n_s (cells + 1/2)^3 a^3 (2 cells / (2 cells + 1))^2, the square of the factor.  The
+    contact stress also counts the boundary reactions at their caps (MicroRun.contact_stress),
+    which stand for the cut bonds at half weight; for a (100) face grain the reaction 2 sqrt(2) f
+    at lever a / 4 is exactly its half share f a / sqrt(2) of the four cut bonds.  So
+    K = Z_b N k_n l^2 / (18 V) is no identity of the probe (measured K exceeds it by 3.2 % at
+    c = 17, 5.7 % at c = 8), and the factor is 2c/(2c+1), not its square.
     """
     return 2.0 * cells / (2.0 * cells + 1.0)
 
 
+@pytest.mark.slow
 def test_fcc_bulk_modulus_kubc(tmp_path, root):
-    """KUBC isotropic probe of an 8^3-cell FCC block at uniform overlap (every contact at the
-    delta of p): K = (2c / (2c + 1)) Z n_s k_n l^2 / 18 within 3 % (the issue's tolerance).
+    """KUBC isotropic probe of a 17^3-cell FCC block (21438 grains) at uniform overlap (every
+    contact at the delta of p): K = Z n_s k_n l^2 / 18 within 3 % (the issue's check, bare
+    formula, Z = 12, n_s = 4 / a^3), and K = (2c / (2c + 1)) Z n_s k_n l^2 / 18 within 1.5 %.
 
     The block at uniform overlap is the state the closed form describes contact by contact;
-    held by its outer layer it is in equilibrium as built.  Its average stress and stiffness
-    carry the factor 2c/(2c+1) of the bonds missing along the edges (_edge_factor), exactly
-    for the lattice's own volume; the cap volume and surface enter both the stress (1/V) and
-    its lever arms, so a cap surface half a layer off would shift them by about 3/(4c) = 9 %.
-    Known biases: secant versus tangent 0.35 %, p/K 0.3 %.
+    held by its outer layer it is in equilibrium as built, and the probe's response is affine.
+    It is weaker than the infinite lattice by the bonds missing along its edges, the factor
+    2c/(2c+1) of _edge_factor (0.971 at c = 17): this is what sets the block size of the 3 %
+    check (measured K / K_lattice = 0.950 at c = 8, 0.978 at c = 17).  The edge-corrected
+    comparison explains the rest: measured +0.64 % at c = 17, of which the secant bias
+    (+0.35 %, see PROBE) and the pre-stress (order p/K = 0.3 %) are known; the rest falls as
+    the edges' share (+0.98 % at c = 8).  Its 1.5 % is far below what a misplaced cap surface
+    would give: the cap volume and surface enter the stress (1/V) and its lever arms, and a
+    surface half a layer off shifts them by about 3/(4c) = 4.4 %.
+
+    The cap volume is also checked directly against the lattice's own volume N a^3 / 4 (the
+    union of the grains' Voronoi cells; a cube of side (c + 1/2) a to within a^3 / 8): 0.5 %,
+    where a half-layer offset of the faces would give 1.5 / (c + 1/2) = 8.6 %.  Measured
+    -0.35 % (-1.5 % at c = 8): the caps cut the cube's edges by about 0.09 a^2 per unit
+    length, a share that falls as 1/c^2.
+
+    Wall time about 20 s on an idle 2-core machine (hence slow), almost all of it the 2400
+    LAMMPS steps of the scene's ramps (2 x 200) and minimum holds (2 x 1000); the alpha-shape
+    updates take 0.7 s and equilibrium is met at the first check (unbalanced ratio 2e-7).  The
+    test keeps the scene's holds so that it runs the probe as the workflow does; without them
+    (measured) the first check after the ramp fails, one more check interval of 500 steps
+    passes it, K changes by 0.01 % (contact) and 0.08 % (Love-Weber), and the run takes 12 s.
     """
-    run, delta, a, n = _fcc_run(tmp_path, root, "kubc")
-    factor = _edge_factor(CELLS)
-    k_expected = factor * _bulk_modulus_closed_form(delta, a)
-    # pre-stress of the block as built: -factor p I; 1 % (no bias beyond the caps' own)
+    cells = KUBC_CELLS
+    run, delta, a, n = _fcc_run(tmp_path, root, "kubc", cells)
+    factor = _edge_factor(cells)
+    k_lattice = _bulk_modulus_closed_form(delta, a)
+    assert run.volume() == pytest.approx(n * a ** 3 / 4.0, rel=0.005)
+    # pre-stress of the block as built: -factor p I; 0.5 % (measured +0.10 %, +0.44 % at c = 8)
     sigma0 = run.contact_stress()
-    assert np.allclose(sigma0, -factor * PRESSURE * np.eye(3), rtol=0, atol=0.01 * PRESSURE)
+    assert np.allclose(sigma0, -factor * PRESSURE * np.eye(3), rtol=0, atol=0.005 * PRESSURE)
     result = kubc_probe(lambda: run, "iso", PRESSURE, DENSITY, size=PROBE)
+    assert result.n_grains == n
     # the measured strain is the prescribed one (F of the grid follows the boundary layer)
     assert np.allclose(result.strain(0, 2), PROBE * strain_direction("iso"), rtol=0, atol=0.02 * PROBE)
-    assert bulk_modulus_from_isotropic(result, "secant", "contact") == pytest.approx(k_expected, rel=0.03)
-    assert bulk_modulus_from_isotropic(result, "secant", "love_weber") == pytest.approx(k_expected, rel=0.03)
-    assert result.n_grains == n
+    for measure in ("contact", "love_weber"):
+        k = bulk_modulus_from_isotropic(result, "secant", measure)
+        assert k == pytest.approx(k_lattice, rel=0.03), measure               # the issue's check
+        assert k == pytest.approx(factor * k_lattice, rel=0.015), measure     # the edge law
 
 
 def test_fcc_bulk_modulus_subc(tmp_path, root):
@@ -150,7 +177,7 @@ def test_fcc_bulk_modulus_subc(tmp_path, root):
     their share, so the factor of the KUBC test is not applied; the response lies between
     the edge-weakened and the infinite lattice (2c/(2c+1) = 0.94 and 1), inside 5 %.
     """
-    run, delta, a, n = _fcc_run(tmp_path, root, "subc")
+    run, delta, a, n = _fcc_run(tmp_path, root, "subc", CELLS)
     run.equilibrate(label="FCC at p")
     # SUBC equilibrium: contact stress = applied -p I (0.1 %: unbalanced ratio below 1e-4)
     assert np.allclose(run.contact_stress(), -PRESSURE * np.eye(3), rtol=0, atol=1e-3 * PRESSURE)
