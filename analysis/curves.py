@@ -195,13 +195,9 @@ def plot_ensemble_curve(table: pd.DataFrame, x: str, y: str, per_realization: pd
     when None); thin lines for the realizations when ``per_realization`` is given.  ``scale``
     multiplies y (e.g. 1e-6 for MPa).  Returns the figure."""
     _require(table, (x, y, f"{y}_std", f"{y}_p05", f"{y}_p95"), "ensemble table")
-    if ax is None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+    from analysis.figures import axes_or_new
 
-        fig = Figure(figsize=(4.0, 3.2), layout="constrained")
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
+    ax = axes_or_new(ax, (4.0, 3.2))
     fig = ax.figure
     gx = table[x].to_numpy(float)
     m = table[y].to_numpy(float) * scale

@@ -258,13 +258,9 @@ def plot_energy_books(history: pd.DataFrame, strain: str = "volumetric_strain", 
     the energies (e.g. 1e6 for uJ).  Returns the figure."""
     if strain not in history:
         raise ValueError(f"history lacks the strain column '{strain}'")
-    if ax is None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+    from analysis.figures import axes_or_new
 
-        fig = Figure(figsize=(5.0, 3.6), layout="constrained")
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
+    ax = axes_or_new(ax, (5.0, 3.6))
     x = history[strain].to_numpy(float)
     total = np.zeros(len(history))
     for c in BOOK_COLUMNS:
@@ -288,13 +284,9 @@ def plot_recovered_energy(history: pd.DataFrame, strain: str = "volumetric_strai
     for c in (strain, "stage", "work_J", "stored_normal_J", "stored_tangential_J"):
         if c not in history:
             raise ValueError(f"history lacks column '{c}'")
-    if ax is None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+    from analysis.figures import axes_or_new
 
-        fig = Figure(figsize=(5.0, 3.6), layout="constrained")
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
+    ax = axes_or_new(ax, (5.0, 3.6))
     x = history[strain].to_numpy(float)
     work = (history["work_J"] - history["work_J"].iloc[0]).to_numpy(float) * scale
     stored = (history["stored_normal_J"] + history["stored_tangential_J"]).to_numpy(float) * scale

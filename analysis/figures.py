@@ -82,6 +82,12 @@ def _figure(figsize, default) -> Figure:
     return fig
 
 
+def axes_or_new(ax, figsize=_PANEL):
+    """``ax`` itself, or the axes of a new off-screen figure of ``figsize`` inches (the
+    plotting functions that draw into a caller's axes or a figure of their own use it)."""
+    return ax if ax is not None else _figure(figsize, _PANEL).add_subplot()
+
+
 def _grid_size(rows: int, cols: int) -> tuple[float, float]:
     return (_PANEL[0] * cols, _PANEL[1] * rows + 0.6)
 
