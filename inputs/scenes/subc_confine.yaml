@@ -20,3 +20,11 @@ equilibrium:
   stress_tolerance: 0.005
   unbalanced_force_tolerance: 0.01
   max_steps: 400000
+health:                       # run-health limits (dem.health); a crossed one stops the run
+  check_every: 1000           # steps between checks (stage ends and checkpoints are checked too)
+  max_lost_atoms: 0
+  max_overlap_ratio: 0.5      # overlap / smaller radius: 0.24 at 400 MPa (300 grains), 2 in a blow-up
+  max_kinetic_energy_ratio: 0.1   # KE / (p V): jamming transients reach 0.05 at I = 3e-3, a blow-up 2
+  max_inertial_number: 1.0e-2     # the quasi-static bound; the servos hold numerics.inertial_number
+  max_time_step_ratio: 0.5    # dt / Rayleigh time: dt_safety 0.8 does not settle, 1.0 blows up
+  gas_stress_fraction: 0.01   # below this fraction of the reference stress: a gas, I and KE not checked

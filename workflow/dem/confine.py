@@ -38,6 +38,7 @@ import numpy as np
 from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, ghost_cutoff_command, mass_scaling,
                         rayleigh_time_step,
                         restart_commands, setup_commands, wall_commands, write_data_file)
+from dem.health import RunHealth
 from dem.state import atomic_path, mpi_rank
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
@@ -70,7 +71,9 @@ def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: d
     for key in sorted(realization):
         h.update(key.encode())
         h.update(np.ascontiguousarray(realization[key]).tobytes())
-    h.update(json.dumps([scene, float(sigma_c), property_bins, int(seed)], sort_keys=True, default=str).encode())
+    # the health limits watch the run without changing it: a checkpoint survives raising one
+    physics = {k: v for k, v in scene.items() if k != "health"}
+    h.update(json.dumps([physics, float(sigma_c), property_bins, int(seed)], sort_keys=True, default=str).encode())
     return h.hexdigest()[:20]
 
 
@@ -151,6 +154,8 @@ class _Confinement:
                 scene.get("wall_friction", 0.0)))
         self._define_measures()
         self._last_checkpoint = time.time()
+        self.health = RunHealth(self.engine, scene, f"confine {self.boundary}", material.density, self.d_mean,
+                                self.types, last_good_path=workdir / "last_good.h5", start_step=self.step)
 
     # -- checkpoints ------------------------------------------------------------------------
     def _resume(self, saved: dict) -> None:
@@ -174,10 +179,12 @@ class _Confinement:
         every = self.numerics["checkpoint_seconds"]
         if every <= 0 or time.time() - self._last_checkpoint < every:
             return
+        self._check_health(self.stress(), force=True)  # a checkpoint holds a state that passed
         self.checkpoint.save(self.engine, {"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
                                            "bounds": self.bounds.tolist(), "history": self.history})
         self._last_checkpoint = time.time()
         self._needs_setup = True
+        self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
 
     # -- measurement ----------------------------------------------------------------------
     def _time_step(self) -> float:
@@ -270,6 +277,20 @@ class _Confinement:
         for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
             row[f"stress_{name}_Pa"] = float(sigma[k])
         self.history.append(row)
+        self._check_health(sigma)
+
+    def _check_health(self, sigma, force: bool = False) -> None:
+        """Run health at this step (dem.health): walls measure the box of the walls and, for the
+        strain rate, its size in grain radii (radius growth compacts like a shrinking box)."""
+        if self.boundary == "walls":
+            lengths = self.bounds[:, 1] - self.bounds[:, 0]
+            cell = lengths / self.multiplier
+        else:
+            box = self.engine.box()
+            lengths = cell = box[:, 1] - box[:, 0]
+        self.health.d_mean = self.d_mean * self.multiplier
+        self.health.check(self.step, float(sigma[:3].mean()), self.sigma_c, float(np.prod(lengths)), cell,
+                          force=force)
 
     def run(self) -> None:
         tol_s, tol_u = self.equilibrium["stress_tolerance"], self.equilibrium["unbalanced_force_tolerance"]
@@ -314,6 +335,7 @@ class _Confinement:
 
     def summary(self) -> dict:
         sigma = self.stress()
+        self._check_health(sigma, force=True)
         volume = self.volume()
         solid = (4.0 / 3.0) * math.pi * float(np.sum((self.radii_true * self.multiplier) ** 3))
         box = self.engine.box()
@@ -336,6 +358,7 @@ class _Confinement:
         }
         for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
             row[f"stress_{name}_Pa"] = float(sigma[k])
+        row.update(self.health.summary())
         return row
 
 
@@ -353,11 +376,10 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
     run = _Confinement(realization, material, scene, sigma_c, property_bins, seed, Path(workdir),
                        log_path, progress)
     try:
-        run.run()
-        summary = run.summary()
+        with run.health.guard():
+            run.run()
+        summary = run.summary()  # its final health check also stops on lost grains
         summary["wall_time_s"] = time.time() - wall0
-        if summary["lost_atoms"]:
-            raise RuntimeError(f"{summary['lost_atoms']} grains were lost during confinement")
         state = run.engine.state_arrays()
         if restart_path is not None:
             run.engine.command(f"write_restart {restart_path}")

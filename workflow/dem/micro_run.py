@@ -31,6 +31,7 @@ import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling
 from dem.engine import Engine, cundall_command, ghost_cutoff_command, restart_commands, setup_commands
+from dem.health import RunHealth
 from dem.measure import AncillaryGrid, love_weber_stress
 
 
@@ -56,6 +57,7 @@ class MicroRun:
     progress: object = print
     setup: list | None = None
     types: object = None
+    health_path: object = None  # where a run-health failure writes the last good state
 
     def __post_init__(self):
         s, n = self.scene, self.scene["numerics"]
@@ -95,6 +97,9 @@ class MicroRun:
         self.volume0 = self.coupling.caps.volume
         self.history: list[dict] = []
         self._needs_setup = True
+        # run health (dem.health): checked at every record; default state path beside the log
+        self.health = RunHealth(self.engine, s, f"{self.kind} {s.get('name')}", self.density, self.d_mean,
+                                self.types, last_good_path=self.health_path or RunHealth.path_beside(self.log_path))
 
     @classmethod
     def from_data_file(cls, data_file, bounds, types, scene: dict, density: float, sigma_ref: float,
@@ -114,7 +119,7 @@ class MicroRun:
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,
                    velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
-                   kinematic_axes=kinematic_axes, progress=progress, setup=cmds)
+                   kinematic_axes=kinematic_axes, progress=progress, setup=cmds, types=types)
 
     @property
     def time_step(self) -> float:
@@ -214,7 +219,8 @@ class MicroRun:
             self.remove_rigid_motion()
             updated = self.coupling.maybe_update(self.step)
             self._adapt_damping()
-            self.engine.run(chunk, setup=updated or self._needs_setup)
+            with self.health.guard():  # LAMMPS' lost-atom stop becomes a HealthError
+                self.engine.run(chunk, setup=updated or self._needs_setup)
             self._needs_setup = False
             self.step += chunk
             done += chunk
@@ -234,6 +240,10 @@ class MicroRun:
                 row[f"F_{a}{b}"] = float(f[i, j])
         row.update(extra)
         self.history.append(row)
+        # the inertial number only where the boundary prescribes the deformation (KUBC): under
+        # tractions the rate is the aggregate's own response, judged by its kinetic energy
+        self.health.check(self.step, row["mean_stress_Pa"], self.sigma_ref, row["volume_m3"],
+                          f if self.kind == "kubc" else None)
         return row
 
     def equilibrate(self, max_steps: int | None = None, tolerance: float | None = None, label: str = "") -> dict:

@@ -53,6 +53,7 @@ import numpy as np
 import pandas as pd
 
 from dem.engine import AtomTypes, Engine, pair_commands, restart_commands
+from dem.health import RunHealth
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
@@ -278,7 +279,7 @@ class PeriodicPath:
     """
 
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
-                 log_path=None, progress=None, energy_every: int | None = None):
+                 log_path=None, progress=None, energy_every: int | None = None, health_path=None):
         if scene["boundary"] != "periodic":
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
                              f"'periodic', got '{scene['boundary']}'")
@@ -338,6 +339,12 @@ class PeriodicPath:
                                           self.numerics, seed=seed, progress=self.progress)
             self.dt = self.crushing.time_step
         self.audit = EnergyAudit(self, int(energy_every)) if energy_every is not None else None
+        # run health (dem.health); a failure writes the last good state to health_path
+        # (default: beside the LAMMPS log)
+        self.health = RunHealth(self.engine, scene, f"{scene.get('name')} path", material.density, self.d_mean,
+                                self.types, last_good_path=health_path or RunHealth.path_beside(log_path))
+        self._health_atoms = self.engine.natoms
+        self._health_reference = None  # the stress the current stage drives to (Pa)
         self._align()
         if self.audit is not None:
             self.audit.sample(first=True)
@@ -372,7 +379,11 @@ class PeriodicPath:
     def _run(self, steps: int):
         """Advance ``steps``; a re-initialised run re-issues the deform fix first, because
         fix deform takes its reference cell at initialisation and counts trate time from
-        the run's ``start`` step."""
+        the run's ``start`` step.  LAMMPS' lost-atom stop becomes a HealthError."""
+        with self.health.guard():
+            self._run_steps(steps)
+
+    def _run_steps(self, steps: int):
         if self._needs_setup and self._deform_spec is not None:
             self._set_deform(*self._deform_spec)
         start = self._deform_start
@@ -402,6 +413,8 @@ class PeriodicPath:
         if n:
             self.dt = self.crushing.time_step
             self._needs_setup = True
+            # the grain count the fragment books call for
+            self.health.expected_atoms = self._health_atoms + self.crushing.n_fragments - self.crushing.n_broken
         return n
 
     def unbalanced_ratio(self) -> float:
@@ -453,7 +466,15 @@ class PeriodicPath:
         if self.audit is not None:
             row.update(self.audit.books())
         self.history.append(row)
+        self._check_health(row)
         return row
+
+    def _check_health(self, row: dict, force: bool = False) -> None:
+        """Run health at a record (dem.health), against the stress the stage drives to."""
+        reference = self._health_reference or row["mean_stress_Pa"]
+        box = self.engine.box()
+        self.health.check(self.step, row["mean_stress_Pa"], reference, row["volume_m3"], box[:, 1] - box[:, 0],
+                          force=force)
 
     # -- stages -------------------------------------------------------------------------
     def _rate_cap(self, p: float, p_target: float) -> float:
@@ -468,6 +489,7 @@ class PeriodicPath:
         tol_u = self.equilibrium["unbalanced_force_tolerance"]
         band = self.numerics["servo_band"]
         start, t0, last_report = self.step, time.time(), time.time()
+        self._health_reference = p_target
         while True:
             row = self.record(stage)
             p = row["mean_stress_Pa"]
@@ -479,6 +501,7 @@ class PeriodicPath:
                 unbalanced = self.unbalanced_ratio()
                 if unbalanced < tol_u and not (self.crushing is not None and self._crush()):
                     row = self.record(stage, unbalanced=unbalanced)
+                    self._check_health(row, force=True)
                     row["stage_end"] = True
                     if self.crushing is not None:
                         self.psd_snapshots.append(self.crushing.psd_snapshot(stage, p_target, p))
@@ -528,6 +551,7 @@ class PeriodicPath:
         self.isotropic_stage(float(sigma_c), "isotropic")
         box = self.engine.box()
         self.shear_length0 = box[:, 1] - box[:, 0]
+        self._health_reference = float(sigma_c)
         rate = self.numerics["inertial_number"] * math.sqrt(sigma_c / self.material.density) / self.d_mean
         cap = self.settings["lateral_rate_factor"] * rate
         gain = cap / self.settings["lateral_servo_band"]
@@ -570,6 +594,8 @@ class PeriodicPath:
         return out
 
     def result(self) -> PathResult:
+        if self.history:
+            self._check_health(self.history[-1], force=True)  # the final state is checked too
         hist = pd.DataFrame(self.history)
         summary = {"steps": self.step, "time_s": self.time_s, "n_grains": self.engine.natoms,
                    "final_mean_stress_Pa": float(hist["mean_stress_Pa"].iloc[-1]),
@@ -584,6 +610,7 @@ class PeriodicPath:
             from analysis.energy import closure
             books = closure(hist)
             summary.update({f"energy_{k}": v for k, v in books.items()})
+        summary.update(self.health.summary())
         return PathResult(hist, list(self.psd_snapshots), summary, list(self.engine.commands))
 
     def close(self):

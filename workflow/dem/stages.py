@@ -57,7 +57,7 @@ def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path
                        "love_weber_mean_stress_Pa": float(-np.trace(love_weber) / 3.0),
                        "n_boundary": final["n_boundary"], "boundary_updates": final["boundary_updates"],
                        "unbalanced_force_ratio": final["unbalanced_force_ratio"], "steps": run.step,
-                       "lost_atoms": n - run.engine.natoms}
+                       "lost_atoms": n - run.engine.natoms, **run.health.summary()}
             meta = provenance(study, scene, n_grains=n, sigma_c_Pa=sigma_c, lammps_version=run.engine.version,
                               realization=summary["realization"])
             write_state(outputs["state"], arrays, {**meta, "summary": summary})

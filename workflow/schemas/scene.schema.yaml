@@ -58,6 +58,22 @@ properties:
       stress_tolerance: {type: number, exclusiveMinimum: 0, default: 0.005}
       unbalanced_force_tolerance: {type: number, exclusiveMinimum: 0, default: 0.01}
       max_steps: {type: integer, minimum: 1, default: 5000000}
+  health:
+    description: >
+      run-health limits (dem.health): every run checks these invariants at its progress points
+      and stops with a HealthError naming the field, writing its last good state, when one is
+      crossed; the worst values go into the run's summary (health_max_*)
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      check_every: {type: integer, minimum: 1, default: 1000, description: "steps between two checks (stage ends and checkpoints are checked too)"}
+      max_lost_atoms: {type: integer, minimum: 0, default: 0, description: "grains the model may lose"}
+      max_overlap_ratio: {type: number, exclusiveMinimum: 0, default: 0.5, description: "max over contacts of overlap / smaller radius"}
+      max_kinetic_energy_ratio: {type: number, exclusiveMinimum: 0, default: 0.1, description: "kinetic energy / (p_ref V), p_ref = max(mean stress, reference stress)"}
+      max_inertial_number: {type: number, exclusiveMinimum: 0, default: 1.0e-2, description: "strain rate x d_mean x sqrt(rho / p) of the cell between two checks"}
+      max_time_step_ratio: {type: number, exclusiveMinimum: 0, default: 0.5, description: "time step / Rayleigh time of the grain with the smallest Rayleigh time present"}
+      gas_stress_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.01, description: "below this fraction of the reference stress the packing is a gas: inertial number not checked"}
   path_settings:
     description: loading-path knobs of the periodic isotropic and CTC paths (dem.paths)
     type: object
