@@ -20,6 +20,7 @@ include: "workflow/rules/confinement.smk"
 include: "workflow/rules/micro_boundaries.smk"
 include: "workflow/rules/homogenization.smk"
 include: "workflow/rules/finite_strain.smk"
+include: "workflow/rules/partition.smk"
 include: "workflow/rules/hep.smk"
 include: "workflow/rules/accuracy.smk"
 include: "workflow/rules/benchmarks.smk"
@@ -32,4 +33,5 @@ rule all:
         rules.homogenization.output,
         rules.finite_strain.input,
         rules.hep.input,
+        PARTITION_TARGETS,
     default_target: True

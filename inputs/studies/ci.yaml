@@ -24,6 +24,7 @@ scenes:
   isotropic_crushing: inputs/scenes/isotropic_crushing.yaml
   ctc: inputs/scenes/ctc.yaml
   ctc_crushing: inputs/scenes/ctc_crushing.yaml
+  periodic_probe: inputs/scenes/periodic_probe.yaml
 finite_strain:
   sizes: [150]
   realizations: 2
@@ -32,6 +33,13 @@ finite_strain:
   unload_levels_Pa: [5.0e+6]
   ctc_confinements_Pa: [5.0e+6]
   axial_strain: 0.03
+# domain partitioning: 800 grains cut into 2^3 subdomains of ~100 grains (smaller ones do not
+# reach equilibrium reliably under SUBC), against 2 periodic cells of 100 grains
+partition:
+  n_grains: 800
+  k: 2
+  realizations: 2
+  confinement_Pa: 1.0e+6
 accuracy:
   n_grains: 100
   sigma_c_Pa: 1.0e+6

@@ -24,6 +24,7 @@ scenes:
   isotropic_crushing: inputs/scenes/isotropic_crushing.yaml
   ctc: inputs/scenes/ctc.yaml
   ctc_crushing: inputs/scenes/ctc_crushing.yaml
+  periodic_probe: inputs/scenes/periodic_probe.yaml
 finite_strain:
   sizes: [250, 500]
   realizations: 3
@@ -32,6 +33,13 @@ finite_strain:
   unload_levels_Pa: [20.0e+6, 50.0e+6]
   ctc_confinements_Pa: [5.0e+6, 20.0e+6]
   axial_strain: 0.08
+# domain partitioning: the 1000-grain realization r0 at 5 MPa (an ensemble member) cut into 2^3
+# subdomains of ~125 grains, against 8 periodic cells of 125 grains
+partition:
+  n_grains: 1000
+  k: 2
+  realizations: 8
+  confinement_Pa: 5.0e+6
 accuracy:
   n_grains: 400
   sigma_c_Pa: 1.0e+6

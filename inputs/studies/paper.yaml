@@ -24,6 +24,7 @@ scenes:
   isotropic_crushing: inputs/scenes/isotropic_crushing.yaml
   ctc: inputs/scenes/ctc.yaml
   ctc_crushing: inputs/scenes/ctc_crushing.yaml
+  periodic_probe: inputs/scenes/periodic_probe.yaml
 mpi:
   tasks: 16
   min_grains: 100000
@@ -35,6 +36,13 @@ finite_strain:
   unload_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   ctc_confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   axial_strain: 0.15
+# domain partitioning (Figs 3.8-3.9): the largest realization cut into 8^3 subdomains of
+# ~9800 grains, against 100 periodic cells of the same grain count
+partition:
+  n_grains: 5000000
+  k: 8
+  realizations: 100
+  confinement_Pa: 5.0e+6
 accuracy:
   n_grains: 10000
   sigma_c_Pa: 5.0e+6

@@ -3,9 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dem.partition import (assign_cells, compare_modulus_distributions, partition,
-                           partition_state, subdomain_faces, subdomain_state, wrap_positions,
-                           write_subdomain_data_file)
+from analysis.partition import compare_modulus_distributions, partition_versus_periodic, plot_partition_versus_periodic
+from dem.partition import (assign_cells, partition, partition_state, subdomain_faces, subdomain_state,
+                           wrap_positions, write_subdomain_data_file)
 
 
 def _realization(n=2000, seed=3):
@@ -131,3 +131,59 @@ def test_partition_state_carries_arrays_and_writes_data_file(tmp_path):
     assert np.allclose(body[:, 2], 2 * sub.arrays["radius"], rtol=1e-15)
     assert np.all(body[:, 4:7] - body[:, [2]] / 2 >= bounds[:, 0] - 1e-18)
     assert np.all(body[:, 4:7] + body[:, [2]] / 2 <= bounds[:, 1] + 1e-18)
+
+
+def _probe_rows(boundary, n, k_mean, seed, n_grains=125):
+    """Synthetic probe rows (dem.probes format): secant and tangent moduli per realization."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for r in range(n):
+        k = rng.normal(k_mean, 0.05 * k_mean)
+        g = 0.6 * k
+        for kind, f in (("secant", 1.0), ("tangent", 1.1)):
+            rows.append({"realization": r, "boundary": boundary, "modulus_kind": kind, "n_grains": n_grains + r % 3,
+                         "K_Pa": f * k, "G_Pa": f * g, "E_Pa": 9 * f * k * f * g / (3 * f * k + f * g)})
+    return pd.DataFrame(rows)
+
+
+def test_partition_versus_periodic_table_columns_and_statistics():
+    part = _probe_rows("kubc", 8, 200e6, 1)
+    same = _probe_rows("periodic", 8, 200e6, 2)
+    table = partition_versus_periodic(part, same)
+    assert list(table.columns[:5]) == ["modulus_kind", "boundary_partition", "boundary_periodic",
+                                       "n_grains_partition", "n_grains_periodic"]
+    for col in ("modulus", "n_partition", "n_periodic", "mean_partition_Pa", "mean_periodic_Pa", "std_partition_Pa",
+                "std_periodic_Pa", "wasserstein_Pa", "wasserstein_relative", "ks_statistic", "ks_pvalue"):
+        assert col in table
+    # one row per kind x modulus, in that order
+    assert list(zip(table.modulus_kind, table.modulus)) == [(k, m) for k in ("secant", "tangent")
+                                                             for m in ("K_Pa", "G_Pa", "E_Pa")]
+    assert (table.n_partition == 8).all() and (table.n_periodic == 8).all()
+    assert (table.boundary_partition == "kubc").all() and (table.boundary_periodic == "periodic").all()
+    sec_k = table[(table.modulus_kind == "secant") & (table.modulus == "K_Pa")].iloc[0]
+    assert sec_k.mean_partition_Pa == pytest.approx(part[part.modulus_kind == "secant"].K_Pa.mean(), rel=1e-12)
+    assert sec_k.std_periodic_Pa == pytest.approx(same[same.modulus_kind == "secant"].K_Pa.std(ddof=1), rel=1e-12)
+    # a shift of 2.5 standard deviations is resolved by 8 against 8: W1 near the shift
+    # (sampling error of a difference of means 0.5 sigma), KS rejects at 1e-2
+    shifted = _probe_rows("periodic", 8, 250e6, 2)
+    far = partition_versus_periodic(part, shifted)
+    row = far[(far.modulus_kind == "secant") & (far.modulus == "K_Pa")].iloc[0]
+    assert row.wasserstein_Pa == pytest.approx(50e6, rel=0.3)
+    assert row.ks_pvalue < 1e-2 and sec_k.ks_pvalue > row.ks_pvalue
+    with pytest.raises(ValueError, match="no column 'modulus_kind'"):
+        partition_versus_periodic(part.drop(columns="modulus_kind"), same)
+    with pytest.raises(ValueError, match="modulus kind 'tangent'"):
+        partition_versus_periodic(part[part.modulus_kind == "secant"], same)
+
+
+def test_partition_figure_has_one_panel_per_modulus():
+    fig = plot_partition_versus_periodic(_probe_rows("kubc", 8, 200e6, 1), _probe_rows("periodic", 6, 200e6, 2))
+    axes = fig.get_axes()
+    assert len(axes) == 3
+    assert all("MPa" in ax.get_xlabel() for ax in axes)
+    # two distribution functions per panel, each rising from 0 to 1
+    for ax in axes:
+        lines = ax.get_lines()
+        assert len(lines) == 2
+        assert all(line.get_ydata()[0] == 0.0 and line.get_ydata()[-1] == 1.0 for line in lines)
+    assert "KUBC" in axes[0].get_legend().get_texts()[0].get_text()

@@ -19,6 +19,10 @@ def test_every_study_dry_runs(study):
     out = snakemake("-n", "-F", "--cores", "1", "--configfile", f"inputs/studies/{study}.yaml")
     assert out.returncode == 0, out.stderr[-3000:]
     assert "confine" in out.stdout and "ensemble_summary" in out.stdout
+    # the partition stage: parent cut, one probe job per subdomain and per periodic cell, comparison
+    for rule in ("partition_parent", "partition_subdomain_probes", "partition_periodic_probes",
+                 "partition_comparison"):
+        assert f"rule {rule}:" in out.stdout or f"localrule {rule}:" in out.stdout, rule
 
 
 def test_default_study_is_demo():
@@ -59,6 +63,11 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     moduli = pd.read_csv(project_copy / "results/ci/homogenization/moduli.csv")
     assert len(moduli) == 2 * 2 * 2 * 2  # sizes x realizations x boundaries x kinds
     assert (moduli[["E", "G", "K"]] > 0).all().all()
+    # partition against periodic cells: 2^3 subdomains and 2 periodic cells (ci.yaml), every statistic finite
+    comparison = pd.read_csv(project_copy / "results/ci/partition/partition_versus_periodic.csv")
+    assert len(comparison) == 2 * 3  # kinds x moduli
+    assert (comparison.n_partition == 8).all() and (comparison.n_periodic == 2).all()
+    assert comparison[["mean_partition_Pa", "mean_periodic_Pa", "wasserstein_Pa", "ks_pvalue"]].notna().all().all()
     crushing = pd.read_csv(project_copy / "results/ci/tables/crushing_by_pressure.csv")
     assert set(crushing.level_Pa) == {5e6, 20e6}  # finite_strain.isotropic_levels_Pa of ci.yaml
     # every rule left a log and a benchmark
@@ -70,7 +79,7 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert rep.returncode == 0, rep.stderr[-3000:]
     categories = report_categories(report)
     expected = {"Ensembles": 1, "Micro-boundaries": 1, "Homogenization": 6, "Finite strain": 2, "Crushing": 2,
-                "HEP model": 10}
+                "HEP model": 10, "Partitioning": 2}
     for stage, count in expected.items():
         figures = [f for group in categories.get(stage, {}).values() for f in group]
         assert len(figures) >= count, (stage, figures)

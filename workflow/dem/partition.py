@@ -12,8 +12,11 @@ Grains are not cut: a grain whose centre is in a subdomain keeps its full radius
 subdomain's grains may reach past its cell by up to one radius.  Positions are shifted so that
 each subdomain's cell starts at the origin.
 
-Also :func:`compare_modulus_distributions`, the partition-versus-periodic table (Wasserstein
-distance and two-sample Kolmogorov-Smirnov test per modulus).
+Rule entry points (workflow/rules/partition.smk): :func:`run_partition_rule` cuts the confined
+parent into subdomain states; :func:`run_subdomain_probes_rule` makes one subdomain a
+realization of its own (SUBC confinement at sigma_c from the cut state, then the KUBC probes
+of dem.probes).  Their moduli are compared with those of periodic cells of the same grain
+count (dem.periodic_probe) in analysis.partition.
 """
 from __future__ import annotations
 
@@ -190,51 +193,139 @@ def write_subdomain_data_file(sub: Subdomain, path, density, n_types: int) -> np
 
 
 # --------------------------------------------------------------------------------------
-# Partition versus periodic cells
+# Rule entry points
 # --------------------------------------------------------------------------------------
 
-def compare_modulus_distributions(partition_moduli: pd.DataFrame, periodic_moduli: pd.DataFrame,
-                                  columns=None) -> pd.DataFrame:
-    """Compare modulus distributions of partition realizations with periodic cells.
+MIN_SUBDOMAIN_GRAINS = 20  # below this an alpha-shape surface is mostly corners: no SVE
 
-    Each DataFrame has one row per realization and one column per modulus (Pa), e.g.
-    ``bulk_modulus_Pa``, ``shear_modulus_Pa``.  columns: the moduli to compare (default: the
-    numeric columns both frames share, except ``realization``/``n_grains``).
-    Returns one row per modulus: ``modulus``, ``n_partition``, ``n_periodic``, the two means
-    and standard deviations (Pa), ``wasserstein_Pa`` (first Wasserstein distance of the two
-    empirical distributions, Pa), ``wasserstein_relative`` (divided by the pooled mean),
-    ``ks_statistic`` and ``ks_pvalue`` (two-sample Kolmogorov-Smirnov test).
+
+def run_partition_rule(parent_state, study: dict, material_path, periodic_scene: dict, k: int, outputs,
+                       table, log_path) -> list[Subdomain]:
+    """Cut a confined periodic state (dem.confine.run_confinement_rule's HDF5) into k^3
+    subdomain states.
+
+    outputs: k^3 HDF5 paths in C order of the subdomain index (i, j, k); table: CSV with one
+    row per subdomain (index, grains, origin and cell size in m).  Every subdomain state holds
+    the parent's per-grain arrays, ``parent_index``, the per-grain ``density`` the parent ran
+    with (kg/m^3: mass scaling of periodic_scene's numerics.mass_scaling_quantile, recomputed
+    from the parent's radii by dem.engine.mass_scaling) and the type tables; its attributes
+    the parent's time step (``time_step_s``) and confinement (``sigma_c_Pa``).
     """
-    from scipy.stats import ks_2samp, wasserstein_distance
+    import json
 
-    if columns is None:
-        skip = {"realization", "n_grains", "seed"}
-        columns = [c for c in partition_moduli.columns
-                   if c in periodic_moduli.columns and c not in skip
-                   and pd.api.types.is_numeric_dtype(partition_moduli[c])
-                   and pd.api.types.is_numeric_dtype(periodic_moduli[c])]
-    columns = list(columns)
-    if not columns:
-        raise ValueError("compare_modulus_distributions: no modulus column shared by both tables")
-    rows = []
-    for name in columns:
-        for label, frame in (("partition_moduli", partition_moduli), ("periodic_moduli", periodic_moduli)):
-            if name not in frame:
-                raise ValueError(f"{label} has no column '{name}'")
-        a = partition_moduli[name].to_numpy(float)
-        b = periodic_moduli[name].to_numpy(float)
-        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-            raise ValueError(f"column '{name}' holds non-finite moduli")
-        if len(a) < 2 or len(b) < 2:
-            raise ValueError(f"column '{name}': each table needs at least two realizations "
-                             f"(got {len(a)} and {len(b)})")
-        w = float(wasserstein_distance(a, b))
-        ks = ks_2samp(a, b)
-        pooled = float(np.mean(np.concatenate([a, b])))
-        rows.append({"modulus": name, "n_partition": len(a), "n_periodic": len(b),
-                     "mean_partition_Pa": float(a.mean()), "mean_periodic_Pa": float(b.mean()),
-                     "std_partition_Pa": float(a.std(ddof=1)), "std_periodic_Pa": float(b.std(ddof=1)),
-                     "wasserstein_Pa": w,
-                     "wasserstein_relative": w / abs(pooled) if pooled != 0 else float("inf"),
-                     "ks_statistic": float(ks.statistic), "ks_pvalue": float(ks.pvalue)})
-    return pd.DataFrame(rows)
+    from dem.engine import mass_scaling
+    from dem.material import Material
+    from dem.provenance import logging_to, provenance
+    from dem.stages import write_table
+    from dem.state import read_state, write_state
+
+    outputs = list(outputs)
+    if len(outputs) != k ** 3:
+        raise ValueError(f"run_partition_rule: {len(outputs)} output paths for k^3 = {k ** 3} subdomains")
+    with logging_to(log_path):
+        state, attrs = read_state(parent_state)
+        summary = json.loads(attrs["summary"])
+        material = Material.from_yaml(material_path)
+        state = dict(state)
+        state["density"], _ = mass_scaling(state["radius"], material.density,
+                                           periodic_scene["numerics"]["mass_scaling_quantile"])
+        subs = partition_state(state, k)
+        rows = []
+        for sub, path in zip(subs, outputs):
+            arrays, meta = subdomain_state(sub, provenance(study, periodic_scene, parent=str(parent_state),
+                                                          parent_realization=int(attrs.get("realization", -1)),
+                                                          parent_n_grains=len(state["radius"]), k=int(k),
+                                                          sigma_c_Pa=float(summary["sigma_c_Pa"]),
+                                                          time_step_s=float(summary["time_step_s"])))
+            write_state(path, arrays, meta)
+            size = sub.cell[:, 1] - sub.cell[:, 0]
+            rows.append({"subdomain": int(np.ravel_multi_index(sub.index, (k, k, k))), "i": sub.index[0],
+                         "j": sub.index[1], "k": sub.index[2], "n_grains": sub.n_grains,
+                         **{f"origin_{a}_m": float(sub.origin[n]) for n, a in enumerate("xyz")},
+                         **{f"size_{a}_m": float(size[n]) for n, a in enumerate("xyz")}})
+        write_table(table, rows)
+        counts = [s.n_grains for s in subs]
+        print(f"partitioned {len(state['radius'])} grains into {k}^3 subdomains: {min(counts)}-{max(counts)} grains")
+    return subs
+
+
+def run_subdomain_probes_rule(subdomain_state_path, study: dict, material_path, subc_scene: dict,
+                              probe_scene: dict, output, log_path) -> list[dict]:
+    """One subdomain as a realization: SUBC confinement at the parent's sigma_c from the cut
+    state (grains at their parent positions, no contact history: the cut removed the contacts
+    across the faces), a hold with the boundary fixed until the probe scene's equilibrium
+    tolerance holds, then the probe set of ``probe_scene`` (boundary 'kubc',
+    dem.probes.run_probes) from that state.
+
+    output: CSV of the probe rows (dem.probes format) with columns ``sve`` 'partition',
+    ``subdomain`` (flat index), ``realization`` (the same), ``subc_steps`` and ``subc_s``.
+    """
+    import tempfile
+    import time
+
+    from dem.engine import AtomTypes
+    from dem.material import Material
+    from dem.micro_run import MicroRun, isotropic
+    from dem.probes import restart_start, run_probes
+    from dem.provenance import logging_to
+    from dem.stages import write_table
+    from dem.state import read_state
+
+    if probe_scene.get("boundary") != "kubc":
+        raise ValueError(f"scene '{probe_scene.get('name')}' field 'boundary': subdomain probes are KUBC strain "
+                         f"probes, compared with the periodic cells' strain probes; got '{probe_scene.get('boundary')}'")
+    with logging_to(log_path):
+        arrays, attrs = read_state(subdomain_state_path)
+        index = [int(v) for v in np.atleast_1d(_json_attr(attrs["subdomain_index"]))]
+        k = int(attrs["k"])
+        n = len(arrays["radius"])
+        if n < MIN_SUBDOMAIN_GRAINS:
+            raise ValueError(f"{subdomain_state_path}: subdomain {index} holds {n} grains, fewer than "
+                             f"{MIN_SUBDOMAIN_GRAINS}; lower partition.k or raise partition.n_grains in the study")
+        material = Material.from_yaml(material_path)
+        types = AtomTypes.from_state(arrays, material.poisson_ratio, material.restitution)
+        sigma_c = float(attrs["sigma_c_Pa"])
+        flat = int(np.ravel_multi_index(index, (k, k, k)))
+        sub = Subdomain(tuple(index), np.asarray(arrays["box"], dtype=float), np.asarray(_json_attr(attrs["subdomain_origin_m"])),
+                        np.asarray(arrays["parent_index"]), {name: arrays[name] for name in ("position", "radius", "type")})
+        with tempfile.TemporaryDirectory(prefix="subdomain_") as tmp:
+            data = f"{tmp}/subdomain.data"
+            bounds = write_subdomain_data_file(sub, data, arrays["density"], types.n_types)
+            t0 = time.time()
+            run = MicroRun.from_data_file(data, bounds, types, subc_scene, material.density, sigma_c,
+                                          float(attrs["time_step_s"]), log_path=f"{log_path}.subc.lammps",
+                                          stress=isotropic(sigma_c))
+            try:
+                run.record(unbalanced_force_ratio=float("nan"), phase="start")
+                final = run.equilibrate(label=f"SUBC confinement of subdomain {index}")
+                restart = f"{tmp}/confined.restart"
+                run.write_restart(restart)
+                subc_steps = run.step
+            finally:
+                run.close()
+            base = {"study": study["study"], "realization": flat, "sve": "partition", "subdomain": flat,
+                    "subc_steps": subc_steps, "subc_s": time.time() - t0,
+                    "subc_unbalanced_ratio": float(final["unbalanced_force_ratio"])}
+            # Settle with the boundary held (KUBC) instead of under SUBC: the probes are
+            # kinematic, like the periodic cells' (held cell), and a free aggregate of a few
+            # dozen grains does not reach the probes' tolerance under SUBC (observed: 0.013
+            # after 2e5 steps on a 49-grain subdomain)
+            t1 = time.time()
+            settled = f"{tmp}/settled.restart"
+            with restart_start(restart, probe_scene, sigma_c, material.density,
+                               f"{log_path}.settle.lammps", types=types)() as held:
+                row = held.equilibrate(label=f"settle subdomain {index} under KUBC")
+                held.write_restart(settled)
+            base.update(settle_steps=int(row["step"]), settle_s=time.time() - t1)
+            rows, _ = run_probes(settled, probe_scene, sigma_c, material.density, log_path=f"{log_path}.lammps",
+                                 types=types, base=base, settle=False)
+        write_table(output, rows)
+        print(f"subdomain {index}: {n} grains, SUBC {subc_steps} steps, "
+              + ", ".join(f"{r['modulus_kind']} K = {r['K_Pa'] / 1e6:.1f} MPa G = {r['G_Pa'] / 1e6:.1f} MPa" for r in rows))
+    return rows
+
+
+def _json_attr(value):
+    """An HDF5 attribute written by dem.state.write_state (lists are stored as JSON text)."""
+    import json
+    return json.loads(value) if isinstance(value, str) else value

@@ -3,6 +3,9 @@ title: study configuration
 type: object
 required: [study, material, seed, source, ensembles, confinements_Pa, property_bins, scenes, finite_strain,
            accuracy, hep, benchmark]
+# the partition stage probes periodic cells with the scene periodic_probe
+if: {required: [partition]}
+then: {properties: {scenes: {required: [periodic_probe]}}}
 properties:
   study: {type: string, pattern: "^[A-Za-z0-9_-]+$"}
   description: {type: string}
@@ -64,6 +67,22 @@ properties:
       ctc_confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
       axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       energy_every: {type: integer, minimum: 1, default: 20, description: "energy-audit sampling interval (steps)"}
+  partition:
+    type: object
+    required: [n_grains, k, realizations, confinement_Pa]
+    additionalProperties: false
+    description: >
+      Iterative domain partitioning (workflow/rules/partition.smk): the periodic-confined
+      realization parent_realization of n_grains grains is cut into k^3 subdomains, each
+      confined under SUBC and probed under KUBC; `realizations` periodic cells of
+      n_grains / k^3 grains are probed by strain increments of the cell (scene periodic_probe);
+      the modulus distributions are compared. Without this block the stage is skipped.
+    properties:
+      n_grains: {type: integer, minimum: 16, description: "grains of the parent realization"}
+      k: {type: integer, minimum: 2, description: "subdomains per axis (k^3 partition realizations)"}
+      realizations: {type: integer, minimum: 2, description: "periodic cells of n_grains / k^3 grains, fresh realizations"}
+      confinement_Pa: {type: number, exclusiveMinimum: 0, description: "sigma_c of the parent and of the periodic cells"}
+      parent_realization: {type: integer, minimum: 0, default: 0, description: "realization index of the parent"}
   accuracy:
     type: object
     required: [n_grains, sigma_c_Pa, seed, property_bins, knobs]

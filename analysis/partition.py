@@ -1,0 +1,140 @@
+"""Partition realizations versus periodic cells (dissertation ch. 3 and 5).
+
+Sub-volume realizations drawn from one confined RVE-sized periodic realization by domain
+partitioning (dem.partition, each subdomain probed under its micro-boundary) are compared
+with periodic cells of the same grain count drawn as fresh realizations
+(dem.periodic_probe): per modulus and modulus kind, the two empirical distributions' means,
+standard deviations, first Wasserstein distance and two-sample Kolmogorov-Smirnov test.
+
+Input rows are those of dem.probes.run_probes / dem.periodic_probe.run_periodic_probes (one
+row per realization x modulus kind, columns ``E_Pa``, ``G_Pa``, ``K_Pa``, ``nu``,
+``modulus_kind``, ``n_grains``, ...).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+MODULI = ("K_Pa", "G_Pa", "E_Pa")
+KINDS = ("secant", "tangent")
+
+
+def compare_modulus_distributions(partition_moduli: pd.DataFrame, periodic_moduli: pd.DataFrame,
+                                  columns=None) -> pd.DataFrame:
+    """Compare modulus distributions of partition realizations with periodic cells.
+
+    Each DataFrame has one row per realization and one column per modulus (Pa), e.g.
+    ``bulk_modulus_Pa``, ``shear_modulus_Pa``.  columns: the moduli to compare (default: the
+    numeric columns both frames share, except ``realization``/``n_grains``).
+    Returns one row per modulus: ``modulus``, ``n_partition``, ``n_periodic``, the two means
+    and standard deviations (Pa), ``wasserstein_Pa`` (first Wasserstein distance of the two
+    empirical distributions, Pa), ``wasserstein_relative`` (divided by the pooled mean),
+    ``ks_statistic`` and ``ks_pvalue`` (two-sample Kolmogorov-Smirnov test).
+    """
+    from scipy.stats import ks_2samp, wasserstein_distance
+
+    if columns is None:
+        skip = {"realization", "n_grains", "seed"}
+        columns = [c for c in partition_moduli.columns
+                   if c in periodic_moduli.columns and c not in skip
+                   and pd.api.types.is_numeric_dtype(partition_moduli[c])
+                   and pd.api.types.is_numeric_dtype(periodic_moduli[c])]
+    columns = list(columns)
+    if not columns:
+        raise ValueError("compare_modulus_distributions: no modulus column shared by both tables")
+    rows = []
+    for name in columns:
+        for label, frame in (("partition_moduli", partition_moduli), ("periodic_moduli", periodic_moduli)):
+            if name not in frame:
+                raise ValueError(f"{label} has no column '{name}'")
+        a = partition_moduli[name].to_numpy(float)
+        b = periodic_moduli[name].to_numpy(float)
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            raise ValueError(f"column '{name}' holds non-finite moduli")
+        if len(a) < 2 or len(b) < 2:
+            raise ValueError(f"column '{name}': each table needs at least two realizations "
+                             f"(got {len(a)} and {len(b)})")
+        w = float(wasserstein_distance(a, b))
+        ks = ks_2samp(a, b)
+        pooled = float(np.mean(np.concatenate([a, b])))
+        rows.append({"modulus": name, "n_partition": len(a), "n_periodic": len(b),
+                     "mean_partition_Pa": float(a.mean()), "mean_periodic_Pa": float(b.mean()),
+                     "std_partition_Pa": float(a.std(ddof=1)), "std_periodic_Pa": float(b.std(ddof=1)),
+                     "wasserstein_Pa": w,
+                     "wasserstein_relative": w / abs(pooled) if pooled != 0 else float("inf"),
+                     "ks_statistic": float(ks.statistic), "ks_pvalue": float(ks.pvalue)})
+    return pd.DataFrame(rows)
+
+
+def partition_versus_periodic(partition_rows: pd.DataFrame, periodic_rows: pd.DataFrame,
+                              moduli=MODULI, kinds=KINDS) -> pd.DataFrame:
+    """The comparison table: one row per modulus kind x modulus.
+
+    Columns: ``modulus_kind``, ``boundary_partition`` / ``boundary_periodic`` (the probes'
+    boundaries), ``n_grains_partition`` / ``n_grains_periodic`` (mean grains per realization),
+    then those of :func:`compare_modulus_distributions` (modulus, n, means, standard deviations
+    in Pa, Wasserstein distance, KS statistic and p-value).
+    """
+    for label, frame in (("partition rows", partition_rows), ("periodic rows", periodic_rows)):
+        for col in ("modulus_kind", "boundary", "n_grains", *moduli):
+            if col not in frame:
+                raise ValueError(f"{label}: no column '{col}' (rows of dem.probes / dem.periodic_probe expected)")
+    out = []
+    for kind in kinds:
+        a = partition_rows[partition_rows["modulus_kind"] == kind]
+        b = periodic_rows[periodic_rows["modulus_kind"] == kind]
+        if a.empty or b.empty:
+            raise ValueError(f"modulus kind '{kind}': {len(a)} partition and {len(b)} periodic rows")
+        table = compare_modulus_distributions(a, b, columns=moduli)
+        table.insert(0, "modulus_kind", kind)
+        table.insert(1, "boundary_partition", "/".join(sorted(a["boundary"].unique())))
+        table.insert(2, "boundary_periodic", "/".join(sorted(b["boundary"].unique())))
+        table.insert(3, "n_grains_partition", float(a["n_grains"].mean()))
+        table.insert(4, "n_grains_periodic", float(b["n_grains"].mean()))
+        out.append(table)
+    return pd.concat(out, ignore_index=True)
+
+
+def plot_partition_versus_periodic(partition_rows: pd.DataFrame, periodic_rows: pd.DataFrame,
+                                   kind: str = "secant", moduli=MODULI):
+    """Empirical distribution functions of each modulus (MPa), partition realizations against
+    periodic cells, one panel per modulus; returns the matplotlib Figure."""
+    from matplotlib.figure import Figure
+
+    labels = {"K_Pa": "bulk modulus K", "G_Pa": "shear modulus G", "E_Pa": "Young's modulus E"}
+    fig = Figure(figsize=(4.0 * len(moduli), 3.6))
+    axes = fig.subplots(1, len(moduli))
+    axes = np.atleast_1d(axes)
+    a = partition_rows[partition_rows["modulus_kind"] == kind]
+    b = periodic_rows[periodic_rows["modulus_kind"] == kind]
+    for ax, name in zip(axes, moduli):
+        for frame, label, style in ((a, "partition", "-"), (b, "periodic cells", "--")):
+            values = np.sort(frame[name].to_numpy(float)) / 1e6
+            # the distribution function rises from 0 at the smallest value: one leading point
+            x = np.concatenate([values[:1], values])
+            cdf = np.arange(len(values) + 1) / len(values)
+            boundary = "/".join(sorted(b.upper() if b in ("kubc", "subc") else b for b in frame["boundary"].unique()))
+            ax.step(x, cdf, where="post", linestyle=style, marker="o", markersize=3, markevery=range(1, len(x)),
+                    label=f"{label} ({boundary}, n = {len(values)}, {frame['n_grains'].mean():.0f} grains)")
+        ax.set_xlabel(f"{labels.get(name, name)} (MPa)")
+        ax.set_ylabel("empirical distribution function")
+        ax.set_ylim(0.0, 1.05)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"{kind.capitalize()} apparent moduli: partition realizations against periodic cells")
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.15, top=0.88, wspace=0.3)
+    return fig
+
+
+def partition_outputs(partition_csvs, periodic_csvs, table_path, figure_path, kind: str = "secant") -> pd.DataFrame:
+    """Read the probe rows, write the comparison table (CSV) and the figure (PNG, ``kind``
+    moduli); returns the table."""
+    from analysis.figures import save_figure
+    from dem.stages import write_table
+
+    a = pd.concat([pd.read_csv(p) for p in partition_csvs], ignore_index=True)
+    b = pd.concat([pd.read_csv(p) for p in periodic_csvs], ignore_index=True)
+    table = partition_versus_periodic(a, b)
+    write_table(table_path, table)
+    save_figure(plot_partition_versus_periodic(a, b, kind), figure_path)
+    return table
