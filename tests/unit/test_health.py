@@ -41,6 +41,24 @@ def test_overlap_ratio_across_a_periodic_face_uses_the_minimum_image():
     assert health.max_overlap_ratio(x, r, bounds, (True, True, True)) == pytest.approx(0.02, rel=1e-6)
 
 
+@pytest.mark.parametrize("periodic", [True, False])
+def test_overlap_search_by_radius_octaves_matches_all_pairs(eglin, periodic):
+    """400 Eglin-sized grains dropped at random (many overlaps, radii over several octaves):
+    the octave search finds the same deepest overlap as the check of all N^2 pairs."""
+    rng = np.random.default_rng(4)
+    r = 0.5 * eglin.diameter.sample(rng, 400)
+    edge = float(np.cbrt(4.0 / 3.0 * math.pi * np.sum(r ** 3) / 0.5))
+    x = rng.uniform(0.0, edge, (400, 3))
+    d = x[:, None, :] - x[None, :, :]
+    if periodic:
+        d -= edge * np.round(d / edge)
+    dist = np.linalg.norm(d, axis=2) + np.eye(400) * 1e9
+    brute = np.max((r[:, None] + r[None, :] - dist) / np.minimum(r[:, None], r[None, :]))
+    assert r.max() / r.min() > 4.0  # the case spans several octaves
+    found = health.max_overlap_ratio(x, r, np.array([[0.0, edge]] * 3), (periodic,) * 3)
+    assert found == pytest.approx(brute, rel=1e-12)
+
+
 def test_strain_rate_of_the_cell_is_objective():
     """F = diag(exp(rate t)) over t gives the rate; a rigid rotation on top changes nothing;
     an isochoric stretch reports its largest principal rate."""

@@ -40,8 +40,10 @@ spins, radii, masses, images, box) in memory; the run's start state is the first
 failure that state is written, as a state file (:func:`dem.state.write_state`), to the
 monitor's ``last_good_path`` before the error is raised, and the error names the path.
 
-Cost of one check: a gather of the grains to every rank and a k-d tree of their centres
-(O(N log N)), against check_every steps of O(N) force evaluations.
+Cost of one check: a gather of the grains to every rank and a k-d tree search of their
+centres, octave of radius by octave (O(N log N)), against check_every steps of O(N) force
+evaluations; every rank computes the same values from the same gathered arrays, so all stop
+together under MPI.
 """
 from __future__ import annotations
 
@@ -80,6 +82,8 @@ LIMITS = {
 MEASURE_OF = {"max_lost_atoms": "lost_atoms", "max_overlap_ratio": "overlap_ratio",
               "max_kinetic_energy_ratio": "kinetic_energy_ratio", "max_inertial_number": "inertial_number",
               "max_time_step_ratio": "time_step_ratio"}
+
+MAX_OCTAVES = 6  # radius classes of the overlap search; smaller grains share the last one
 
 _LOST = re.compile(r"Lost atoms: original (\d+) current (\d+)")
 
@@ -139,16 +143,25 @@ def max_overlap_ratio(positions: np.ndarray, radii: np.ndarray, bounds: np.ndarr
             v = x[:, axis] - x[:, axis].min()
             shifted[:, axis] = v
             span[axis] = float(v.max()) + 4.0 * r_max + 1.0e-12
-    tree = cKDTree(shifted, boxsize=span)
-    pairs = tree.query_pairs(2.0 * r_max, output_type="ndarray")
-    if len(pairs) == 0:
-        return 0.0
-    i, j = pairs[:, 0], pairs[:, 1]
-    d = shifted[i] - shifted[j]
-    d -= np.where(periodic, span * np.round(d / span), 0.0)
-    overlap = r[i] + r[j] - np.linalg.norm(d, axis=1)
-    ratio = overlap / np.minimum(r[i], r[j])
-    return float(max(ratio.max(), 0.0))
+    # radius octaves: a pair of octaves a, b is searched within r_max(a) + r_max(b) only, so
+    # the many pairs of small grains are not searched at the reach of the largest ones
+    octave = np.minimum(np.floor(np.log2(r_max / r)).astype(int), MAX_OCTAVES - 1)
+    groups = []
+    for k in np.unique(octave):
+        index = np.flatnonzero(octave == k)
+        groups.append((index, float(r[index].max()), cKDTree(shifted[index], boxsize=span)))
+    best = 0.0
+    for a, (ia, ra, ta) in enumerate(groups):
+        for ib, rb, tb in groups[a:]:
+            found = ta.sparse_distance_matrix(tb, ra + rb, output_type="ndarray")
+            i, j, dist = ia[found["i"]], ib[found["j"]], found["v"]
+            keep = i != j
+            if not keep.any():
+                continue
+            i, j, dist = i[keep], j[keep], dist[keep]
+            ratio = (r[i] + r[j] - dist) / np.minimum(r[i], r[j])
+            best = max(best, float(ratio.max()))
+    return best
 
 
 def kinetic_energy_ratio(kinetic_energy: float, mean_stress: float, reference_stress: float,
