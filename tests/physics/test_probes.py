@@ -185,6 +185,13 @@ def test_fcc_bulk_modulus_subc(tmp_path, root):
     moduli = {"E": k_expected, "G": k_expected, "K": k_expected}  # only K sizes the isotropic probe
     result = subc_probe(lambda: run, "iso", PRESSURE, DENSITY, moduli, size=PROBE)
     assert result.n_grains == n
+    # the probe's run health travels with it: no grain lost, the time step is the scene's
+    # Rayleigh fraction, and the largest overlap is the lattice's delta/R, more at the corners
+    # where the cap forces press the edges in (measured 1.4x), far below any blow-up
+    h = result.health
+    assert h["health_checks"] >= 1 and h["health_max_lost_atoms"] == 0
+    assert h["health_max_time_step_ratio"] == pytest.approx(run.scene["numerics"]["dt_safety"], rel=1e-6)
+    assert delta / RADIUS * 0.99 <= h["health_max_overlap_ratio"] <= 2.0 * delta / RADIUS
     assert bulk_modulus_from_isotropic(result, "secant", "applied") == pytest.approx(k_expected, rel=0.05)
 
 
@@ -250,3 +257,19 @@ def test_run_probes_rejects_bad_input(tmp_path, root):
         run_probes(tmp_path / "none.restart", dict(scene, boundary="walls"), 5e6, 2720.0, settle=False)
     with pytest.raises(ValueError, match="modulus kind"):
         stiffness(_synthetic("kubc", 1e9, 1e9), "chord")
+
+
+def test_probe_rows_carry_the_worst_run_health():
+    """One table row per boundary and modulus kind carries each health invariant's worst value
+    over the probes (nan where no probe measured it) and the total number of checks."""
+    from dem.probes import _rows
+    results = _synthetic("kubc", 8.0e8, 4.5e8)
+    for k, r in enumerate(results):
+        r.health = {"health_checks": 2, "health_max_overlap_ratio": 0.01 * (k + 1),
+                    "health_max_inertial_number": 1e-4 if k == 3 else float("nan")}
+    rows = _rows("kubc", results, results[0].states[0], 5e6, {"realization": 0})
+    assert len(rows) == 2
+    for row in rows:
+        assert row["health_checks"] == 2 * len(results)
+        assert row["health_max_overlap_ratio"] == pytest.approx(0.01 * len(results))
+        assert row["health_max_inertial_number"] == pytest.approx(1e-4)

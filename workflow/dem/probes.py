@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -134,6 +134,7 @@ class ProbeResult:
     wall_s: float
     n_grains: int = 0
     solid_volume: float = 0.0
+    health: dict = field(default_factory=dict)   # RunHealth.summary() of the probe's run
 
     def strain(self, a: int, b: int) -> np.ndarray:
         """Measured strain increment from state a to state b (indices into ``states``)."""
@@ -202,7 +203,7 @@ def kubc_probe(start, name: str, sigma_c: float, density: float, size: float | N
             run.set_load(velocity_gradient=np.zeros((3, 3)))
             states.append(_finish_half(run, f"KUBC probe {name} half {k}", tolerance))
         return ProbeResult(name, "kubc", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, _solid_volume(run))
+                           run.engine.natoms, _solid_volume(run), run.health.summary())
     finally:
         run.close()
 
@@ -237,7 +238,7 @@ def subc_probe(start, name: str, sigma_c: float, density: float, moduli: dict, s
                 run.advance(max(1, ramp // subs))
             states.append(_finish_half(run, f"SUBC probe {name} half {k}", tolerance))
         return ProbeResult(name, "subc", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, _solid_volume(run))
+                           run.engine.natoms, _solid_volume(run), run.health.summary())
     finally:
         run.close()
 
@@ -308,6 +309,13 @@ def _rows(boundary: str, results: list[ProbeResult], confined: ProbeState, sigma
     for r in results:
         common[f"probe_{r.name}_s"] = r.wall_s
         common[f"probe_{r.name}_steps"] = r.steps
+    # run health: the worst value of each invariant over the probes (checks are summed)
+    for key in sorted({k for r in results for k in r.health}):
+        values = np.array([r.health[key] for r in results if key in r.health], float)
+        if key == "health_checks":
+            common[key] = float(values.sum())
+        else:  # nan: not measured by that kind of run (e.g. the inertial number under SUBC)
+            common[key] = float(np.nanmax(values)) if np.isfinite(values).any() else math.nan
     for kind in SPANS:
         if boundary == "periodic":  # strain probes of a periodic cell (dem.periodic_probe): no boundary forces
             tensor = stiffness(results, kind)
