@@ -145,3 +145,15 @@ def test_tilt_increment_and_cell_matrix():
     assert np.allclose(strain_increment(np.eye(3), (np.eye(3) + D) @ h @ np.linalg.inv(h)), e, rtol=0, atol=1e-15)
     with pytest.raises(ValueError, match="symmetric"):
         tilt_increment(np.triu(np.ones((3, 3))))
+
+
+def test_probe_rows_carry_the_run_health(probed):
+    """The periodic probes check their run health: no grain lost, and the largest overlap is
+    the lattice's delta/R = 2 OVERLAP plus what a probe adds: a strain of order 1e-4 on a
+    branch of length about 2R shortens it by a few 1e-4 R (measured +0.0005 R), against
+    0.02 R: within 5 % above."""
+    for row in probed["rows"]:
+        assert row["health_checks"] >= len(probed["results"])
+        assert row["health_max_lost_atoms"] == 0
+        assert 2.0 * OVERLAP * (1 - 1e-9) <= row["health_max_overlap_ratio"] <= 2.0 * OVERLAP * 1.05
+        assert 0.0 < row["health_max_time_step_ratio"] < 0.5

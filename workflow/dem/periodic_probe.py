@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, restart_commands
+from dem.health import RunHealth
 from dem.probes import (PROBES, RESTART_ATTEMPTS, RESTART_CHECK, ProbeResult, ProbeState, _check_probe_scene,
                         _ramp_steps, _rows, strain_direction)
 
@@ -63,10 +64,14 @@ class PeriodicCell:
     restart_file: LAMMPS restart of a periodic state; scene: validated scene with boundary
     'periodic' (numerics and equilibrium of the probes); types: the model's AtomTypes (the
     pair model is issued again after the restart, see dem.engine.restart_commands);
-    radius: (N,) grain radii, m (neighbour skin and ghost cutoff).
+    radius: (N,) grain radii, m (neighbour skin and ghost cutoff); density: grain density,
+    kg/m^3, and reference_stress: the confinement, Pa (default the mean stress read back), for
+    the run health (:mod:`dem.health`), checked at every equilibrium check and snapshot, with
+    the last good state written beside the log on a failure.
     """
 
-    def __init__(self, restart_file, scene: dict, types: AtomTypes, radius, log_path=None):
+    def __init__(self, restart_file, scene: dict, types: AtomTypes, radius, log_path=None,
+                 density: float = math.nan, reference_stress: float | None = None):
         if scene.get("boundary") != "periodic":
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic-cell probe needs "
                              f"'periodic', got '{scene.get('boundary')}'")
@@ -88,6 +93,18 @@ class PeriodicCell:
         self.engine.run(0)
         self._needs_setup = False
         self.h_ref = self.cell()
+        self.sigma_ref = float(reference_stress) if reference_stress else max(self.mean_stress(), 0.0)
+        self.health = RunHealth(self.engine, scene, f"periodic probe ({scene.get('name')})", density, self.d_mean,
+                                types, last_good_path=RunHealth.path_beside(log_path))
+
+    def mean_stress(self) -> float:
+        """Contact mean stress, Pa, compression positive."""
+        return -float(np.trace(self.contact_stress())) / 3.0
+
+    def check_health(self, force: bool = False) -> None:
+        """Run health now (when due, or ``force``); the cell's F gives the strain rate."""
+        self.health.check(self.step, self.mean_stress(), self.sigma_ref, self.volume(),
+                          self.deformation_gradient(), force=force)
 
     @property
     def time_step(self) -> float:
@@ -117,7 +134,8 @@ class PeriodicCell:
     def advance(self, steps: int) -> None:
         if steps <= 0:
             return
-        self.engine.run(int(steps), setup=self._needs_setup)
+        with self.health.guard():  # LAMMPS' lost-atom stop becomes a HealthError
+            self.engine.run(int(steps), setup=self._needs_setup)
         self._needs_setup = False
         self.step += int(steps)
 
@@ -149,6 +167,7 @@ class PeriodicCell:
         start, last = self.step, time.time()
         while True:
             ratio = self.unbalanced_ratio()
+            self.check_health()
             if ratio < tolerance:
                 return ratio
             if self.step - start >= eq["max_steps"]:
@@ -161,6 +180,7 @@ class PeriodicCell:
             self.advance(10 * interval)
 
     def snapshot(self, unbalanced: float) -> ProbeState:
+        self.check_health(force=True)
         nan = np.full((3, 3), math.nan)  # no boundary forces in a periodic cell
         return ProbeState(self.contact_stress(), nan, np.zeros((3, 3)), self.deformation_gradient(), self.volume(),
                           self.step, float(unbalanced))
@@ -203,13 +223,13 @@ def periodic_probe(start, name: str, sigma_c: float, density: float, size: float
             run.advance(int(n["probe_hold_steps"]))
             states.append(run.snapshot(run.equilibrate(tolerance, f"probe {name} half {k}")))
         return ProbeResult(name, "periodic", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, run.solid_volume())
+                           run.engine.natoms, run.solid_volume(), run.health.summary())
     finally:
         run.close()
 
 
 def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_pressure: float | None = None,
-               log_path=None, progress=print):
+               log_path=None, progress=print, density: float = math.nan, reference_stress: float | None = None):
     """Factory of fresh PeriodicCells read from ``restart_file``.  With ``expected_pressure``
     (Pa, compression positive) the contact mean stress read back must lie within
     dem.probes.RESTART_CHECK of it, else the restart is read again (see
@@ -218,7 +238,7 @@ def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_pre
     def start():
         last = None
         for _ in range(RESTART_ATTEMPTS):
-            cell = PeriodicCell(restart_file, scene, types, radius, log_path)
+            cell = PeriodicCell(restart_file, scene, types, radius, log_path, density, reference_stress)
             if expected_pressure is None:
                 return cell
             p = -float(np.trace(cell.contact_stress())) / 3.0
@@ -258,9 +278,10 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
         if settle:
             t0 = time.time()
             settled = str(Path(tmp) / "settled.restart")
-            with PeriodicCell(restart_file, scene, types, radius, f"{log_path}.settle" if log_path else None) as cell:
+            with PeriodicCell(restart_file, scene, types, radius, f"{log_path}.settle" if log_path else None,
+                              density, sigma_c) as cell:
                 cell.equilibrate(label="settle before probes", progress=progress)
-                p_settled = -float(np.trace(cell.contact_stress())) / 3.0
+                p_settled = cell.mean_stress()
                 cell.engine.command(f"write_restart {settled}")
                 base.update(settle_steps=cell.step, settle_s=time.time() - t0, settled_mean_stress_Pa=p_settled)
             restart_file, expected = settled, p_settled
@@ -269,7 +290,7 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
         results = []
         for p in probes:
             log = f"{log_path}.periodic_{p}" if log_path else None
-            start = cell_start(restart_file, scene, types, radius, expected, log, progress)
+            start = cell_start(restart_file, scene, types, radius, expected, log, progress, density, sigma_c)
             r = periodic_probe(start, p, sigma_c, density)
             progress(f"[periodic probe {p}] {r.steps} steps, {r.wall_s:.1f} s")
             results.append(r)
