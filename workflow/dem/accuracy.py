@@ -234,14 +234,18 @@ def _subc_runner(realization, material, box_scene, sigma_c, bins, seed, workdir)
     from dem.micro_run import subc_confine
     if box_scene is None:
         raise ValueError("knob_sweep: a 'subc' scene needs box_scene (the box confinement it continues)")
+    from dem.engine import AtomTypes
     restart = Path(workdir) / "box.restart"
-    confine(realization, material, box_scene, sigma_c, bins, seed, Path(workdir) / "box", restart_path=str(restart),
-            progress=_quiet)
+    box = confine(realization, material, box_scene, sigma_c, bins, seed, Path(workdir) / "box",
+                  restart_path=str(restart), progress=_quiet)
+    # the pair model is issued again after the restart is read (dem.engine.restart_commands):
+    # without it a restart can come back with wrong contact forces
+    types = AtomTypes.from_state(box.arrays, material.poisson_ratio, material.restitution)
     solid = 4.0 / 3.0 * math.pi * float(np.sum((0.5 * np.asarray(realization["diameter"])) ** 3))
 
     def run(scene, _bins, run_dir):
         def go():
-            r, final = subc_confine(restart, scene, sigma_c, material.density, progress=_quiet)
+            r, final = subc_confine(restart, scene, sigma_c, material.density, progress=_quiet, types=types)
             try:
                 z = r.engine.compute_scalar("coordination")
                 return final, z, r.volume()
