@@ -308,7 +308,15 @@ class Fragmentation:
         if q > 0:
             r_q = float(np.quantile(radius, q))
             factor = np.maximum(1.0, (r_q / radius) ** 2)
-        self._local("rmass")[:] = book * factor
+        # Only masses that the rule changes beyond rounding are written: the restart's masses come
+        # from the same rule in another order of operations (last-bit differences), and the DEM is
+        # chaotic, so rewriting them would send a run in which nothing breaks on another
+        # trajectory than the same scene without crushing.
+        self._books = None
+        rmass = self._local("rmass")
+        target = book * factor
+        changed = np.abs(target - rmass) > 1e-12 * target
+        rmass[changed] = target[changed]
         rho = rho_book * factor
         k = int(np.argmin(radius * np.sqrt(rho)))  # Rayleigh time is proportional to R sqrt(rho)
         self.time_step = rayleigh_time_step(float(radius[k]), float(rho[k]), self.youngs_max,
@@ -330,12 +338,20 @@ class Fragmentation:
         return self.material.density * math.pi / 6.0 * self.initial_diameters ** 3
 
     def books(self) -> dict:
-        """Crushing columns of a history row."""
-        return {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
-                "simulated_mass_kg": float(np.sum(self._local("rmass"))),
-                "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
-                "unresolved_mass_kg": self.unresolved_mass,
-                "mass_closure": (self.book_total() + self.unresolved_mass - self.initial_mass) / self.initial_mass}
+        """Crushing columns of a history row.
+
+        They change only when grains are replaced or masses rescaled (both reset the cache), so
+        a history row between replacements reads them from the cache: the crushed-mass fraction
+        is a set difference over all ids, the largest cost of a crushing run in which nothing
+        breaks (benchmarks/crush_up.py --overhead)."""
+        if self._books is None:
+            self._books = {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
+                           "simulated_mass_kg": float(np.sum(self._local("rmass"))),
+                           "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
+                           "unresolved_mass_kg": self.unresolved_mass,
+                           "mass_closure": (self.book_total() + self.unresolved_mass - self.initial_mass)
+                           / self.initial_mass}
+        return dict(self._books)
 
     def psd_snapshot(self, stage: str, p_target: float, p: float) -> dict:
         """Diameters (m) and book masses (kg) of the current grains, (n,) each, with labels."""
