@@ -24,6 +24,7 @@ include: "workflow/rules/partition.smk"
 include: "workflow/rules/hep.smk"
 include: "workflow/rules/accuracy.smk"
 include: "workflow/rules/benchmarks.smk"
+include: "workflow/rules/comminuted.smk"
 
 
 rule all:
@@ -33,5 +34,6 @@ rule all:
         rules.homogenization.output,
         rules.finite_strain.input,
         rules.hep.input,
+        COMMINUTED_OUTPUTS,
         PARTITION_TARGETS,
     default_target: True

@@ -147,3 +147,154 @@ def comminution_outputs(psd_paths: list, sizes: list, realizations: list,
     psd_figure(pooled, (np.asarray(initial_diameters),), figure_paths["psd"])
     crushing_figure(table, figure_paths["crushing"])
     return {"crushing": table, "wasserstein": wasserstein_table(pooled, mass_median(initial_diameters))}
+
+
+# ----------------------------------------------------------------------------- comminuted ensembles
+# Ch. 5 "Comminution due to Grain Fragmentation", Figs 5.26-5.35 and Appendix B: ensembles drawn
+# from the crushed PSD at a pressure level (dem.cloud.write_comminuted_source_model) go through
+# the same confinement and probes as the virgin ones; these functions compare the two.
+
+VIRGIN = "virgin"
+
+
+def level_psd(psd_paths, level_Pa: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every grain of the crush-up runs ``psd_paths`` at the loading stage to ``level_Pa`` (Pa),
+    pooled over the runs: (diameters (k,) m, book masses (k,) kg).  A run without that loading
+    level is an error that names the file and the levels it has."""
+    diameters, masses = [], []
+    for path in psd_paths:
+        snaps = [s for s in read_snapshots(path, 0, 0) if np.isclose(s["level_Pa"], level_Pa, rtol=1e-9, atol=0)]
+        if not snaps:
+            have = sorted({s["level_Pa"] for s in read_snapshots(path, 0, 0)})
+            raise ValueError(f"{path}: no loading snapshot at {level_Pa:g} Pa (it has {have}); the comminuted "
+                             "level must be one of finite_strain.isotropic_levels_Pa")
+        diameters.append(snaps[0]["diameter"])
+        masses.append(snaps[0]["mass"])
+    return np.concatenate(diameters), np.concatenate(masses)
+
+
+def ensemble_label(level_Pa) -> str:
+    """'virgin' for None, else 'comminuted at <level> MPa'."""
+    return VIRGIN if level_Pa is None else f"comminuted at {float(level_Pa) / 1e6:g} MPa"
+
+
+def comminuted_comparison_table(moduli_by_ensemble: dict, seed: int = 0, n_boot: int = 2000) -> pd.DataFrame:
+    """Apparent moduli and bound ratios of virgin and comminuted ensembles side by side.
+
+    moduli_by_ensemble: {level_Pa or None (virgin): moduli table} in the format of
+    :func:`analysis.homogenization.moduli_table` (one row per realization x boundary x kind).
+    Each ensemble is filtered (:func:`analysis.ensemble.mark_outliers`) and its bound ratios
+    formed (:func:`analysis.ensemble.bound_ratio_table`) on its own.
+
+    Returns one row per ensemble x confinement x kind x n x modulus: ``ensemble``,
+    ``comminution_level_Pa`` (NaN for virgin), ``confinement_Pa``, ``kind``, ``n``,
+    ``modulus``, ``KUBC_mean_Pa``, ``KUBC_std_Pa``, ``SUBC_mean_Pa``, ``SUBC_std_Pa`` (over kept
+    realizations), ``KUBC_nonpositive``, ``SUBC_nonpositive`` (kept realizations whose apparent
+    modulus is <= 0: a probe whose tensor is not positive definite, e.g. a stress probe that made
+    the packing slip; they stay in the means, as in the homogenization stage, and are counted
+    here so that a mean they dominate is recognised), ``ratio``, ``ci_low``, ``ci_high``, ``level`` (bootstrap coverage),
+    ``n_upper``, ``n_lower``, ``porosity_mean``, and ``KUBC_vs_virgin``, ``SUBC_vs_virgin``,
+    ``ratio_vs_virgin`` (each over the virgin row of the same confinement, kind, n and modulus;
+    NaN where there is none).
+    """
+    from analysis import ensemble
+
+    keys = ["confinement_Pa", "kind", "n"]
+    frames = []
+    for level, moduli in moduli_by_ensemble.items():
+        marked, _ = ensemble.mark_outliers(moduli)
+        ratios = ensemble.bound_ratio_table(marked, seed=seed, n_boot=n_boot)
+        kept = marked[marked["kept"]]
+        rows = []
+        for key, g in kept.groupby(keys + ["boundary"], sort=True):
+            for m in ("E", "G", "K"):
+                rows.append({**dict(zip(keys + ["boundary"], key)), "modulus": m, "mean": g[m].mean(),
+                             "std": g[m].std(ddof=1) if len(g) > 1 else np.nan,
+                             "nonpositive": int((g[m] <= 0).sum())})
+        stats = pd.DataFrame(rows).pivot_table(index=keys + ["modulus"], columns="boundary",
+                                               values=["mean", "std", "nonpositive"], dropna=False)
+        stats.columns = [f"{b}_{s}" if s == "nonpositive" else f"{b}_{s}_Pa" for s, b in stats.columns]
+        porosity = kept.groupby(keys)["porosity"].mean().rename("porosity_mean")
+        t = (ratios.merge(stats.reset_index(), on=keys + ["modulus"], how="left")
+             .merge(porosity.reset_index(), on=keys, how="left"))
+        for b in ("KUBC", "SUBC"):
+            t[f"{b}_nonpositive"] = t[f"{b}_nonpositive"].fillna(0).astype(int)
+        t.insert(0, "comminution_level_Pa", np.nan if level is None else float(level))
+        t.insert(0, "ensemble", ensemble_label(level))
+        frames.append(t)
+    out = pd.concat(frames, ignore_index=True)
+    cols = ["ensemble", "comminution_level_Pa", *keys, "modulus", "KUBC_mean_Pa", "KUBC_std_Pa", "SUBC_mean_Pa",
+            "SUBC_std_Pa", "KUBC_nonpositive", "SUBC_nonpositive", "ratio", "ci_low", "ci_high", "level", "n_upper",
+            "n_lower", "porosity_mean"]
+    out = out[[c for c in cols if c in out.columns]]
+    virgin = out[out["ensemble"] == VIRGIN].set_index(keys + ["modulus"])
+    index = pd.MultiIndex.from_frame(out[keys + ["modulus"]])
+    for col, name in (("KUBC_mean_Pa", "KUBC_vs_virgin"), ("SUBC_mean_Pa", "SUBC_vs_virgin"),
+                      ("ratio", "ratio_vs_virgin")):
+        out[name] = out[col].to_numpy(float) / virgin[col].reindex(index).to_numpy(float)
+    return out
+
+
+def comminuted_comparison_figure(table: pd.DataFrame, path, kind: str = "secant") -> Path:
+    """Virgin against comminuted ensembles, one column per confinement: the ensemble-mean
+    apparent Young's moduli under KUBC (filled) and SUBC (open) with their realization spread
+    (top), and the bound ratios <KUBC>/<SUBC> of E, K, G with their bootstrap intervals
+    (bottom), against n; one colour per ensemble (``kind`` moduli, secant by default)."""
+    t = table[table["kind"] == kind]
+    if t.empty:
+        raise ValueError(f"comparison table has no '{kind}' rows")
+    confs = sorted(t["confinement_Pa"].unique())
+    names = list(dict.fromkeys(t.sort_values("comminution_level_Pa", na_position="first")["ensemble"]))
+    colors = dict(zip(names, _colors(len(names))))
+    log = t["n"].max() / t["n"].min() >= 10.0
+    markers = {"E": "o", "K": "s", "G": "^"}
+    fig = _figure(None, (5.0 * len(confs), 8.0))
+    axes = fig.subplots(2, len(confs), squeeze=False)
+    for col, conf in enumerate(confs):
+        top, bottom = axes[0, col], axes[1, col]
+        for k, name in enumerate(names):
+            shift = 10.0 ** ((k - (len(names) - 1) / 2.0) * 0.03) if log else 1.0 + (k - (len(names) - 1) / 2.0) * 0.03
+            g = t[(t["ensemble"] == name) & (t["confinement_Pa"] == conf)].sort_values("n")
+            e = g[g["modulus"] == "E"]
+            x = e["n"].to_numpy(float) * shift
+            for b, face in (("KUBC", colors[name]), ("SUBC", "none")):
+                top.errorbar(x, e[f"{b}_mean_Pa"] / 1e9, yerr=e[f"{b}_std_Pa"].fillna(0.0) / 1e9, marker="o",
+                             mfc=face, color=colors[name], capsize=3, linestyle="-" if b == "KUBC" else "--",
+                             label=f"{name}, {b}")
+            for m, marker in markers.items():
+                r = g[g["modulus"] == m]
+                xr = r["n"].to_numpy(float) * shift
+                bottom.plot(xr, r["ratio"], marker=marker, color=colors[name], linestyle="-",
+                            label=f"{name}, {m}")
+                bottom.vlines(xr, r["ci_low"], r["ci_high"], color=colors[name], linewidth=1.0)
+        bottom.axhline(1.0, color="0.5", linestyle=":", linewidth=1.0)
+        sizes = sorted(t["n"].unique())
+        for ax in (top, bottom):
+            if log:
+                ax.set_xscale("log")
+            else:  # the series are spread by a few per cent around each n (display only)
+                ax.set_xlim(0.9 * sizes[0], 1.1 * sizes[-1])
+            ax.set_xticks(sizes, [f"{int(n):,}" for n in sizes])
+            ax.minorticks_off()
+            ax.set_xlabel("Number of particles n (-)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7)
+        top.set_ylabel(f"apparent {kind} Young's modulus E (GPa)")
+        top.set_title(f"E at {conf / 1e6:g} MPa: virgin and comminuted")
+        bottom.set_ylabel("bound ratio ⟨KUBC⟩ / ⟨SUBC⟩ (-)")
+        bottom.set_title(f"Bound ratios at {conf / 1e6:g} MPa ({kind})")
+    return save_figure(fig, path)
+
+
+def comminuted_comparison_outputs(probe_csvs: dict, seed: int, table_path, figure_path) -> pd.DataFrame:
+    """Rule entry point: {level_Pa or None (virgin): probe CSV paths} -> the comparison table
+    (written to ``table_path``) and its figure (``figure_path``)."""
+    from analysis.homogenization import moduli_table
+    from dem.stages import write_table
+
+    moduli = {level: moduli_table(pd.concat([pd.read_csv(p) for p in paths], ignore_index=True))
+              for level, paths in probe_csvs.items()}
+    table = comminuted_comparison_table(moduli, seed=seed)
+    write_table(table_path, table)
+    comminuted_comparison_figure(table, figure_path)
+    return table

@@ -72,3 +72,8 @@ benchmark:
   steps: 200
   confinement_Pa: 1.0e+6
   mpi_tasks: 1
+comminuted:   # ensembles drawn from the crush-up PSD (finite_strain) and probed as the virgin ones
+  levels_Pa: [20.0e+6]
+  sizes: [150]
+  realizations: 1
+  confinements_Pa: [1.0e+6]

@@ -76,3 +76,8 @@ benchmark:
   steps: 1000
   confinement_Pa: 5.0e+6
   mpi_tasks: 1
+comminuted:   # ensembles drawn from the crush-up PSD (finite_strain) and probed as the virgin ones
+  levels_Pa: [100.0e+6]
+  sizes: [250]
+  realizations: 2
+  confinements_Pa: [5.0e+6]

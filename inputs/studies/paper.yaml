@@ -79,3 +79,9 @@ benchmark:
   steps: 1000
   confinement_Pa: 5.0e+6
   mpi_tasks: 16
+comminuted:   # ensembles drawn from the crush-up PSD (finite_strain) and probed as the virgin ones
+  levels_Pa: [20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  sizes: [1000, 10000, 100000, 1000000, 5000000]
+  realizations: 100
+  confinements_Pa: [20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
+  pair_with_levels: true     # Figs 5.26-5.35: the PSD comminuted at L homogenized at the confinement L

@@ -70,6 +70,10 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert comparison[["mean_partition_Pa", "mean_periodic_Pa", "wasserstein_Pa", "ks_pvalue"]].notna().all().all()
     crushing = pd.read_csv(project_copy / "results/ci/tables/crushing_by_pressure.csv")
     assert set(crushing.level_Pa) == {5e6, 20e6}  # finite_strain.isotropic_levels_Pa of ci.yaml
+    # comminuted (20 MPa PSD) against virgin ensembles: both at 1 MPa, n = 150, kinds x moduli each
+    comminuted = pd.read_csv(project_copy / "results/ci/comminuted/comminuted_vs_virgin.csv")
+    assert len(comminuted) == 2 * 2 * 3
+    assert (comminuted[["KUBC_mean_Pa", "SUBC_mean_Pa", "ratio"]] > 0).all().all()
     # every rule left a log and a benchmark
     assert list((project_copy / "logs/ci/confined").rglob("*.log"))
     assert list((project_copy / "benchmarks/out/ci/confined").rglob("*.tsv"))
@@ -79,7 +83,7 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert rep.returncode == 0, rep.stderr[-3000:]
     categories = report_categories(report)
     expected = {"Ensembles": 1, "Micro-boundaries": 1, "Homogenization": 6, "Finite strain": 2, "Crushing": 2,
-                "HEP model": 10, "Partitioning": 2}
+                "HEP model": 10, "Partitioning": 2, "Comminuted ensembles": 2}
     for stage, count in expected.items():
         figures = [f for group in categories.get(stage, {}).values() for f in group]
         assert len(figures) >= count, (stage, figures)
@@ -98,11 +102,13 @@ def test_paper_study_dry_runs_on_the_slurm_profile_with_mpi_tasks():
     """The cluster path: the paper study through the SLURM executor plugin's profile.
 
     Realizations of n >= mpi.min_grains (1e5 in paper.yaml) run LAMMPS on mpi.tasks ranks:
-    3 sizes (1e5, 1e6, 5e6) x 100 realizations x 7 confinements x 2 boundaries = 4200 jobs.
+    3 sizes (1e5, 1e6, 5e6) x 100 realizations x 7 confinements x 2 boundaries = 4200 jobs, and
+    the box confinements of the comminuted ensembles of those sizes: 5 levels (each at its own
+    confinement) x 3 sizes x 100 realizations = 1500 jobs.
     """
     out = snakemake("-n", "-F", "-p", "--profile", "workflow/profiles/slurm", "--configfile",
                     "inputs/studies/paper.yaml")
     assert out.returncode == 0, out.stderr[-3000:]
     text = out.stdout + out.stderr
-    assert text.count("mpi=srun, tasks=16") == 4200
+    assert text.count("mpi=srun, tasks=16") == 4200 + 1500
     assert "srun -n 16 python -m dem.cli confine" in text

@@ -12,7 +12,11 @@ Conventions (documented here once):
   ``[low, high]`` (a negative or near-90 degree angle has no meaning); the contact friction
   coefficient is ``tan(angle)``;
 * the crush survival draw ``P_q`` is uniform on (0, 1), one per grain, fixed at sampling time
-  so that a realization's strengths (eq. 3.33) are reproducible.
+  so that a realization's strengths (eq. 3.33) are reproducible;
+* the diameter distribution of a comminuted sand (ensembles drawn from a crushed state) is an
+  :class:`EmpiricalPSD` in place of the card's Weibull: ``dataclasses.replace(material,
+  diameter=EmpiricalPSD.from_book_masses(...))``; the other properties keep the card's
+  distributions, independent of size as for the virgin sand.
 """
 from __future__ import annotations
 
@@ -58,6 +62,81 @@ class TruncatedNormal:
         return self._dist().cdf(x)
 
 
+@dataclass(frozen=True, eq=False)
+class EmpiricalPSD:
+    """Number distribution of grain diameters given by weighted observed grains.
+
+    ``diameters`` (k,) m, sorted ascending, and ``cumulative`` (k,) the number-weighted CDF at
+    them (right-continuous step function, last value 1).  Sampling is inverse-CDF sampling of
+    that step function: u ~ U(0, 1], d = the smallest observed diameter with F(d) >= u, so a
+    draw only ever returns an observed diameter (the Apollonian fragment sizes are discrete;
+    interpolating between them would invent sizes the crushing never made, some below the
+    comminution limit).
+    """
+
+    diameters: np.ndarray
+    cumulative: np.ndarray
+
+    @classmethod
+    def from_weights(cls, diameters, weights) -> "EmpiricalPSD":
+        """From observed ``diameters`` (k,) m and their number ``weights`` (k,) >= 0, not all 0."""
+        d = np.asarray(diameters, dtype=float)
+        w = np.asarray(weights, dtype=float)
+        if d.ndim != 1 or d.size == 0 or w.shape != d.shape:
+            raise ValueError(f"diameters and weights must be non-empty 1-D arrays of one length, got shapes "
+                             f"{d.shape} and {w.shape}")
+        if not np.all(np.isfinite(d)) or np.any(d <= 0):
+            raise ValueError("diameters must be positive and finite (m)")
+        if not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+            raise ValueError("weights must be finite, >= 0 and not all zero")
+        order = np.argsort(d, kind="stable")
+        d, w = d[order], w[order]
+        keep = w > 0
+        d, w = d[keep], w[keep]
+        cum = np.cumsum(w)
+        cum /= cum[-1]
+        cum[-1] = 1.0  # exact, so that u = 1 finds the largest diameter
+        return cls(d, cum)
+
+    @classmethod
+    def from_book_masses(cls, diameters, masses, density: float) -> "EmpiricalPSD":
+        """The number distribution whose mass-passing curve, at grain density ``density``
+        (kg/m^3), is that of grains with ``diameters`` (k,) m and book masses ``masses`` (k,) kg.
+
+        Weight of grain i: w_i = m_i / (rho pi d_i^3 / 6), the number of grains of the material
+        density that its book mass stands for.  A fragment whose density the ``scale_density``
+        rule raised to rho / phi (the fines' mass of its parent given to the kept fragments) so
+        counts 1 / phi times: the drawn ensembles keep the fines' mass at the sizes the crushing
+        gave it to.  With ``keep_density`` every weight is 1 and the unresolved mass stays off
+        the DEM, as in the crushing run.
+        """
+        d = np.asarray(diameters, dtype=float)
+        m = np.asarray(masses, dtype=float)
+        if m.shape != d.shape:
+            raise ValueError(f"masses must have the shape of the diameters {d.shape}, got {m.shape}")
+        if not (np.isfinite(density) and density > 0):
+            raise ValueError(f"density must be a positive number (kg/m^3), got {density!r}")
+        if not np.all(np.isfinite(d)) or np.any(d <= 0):
+            raise ValueError("diameters must be positive and finite (m)")
+        return cls.from_weights(d, m / (density * np.pi / 6.0 * d ** 3))
+
+    def quantile(self, u) -> np.ndarray:
+        """Generalized inverse of the CDF at ``u`` (array in (0, 1]): diameters, m."""
+        u = np.asarray(u, dtype=float)
+        if np.any(u <= 0) or np.any(u > 1) or not np.all(np.isfinite(u)):
+            raise ValueError("u must lie in (0, 1]")
+        return self.diameters[np.searchsorted(self.cumulative, u, side="left")]
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        # 1 - U[0, 1) is U(0, 1]: u = 0 has no quantile
+        return self.quantile(1.0 - rng.random(n))
+
+    def cdf(self, x):
+        """Number fraction of grains with d <= x."""
+        k = np.searchsorted(self.diameters, np.asarray(x, dtype=float), side="right")
+        return np.where(k > 0, self.cumulative[np.maximum(k - 1, 0)], 0.0)
+
+
 @dataclass(frozen=True)
 class CrushStrength:
     """Weibull grain strength with size effect (eq. 3.33): sigma0 (Pa) at reference diameter d0 (m)."""
@@ -72,7 +151,7 @@ class Material:
     """A sand's micromechanical statistics (SI units)."""
 
     name: str
-    diameter: Weibull
+    diameter: Weibull | EmpiricalPSD
     youngs_modulus: Weibull
     friction_angle_deg: TruncatedNormal
     density: float

@@ -53,6 +53,24 @@ properties:
       tasks: {type: integer, minimum: 1, default: 1}
       min_grains: {type: integer, minimum: 1, default: 100000}
   rve_delta: {type: number, exclusiveMinimum: 0, default: 0.05, description: "RVE reached when all bound ratios are within 1 + delta"}
+  comminuted:
+    type: object
+    required: [levels_Pa, sizes, realizations, confinements_Pa]
+    additionalProperties: false
+    description: >
+      Comminuted ensembles (workflow/rules/comminuted.smk): new ab-initio ensembles drawn from
+      the crush-up PSD at each level, confined and probed as the virgin ones, and compared with
+      them. Without this block the stage is skipped.
+    properties:
+      levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1, uniqueItems: true,
+                  description: "crush-up levels whose PSD is drawn from; each one of finite_strain.isotropic_levels_Pa"}
+      sizes: {type: array, items: {type: integer, minimum: 2}, minItems: 1, uniqueItems: true,
+              description: "grains per realization; each one of ensembles.sizes"}
+      realizations: {type: integer, minimum: 1, description: "realizations per level, size and confinement"}
+      confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1, uniqueItems: true,
+                        description: "sigma_c of the confinement and probes; each one of confinements_Pa"}
+      pair_with_levels: {type: boolean, default: false,
+                         description: "true: the ensembles of level L are confined at L only (the dissertation's choice); false: at every confinement"}
   finite_strain:
     type: object
     required: [sizes, realizations, start_confinement_Pa, isotropic_levels_Pa, unload_levels_Pa,

@@ -25,6 +25,16 @@ set-resources:
   subc_confine:
     mem_mb: 8000
     runtime: 720
+  comminuted_source:  # the comminuted ensembles reuse the rules above under these names
+    mem_mb: 16000
+    runtime: 240
+  comminuted_confine:
+    mpi: "srun"
+    mem_mb_per_cpu: 2000
+    runtime: 720
+  comminuted_subc_confine:
+    mem_mb: 8000
+    runtime: 720
   hep_bulk_calibration:
     cpus_per_task: 16
     runtime: 120
@@ -35,5 +45,6 @@ set-resources:
 # and submitted 200 to a SLURM job.
 groups:
   realization: draw
+  comminuted_realization: draw
 group-components:
   draw: 200
