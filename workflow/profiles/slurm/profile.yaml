@@ -45,6 +45,7 @@ set-resources:
 # and submitted 200 to a SLURM job.
 groups:
   realization: draw
-  comminuted_realization: draw
+  comminuted_realization: comminuted_draw  # its own group: it depends on the crush-up of 'draw' jobs
 group-components:
   draw: 200
+  comminuted_draw: 200
