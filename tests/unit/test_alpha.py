@@ -341,3 +341,52 @@ def test_shell_certificate_rejects_too_thin_shell():
     sub = full.ids
     res = mod._caps_from_subset(xs, r, w, sub, full.alpha, mod.DEFAULT_CAP_OFFSET, want_check=True)
     assert not mod._shell_certified(xs, w, keep, sub, res)
+
+
+def test_previous_boundary_seed_gives_the_full_result():
+    """`near` (the previous boundary of a moving aggregate) seeds a thinner shell; the result is
+    the full computation's, also when the seed is far off (the certificate then falls back)."""
+    x, r = jittered_lattice(22, seed=13)
+    full = alpha_caps(x, r, shell=False)
+    moved = x + np.random.default_rng(3).normal(scale=0.02e-3, size=x.shape)  # 2 % of a spacing
+    fresh = alpha_caps(moved, r, shell=False)
+    one_face = np.nonzero(x[:, 0] < x[:, 0].min() + 1e-3)[0]  # a seed that misses five faces
+    amag = np.abs(full.area).max()
+    for centres, ref, seed in ((x, full, full.ids), (moved, fresh, full.ids), (x, full, one_face)):
+        part = alpha_caps(centres, r, near=seed)
+        assert np.array_equal(part.ids, ref.ids)
+        assert np.abs(part.area - ref.area).max() < 1e-12 * amag
+        assert part.volume == pytest.approx(ref.volume, rel=1e-12)
+
+
+def test_previous_boundary_seed_rejects_bad_indices():
+    x, r = jittered_lattice(5, seed=1)
+    for near, match in (([0, len(r)], "near: grain indices"), ([0.5, 1.5], "near must be"), ([], "near must be")):
+        with pytest.raises(ValueError, match=match):
+            alpha_caps(x, r, near=np.asarray(near), shell=True)
+
+
+@pytest.mark.parametrize("depth", [1.5, 2.0, 2.5, 4.0])
+def test_shell_certificate_matches_brute_force(depth):
+    """The two-stage certificate (nearest removed grain, then every removed grain within reach
+    of the doubtful spheres) decides as the check of every sphere against every removed grain.
+
+    Shells of depth 1.5 / 2 / 2.5 / 4 rbar below the boundary grains: the first two fail (the
+    second through the exact stage: about 4 % of the spheres are doubtful), 2.5 rbar passes
+    only through the exact stage (one sphere doubtful), 4 rbar passes the quick test."""
+    from dem.boundary import alpha as mod
+
+    x, r = jittered_lattice(12, seed=21, rmin=0.2, rmax=1.0)  # r_max / rbar ~ 1.7: the quick test doubts
+    xs = x - x.mean(0)
+    w = r * r
+    keep = np.arange(len(r))
+    full = alpha_caps(x, r, shell=False)
+    d = np.linalg.norm(xs[:, None, :] - xs[full.ids][None, :, :], axis=2).min(axis=1)
+    sub = np.nonzero(d <= depth * r.mean())[0]
+    res = mod._caps_from_subset(xs, r, w, sub, full.alpha, mod.DEFAULT_CAP_OFFSET, want_check=True)
+    z, rho2 = res["check_spheres"]
+    removed = np.setdiff1d(keep, sub)
+    power = ((z[:, None, :] - xs[removed][None, :, :]) ** 2).sum(2) - w[removed][None, :]
+    brute = bool(np.all(power >= rho2[:, None]))
+    assert brute == (depth >= 2.5)
+    assert mod._shell_certified(xs, w, keep, sub, res) == brute

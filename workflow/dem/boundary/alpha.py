@@ -78,10 +78,14 @@ volume < 1e-10) take the orthosphere limit of co-circular points, or are outside
 Surface shell
 -------------
 For N > 5000 only grains within 2 h + 2 r_max of the outside of a coarse occupancy grid
-(h = 2.5 rbar) are triangulated.  A certificate then checks that no removed grain enters
-the orthosphere of any exterior tetrahedron or of any solid tetrahedron on a boundary facet;
-such simplices belong to the full regular triangulation, so the boundary is the same.  If
-the check fails, the full triangulation is used.
+(h = 2.5 rbar) are triangulated, or, when the caller knows where the surface was (``near``:
+the boundary of the previous update of a moving aggregate), the grains within 2 rbar + r_max
+of those grains, a thinner shell (about half of a 1e4-grain block instead of 60 to 90 %).
+A certificate then checks that no removed grain enters the orthosphere of any exterior
+tetrahedron or of any solid tetrahedron on a boundary facet; such simplices belong to the
+full regular triangulation, so the boundary is the same.  The check is quick (nearest
+removed centre, largest removed weight) and exact only for the few spheres the quick test
+doubts.  If it fails, the full triangulation is used.
 
 Measured here (benchmarks/alpha_caps.py, jittered cubic packing, 2 shared cores at load
 average ~4): median 0.05 s / 0.25 s / 1.2 s / 12 s at N = 1e3 / 1e4 / 1e5 / 1e6 (best of five
@@ -395,7 +399,7 @@ _FACET_OUT = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
 # main entry
 
 
-def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> AlphaCaps:
+def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=None) -> AlphaCaps:
     """Weighted alpha-shape boundary grains with Laguerre cap area vectors.
 
     Parameters
@@ -412,6 +416,12 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
     shell : bool, optional
         Triangulate only a surface shell of the aggregate (verified against the full
         triangulation by a certificate).  None: automatically for N > 5000.
+    near : (k,) array_like of int, optional
+        Indices of grains expected on the boundary, e.g. the boundary of the previous update of
+        a moving aggregate.  The shell is then the grains within 2 rbar + r_max of these
+        (finer than the occupancy grid, so fewer grains are triangulated), certified as any
+        shell; if the certificate fails, the full triangulation decides.  Same result as
+        without it.
 
     Returns
     -------
@@ -433,7 +443,10 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None) -> Al
     if shell is None:
         shell = keep.size > 5_000
     if shell:
-        cand = _shell_candidates(x[keep], r[keep], alpha)
+        if near is None:
+            cand = _shell_candidates(x[keep], r[keep], alpha)
+        else:
+            cand = _shell_near(x[keep], r[keep], x[_check_near(near, len(r))])
         if cand is not None:
             sub = keep[cand]
             try:
@@ -761,22 +774,72 @@ def _shell_candidates(x, r, alpha):
     return np.nonzero(keep)[0]
 
 
+#: largest fraction of certificate spheres checked exactly after the quick test; beyond it the
+#: shell is taken as too thin (the exact test would cost more than the full triangulation)
+_EXACT_CHECK_FRACTION = 0.05
+
+
+def _check_near(near, n):
+    idx = np.asarray(near)
+    if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer):
+        raise ValueError(f"near must be a non-empty 1-D array of grain indices; got shape {idx.shape}, "
+                         f"dtype {idx.dtype}")
+    if idx.min() < 0 or idx.max() >= n:
+        raise ValueError(f"near: grain indices must lie in [0, {n}); got {idx.min()} .. {idx.max()}")
+    return idx
+
+
+def _shell_near(x, r, xb):
+    """Indices (into x) of grains within 2 rbar + r_max of the points xb (m), or None.
+
+    xb: (k,3) centres of the grains expected on the boundary.  Depth: the boundary grains'
+    solid tetrahedra reach about one grain below the surface, and their orthospheres about as
+    far again; 2 rbar + r_max passed the certificate on dense packings with r_max / rbar from
+    1.2 to 3 (benchmarks/subc_coupling.py), where the occupancy grid keeps 60 to 90 %.
+    """
+    depth = 2.0 * r.mean() + r.max()
+    d, _ = cKDTree(xb).query(x, k=1, distance_upper_bound=depth)
+    keep = np.isfinite(d)
+    if keep.sum() > 0.8 * len(r):
+        return None
+    return np.nonzero(keep)[0]
+
+
 def _shell_certified(x, w, keep, sub, res):
     """True if the shell triangulation's exterior and boundary cells are those of the full one.
 
     Every exterior cell and every solid cell on a boundary facet must have an orthosphere that
     no removed grain enters (power |z - c_d|^2 - w_d >= rho^2); a simplex with such an empty
     orthosphere is a simplex of the full regular triangulation, so the boundary facets, their
-    classification and the exterior's connectivity are unchanged.  Checked conservatively with
-    the Euclidean distance to the nearest removed centre and the largest removed weight.
+    classification and the exterior's connectivity are unchanged.  Checked first
+    conservatively with the Euclidean distance to the nearest removed centre and the largest
+    removed weight, then exactly (every removed grain within reach) for the spheres that fail
+    the quick test: one large removed grain would otherwise reject spheres that only smaller
+    ones come near.
     """
     removed = np.setdiff1d(keep, sub, assume_unique=True)
     if removed.size == 0:
         return True
     z, rho2 = res["check_spheres"]
+    wr = w[removed]
+    w_max = wr.max()
     tree = cKDTree(x[removed])
     d, _ = tree.query(z, k=1)
-    return bool(np.all(d * d - w[removed].max() >= rho2))
+    doubt = ~(d * d - w_max >= rho2)
+    if not doubt.any():
+        return True
+    zd, r2d = z[doubt], rho2[doubt]
+    if not np.all(np.isfinite(r2d)) or doubt.sum() > _EXACT_CHECK_FRACTION * doubt.size:
+        return False  # flat slivers have no certificate; many doubts mean a too thin shell
+    # removed grains that can reach each doubtful sphere: |z - c| < sqrt(rho^2 + w_max)
+    near = tree.query_ball_point(zd, np.sqrt(np.maximum(r2d + w_max, 0.0)), return_sorted=False)
+    counts = np.fromiter((len(l) for l in near), dtype=np.int64, count=len(near))
+    if counts.sum() == 0:
+        return True
+    which = np.repeat(np.arange(len(near)), counts)
+    idx = np.fromiter((i for l in near for i in l), dtype=np.int64, count=int(counts.sum()))
+    dz = x[removed[idx]] - zd[which]
+    return bool(np.all((dz * dz).sum(1) - wr[idx] >= r2d[which]))
 
 
 # ----------------------------------------------------------------------------------------
