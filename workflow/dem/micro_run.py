@@ -220,7 +220,8 @@ class MicroRun:
             updated = self.coupling.maybe_update(self.step)
             self._adapt_damping()
             with self.health.guard():  # LAMMPS' lost-atom stop becomes a HealthError
-                self.engine.run(chunk, setup=updated or self._needs_setup)
+                self.engine.run(chunk, setup=(updated and self.coupling.needs_setup_after_update)
+                                or self._needs_setup)
             self._needs_setup = False
             self.step += chunk
             done += chunk

@@ -5,10 +5,12 @@ vector A_q and surface point x_q of every boundary grain q, enclosed volume V). 
 keeps per-grain boundary data in LAMMPS per-atom properties, so that the data follow the
 grains through re-neighbouring, sorting and migration between MPI ranks:
 
-* ``d_bfx d_bfy d_bfz`` — boundary force f_q = sigma . A_q (N), added every step by
-  ``fix addforce`` (SUBC, and the traction directions of MUBC).  Between boundary updates the
-  force is held constant, as in the reference implementation that re-applies it every few
-  steps;
+* ``fix boundary_traction external pf/array 1`` — the boundary force f_q = sigma . A_q (N)
+  of every grain in the fix's per-atom array, which LAMMPS adds every step and carries with
+  the atoms (SUBC, and the traction directions of MUBC).  Between boundary updates the force
+  is held constant, as in the reference implementation that re-applies it every few steps.
+  The same values are kept in the per-atom properties ``d_bfx d_bfy d_bfz`` (a record that
+  can be gathered by id; they are not evaluated during the run);
 * ``i_on_boundary`` — 1 on boundary grains; the group ``boundary_grains`` is rebuilt from it
   at every update.  KUBC: ``fix freeze`` on that group zeroes force and torque, the grains
   move with the prescribed velocity v_q = L . (x_q - c) (c: centroid of the aggregate at the
@@ -23,6 +25,17 @@ deterministic) and writes the values of its own local grains.
 
 Update rule: the surface is recomputed when any grain has moved more than ``skin`` times its
 radius since the last update, or every ``every`` steps when that is > 0, whichever first.
+Radii below the mean radius rbar count as rbar (``skin_mean_floor``): a fine grain changes
+the caps of its larger neighbours by its displacement relative to *their* size, so its own
+radius would make loose fines at the surface (rattlers, a few tenths of rbar, which keep
+moving after the skeleton is in equilibrium) trigger an update at almost every check while
+the surface stays the same to a fraction of a percent (benchmarks/subc_coupling.py).
+Each update passes the previous boundary to alpha_caps as the seed of its surface shell.
+
+A SUBC update changes only the traction array and the boundary group, which no other fix
+uses, so the run continues without LAMMPS' set-up; the change of the traction is added to
+the current forces at once so that the first step of the next run already feels it (a
+set-up would recompute them, at the cost of about 20 steps on 1e4 grains).
 
 Stress sign convention in this module: Cauchy stress tensors are tension positive
 (continuum convention); a confinement sigma_c is the tensor -sigma_c I.
@@ -59,8 +72,12 @@ def coupling_commands(kind: str, kinematic_axes=(False, False, False)) -> list[s
     if kinematic:
         cmds.append("fix boundary_reaction boundary_grains store/force")
     if traction:
-        cmds += ["variable bfx atom d_bfx", "variable bfy atom d_bfy", "variable bfz atom d_bfz",
-                 "fix boundary_traction all addforce v_bfx v_bfy v_bfz"]
+        # a per-atom force array that LAMMPS adds every step and carries with the atoms
+        # (sorting, migration); an atom-style variable in fix addforce would be re-evaluated
+        # for every grain at every step, which tripled the cost of a step on 1e4 grains.
+        # No energy and no virial: the boundary is outside the aggregate's contact virial.
+        cmds += ["fix boundary_traction all external pf/array 1",
+                 "fix_modify boundary_traction energy no virial no"]
     if kind == "kubc":
         cmds.append("fix boundary_kinematic boundary_grains freeze")
     elif kind == "mubc":
@@ -77,9 +94,11 @@ class BoundaryCoupling:
     kind: 'subc' | 'kubc' | 'mubc'.  stress: (3,3) Pa applied Cauchy stress (tension positive;
     SUBC and MUBC traction directions).  velocity_gradient: (3,3) 1/s (KUBC, MUBC kinematic
     directions).  skin: displacement fraction of the radius that triggers a surface update;
-    every: forced update interval in steps (0: skin only).  alpha: alpha-shape parameter (m^2)
-    or None for the default rule of alpha_caps.  closure: one dict per surface update
-    (step, closure = |sum A_q| / sum |A_q|, n_boundary, volume_m3).
+    every: forced update interval in steps (0: skin only).  skin_mean_floor: radii below the
+    mean count as the mean in the skin rule (see the module docstring); False: each grain's
+    own radius.  alpha: alpha-shape parameter (m^2) or None for the default rule of
+    alpha_caps.  closure: one dict per surface update (step, closure = |sum A_q| / sum |A_q|,
+    n_boundary, volume_m3).
     """
 
     engine: object
@@ -89,6 +108,7 @@ class BoundaryCoupling:
     kinematic_axes: tuple = (False, False, False)
     skin: float = 0.1
     every: int = 0
+    skin_mean_floor: bool = True
     alpha: float | None = None
     centre: np.ndarray | None = None
     caps: object = None
@@ -118,14 +138,30 @@ class BoundaryCoupling:
             return True
         if self.every and step - self._step_last >= self.every:
             return True
-        moved = np.linalg.norm(x - self._x_last, axis=1)
-        return bool(np.any(moved > self.skin * radii))
+        moved = x - self._x_last
+        moved = np.einsum("ij,ij->i", moved, moved)
+        length = np.maximum(radii, radii.mean()) if self.skin_mean_floor else radii
+        return bool(np.any(moved > (self.skin * length) ** 2))
+
+    @property
+    def positions_at_update(self) -> np.ndarray | None:
+        """Grain centres (N,3) m at the last surface update (None before the first)."""
+        return self._x_last
+
+    @property
+    def needs_setup_after_update(self) -> bool:
+        """Whether a surface update needs LAMMPS' set-up before the next run (KUBC and MUBC:
+        the kinematic fixes act on the rebuilt group and on freshly set velocities)."""
+        return self.kind != "subc"
 
     def update(self, step: int, x=None, radii=None) -> None:
         """Recompute the surface and write the boundary data of every local grain."""
         if x is None:
             x, radii = self.positions()
-        caps = alpha_caps(x, radii, alpha=self.alpha)
+        # the previous boundary seeds the surface shell (same result, fewer grains triangulated)
+        near = self.caps.ids if self.caps is not None and self._x_last is not None \
+            and len(self._x_last) == len(x) else None
+        caps = alpha_caps(x, radii, alpha=self.alpha, near=near)
         if self.centre is None:
             self.centre = x.mean(axis=0)
         self.caps, self._x_last, self._step_last = caps, x.copy(), step
@@ -158,8 +194,16 @@ class BoundaryCoupling:
         flag[self.caps.ids] = 1
         nlocal, index = self._local_index()
         lmp = self.engine.lmp
+        local_force = force[index]
         for k, name in enumerate(("d_bfx", "d_bfy", "d_bfz")):
-            lmp.numpy.extract_atom(name)[:nlocal] = force[index, k]
+            lmp.numpy.extract_atom(name)[:nlocal] = local_force[:, k]
+        if self.kind in ("subc", "mubc"):
+            applied = lmp.numpy.fix_external_get_force("boundary_traction")
+            if not self.needs_setup_after_update:
+                # the next run starts without set-up, from the forces of the last step: they
+                # take the change of the traction now (the array holds the previous one)
+                lmp.numpy.extract_atom("f")[:nlocal] += local_force - applied[:nlocal]
+            applied[:nlocal] = local_force
         lmp.numpy.extract_atom("i_on_boundary")[:nlocal] = flag[index]
         self.engine.command("group boundary_grains clear")
         self.engine.command("group boundary_grains variable on_boundary")
