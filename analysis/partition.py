@@ -95,46 +95,78 @@ def partition_versus_periodic(partition_rows: pd.DataFrame, periodic_rows: pd.Da
     return pd.concat(out, ignore_index=True)
 
 
-def plot_partition_versus_periodic(partition_rows: pd.DataFrame, periodic_rows: pd.DataFrame,
-                                   kind: str = "secant", moduli=MODULI):
+def partition_table(by_k: dict) -> pd.DataFrame:
+    """The comparison table of every k: one block of :func:`partition_versus_periodic` per k
+    (ascending), with a leading ``k`` column (subdomains per axis) and
+    ``held_stress_ratio_partition`` (mean held mean stress of the subdomains over sigma_c,
+    the cut state's stress under KUBC; nan where the rows have no ``held_mean_stress_Pa``).
+
+    by_k: {k: (partition_rows, periodic_rows)}, each a DataFrame of probe rows.
+    """
+    if not by_k:
+        raise ValueError("partition_table: no k given")
+    blocks = []
+    for k in sorted(by_k):
+        a, b = by_k[k]
+        table = partition_versus_periodic(a, b)
+        table.insert(0, "k", int(k))
+        held = (a["held_mean_stress_Pa"] / a["sigma_c_Pa"]).mean() if "held_mean_stress_Pa" in a else np.nan
+        table.insert(6, "held_stress_ratio_partition", float(held))
+        blocks.append(table)
+    return pd.concat(blocks, ignore_index=True)
+
+
+def _distribution_function(ax, values_mpa, label, style):
+    values = np.sort(values_mpa)
+    # the distribution function rises from 0 at the smallest value: one leading point
+    x = np.concatenate([values[:1], values])
+    cdf = np.arange(len(values) + 1) / len(values)
+    ax.step(x, cdf, where="post", linestyle=style, marker="o", markersize=3, markevery=range(1, len(x)),
+            label=label)
+
+
+def plot_partition_versus_periodic(by_k: dict, kind: str = "secant", moduli=MODULI):
     """Empirical distribution functions of each modulus (MPa), partition realizations against
-    periodic cells, one panel per modulus; returns the matplotlib Figure."""
+    periodic cells: one row of panels per k (ascending), one panel per modulus.
+
+    by_k: {k: (partition_rows, periodic_rows)}; returns the matplotlib Figure.
+    """
     from matplotlib.figure import Figure
 
     labels = {"K_Pa": "bulk modulus K", "G_Pa": "shear modulus G", "E_Pa": "Young's modulus E"}
-    fig = Figure(figsize=(4.0 * len(moduli), 3.6))
-    axes = fig.subplots(1, len(moduli))
-    axes = np.atleast_1d(axes)
-    a = partition_rows[partition_rows["modulus_kind"] == kind]
-    b = periodic_rows[periodic_rows["modulus_kind"] == kind]
-    for ax, name in zip(axes, moduli):
-        for frame, label, style in ((a, "partition", "-"), (b, "periodic cells", "--")):
-            values = np.sort(frame[name].to_numpy(float)) / 1e6
-            # the distribution function rises from 0 at the smallest value: one leading point
-            x = np.concatenate([values[:1], values])
-            cdf = np.arange(len(values) + 1) / len(values)
-            boundary = "/".join(sorted(b.upper() if b in ("kubc", "subc") else b for b in frame["boundary"].unique()))
-            ax.step(x, cdf, where="post", linestyle=style, marker="o", markersize=3, markevery=range(1, len(x)),
-                    label=f"{label} ({boundary}, n = {len(values)}, {frame['n_grains'].mean():.0f} grains)")
-        ax.set_xlabel(f"{labels.get(name, name)} (MPa)")
-        ax.set_ylabel("empirical distribution function")
-        ax.set_ylim(0.0, 1.05)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="lower right")
+    ks = sorted(by_k)
+    fig = Figure(figsize=(4.0 * len(moduli), 3.3 * len(ks) + 0.5))
+    axes = np.atleast_2d(fig.subplots(len(ks), len(moduli), squeeze=False))
+    for row, k in zip(axes, ks):
+        a, b = (frame[frame["modulus_kind"] == kind] for frame in by_k[k])
+        for ax, name in zip(row, moduli):
+            for frame, label, style in ((a, "partition", "-"), (b, "periodic cells", "--")):
+                boundary = "/".join(sorted(v.upper() if v in ("kubc", "subc") else v
+                                           for v in frame["boundary"].unique()))
+                _distribution_function(ax, frame[name].to_numpy(float) / 1e6,
+                                       f"{label} ({boundary}, n = {len(frame)}, {frame['n_grains'].mean():.0f} grains)",
+                                       style)
+            ax.set_xlabel(f"{labels.get(name, name)} (MPa)")
+            ax.set_ylabel("empirical distribution function")
+            ax.set_ylim(0.0, 1.05)
+            ax.grid(alpha=0.3)
+        row[0].set_title(f"k = {k} ({k ** 3} subdomains)", loc="left", fontsize=10)
+        row[0].legend(fontsize=7, loc="lower right")
     fig.suptitle(f"{kind.capitalize()} apparent moduli: partition realizations against periodic cells")
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.15, top=0.88, wspace=0.3)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
     return fig
 
 
-def partition_outputs(partition_csvs, periodic_csvs, table_path, figure_path, kind: str = "secant") -> pd.DataFrame:
-    """Read the probe rows, write the comparison table (CSV) and the figure (PNG, ``kind``
-    moduli); returns the table."""
+def partition_outputs(by_k: dict, table_path, figure_path, kind: str = "secant") -> pd.DataFrame:
+    """Read the probe rows of every k ({k: (partition CSV paths, periodic CSV paths)}), write the
+    comparison table (CSV, :func:`partition_table`) and the figure (PNG, ``kind`` moduli, one
+    row of panels per k); returns the table."""
     from analysis.figures import save_figure
     from dem.stages import write_table
 
-    a = pd.concat([pd.read_csv(p) for p in partition_csvs], ignore_index=True)
-    b = pd.concat([pd.read_csv(p) for p in periodic_csvs], ignore_index=True)
-    table = partition_versus_periodic(a, b)
+    frames = {int(k): tuple(pd.concat([pd.read_csv(p) for p in paths], ignore_index=True) for paths in pair)
+              for k, pair in by_k.items()}
+    table = partition_table(frames)
     write_table(table_path, table)
-    save_figure(plot_partition_versus_periodic(a, b, kind), figure_path)
+    save_figure(plot_partition_versus_periodic(frames, kind), figure_path)
     return table

@@ -33,11 +33,11 @@ finite_strain:
   unload_levels_Pa: [5.0e+6]
   ctc_confinements_Pa: [5.0e+6]
   axial_strain: 0.03
-# domain partitioning: 800 grains cut into 2^3 subdomains of ~100 grains (smaller ones do not
-# reach equilibrium reliably under SUBC), against 2 periodic cells of 100 grains
+# domain partitioning: 800 grains cut into 2^3 subdomains of ~100 grains (probed in one job),
+# against 2 periodic cells of 100 grains
 partition:
   n_grains: 800
-  k: 2
+  k: [2]
   realizations: 2
   confinement_Pa: 1.0e+6
 accuracy:

@@ -34,10 +34,11 @@ finite_strain:
   ctc_confinements_Pa: [5.0e+6, 20.0e+6]
   axial_strain: 0.08
 # domain partitioning: the 1000-grain realization r0 at 5 MPa (an ensemble member) cut into 2^3
-# subdomains of ~125 grains, against 8 periodic cells of 125 grains
+# subdomains of ~125 grains and 3^3 of ~37 (one probe job per k), against 8 periodic cells of
+# 125 and of 37 grains
 partition:
   n_grains: 1000
-  k: 2
+  k: [2, 3]
   realizations: 8
   confinement_Pa: 5.0e+6
 accuracy:

@@ -37,10 +37,11 @@ finite_strain:
   ctc_confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   axial_strain: 0.15
 # domain partitioning (Figs 3.8-3.9): the largest realization cut into 8^3 subdomains of
-# ~9800 grains, against 100 periodic cells of the same grain count
+# ~9800 grains and 17^3 of ~1000, against 100 periodic cells of the same grain count each
 partition:
   n_grains: 5000000
-  k: 8
+  k: [8, 17]
+  subdomains_per_job: 64   # k = 8: 8 jobs of 64 subdomains (~9800 grains), k = 17: 77 jobs (~1000 grains)
   realizations: 100
   confinement_Pa: 5.0e+6
 accuracy:

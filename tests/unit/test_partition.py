@@ -3,9 +3,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.partition import compare_modulus_distributions, partition_versus_periodic, plot_partition_versus_periodic
-from dem.partition import (assign_cells, partition, partition_state, subdomain_faces, subdomain_state,
-                           wrap_positions, write_subdomain_data_file)
+from analysis.partition import (compare_modulus_distributions, partition_table, partition_versus_periodic,
+                                plot_partition_versus_periodic)
+from dem.partition import (assign_cells, partition, partition_state, subdomain_batches, subdomain_faces,
+                           subdomain_state, wrap_positions, write_subdomain_data_file)
 
 
 def _realization(n=2000, seed=3):
@@ -176,14 +177,46 @@ def test_partition_versus_periodic_table_columns_and_statistics():
         partition_versus_periodic(part[part.modulus_kind == "secant"], same)
 
 
-def test_partition_figure_has_one_panel_per_modulus():
-    fig = plot_partition_versus_periodic(_probe_rows("kubc", 8, 200e6, 1), _probe_rows("periodic", 6, 200e6, 2))
+def test_partition_table_has_one_block_per_k():
+    by_k = {3: (_probe_rows("kubc", 27, 220e6, 1, n_grains=37), _probe_rows("periodic", 8, 200e6, 2, n_grains=37)),
+            2: (_probe_rows("kubc", 8, 200e6, 3), _probe_rows("periodic", 8, 200e6, 4))}
+    by_k[3][0]["held_mean_stress_Pa"] = 0.6 * 5e6
+    by_k[3][0]["sigma_c_Pa"] = 5e6
+    table = partition_table(by_k)
+    assert table.columns[0] == "k" and "held_stress_ratio_partition" in table
+    # k ascending, each block the table of partition_versus_periodic for its rows
+    assert list(table.k) == [2] * 6 + [3] * 6
+    block = table[table.k == 3].drop(columns=["k", "held_stress_ratio_partition"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(block, partition_versus_periodic(*by_k[3]))
+    assert (table[table.k == 3].n_partition == 27).all() and (table[table.k == 2].n_partition == 8).all()
+    assert np.allclose(table[table.k == 3].held_stress_ratio_partition, 0.6, rtol=1e-12)
+    assert table[table.k == 2].held_stress_ratio_partition.isna().all()  # rows without the column
+    with pytest.raises(ValueError, match="no k"):
+        partition_table({})
+
+
+def test_subdomain_batches_cover_every_subdomain_once():
+    assert subdomain_batches(8, None) == [list(range(8))]
+    batches = subdomain_batches(27, 10)
+    assert [len(b) for b in batches] == [10, 10, 7]
+    assert sum(batches, []) == list(range(27))
+    assert len(subdomain_batches(17 ** 3, 64)) == -(-17 ** 3 // 64)  # ceil: known at DAG build
+    with pytest.raises(ValueError, match="subdomains_per_job"):
+        subdomain_batches(8, 0)
+
+
+def test_partition_figure_has_one_row_of_panels_per_k():
+    by_k = {2: (_probe_rows("kubc", 8, 200e6, 1), _probe_rows("periodic", 6, 200e6, 2)),
+            3: (_probe_rows("kubc", 27, 200e6, 3, n_grains=37), _probe_rows("periodic", 6, 200e6, 4, n_grains=37))}
+    fig = plot_partition_versus_periodic(by_k)
     axes = fig.get_axes()
-    assert len(axes) == 3
+    assert len(axes) == 2 * 3
     assert all("MPa" in ax.get_xlabel() for ax in axes)
     # two distribution functions per panel, each rising from 0 to 1
     for ax in axes:
         lines = ax.get_lines()
         assert len(lines) == 2
         assert all(line.get_ydata()[0] == 0.0 and line.get_ydata()[-1] == 1.0 for line in lines)
-    assert "KUBC" in axes[0].get_legend().get_texts()[0].get_text()
+    assert axes[0].get_title(loc="left").startswith("k = 2") and axes[3].get_title(loc="left").startswith("k = 3")
+    legend = [t.get_text() for t in axes[3].get_legend().get_texts()]
+    assert "KUBC" in legend[0] and "n = 27" in legend[0] and "38 grains" in legend[1]  # 37 + r % 3 over 6 cells

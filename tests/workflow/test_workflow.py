@@ -19,10 +19,18 @@ def test_every_study_dry_runs(study):
     out = snakemake("-n", "-F", "--cores", "1", "--configfile", f"inputs/studies/{study}.yaml")
     assert out.returncode == 0, out.stderr[-3000:]
     assert "confine" in out.stdout and "ensemble_summary" in out.stdout
-    # the partition stage: parent cut, one probe job per subdomain and per periodic cell, comparison
+    # the partition stage: parent cut, probe jobs of subdomains (grouped per k) and one per
+    # periodic cell, comparison
     for rule in ("partition_parent", "partition_subdomain_probes", "partition_periodic_probes",
                  "partition_comparison"):
         assert f"rule {rule}:" in out.stdout or f"localrule {rule}:" in out.stdout, rule
+    # every k of partition.k: its k^3 subdomains in ceil(k^3 / subdomains_per_job) jobs
+    jobs = {"demo": {2: 1, 3: 1}, "ci": {2: 1}, "paper": {8: 8, 17: 77}}[study]
+    for k, count in jobs.items():
+        outputs = [line for line in out.stdout.splitlines()
+                   if line.strip().startswith("output:") and f"partition/k{k}/probes/b" in line]
+        assert len(outputs) == count, (k, count)
+        assert f"partition/k{k}/subdomains/s{k ** 3 - 1}.h5" in out.stdout
 
 
 def test_default_study_is_demo():
@@ -63,8 +71,10 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     moduli = pd.read_csv(project_copy / "results/ci/homogenization/moduli.csv")
     assert len(moduli) == 2 * 2 * 2 * 2  # sizes x realizations x boundaries x kinds
     assert (moduli[["E", "G", "K"]] > 0).all().all()
-    # partition against periodic cells: 2^3 subdomains and 2 periodic cells (ci.yaml), every statistic finite
+    # partition against periodic cells: 2^3 subdomains and 2 periodic cells (ci.yaml, k = [2]),
+    # every statistic finite
     comparison = pd.read_csv(project_copy / "results/ci/partition/partition_versus_periodic.csv")
+    assert (comparison.k == 2).all() and comparison.held_stress_ratio_partition.between(0, 2).all()
     assert len(comparison) == 2 * 3  # kinds x moduli
     assert (comparison.n_partition == 8).all() and (comparison.n_periodic == 2).all()
     assert comparison[["mean_partition_Pa", "mean_periodic_Pa", "wasserstein_Pa", "ks_pvalue"]].notna().all().all()

@@ -13,10 +13,22 @@ subdomain's grains may reach past its cell by up to one radius.  Positions are s
 each subdomain's cell starts at the origin.
 
 Rule entry points (workflow/rules/partition.smk): :func:`run_partition_rule` cuts the confined
-parent into subdomain states; :func:`run_subdomain_probes_rule` makes one subdomain a
-realization of its own (SUBC confinement at sigma_c from the cut state, then the KUBC probes
-of dem.probes).  Their moduli are compared with those of periodic cells of the same grain
-count (dem.periodic_probe) in analysis.partition.
+parent into subdomain states for every k of the study; :func:`run_subdomain_probes_rule`
+makes each subdomain of a batch a realization of its own (:func:`probe_subdomain`).  Their
+moduli are compared with those of periodic cells of the same grain count
+(dem.periodic_probe) in analysis.partition.
+
+How a subdomain becomes a realization: its cut state is held under KUBC and then probed; it
+is *not* re-confined under SUBC.  The cut state is already at the parent's sigma_c, so the
+KUBC boundary grains (the alpha-shape surface, about two thirds of a 100-grain subdomain)
+are held where the parent put them while the interior relaxes to equilibrium, and the KUBC
+probes start from there.  SUBC re-confinement did not work below ~100 grains (a 49-grain
+free aggregate stayed at an unbalanced-force ratio of 0.013 after 2e5 steps), and k = 3 of a
+1000-grain parent gives ~37 grains; one protocol for every k keeps the k's comparable.  The
+price: the cut removes the contacts across the faces, so the held contact stress (over the
+alpha-shape volume) reads below sigma_c (0.19-1.09 sigma_c, mean 0.65, for 30-grain
+subdomains of an 800-grain parent at 1 MPa; 0.36-0.90 sigma_c for ~100 grains); every row
+records it as ``held_mean_stress_Pa``.
 """
 from __future__ import annotations
 
@@ -196,20 +208,18 @@ def write_subdomain_data_file(sub: Subdomain, path, density, n_types: int) -> np
 # Rule entry points
 # --------------------------------------------------------------------------------------
 
-MIN_SUBDOMAIN_GRAINS = 20  # below this an alpha-shape surface is mostly corners: no SVE
-
-
-def run_partition_rule(parent_state, study: dict, material_path, periodic_scene: dict, k: int, outputs,
-                       table, log_path) -> list[Subdomain]:
+def run_partition_rule(parent_state, study: dict, material_path, periodic_scene: dict, ks, outputs, tables,
+                       log_path) -> dict:
     """Cut a confined periodic state (dem.confine.run_confinement_rule's HDF5) into k^3
-    subdomain states.
+    subdomain states for every k of ``ks``.
 
-    outputs: k^3 HDF5 paths in C order of the subdomain index (i, j, k); table: CSV with one
-    row per subdomain (index, grains, origin and cell size in m).  Every subdomain state holds
-    the parent's per-grain arrays, ``parent_index``, the per-grain ``density`` the parent ran
-    with (kg/m^3: mass scaling of periodic_scene's numerics.mass_scaling_quantile, recomputed
-    from the parent's radii by dem.engine.mass_scaling) and the type tables; its attributes
-    the parent's time step (``time_step_s``) and confinement (``sigma_c_Pa``).
+    outputs: for each k in turn, k^3 HDF5 paths in C order of the subdomain index (i, j, k);
+    tables: one CSV per k with one row per subdomain (index, grains, origin and cell size in m).
+    Every subdomain state holds the parent's per-grain arrays, ``parent_index``, the per-grain
+    ``density`` the parent ran with (kg/m^3: mass scaling of periodic_scene's
+    numerics.mass_scaling_quantile, recomputed from the parent's radii by
+    dem.engine.mass_scaling) and the type tables; its attributes the parent's time step
+    (``time_step_s``), confinement (``sigma_c_Pa``) and ``k``.  Returns {k: subdomains}.
     """
     import json
 
@@ -219,9 +229,11 @@ def run_partition_rule(parent_state, study: dict, material_path, periodic_scene:
     from dem.stages import write_table
     from dem.state import read_state, write_state
 
-    outputs = list(outputs)
-    if len(outputs) != k ** 3:
-        raise ValueError(f"run_partition_rule: {len(outputs)} output paths for k^3 = {k ** 3} subdomains")
+    ks, outputs, tables = [int(k) for k in ks], list(outputs), list(tables)
+    if len(outputs) != sum(k ** 3 for k in ks) or len(tables) != len(ks):
+        raise ValueError(f"run_partition_rule: {len(outputs)} state and {len(tables)} table paths for k = {ks} "
+                         f"({sum(k ** 3 for k in ks)} subdomains)")
+    out = {}
     with logging_to(log_path):
         state, attrs = read_state(parent_state)
         summary = json.loads(attrs["summary"])
@@ -229,99 +241,172 @@ def run_partition_rule(parent_state, study: dict, material_path, periodic_scene:
         state = dict(state)
         state["density"], _ = mass_scaling(state["radius"], material.density,
                                            periodic_scene["numerics"]["mass_scaling_quantile"])
-        subs = partition_state(state, k)
-        rows = []
-        for sub, path in zip(subs, outputs):
-            arrays, meta = subdomain_state(sub, provenance(study, periodic_scene, parent=str(parent_state),
-                                                          parent_realization=int(attrs.get("realization", -1)),
-                                                          parent_n_grains=len(state["radius"]), k=int(k),
-                                                          sigma_c_Pa=float(summary["sigma_c_Pa"]),
-                                                          time_step_s=float(summary["time_step_s"])))
-            write_state(path, arrays, meta)
-            size = sub.cell[:, 1] - sub.cell[:, 0]
-            rows.append({"subdomain": int(np.ravel_multi_index(sub.index, (k, k, k))), "i": sub.index[0],
-                         "j": sub.index[1], "k": sub.index[2], "n_grains": sub.n_grains,
-                         **{f"origin_{a}_m": float(sub.origin[n]) for n, a in enumerate("xyz")},
-                         **{f"size_{a}_m": float(size[n]) for n, a in enumerate("xyz")}})
-        write_table(table, rows)
-        counts = [s.n_grains for s in subs]
-        print(f"partitioned {len(state['radius'])} grains into {k}^3 subdomains: {min(counts)}-{max(counts)} grains")
-    return subs
+        start = 0
+        for k, table in zip(ks, tables):
+            subs = partition_state(state, k)
+            rows = []
+            for sub, path in zip(subs, outputs[start:start + k ** 3]):
+                arrays, meta = subdomain_state(sub, provenance(study, periodic_scene, parent=str(parent_state),
+                                                              parent_realization=int(attrs.get("realization", -1)),
+                                                              parent_n_grains=len(state["radius"]), k=k,
+                                                              sigma_c_Pa=float(summary["sigma_c_Pa"]),
+                                                              time_step_s=float(summary["time_step_s"])))
+                write_state(path, arrays, meta)
+                size = sub.cell[:, 1] - sub.cell[:, 0]
+                rows.append({"subdomain": int(np.ravel_multi_index(sub.index, (k, k, k))), "i": sub.index[0],
+                             "j": sub.index[1], "k": sub.index[2], "n_grains": sub.n_grains,
+                             **{f"origin_{a}_m": float(sub.origin[n]) for n, a in enumerate("xyz")},
+                             **{f"size_{a}_m": float(size[n]) for n, a in enumerate("xyz")}})
+            write_table(table, rows)
+            start += k ** 3
+            counts = [s.n_grains for s in subs]
+            print(f"partitioned {len(state['radius'])} grains into {k}^3 subdomains: {min(counts)}-{max(counts)} grains")
+            out[k] = subs
+    return out
 
 
-def run_subdomain_probes_rule(subdomain_state_path, study: dict, material_path, subc_scene: dict,
-                              probe_scene: dict, output, log_path) -> list[dict]:
-    """One subdomain as a realization: SUBC confinement at the parent's sigma_c from the cut
-    state (grains at their parent positions, no contact history: the cut removed the contacts
-    across the faces), a hold with the boundary fixed until the probe scene's equilibrium
-    tolerance holds, then the probe set of ``probe_scene`` (boundary 'kubc',
-    dem.probes.run_probes) from that state.
+MIN_SUBDOMAIN_GRAINS = 20  # below this an alpha-shape surface is mostly corners: no SVE
 
-    output: CSV of the probe rows (dem.probes format) with columns ``sve`` 'partition',
-    ``subdomain`` (flat index), ``realization`` (the same), ``subc_steps`` and ``subc_s``.
+
+def subdomain_batches(n_subdomains: int, per_job: int | None) -> list[list[int]]:
+    """Flat subdomain indices of each probe job: consecutive runs of ``per_job`` (None: one
+    job for all), so that the job count ceil(n / per_job) is known when the DAG is built."""
+    if n_subdomains < 1:
+        raise ValueError(f"subdomain_batches: n_subdomains must be >= 1, got {n_subdomains}")
+    per_job = n_subdomains if per_job is None else int(per_job)
+    if per_job < 1:
+        raise ValueError(f"partition.subdomains_per_job must be >= 1, got {per_job}")
+    return [list(range(a, min(a + per_job, n_subdomains))) for a in range(0, n_subdomains, per_job)]
+
+
+def probe_subdomain(subdomain_state_path, material, probe_scene: dict, log_path=None, base: dict | None = None,
+                    progress=print) -> list[dict]:
+    """One subdomain as a realization: its cut state held under KUBC, then the KUBC probes.
+
+    The cut state is the parent's, at the parent's sigma_c: the grains at their parent
+    positions (no contact history: a data file carries none, and the cut removed the contacts
+    across the faces).  The KUBC boundary grains (those on the alpha-shape surface) are held
+    where the parent put them while the interior, which lost nothing but the tangential
+    springs, relaxes until the probe scene's equilibrium tolerance holds; the probe set of
+    ``probe_scene`` (dem.probes.run_probes) then starts from that held state.  No SUBC
+    re-confinement: the state is confined already, and SUBC of free aggregates below ~100
+    grains did not reach the probes' tolerance (0.013 after 2e5 steps on 49 grains), while
+    the held cut converges for any size this stage makes.
+
+    material: dem.material.Material; log_path: LAMMPS log prefix or None.  The probes' ramp
+    rate and restart check use the held mean stress p_held (Pa, within a few per cent of
+    sigma_c); rows (dem.probes format) carry ``sigma_c_Pa`` (the parent's), ``held_mean_stress_Pa``,
+    ``hold_steps``, ``hold_s``, ``hold_unbalanced_ratio`` and ``base``.
     """
     import tempfile
     import time
 
     from dem.engine import AtomTypes
-    from dem.material import Material
-    from dem.micro_run import MicroRun, isotropic
-    from dem.probes import restart_start, run_probes
-    from dem.provenance import logging_to
-    from dem.stages import write_table
+    from dem.micro_run import MicroRun
+    from dem.probes import run_probes
     from dem.state import read_state
 
     if probe_scene.get("boundary") != "kubc":
         raise ValueError(f"scene '{probe_scene.get('name')}' field 'boundary': subdomain probes are KUBC strain "
                          f"probes, compared with the periodic cells' strain probes; got '{probe_scene.get('boundary')}'")
+    arrays, attrs = read_state(subdomain_state_path)
+    index = [int(v) for v in np.atleast_1d(_json_attr(attrs["subdomain_index"]))]
+    n = len(arrays["radius"])
+    if n < MIN_SUBDOMAIN_GRAINS:
+        raise ValueError(f"{subdomain_state_path}: subdomain {index} holds {n} grains, fewer than "
+                         f"{MIN_SUBDOMAIN_GRAINS}; lower partition.k or raise partition.n_grains in the study")
+    types = AtomTypes.from_state(arrays, material.poisson_ratio, material.restitution)
+    sigma_c = float(attrs["sigma_c_Pa"])
+    sub = Subdomain(tuple(index), np.asarray(arrays["box"], dtype=float),
+                    np.asarray(_json_attr(attrs["subdomain_origin_m"])), np.asarray(arrays["parent_index"]),
+                    {name: arrays[name] for name in ("position", "radius", "type")})
+    with tempfile.TemporaryDirectory(prefix="subdomain_") as tmp:
+        data = f"{tmp}/subdomain.data"
+        bounds = write_subdomain_data_file(sub, data, arrays["density"], types.n_types)
+        t0 = time.time()
+        with MicroRun.from_data_file(data, bounds, types, probe_scene, material.density, sigma_c,
+                                     float(attrs["time_step_s"]), progress=progress,
+                                     log_path=f"{log_path}.hold" if log_path else None) as held:
+            final = _hold_until_stationary(held, f"hold cut subdomain {index} under KUBC")
+            settled = f"{tmp}/held.restart"
+            held.write_restart(settled)
+        p_held = float(final["mean_stress_Pa"])
+        base = dict(base or {})
+        base.update(held_mean_stress_Pa=p_held, hold_steps=int(final["step"]), hold_s=time.time() - t0,
+                    hold_unbalanced_ratio=float(final["unbalanced_force_ratio"]))
+        rows, _ = run_probes(settled, probe_scene, p_held, material.density, log_path=log_path, progress=progress,
+                             types=types, base=base, settle=False)
+    for row in rows:
+        row["sigma_c_Pa"] = sigma_c  # the parent's confinement; the held stress has its own column
+    return rows
+
+
+HOLD_DRIFT = 1.0e-3  # relative change of p allowed over one probe_hold_steps window
+
+
+def _hold_until_stationary(run, label: str) -> dict:
+    """Hold a run (its boundary fixed) until the unbalanced-force tolerance holds *and* the mean
+    stress p changes by at most HOLD_DRIFT p over one further probe_hold_steps window; returns the
+    last history row.  The force tolerance alone is not enough for a cut state: a 102-grain
+    subdomain met it after 1000 steps while p still fell from 0.44 to 0.43 MPa over the next
+    3000 steps, a drift as large as a probe's increment (K probe_strain, ~4 % of p), which gave
+    a negative secant K.  1e-3 p is ~2 % of that increment and above the 1e-3-level wander of
+    rattlers in a settled subdomain."""
+    window = int(run.scene["numerics"]["probe_hold_steps"])
+    max_steps = int(run.scene["equilibrium"]["max_steps"])
+    row = run.equilibrate(label=label)
+    while True:
+        p0 = row["mean_stress_Pa"]
+        run.advance(window)
+        row = run.equilibrate(label=label)
+        if abs(row["mean_stress_Pa"] - p0) <= HOLD_DRIFT * abs(p0):
+            return row
+        if run.step >= max_steps:
+            raise RuntimeError(f"{label}: mean stress still drifting after {run.step} steps "
+                               f"({p0:.4g} -> {row['mean_stress_Pa']:.4g} Pa over {window} steps); raise "
+                               f"equilibrium.max_steps in scene '{run.scene['name']}'")
+
+
+def run_subdomain_probes_rule(subdomain_state_paths, study: dict, material_path, probe_scene: dict, output,
+                              log_path) -> list[dict]:
+    """Rule entry point: the subdomains of one partition (one k of one parent) probed in one
+    job, one after the other (:func:`probe_subdomain`), with a progress line per subdomain in
+    the log; the process start-up (~2.3 s) is paid once, not per subdomain.
+
+    output: CSV of the probe rows with columns ``study``, ``k``, ``sve`` 'partition',
+    ``subdomain`` and ``realization`` (both the flat subdomain index).  LAMMPS logs go to
+    ``<log>.s<flat>.*``.
+    """
+    import time
+
+    from dem.material import Material
+    from dem.provenance import logging_to
+    from dem.stages import write_table
+    from dem.state import read_state
+
+    paths = list(subdomain_state_paths)
+    if not paths:
+        raise ValueError("run_subdomain_probes_rule: no subdomain state given")
     with logging_to(log_path):
-        arrays, attrs = read_state(subdomain_state_path)
-        index = [int(v) for v in np.atleast_1d(_json_attr(attrs["subdomain_index"]))]
-        k = int(attrs["k"])
-        n = len(arrays["radius"])
-        if n < MIN_SUBDOMAIN_GRAINS:
-            raise ValueError(f"{subdomain_state_path}: subdomain {index} holds {n} grains, fewer than "
-                             f"{MIN_SUBDOMAIN_GRAINS}; lower partition.k or raise partition.n_grains in the study")
         material = Material.from_yaml(material_path)
-        types = AtomTypes.from_state(arrays, material.poisson_ratio, material.restitution)
-        sigma_c = float(attrs["sigma_c_Pa"])
-        flat = int(np.ravel_multi_index(index, (k, k, k)))
-        sub = Subdomain(tuple(index), np.asarray(arrays["box"], dtype=float), np.asarray(_json_attr(attrs["subdomain_origin_m"])),
-                        np.asarray(arrays["parent_index"]), {name: arrays[name] for name in ("position", "radius", "type")})
-        with tempfile.TemporaryDirectory(prefix="subdomain_") as tmp:
-            data = f"{tmp}/subdomain.data"
-            bounds = write_subdomain_data_file(sub, data, arrays["density"], types.n_types)
-            t0 = time.time()
-            run = MicroRun.from_data_file(data, bounds, types, subc_scene, material.density, sigma_c,
-                                          float(attrs["time_step_s"]), log_path=f"{log_path}.subc.lammps",
-                                          stress=isotropic(sigma_c))
-            try:
-                run.record(unbalanced_force_ratio=float("nan"), phase="start")
-                final = run.equilibrate(label=f"SUBC confinement of subdomain {index}")
-                restart = f"{tmp}/confined.restart"
-                run.write_restart(restart)
-                subc_steps = run.step
-            finally:
-                run.close()
-            base = {"study": study["study"], "realization": flat, "sve": "partition", "subdomain": flat,
-                    "subc_steps": subc_steps, "subc_s": time.time() - t0,
-                    "subc_unbalanced_ratio": float(final["unbalanced_force_ratio"])}
-            # Settle with the boundary held (KUBC) instead of under SUBC: the probes are
-            # kinematic, like the periodic cells' (held cell), and a free aggregate of a few
-            # dozen grains does not reach the probes' tolerance under SUBC (observed: 0.013
-            # after 2e5 steps on a 49-grain subdomain)
+        rows, t0 = [], time.time()
+        for count, path in enumerate(paths, start=1):
+            _, attrs = read_state(path)
+            k = int(attrs["k"])
+            index = [int(v) for v in np.atleast_1d(_json_attr(attrs["subdomain_index"]))]
+            flat = int(np.ravel_multi_index(index, (k, k, k)))
             t1 = time.time()
-            settled = f"{tmp}/settled.restart"
-            with restart_start(restart, probe_scene, sigma_c, material.density,
-                               f"{log_path}.settle.lammps", types=types)() as held:
-                row = held.equilibrate(label=f"settle subdomain {index} under KUBC")
-                held.write_restart(settled)
-            base.update(settle_steps=int(row["step"]), settle_s=time.time() - t1)
-            rows, _ = run_probes(settled, probe_scene, sigma_c, material.density, log_path=f"{log_path}.lammps",
-                                 types=types, base=base, settle=False)
+            sub_rows = probe_subdomain(path, material, probe_scene, f"{log_path}.s{flat}",
+                                       {"study": study["study"], "k": k, "realization": flat, "sve": "partition",
+                                        "subdomain": flat})
+            rows += sub_rows
+            secant = next(r for r in sub_rows if r["modulus_kind"] == "secant")
+            print(f"[{count}/{len(paths)}] k = {k} subdomain {flat} {index}: {secant['n_grains']} grains, "
+                  f"held at {secant['held_mean_stress_Pa'] / 1e6:.3f} MPa (sigma_c {secant['sigma_c_Pa'] / 1e6:g}) "
+                  f"after {secant['hold_steps']} steps; secant K = {secant['K_Pa'] / 1e6:.1f} MPa "
+                  f"G = {secant['G_Pa'] / 1e6:.1f} MPa; {time.time() - t1:.1f} s (total {time.time() - t0:.1f} s)",
+                  flush=True)
         write_table(output, rows)
-        print(f"subdomain {index}: {n} grains, SUBC {subc_steps} steps, "
-              + ", ".join(f"{r['modulus_kind']} K = {r['K_Pa'] / 1e6:.1f} MPa G = {r['G_Pa'] / 1e6:.1f} MPa" for r in rows))
     return rows
 
 

@@ -1,40 +1,51 @@
 # Ch. 3 "iterative domain partitioning" and ch. 5: one confined periodic realization of the
-# study's partition.n_grains is cut into k^3 subdomains; each becomes a realization (SUBC
-# confinement at sigma_c from the cut, then the KUBC strain probes); periodic cells of the
-# same grain count, drawn as fresh realizations, get the periodic-cell strain probes; the two
-# modulus distributions are compared (mean, spread, Wasserstein distance, KS test).
+# study's partition.n_grains is cut into k^3 subdomains for every k of partition.k; each
+# subdomain becomes a realization (its cut state held under KUBC, then the KUBC strain
+# probes: dem.partition.probe_subdomain); periodic cells of the same grain count, drawn as
+# fresh realizations, get the periodic-cell strain probes; the two modulus distributions are
+# compared per k (mean, spread, Wasserstein distance, KS test).
 #
 # KUBC, not the full KUBC + SUBC set: the periodic probe prescribes a strain and measures the
 # contact stress, as KUBC does, so the comparison is like with like at half the probe cost;
-# SUBC stress probes of the small free aggregates a partition gives (tens of grains in the
-# ci study) do not reach equilibrium reliably.
+# SUBC of the small free aggregates a partition gives (tens of grains) does not reach
+# equilibrium reliably. The subdomain counts (k^3) are known when the DAG is built, so no
+# checkpoint: the subdomains of one k are probed in ceil(k^3 / partition.subdomains_per_job)
+# jobs (default one), each looping over its subdomains, since a job's start-up (~2.3 s) costs
+# more than the probes of a 30-grain subdomain (~1 s).
 
 PART = STUDY.get("partition")
 PARTITION_TARGETS = []
 
 if PART:
+    from dem.partition import subdomain_batches
+
     PART_SIGMA = pressure_label(PART["confinement_Pa"])
-    PART_K = PART["k"]
+    PART_KS = list(PART["k"])
     PART_PARENT = f"{RESULTS}/confined/periodic/{PART_SIGMA}/n{PART['n_grains']}/r{PART['parent_realization']}"
     # periodic cells hold the mean grain count of a subdomain
-    PART_CELL_N = max(2, round(PART["n_grains"] / PART_K ** 3))
-    PART_SUBDOMAINS = list(range(PART_K ** 3))
+    PART_CELL_N = {k: max(2, round(PART["n_grains"] / k ** 3)) for k in PART_KS}
+    PART_BATCHES = {k: subdomain_batches(k ** 3, PART.get("subdomains_per_job")) for k in PART_KS}
     PARTITION = f"{RESULTS}/partition"
+    PART_PERIODIC = {k: [f"{PARTITION}/probes/periodic/{PART_SIGMA}/n{PART_CELL_N[k]}/r{r}.csv"
+                         for r in range(PART["realizations"])] for k in PART_KS}
+    PART_SUBDOMAIN_PROBES = {k: [f"{PARTITION}/k{k}/probes/b{b}.csv" for b in range(len(PART_BATCHES[k]))]
+                             for k in PART_KS}
 
     wildcard_constraints:
-        s=r"\d+",
+        k=r"\d+",
+        b=r"\d+",
 
     rule partition_parent:
         input:
             f"{PART_PARENT}.h5",
         output:
-            states=expand(f"{PARTITION}/subdomains/s{{s}}.h5", s=PART_SUBDOMAINS),
-            table=f"{PARTITION}/subdomains.csv",
+            states=[f"{PARTITION}/k{k}/subdomains/s{s}.h5" for k in PART_KS for s in range(k ** 3)],
+            tables=[f"{PARTITION}/k{k}/subdomains.csv" for k in PART_KS],
         params:
             study=study_subset("seed"),
             material_path=STUDY["material"],
             scene=SCENES["periodic"],
-            k=PART_K,
+            ks=PART_KS,
         log:
             f"{LOGS}/partition/partition_parent.log",
         benchmark:
@@ -44,18 +55,17 @@ if PART:
 
     rule partition_subdomain_probes:
         input:
-            f"{PARTITION}/subdomains/s{{s}}.h5",
+            lambda wc: [f"{PARTITION}/k{wc.k}/subdomains/s{s}.h5" for s in PART_BATCHES[int(wc.k)][int(wc.b)]],
         output:
-            f"{PARTITION}/probes/subdomain/s{{s}}.csv",
+            f"{PARTITION}/k{{k}}/probes/b{{b}}.csv",
         params:
             study=study_subset("seed"),
             material_path=STUDY["material"],
-            subc_scene=SCENES["subc"],
             probe_scene=SCENES["kubc_probe"],
         log:
-            f"{LOGS}/partition/subdomain/s{{s}}.log",
+            f"{LOGS}/partition/k{{k}}/subdomain_probes_b{{b}}.log",
         benchmark:
-            f"{BENCH}/partition/subdomain/s{{s}}.tsv"
+            f"{BENCH}/partition/k{{k}}/subdomain_probes_b{{b}}.tsv"
         script:
             "../scripts/partition_subdomain_probes.py"
 
@@ -79,14 +89,16 @@ if PART:
 
     rule partition_comparison:
         input:
-            partition=expand(f"{PARTITION}/probes/subdomain/s{{s}}.csv", s=PART_SUBDOMAINS),
-            periodic=expand(f"{PARTITION}/probes/periodic/{PART_SIGMA}/n{PART_CELL_N}/r{{r}}.csv",
-                            r=range(PART["realizations"])),
+            partition=[p for k in PART_KS for p in PART_SUBDOMAIN_PROBES[k]],
+            periodic=[p for k in PART_KS for p in PART_PERIODIC[k]],
         output:
             table=report(f"{PARTITION}/partition_versus_periodic.csv", caption="../report/partition_table.rst",
                          category="Partitioning"),
             figure=report(f"{PARTITION}/partition_versus_periodic.png", caption="../report/partition_figure.rst",
                           category="Partitioning"),
+        params:
+            # the probe tables of each k: its subdomains' and its periodic cells'
+            by_k={k: {"partition": PART_SUBDOMAIN_PROBES[k], "periodic": PART_PERIODIC[k]} for k in PART_KS},
         log:
             f"{LOGS}/partition/partition_comparison.log",
         benchmark:

@@ -91,13 +91,17 @@ properties:
     additionalProperties: false
     description: >
       Iterative domain partitioning (workflow/rules/partition.smk): the periodic-confined
-      realization parent_realization of n_grains grains is cut into k^3 subdomains, each
-      confined under SUBC and probed under KUBC; `realizations` periodic cells of
-      n_grains / k^3 grains are probed by strain increments of the cell (scene periodic_probe);
-      the modulus distributions are compared. Without this block the stage is skipped.
+      realization parent_realization of n_grains grains is cut into k^3 subdomains for each k,
+      each held under KUBC from its cut state and probed under KUBC; `realizations` periodic
+      cells of n_grains / k^3 grains are probed by strain increments of the cell (scene
+      periodic_probe); the modulus distributions are compared per k. Without this block the
+      stage is skipped.
     properties:
       n_grains: {type: integer, minimum: 16, description: "grains of the parent realization"}
-      k: {type: integer, minimum: 2, description: "subdomains per axis (k^3 partition realizations)"}
+      k: {type: array, items: {type: integer, minimum: 2}, minItems: 1, uniqueItems: true,
+          description: "subdomains per axis, one partition (k^3 realizations) per entry; subdomains need >= 20 grains"}
+      subdomains_per_job: {type: integer, minimum: 1,
+                           description: "subdomains probed one after the other in one job (default: all of a k in one job)"}
       realizations: {type: integer, minimum: 2, description: "periodic cells of n_grains / k^3 grains, fresh realizations"}
       confinement_Pa: {type: number, exclusiveMinimum: 0, description: "sigma_c of the parent and of the periodic cells"}
       parent_realization: {type: integer, minimum: 0, default: 0, description: "realization index of the parent"}
