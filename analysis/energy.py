@@ -1,7 +1,9 @@
 """Energy books of a granular cell (dissertation ch. 5, "Ensemble Thermomechanical Statistics"):
 boundary work, stored elastic energy of the contacts, kinetic energy, and dissipation by
-Cundall damping, by the viscous (restitution) contact damping and by the tangential contact
-(friction plus tangential damping).
+Cundall damping, by the viscous (restitution) contact damping, by the tangential contact
+(friction plus tangential damping) and, with grain crushing, by the replacement of broken
+grains (``dissipated_crushing_J``: the elastic and kinetic energy the broken grains held minus
+what their fragments carry once inserted).
 
 Sign conventions: stresses are compression positive (the project's convention) and strains
 compression positive, so the work done *on* the cell by its boundary is
@@ -9,7 +11,7 @@ compression positive, so the work done *on* the cell by its boundary is
 Every dissipation is positive when energy leaves the mechanical books.
 
 The books close when ``W = dU_normal + dU_tangential + dK + D_cundall + D_viscous_normal +
-D_tangential`` (changes from the start of the books).  Which quantity measures what is stated
+D_tangential + D_crushing`` (changes from the start of the books).  Which quantity measures what is stated
 at each function; :mod:`dem.paths` (``PeriodicPath(..., energy_every=...)``) samples the rates
 and integrates them.
 
@@ -24,6 +26,15 @@ import pandas as pd
 #: history columns of the books (J), in the order of the closure
 BOOK_COLUMNS = ("work_J", "stored_normal_J", "stored_tangential_J", "kinetic_J",
                 "dissipated_cundall_J", "dissipated_viscous_normal_J", "dissipated_tangential_J")
+#: the crushing term (J): in the books when present (dem.paths writes it, 0 without crushing;
+#: histories written before it existed come from runs without crushing, so it is optional)
+CRUSHING_COLUMN = "dissipated_crushing_J"
+
+
+def book_columns(books) -> tuple:
+    """The book columns of a history table or dict: :data:`BOOK_COLUMNS`, plus
+    :data:`CRUSHING_COLUMN` when it holds one."""
+    return BOOK_COLUMNS + ((CRUSHING_COLUMN,) if CRUSHING_COLUMN in books else ())
 
 
 # ------------------------------------------------------------------ contact energies
@@ -196,11 +207,12 @@ def closure(books: pd.DataFrame | dict, split_tangential: bool = False) -> dict:
     split_tangential: replace ``dissipated_tangential_J`` (tangential contact power minus the
     change of tangential spring energy) by friction ``sliding_work_J`` plus tangential damping
     ``viscous_tangential_J``, so that the tangential spring energy enters the balance too.
+    The crushing term enters when the books hold it (:func:`book_columns`).
     Returns the changes of every term (J), ``balance_J`` = stored + kinetic + dissipated
     changes, ``residual_J`` = work - balance, ``relative_residual`` = |residual| / |work|
     (inf when no work was done).
     """
-    columns = list(BOOK_COLUMNS)
+    columns = list(book_columns(books))
     if split_tangential:
         columns = [c for c in columns if c != "dissipated_tangential_J"] + list(SPLIT_TANGENTIAL)
     if isinstance(books, pd.DataFrame):
@@ -249,12 +261,13 @@ _LABELS = {"work_J": "boundary work W", "stored_normal_J": "stored, Hertz normal
            "stored_tangential_J": "stored, tangential", "kinetic_J": "kinetic",
            "dissipated_cundall_J": "dissipated, Cundall damping",
            "dissipated_viscous_normal_J": "dissipated, normal viscous",
-           "dissipated_tangential_J": "dissipated, tangential (friction + damping)"}
+           "dissipated_tangential_J": "dissipated, tangential (friction + damping)",
+           CRUSHING_COLUMN: "dissipated, crushing (replaced grains)"}
 
 
 def plot_energy_books(history: pd.DataFrame, strain: str = "volumetric_strain", ax=None, scale: float = 1.0):
-    """Every book term (changes from the first row) and their sum against ``strain`` (a
-    history column, e.g. ``volumetric_strain`` or ``shear_axial_strain``); ``scale`` multiplies
+    """Every book term (:func:`book_columns`, changes from the first row) and their sum against
+    ``strain`` (a history column, e.g. ``volumetric_strain`` or ``shear_axial_strain``); ``scale`` multiplies
     the energies (e.g. 1e6 for uJ).  Returns the figure."""
     if strain not in history:
         raise ValueError(f"history lacks the strain column '{strain}'")
@@ -263,7 +276,7 @@ def plot_energy_books(history: pd.DataFrame, strain: str = "volumetric_strain", 
     ax = axes_or_new(ax, (5.0, 3.6))
     x = history[strain].to_numpy(float)
     total = np.zeros(len(history))
-    for c in BOOK_COLUMNS:
+    for c in book_columns(history):
         if c not in history:
             raise ValueError(f"history lacks column '{c}'")
         y = (history[c] - history[c].iloc[0]).to_numpy(float)

@@ -45,9 +45,12 @@ def ctc_curve_tables(history_paths_by_confinement: dict, mean_path, per_path, fi
     return pd.concat(means, ignore_index=True)
 
 
-def energy_outputs(isotropic_history, ctc_history, out_dir) -> list[Path]:
-    """Energy books and recovered energy of one audited isotropic and one CTC run."""
+def energy_outputs(isotropic_history, ctc_history, out_dir, crushing_history=None) -> list[Path]:
+    """Energy books and recovered energy of one audited isotropic and one CTC run, and of one
+    audited isotropic run with crushing when given (``out_dir/isotropic_crushing``)."""
     out = Path(out_dir)
     paths = energy.energy_figures(pd.read_csv(isotropic_history), out / "isotropic")
     paths += energy.energy_figures(pd.read_csv(ctc_history), out / "ctc", strain="shear_axial_strain")
+    if crushing_history is not None:
+        paths += energy.energy_figures(pd.read_csv(crushing_history), out / "isotropic_crushing")
     return paths

@@ -110,6 +110,12 @@ def test_closure_and_recovered_energy():
     assert len(fig.axes[0].lines) == len(BOOK_COLUMNS) + 1
     # the figures plot the data they are given: the work curve's end is the work change
     assert fig.axes[0].lines[0].get_ydata()[-1] == pytest.approx(4.0)
+    # the crushing term, where the books hold it, is one more term of the balance and the figure
+    crushed = rows.assign(dissipated_crushing_J=[0.0, 0.0, 0.25, 0.25])
+    assert closure(crushed)["balance_J"] == pytest.approx(c["balance_J"] + 0.25)
+    assert closure(crushed)["dissipated_crushing_J"] == pytest.approx(0.25)
+    fig = plot_energy_books(crushed.assign(volumetric_strain=[0, 1, 0.8, 0.6]))
+    assert len(fig.axes[0].lines) == len(BOOK_COLUMNS) + 2
 
 
 # ------------------------------------------------------------------ books of a cell (slow)
@@ -189,6 +195,40 @@ def test_energy_books_close_ctc(root, eglin, confined):
     assert closure(shear, split_tangential=True)["relative_residual"] < 0.10
 
 
+@pytest.mark.slow
+def test_energy_books_close_with_crushing(root, eglin, confined):
+    """Isotropic crushing from 5 to 60 MPa, every step sampled (about 20 s): 15 grains break
+    into 64 fragments in 7 replacements (d_min 0.2 mm instead of the scene's 0.1 mm keeps the
+    fragment count and the run small), and the books close with the crushing term."""
+    from dem.paths import PeriodicPath
+
+    restart, state = confined
+    scene = scene_copy("isotropic_crushing")
+    scene["crushing"]["d_min"] = 0.2e-3
+    with PeriodicPath(restart, scene, eglin, state, seed=4, progress=lambda m: None, energy_every=1) as path:
+        result = path.isotropic([60.0e6], [])
+        replacements = path.audit.replacements
+    hist = result.history
+    assert hist["n_broken"].iloc[-1] > 0 and replacements > 0
+    assert abs(hist["mass_closure"].iloc[-1]) < 1e-9  # the mass books close through every replacement
+    c = _check_books(hist)  # the issue's 5 %, every term on its own route; measured 0.50 %
+    # the crushing term is measured (the drop of elastic and kinetic energy across each
+    # replacement), positive, and needed: measured 6.0 % of the work, twelve times the
+    # residual, so the books without it would miss the issue's bound
+    assert c["dissipated_crushing_J"] > 0
+    assert c["dissipated_crushing_J"] > 5 * abs(c["residual_J"])
+    assert c["relative_residual"] + c["dissipated_crushing_J"] / c["work_J"] > 0.05
+    # almost all of it is the broken grains' contact energy (their kinetic energy at
+    # quasi-static rates is ~1e-6 of it)
+    parts = hist[["crushing_stored_removed_J", "crushing_kinetic_removed_J"]].iloc[-1]
+    assert parts.sum() == pytest.approx(c["dissipated_crushing_J"], rel=1e-12)
+    assert abs(parts["crushing_kinetic_removed_J"]) < 1e-3 * parts["crushing_stored_removed_J"]
+    # it changes only where grains were replaced
+    broke = np.diff(hist["n_broken"].to_numpy()) > 0
+    jumps = np.diff(hist["dissipated_crushing_J"].to_numpy()) != 0
+    assert np.all(broke[jumps])
+
+
 def test_energy_audit_refuses_bad_settings(root, eglin):
     from dem.paths import PeriodicPath
 
@@ -199,10 +239,6 @@ def test_energy_audit_refuses_bad_settings(root, eglin):
         with pytest.raises(ValueError, match="energy_every"):
             PeriodicPath("missing.restart", scene_copy("isotropic"), eglin, state,
                          progress=lambda m: None, energy_every=bad)
-    crushing = scene_copy("isotropic")
-    crushing["effects"] = list(crushing["effects"]) + ["crushing"]
-    with pytest.raises(ValueError, match="crushing"):
-        PeriodicPath("missing.restart", crushing, eglin, state, progress=lambda m: None, energy_every=1)
     rolling = scene_copy("isotropic")
     rolling["effects"] = list(rolling["effects"]) + ["rolling"]
     with pytest.raises(ValueError, match="rolling"):

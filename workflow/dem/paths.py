@@ -37,7 +37,8 @@ Measures (one history row every ``record_every`` steps, and at every stage end):
 * with ``energy_every`` (the energy audit, :class:`EnergyAudit`): the energy books
   ``work_J``, ``stored_normal_J``, ``stored_tangential_J``, ``kinetic_J``,
   ``dissipated_cundall_J``, ``dissipated_viscous_normal_J``, ``dissipated_tangential_J``
-  (plus ``tangential_work_J``, ``sliding_work_J``), and the closure in the summary
+  (plus ``tangential_work_J``, ``sliding_work_J``), ``dissipated_crushing_J`` (energy removed
+  by grain replacements; 0 without crushing), and the closure in the summary
   (``energy_relative_residual`` ...).
 
 Serial only (one MPI rank): the crushing replacement works on the local atom arrays.
@@ -124,9 +125,24 @@ class EnergyAudit:
       is measured on its own (``analysis.energy.closure(..., split_tangential=True)``), at the
       cost of classifying the contacts: LAMMPS does not report which contacts slid.
 
+    * ``dissipated_crushing_J`` (with the ``crushing`` effect; 0 without): the mechanical energy
+      that grain replacements remove, booked at each replacement as the drop of stored elastic
+      (normal + tangential) plus kinetic (translational + rotational) energy of the model
+      across it, each measured as above just before the replacement (the sample at the end of
+      the last run) and just after (a force evaluation of the new grain set: ``run 0``).  The
+      cell does not move meanwhile, so no work is done: the drop is what the broken grains'
+      contacts and motion held minus what their fragments carry once inserted (their contacts
+      start without tangential history, so a fragment's tangential spring energy is 0), plus
+      the kinetic energy change of the mass-scaling update that follows a replacement (inertial
+      masses of small grains change, velocities do not).  ``crushing_stored_removed_J`` and
+      ``crushing_kinetic_removed_J`` are its two parts.  The tangential spring energy removed
+      is taken out of the tangential books' origin, so that ``dissipated_tangential_J`` (power
+      minus spring-energy change) does not count it a second time.
+
     Rates are sampled every ``every`` steps at the end of a step (the velocities then are a half
     step later than the ones the damping forces used), and integrated trapezoidally; the
-    sampling error falls with ``every`` (1: every step).
+    sampling error falls with ``every`` (1: every step).  A replacement restarts the
+    trapezoid: the interval after it starts from the post-replacement sample.
     """
 
     # relative distance to the Coulomb limit that counts as sliding: pair/local re-evaluates a
@@ -153,7 +169,9 @@ class EnergyAudit:
         self.gamma = path.numerics["damping"] if "cundall_damping" in path.effects else 0.0
         self.frictional = "friction" in path.effects
         self.totals = {"work_J": 0.0, "dissipated_cundall_J": 0.0, "dissipated_viscous_normal_J": 0.0,
-                       "tangential_work_J": 0.0, "sliding_work_J": 0.0, "viscous_tangential_J": 0.0}
+                       "tangential_work_J": 0.0, "sliding_work_J": 0.0, "viscous_tangential_J": 0.0,
+                       "crushing_stored_removed_J": 0.0, "crushing_kinetic_removed_J": 0.0}
+        self.replacements = 0
         self.previous = None
         self.snapshot = {}
 
@@ -201,8 +219,9 @@ class EnergyAudit:
         out["viscous_tangential_W"] = float(np.sum((eta_t * np.einsum("ij,ij->i", vt_pec, vt_full))[stick]))
         return out
 
-    def sample(self, first: bool = False) -> None:
-        """Read the state at the current step and integrate the rates since the last sample."""
+    def _measure(self, rate=None) -> dict:
+        """Energies, powers, stress and cell of the model now; rate: the cell's rate of
+        deformation (3,3) 1/s (default: from the cell change since the last sample)."""
         lmp, nlocal = self.lmp, self.lmp.extract_global("nlocal")
         get = lambda name: np.array(lmp.numpy.extract_atom(name)[:nlocal])  # noqa: E731
         ids = get("id").astype(np.int64)
@@ -212,15 +231,24 @@ class EnergyAudit:
         length = box[:, 1] - box[:, 0]
         sigma = np.array(self.path.engine.compute_vector("pressure_virial", 3))
         dt = float(lmp.extract_global("dt"))
-        if self.previous is None:
-            rate = np.zeros((3, 3))
-        else:
-            rate = np.diag(np.log(length / self.previous["length"]) / (dt * self._previous_gap()))
+        if rate is None:
+            if self.previous is None:
+                rate = np.zeros((3, 3))
+            else:
+                rate = np.diag(np.log(length / self.previous["length"]) / (dt * self._previous_gap()))
         from analysis.energy import cundall_power
         now = self._contacts(ids, pos, vel, omega, radius, types, rate, get("rmass"))
         now["cundall_W"] = cundall_power(force, vel, self.gamma, torque, omega) if self.gamma > 0 else 0.0
         now["sigma"], now["length"], now["step"] = sigma, length, int(lmp.extract_global("ntimestep"))
+        now["rate"] = rate
         now["kinetic_J"] = self.path.engine.compute_scalar("kinetic") + self.path.engine.compute_scalar("audit_erotate")
+        return now
+
+    def sample(self, first: bool = False) -> None:
+        """Read the state at the current step and integrate the rates since the last sample."""
+        now = self._measure()
+        dt = float(self.lmp.extract_global("dt"))
+        length, sigma = now["length"], now["sigma"]
         prev = self.previous
         if prev is not None:
             span = (now["step"] - prev["step"]) * dt
@@ -234,6 +262,30 @@ class EnergyAudit:
         self.previous = now
         if first:
             self.origin = {k: now[k] for k in ("stored_normal_J", "stored_tangential_J")}
+
+    def book_replacement(self) -> dict:
+        """Book the grain replacement that has just happened (dem.fragmentation) as
+        ``dissipated_crushing_J``: the mechanical energy of the model at the last sample (taken
+        at this step, before the replacement) minus the one after it; returns the two parts (J).
+        Runs ``run 0`` to build the neighbour lists and forces of the new grain set."""
+        before = self.previous
+        step = int(self.lmp.extract_global("ntimestep"))
+        if before is None or before["step"] != step:
+            raise RuntimeError("energy audit: a replacement must follow a sample at the same step "
+                               f"(last sample at step {None if before is None else before['step']}, now {step})")
+        self.path.engine.command("run 0 post no")
+        after = self._measure(rate=before["rate"])
+        stored = {k: before[k] - after[k] for k in ("stored_normal_J", "stored_tangential_J")}
+        removed = {"crushing_stored_removed_J": stored["stored_normal_J"] + stored["stored_tangential_J"],
+                   "crushing_kinetic_removed_J": before["kinetic_J"] - after["kinetic_J"]}
+        for key, value in removed.items():
+            self.totals[key] += value
+        # the tangential spring energy of the removed contacts is booked here, not as a change
+        # of the tangential books (dissipated_tangential_J = tangential power - spring-energy change)
+        self.origin["stored_tangential_J"] -= stored["stored_tangential_J"]
+        self.previous = after
+        self.replacements += 1
+        return removed
 
     def _previous_gap(self) -> int:
         step = int(self.lmp.extract_global("ntimestep"))
@@ -254,7 +306,11 @@ class EnergyAudit:
                - (now["stored_tangential_J"] - self.origin["stored_tangential_J"]),
                "tangential_work_J": self.totals["tangential_work_J"],
                "sliding_work_J": self.totals["sliding_work_J"],
-               "viscous_tangential_J": self.totals["viscous_tangential_J"]}
+               "viscous_tangential_J": self.totals["viscous_tangential_J"],
+               "dissipated_crushing_J": self.totals["crushing_stored_removed_J"]
+               + self.totals["crushing_kinetic_removed_J"],
+               "crushing_stored_removed_J": self.totals["crushing_stored_removed_J"],
+               "crushing_kinetic_removed_J": self.totals["crushing_kinetic_removed_J"]}
         return out
 
 
@@ -274,8 +330,8 @@ class PeriodicPath:
     energy_every : None (no energy books) or the sampling interval of the energy audit in
         steps (1: every step, the audit's design point): the rates of the books are sampled
         every ``energy_every`` steps and integrated (trapezoidal), and every history row gets
-        the columns of :data:`analysis.energy.BOOK_COLUMNS` (see :class:`EnergyAudit`).
-        Not with crushing (the replacement's energy is not in the books).
+        the columns of :data:`analysis.energy.BOOK_COLUMNS` and ``dissipated_crushing_J``
+        (see :class:`EnergyAudit`; with crushing it books each replacement).
     """
 
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
@@ -300,9 +356,6 @@ class PeriodicPath:
         if self.record_every < 1:
             raise ValueError("path_settings.record_every must be a positive number of steps")
         if energy_every is not None:
-            if "crushing" in self.effects:
-                raise ValueError("energy_every: the energy audit does not book crushing; "
-                                 "run it on a scene without the 'crushing' effect")
             if {"cohesion", "rolling"} & set(self.effects):
                 raise ValueError("energy_every: the energy audit books Hertz-Mindlin contacts only; "
                                  "the scene's 'cohesion'/'rolling' energies are not measured")
@@ -415,6 +468,8 @@ class PeriodicPath:
             self._needs_setup = True
             # the grain count the fragment books call for
             self.health.expected_atoms = self._health_atoms + self.crushing.n_fragments - self.crushing.n_broken
+            if self.audit is not None:
+                self.audit.book_replacement()
         return n
 
     def unbalanced_ratio(self) -> float:

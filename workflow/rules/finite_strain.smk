@@ -28,8 +28,10 @@ rule isotropic_path:
         scene=lambda wc: SCENES[wc.iso_scene],
         levels=FS["isotropic_levels_Pa"],
         unload=FS["unload_levels_Pa"],
-        # the energy audit samples every energy_every steps (refused with crushing)
-        energy_every=lambda wc: None if "crushing" in wc.iso_scene else FS["energy_every"],
+        # the energy audit samples every energy_every steps; with crushing only on the run the
+        # energy_books rule shows (first size, r0: the audit adds ~80 % to a path's run time)
+        energy_every=lambda wc: FS["energy_every"] if ("crushing" not in wc.iso_scene or (
+            int(wc.n) == FS["sizes"][0] and int(wc.r) == 0)) else None,
     log:
         f"{LOGS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.log",
     benchmark:
@@ -145,6 +147,7 @@ rule energy_books:
     input:
         isotropic=f"{RESULTS}/paths/isotropic/n{FS['sizes'][0]}/r0.history.csv",
         ctc=f"{RESULTS}/paths/ctc/{CTC_PRESSURES[0]}/n{FS['sizes'][0]}/r0.history.csv",
+        isotropic_crushing=f"{RESULTS}/paths/isotropic_crushing/n{FS['sizes'][0]}/r0.history.csv",
     output:
         report(directory(f"{RESULTS}/energy"), patterns=["{path}.png"], caption="../report/energy.rst",
                category="Energy"),
