@@ -6,8 +6,9 @@ Packing: jittered cubic lattice (spacing 1 mm, jitter +-0.2 spacing, radii unifo
 Usage:
     python benchmarks/alpha_caps.py [OUT.csv] [--sizes 1e4 1e5 1e6] [--repeats 5] [--shell auto|on|off]
 
-Writes one row per size: n_grains, n_boundary, repeats, median_s, min_s, max_s, volume_m3,
-closure (|sum A| / sum |A|), shell mode, 1-minute load average, host.
+Writes one row per size: n_grains, n_boundary, repeats, median_s, min_s, max_s (wall),
+cpu_median_s, cpu_min_s (CPU time of this process), volume_m3, closure (|sum A| / sum |A|),
+shell mode, 1-minute load average, host.
 """
 
 import argparse
@@ -49,11 +50,12 @@ def main(argv=None):
     for size in args.sizes:
         x, r = packing(int(size))
         reps = args.repeats if len(r) < 500_000 else max(1, min(args.repeats, 3))
-        times = []
+        times, cpu = [], []
         for _ in range(reps):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             caps = alpha_caps(x, r, shell=shell)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         amag = np.linalg.norm(caps.area, axis=1).sum()
         row = dict(
             n_grains=len(r),
@@ -62,6 +64,10 @@ def main(argv=None):
             median_s=statistics.median(times),
             min_s=min(times),
             max_s=max(times),
+            # CPU time of this process: on a shared machine wall time also counts other
+            # processes' time slices (numpy/CGAL run on one thread here)
+            cpu_median_s=statistics.median(cpu),
+            cpu_min_s=min(cpu),
             volume_m3=caps.volume,
             closure=np.linalg.norm(caps.area.sum(0)) / amag,
             shell=args.shell,

@@ -113,3 +113,49 @@ def replicated_run_seconds(commands: list[str], replicate: int, steps: int, log_
         t0 = time.perf_counter()
         eng.run(steps)
         return eng.natoms, time.perf_counter() - t0
+
+
+def confined_block(material: Material, scene: dict, n: int, sigma_c: float, bins: dict, seed: int, workdir,
+                   replicate: int = 1) -> dict:
+    """A dense block of about n grains at sigma_c (Pa) as a LAMMPS data file, for free-aggregate runs.
+
+    round(n / replicate^3) sampled grains are confined in a periodic cell with ``scene``
+    (periodic); the cell, replicated ``replicate``^3 times (seamless, at the same stress), is
+    written with its grains wrapped into the box, so under a non-periodic boundary it is a
+    box-shaped block whose faces have lost their periodic partners.  Returns data (path),
+    bounds (3,2) m, types (AtomTypes), time_step (s, the scene's safety on the Rayleigh time
+    of the mass-scaled grains), n_grains, and confine_wall_s.
+    """
+    from dem.engine import AtomTypes, mass_scaling, rayleigh_time_step
+    from dem.material import sample_grains
+
+    if replicate < 1:
+        raise ValueError(f"replicate must be >= 1, got {replicate}")
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    grains = sample_grains(material, np.random.default_rng(seed), max(8, round(n / replicate ** 3)))
+    t0 = time.perf_counter()
+    res = confine(grains, material, scene, sigma_c, bins, seed, workdir / "confine", progress=lambda m: None)
+    wall = time.perf_counter() - t0
+    a = res.arrays
+    order = np.argsort(a["id"])
+    radii, positions, atype = a["radius"][order], a["position"][order], a["type"][order]
+    types = AtomTypes.from_state(a, material.poisson_ratio, material.restitution)
+    num = scene["numerics"]
+    densities, r_dt = mass_scaling(radii, material.density, num["mass_scaling_quantile"])
+    dt = rayleigh_time_step(r_dt, material.density, float(types.youngs_modulus.max()), material.poisson_ratio,
+                            num["dt_safety"])
+    cell = workdir / "cell.data"
+    write_data_file(cell, positions, radii, atype, densities, np.asarray(a["box"], dtype=float), types.n_types)
+    with Engine(None) as eng:
+        eng.run_commands(setup_commands("periodic", np.asarray(a["box"], dtype=float), str(cell), types,
+                                        scene["effects"], num, dt, num["neighbor_skin"] * 2.0 * float(radii.mean())))
+        if replicate > 1:
+            eng.command(f"replicate {replicate} {replicate} {replicate}")
+        eng.run(0)
+        x, r = eng.gather("x", 3), eng.gather("radius", 1)
+        kind, mass, bounds = eng.gather("type", 1, int), eng.gather("rmass", 1), eng.box()
+    data = workdir / "block.data"
+    write_data_file(data, x, r, kind, mass / (4.0 / 3.0 * np.pi * r ** 3), bounds, types.n_types)
+    return {"data": str(data), "bounds": bounds, "types": types, "time_step": dt, "n_grains": len(r),
+            "confine_wall_s": wall}

@@ -87,9 +87,12 @@ full regular triangulation, so the boundary is the same.  The check is quick (ne
 removed centre, largest removed weight) and exact only for the few spheres the quick test
 doubts.  If it fails, the full triangulation is used.
 
-Measured here (benchmarks/alpha_caps.py, jittered cubic packing, 2 shared cores at load
-average ~4): median 0.05 s / 0.25 s / 1.2 s / 12 s at N = 1e3 / 1e4 / 1e5 / 1e6 (best of five
-at 1e4: 0.17 s); CGAL's build and text export are about two thirds of it.
+Measured here (benchmarks/alpha_caps.py, jittered cubic packing, 2 shared cores): median
+wall 0.14 s / 0.51 s / 4.1 s at N = 1e4 / 1e5 / 1e6 at load average 1.4 (CPU 0.097 s /
+0.51 s / 4.0 s; at load average ~4 the wall times were 0.25 s / 1.2 s / 12 s); CGAL's build
+and text export are about half of it.  On the dense 1e4-grain SUBC block of
+benchmarks/subc_coupling.py (r_max / rbar = 3): 0.14 s with the occupancy-grid shell, 0.09 s
+with the previous boundary as the seed.
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
