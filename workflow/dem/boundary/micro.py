@@ -28,14 +28,16 @@ radius since the last update, or every ``every`` steps when that is > 0, whichev
 Radii below the mean radius rbar count as rbar (``skin_mean_floor``): a fine grain changes
 the caps of its larger neighbours by its displacement relative to *their* size, so its own
 radius would make loose fines at the surface (rattlers, a few tenths of rbar, which keep
-moving after the skeleton is in equilibrium) trigger an update at almost every check while
-the surface stays the same to a fraction of a percent (benchmarks/subc_coupling.py).
+moving after the skeleton is in equilibrium) trigger an update at every check.  On an
+equilibrated 1e4-grain block at skin 0.1 the floor cuts the updates from 10 to 4.5 per 1000
+steps, and the contact stress after 2000 steps differs from that of an update at every
+check by 1.5e-4 sigma_c (benchmarks/subc_coupling.py).
 Each update passes the previous boundary to alpha_caps as the seed of its surface shell.
 
 A SUBC update changes only the traction array and the boundary group, which no other fix
 uses, so the run continues without LAMMPS' set-up; the change of the traction is added to
 the current forces at once so that the first step of the next run already feels it (a
-set-up would recompute them, at the cost of about 20 steps on 1e4 grains).
+set-up would recompute them, at the cost of about ten steps on 1e4 grains).
 
 Stress sign convention in this module: Cauchy stress tensors are tension positive
 (continuum convention); a confinement sigma_c is the tensor -sigma_c I.
