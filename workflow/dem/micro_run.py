@@ -303,11 +303,13 @@ def isotropic(sigma_c: float) -> np.ndarray:
     return -float(sigma_c) * np.eye(3)
 
 
-def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print,
-                 types=None):
+def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print, *,
+                 types):
     """Replace the walls of a box-confined state by SUBC at sigma_c I and equilibrate.
 
-    types: the model's dem.engine.AtomTypes (pair model issued again after the restart).
+    types: the model's dem.engine.AtomTypes, required: the pair model is issued again after
+    the restart is read, without which a restart can come back with wrong contact forces
+    (dem.engine.restart_commands).
     Returns (MicroRun still open, final history row).  The caller writes outputs and closes.
     """
     run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=isotropic(sigma_c),
