@@ -54,3 +54,66 @@ def energy_outputs(isotropic_history, ctc_history, out_dir, crushing_history=Non
     if crushing_history is not None:
         paths += energy.energy_figures(pd.read_csv(crushing_history), out / "isotropic_crushing")
     return paths
+
+
+#: columns of the double-porosity table, one row per variant and stage end
+INTERNAL_POROSITY_COLUMNS = ("stage", "mean_stress_Pa", "volumetric_strain", "porosity", "total_porosity",
+                             "crushed_mass_fraction", "n_broken", "n_grains", "mass_closure", "work_J",
+                             "dissipated_crushing_J")
+
+
+def internal_porosity_table(histories: dict) -> pd.DataFrame:
+    """The stage ends (equilibrium at each level) of each double-porosity variant.
+
+    histories: {internal porosity phi_int: isotropic crushing history (dem.paths)}.  One row per
+    variant and stage end, ``internal_porosity`` first, then :data:`INTERNAL_POROSITY_COLUMNS`
+    (those the history holds): mean stress (Pa), volumetric strain 1 - V/V0, inter-granular
+    ``porosity`` and ``total_porosity`` (with the intra-granular pores), crushed mass fraction,
+    broken grains, grains, mass closure and, where audited, the work and crushing books (J).
+    """
+    rows = []
+    for phi in sorted(histories):
+        h = histories[phi]
+        for col in ("stage", "mean_stress_Pa", "volumetric_strain", "total_porosity"):
+            if col not in h:
+                raise ValueError(f"internal porosity {phi:g}: history lacks column '{col}' (an isotropic crushing path)")
+        ends = h[h["stage_end"].fillna(False).astype(bool)] if "stage_end" in h else h.iloc[[-1]]
+        cols = [c for c in INTERNAL_POROSITY_COLUMNS if c in h]
+        rows.append(ends[cols].assign(internal_porosity=float(phi))[["internal_porosity", *cols]])
+    return pd.concat(rows, ignore_index=True)
+
+
+def plot_internal_porosity(histories: dict):
+    """Mean stress (MPa) and total porosity against volumetric strain of each double-porosity
+    variant ({phi_int: history}, Figs 5.37-5.38); returns the figure."""
+    fig = _figure(None, (9.0, 3.8))
+    left, right = fig.subplots(1, 2)
+    for phi in sorted(histories):
+        h = histories[phi]
+        label = f"internal porosity {phi:g}"
+        left.plot(h["volumetric_strain"], h["mean_stress_Pa"] / 1e6, lw=1.2, label=label)
+        right.plot(h["volumetric_strain"], h["total_porosity"], lw=1.2, label=label)
+    left.set_xlabel("volumetric strain 1 - V/V0 (-)")
+    left.set_ylabel("mean stress (MPa)")
+    right.set_xlabel("volumetric strain 1 - V/V0 (-)")
+    right.set_ylabel("total porosity (inter- + intra-granular)")
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+    left.legend(fontsize="small")
+    fig.suptitle("Isotropic crush-up: double-porosity variants")
+    return fig
+
+
+def internal_porosity_outputs(values, history_paths, table_path, figure_path) -> pd.DataFrame:
+    """Rule entry point: the variants' table (CSV) and figure (PNG); values and history_paths
+    are parallel lists.  Returns the table."""
+    from dem.stages import write_table
+
+    values, history_paths = list(values), list(history_paths)
+    if len(values) != len(history_paths) or not values:
+        raise ValueError(f"internal_porosity_outputs: {len(values)} values for {len(history_paths)} histories")
+    histories = {float(v): pd.read_csv(p) for v, p in zip(values, history_paths)}
+    table = internal_porosity_table(histories)
+    write_table(table_path, table)
+    save_figure(plot_internal_porosity(histories), figure_path)
+    return table

@@ -33,6 +33,7 @@ finite_strain:
   unload_levels_Pa: [5.0e+6]
   ctc_confinements_Pa: [5.0e+6]
   axial_strain: 0.03
+  internal_porosity: [0.0]   # the isotropic_crushing run itself: no extra cost
 # domain partitioning: 800 grains cut into 2^3 subdomains of ~100 grains (probed in one job),
 # against 2 periodic cells of 100 grains
 partition:

@@ -33,6 +33,7 @@ finite_strain:
   unload_levels_Pa: [20.0e+6, 50.0e+6]
   ctc_confinements_Pa: [5.0e+6, 20.0e+6]
   axial_strain: 0.08
+  internal_porosity: [0.0, 0.1, 0.2]   # Figs 5.37-5.38, first size, r0
 # domain partitioning: the 1000-grain realization r0 at 5 MPa (an ensemble member) cut into 2^3
 # subdomains of ~125 grains and 3^3 of ~37 (one probe job per k), against 8 periodic cells of
 # 125 and of 37 grains

@@ -36,6 +36,7 @@ finite_strain:
   unload_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   ctc_confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   axial_strain: 0.15
+  internal_porosity: [0.0, 0.1, 0.2]   # Figs 5.37-5.38, first size, r0
 # domain partitioning (Figs 3.8-3.9): the largest realization cut into 8^3 subdomains of
 # ~9800 grains and 17^3 of ~1000, against 100 periodic cells of the same grain count each
 partition:

@@ -254,3 +254,72 @@ def test_no_replacement_at_1_mpa(root, eglin, low_pressure):
         natoms = path.engine.natoms
     assert frag.n_broken == 0 and natoms == len(state["id"])
     assert frag.last_check >= 2000  # checks happened
+
+
+@pytest.mark.parametrize("rule", ["scale_density", "keep_density"])
+def test_internal_porosity_replacement_conserves_mass(root, eglin, low_pressure, rule):
+    """crushing.internal_porosity = 0.2: the largest grains broken by hand; the fragments pack
+    the parent's solid sphere R (1 - 0.2)^(1/3) at the solid density rho_s / 0.8, so the mass
+    books close to 1e-9 relative (the issue's bound; rounding is ~1e-15), recomputed from
+    LAMMPS' masses and radii; the released pore volume 0.2 V_parent moves from the grains'
+    solid volume to the pore space, and fragments are pore-free."""
+    phi = 0.2
+    restart, state = low_pressure
+    scene = _scene(root, "isotropic_crushing")
+    scene["crushing"]["internal_porosity"] = phi
+    scene["crushing"]["density_rule"] = rule
+    q = scene["numerics"]["mass_scaling_quantile"]
+    m0 = eglin.density * 4.0 / 3.0 * math.pi * float(np.sum(state["radius"] ** 3))
+    with PeriodicPath(restart, scene, eglin, state, progress=lambda m: None) as path:
+        frag = path.crushing
+        lmp = path.engine.lmp
+
+        def view():
+            n = lmp.extract_global("nlocal")
+            ids = lmp.numpy.extract_atom("id")[:n].astype(np.int64).copy()
+            r = np.array(lmp.numpy.extract_atom("radius")[:n])
+            x = np.array(lmp.numpy.extract_atom("x")[:n])
+            m = np.array(lmp.numpy.extract_atom("rmass")[:n])
+            return ids, r, x, m / np.maximum(1.0, (np.quantile(r, q) / r) ** 2)  # book mass
+
+        ids0, r0, x0, book0 = view()
+        solid0 = frag.solid_volume()
+        assert solid0 == pytest.approx((1 - phi) * 4 / 3 * math.pi * np.sum(r0 ** 3), rel=1e-12)
+        parents = ids0[np.argsort(r0)[-3:]]
+        frag.replace(parents, np.tile([0.0, 0.0, 1.0], (3, 1)))
+        ids1, r1, x1, book1 = view()
+        books = frag.books()
+    # mass: LAMMPS' book masses plus the unresolved mass are the initial mass
+    assert abs(book1.sum() + books["unresolved_mass_kg"] - m0) / m0 < 1e-9
+    assert abs(books["mass_closure"]) < 1e-9
+    # scale_density: nothing unresolved but rounding; keep_density: the fines' mass
+    assert (books["unresolved_mass_kg"] > 1e-9 * m0) == (rule == "keep_density")
+    new = ~np.isin(ids1, ids0)
+    for event, parent in zip(frag.events, parents):
+        assert event["internal_porosity"] == phi
+        r_p = float(r0[ids0 == parent][0])
+        assert event["released_pore_volume_m3"] == pytest.approx(phi * 4 / 3 * math.pi * r_p ** 3, rel=1e-12)
+    # the fragments of all three parents: their sphere volume is (1 - phi) x the kept solid
+    # fraction of each parent's packing; density rho_s / (1 - phi) (keep) or that / phi_A (scale)
+    kept = sum(e["solid_fraction"] * (1 - phi) * 4 / 3 * math.pi * e["parent_diameter_m"] ** 3 / 8
+               for e in frag.events)
+    v_new = 4 / 3 * math.pi * np.sum(r1[new] ** 3)
+    assert v_new == pytest.approx(kept, rel=1e-12)
+    rho = book1[new] / (4 / 3 * math.pi * r1[new] ** 3)
+    if rule == "keep_density":
+        np.testing.assert_allclose(rho, eglin.density / (1 - phi), rtol=1e-9)
+    else:
+        assert rho.min() > eglin.density / (1 - phi)
+    # pore-free fragments: the solid volume lost is the parents' solid minus the fragments'
+    v_parents = 4 / 3 * math.pi * np.sum(r0[np.isin(ids0, parents)] ** 3)
+    assert books["solid_volume_m3"] == pytest.approx(solid0 - (1 - phi) * v_parents + v_new, rel=1e-12)
+    assert np.all(frag.internal_porosity[ids1[new]] == 0.0)
+    assert 2.0 * r1[new].min() >= scene["crushing"]["d_min"] * (1 - 1e-12)
+
+
+def test_internal_porosity_settings():
+    from dem.fragmentation import crushing_settings
+    assert crushing_settings({"name": "x", "crushing": {"d_min": 1e-4}})["internal_porosity"] == 0.0
+    for bad in (-0.1, 1.0, "0.2"):
+        with pytest.raises(ValueError, match="internal_porosity"):
+            crushing_settings({"name": "x", "crushing": {"d_min": 1e-4, "internal_porosity": bad}})

@@ -31,6 +31,11 @@ def test_every_study_dry_runs(study):
                    if line.strip().startswith("output:") and f"partition/k{k}/probes/b" in line]
         assert len(outputs) == count, (k, count)
         assert f"partition/k{k}/subdomains/s{k ** 3 - 1}.h5" in out.stdout
+    # double-porosity variants (finite_strain.internal_porosity): one extra isotropic crushing
+    # path per non-zero value (demo, paper: 0.1 and 0.2), none in ci (0 only: the run itself)
+    extra = out.stdout.count("rule internal_porosity_path:") + out.stdout.count("localrule internal_porosity_path:")
+    assert extra == {"demo": 2, "ci": 0, "paper": 2}[study]
+    assert "rule internal_porosity_variants:" in out.stdout or "localrule internal_porosity_variants:" in out.stdout
 
 
 def test_default_study_is_demo():
@@ -78,6 +83,8 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert len(comparison) == 2 * 3  # kinds x moduli
     assert (comparison.n_partition == 8).all() and (comparison.n_periodic == 2).all()
     assert comparison[["mean_partition_Pa", "mean_periodic_Pa", "wasserstein_Pa", "ks_pvalue"]].notna().all().all()
+    variants = pd.read_csv(project_copy / "results/ci/tables/internal_porosity.csv")
+    assert (variants.internal_porosity == 0.0).all() and (variants.porosity == variants.total_porosity).all()
     crushing = pd.read_csv(project_copy / "results/ci/tables/crushing_by_pressure.csv")
     assert set(crushing.level_Pa) == {5e6, 20e6}  # finite_strain.isotropic_levels_Pa of ci.yaml
     # comminuted (20 MPa PSD) against virgin ensembles: both at 1 MPa, n = 150, kinds x moduli each

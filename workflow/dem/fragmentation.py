@@ -33,9 +33,27 @@ its own two local computes).  Every ``crushing.check_interval`` steps:
    ``scale_density`` (default) gives the kept fragments density rho_parent / phi (phi the solid
    fraction of the kept fragments), so the parent's mass stays in the simulation;
    ``keep_density`` keeps rho_parent and books the rest as ``unresolved_mass_kg`` (fines and
-   internal porosity, off the DEM).  Either way the books close: simulated book mass +
+   interstices, off the DEM).  Either way the books close: simulated book mass +
    unresolved mass = initial mass.  "Book" mass is the physical mass; the simulated (inertial)
    mass adds mass scaling.
+
+   Internal porosity (scene ``crushing.internal_porosity`` phi_int, default 0; the
+   double-porosity variants of dissertation Figs 5.37-5.38, "whether fragmentation of the
+   sand grains results in any additional air voids being created"): phi_int is the
+   intra-granular pore fraction of an initial grain's volume, which fracture releases into
+   the pore space between grains.  A grain of radius R and apparent density rho_p (its book
+   mass over its sphere volume; rho_s of the material card for an initial grain) holds the
+   solid volume (1 - phi_int) 4/3 pi R^3; on fracture that solid is a sphere of radius
+   R_s = R (1 - phi_int)^(1/3) about the grain's centre, packed as above (d_min applies to
+   that packing), with the solid density rho_p / (1 - phi_int) for the density rule, so the
+   parent's mass is conserved exactly (scale_density: fragments rho_p / ((1 - phi_int) phi);
+   keep_density: rho_p / (1 - phi_int), the rest unresolved).  The fragments are pore-free
+   (their own internal porosity is 0): the pores of an initial grain are released once, and a
+   fragment that breaks again releases nothing more.  The released pore volume
+   phi_int 4/3 pi R^3 per fracture is what makes the variants compress more: their
+   fragments fill less of the space their parent held.  ``solid_volume_m3`` (sphere
+   volumes times 1 - the grain's internal porosity) gives the total porosity (inter- plus
+   intra-granular) of the cell.
 6. mass scaling and time step: after every replacement the mass-scaling rule of the
    confinement (``dem.engine.mass_scaling``) is re-applied to the current grain set: grains
    below the ``numerics.mass_scaling_quantile`` radius R_q of the current radii get inertial
@@ -67,7 +85,7 @@ DENSITY_RULES = ("scale_density", "keep_density")
 UNBREAKABLE = np.inf
 
 CRUSHING_DEFAULTS = {"d_min": None, "check_interval": 1000, "strength_rule": "tensile",
-                     "density_rule": "scale_density"}
+                     "density_rule": "scale_density", "internal_porosity": 0.0}
 
 
 def crushing_settings(scene: dict) -> dict:
@@ -86,6 +104,11 @@ def crushing_settings(scene: dict) -> dict:
     if out["density_rule"] not in DENSITY_RULES:
         raise ValueError(f"scene '{name}' field 'crushing.density_rule': allowed {list(DENSITY_RULES)}, "
                          f"got {out['density_rule']!r}")
+    phi = out["internal_porosity"]
+    if isinstance(phi, bool) or not isinstance(phi, (int, float)) or not 0.0 <= float(phi) < 1.0:
+        raise ValueError(f"scene '{name}' field 'crushing.internal_porosity': the intra-granular pore fraction "
+                         f"must lie in [0, 1), got {phi!r}")
+    out["internal_porosity"] = float(phi)
     return out
 
 
@@ -124,7 +147,9 @@ class Fragmentation:
         size = self.max_id + 1
         self.strength = np.full(size, np.nan)       # Pa, in the units compared with sigma_t
         self.book_mass = np.zeros(size)              # kg, physical mass per id
-        self.strength[ids] = self._strength(2.0 * radius, draw)
+        self.internal_porosity = np.zeros(size)      # intra-granular pore fraction per id
+        self.internal_porosity[ids] = settings["internal_porosity"]
+        self.strength[ids] = self._strength(2.0 * radius, draw, self.internal_porosity[ids])
         self.book_mass[ids] = material.density * 4.0 / 3.0 * math.pi * radius ** 3
         self.initial_ids, self.initial_diameters = ids.copy(), 2.0 * radius
         self.initial_mass = float(self.book_mass[ids].sum())
@@ -152,14 +177,18 @@ class Fragmentation:
             extra = max_id + 1 - self.strength.size
             self.strength = np.concatenate([self.strength, np.full(extra, np.nan)])
             self.book_mass = np.concatenate([self.book_mass, np.zeros(extra)])
+            self.internal_porosity = np.concatenate([self.internal_porosity, np.zeros(extra)])
 
-    def _strength(self, diameter, draw) -> np.ndarray:
-        """Strength compared with sigma_t (Pa); +inf for grains at the comminution limit."""
+    def _strength(self, diameter, draw, internal_porosity=0.0) -> np.ndarray:
+        """Strength compared with sigma_t (Pa); +inf for grains at the comminution limit.
+        The Weibull strength is that of the grain's diameter; the limit is judged on the
+        packing of its solid sphere, diameter D (1 - internal porosity)^(1/3)."""
         diameter = np.asarray(diameter, dtype=float)
         sigma_q = weibull_strength(diameter, draw, *self._weibull)
         out = characteristic_to_tensile(sigma_q) if self.settings["strength_rule"] == "tensile" else sigma_q
-        # largest fragment diameter = D x (first-generation radius of a unit sphere)
-        breakable = diameter * first_generation_radius(1.0) >= self.d_min
+        # largest fragment diameter = D_s x (first-generation radius of a unit sphere)
+        solid_diameter = diameter * np.cbrt(1.0 - np.asarray(internal_porosity, dtype=float))
+        breakable = solid_diameter * first_generation_radius(1.0) >= self.d_min
         return np.where(breakable, out, UNBREAKABLE)
 
     # -- contacts -------------------------------------------------------------------------
@@ -223,9 +252,13 @@ class Fragmentation:
             k = where[int(parent)]
             r_parent = float(radius[k])
             m_parent = float(self.book_mass[parent])
-            rho_parent = m_parent / (4.0 / 3.0 * math.pi * r_parent ** 3)
-            centres, radii = apollonian_packing(r_parent, 0.5 * self.d_min)
-            budget = comminution_limit(radii, r_parent, rho_parent, self.d_min, rule=self.settings["density_rule"])
+            # the parent's solid: a sphere of its solid volume, at the solid density (see the
+            # module docstring, internal porosity); phi_int = 0 gives the grain itself
+            phi_int = float(self.internal_porosity[parent])
+            r_solid = r_parent * math.cbrt(1.0 - phi_int)
+            rho_solid = m_parent / (4.0 / 3.0 * math.pi * r_solid ** 3)
+            centres, radii = apollonian_packing(r_solid, 0.5 * self.d_min)
+            budget = comminution_limit(radii, r_solid, rho_solid, self.d_min, rule=self.settings["density_rule"])
             rng = np.random.default_rng([self.seed, CRUSH_STREAM, int(parent)])
             offsets = rotate_packing(centres[budget.keep], axis, spin=float(rng.uniform(0.0, 2.0 * math.pi)))
             radii = radii[budget.keep]
@@ -245,11 +278,13 @@ class Fragmentation:
             self.unresolved_mass += budget.unresolved_mass
             self.events.append({"step": step, "parent_id": int(parent), "parent_diameter_m": 2.0 * r_parent,
                                 "n_fragments": n, "solid_fraction": budget.solid_fraction,
-                                "unresolved_mass_kg": budget.unresolved_mass})
+                                "unresolved_mass_kg": budget.unresolved_mass, "internal_porosity": phi_int,
+                                "released_pore_volume_m3": 4.0 / 3.0 * math.pi * (r_parent ** 3 - r_solid ** 3)})
         ids = np.concatenate(new_ids)
         self._grow(self.max_id)
         self.book_mass[ids] = np.concatenate(new_mass)
         r_new = np.concatenate(new_r)
+        self.internal_porosity[ids] = 0.0  # fragments are pore-free solid
         self.strength[ids] = self._strength(2.0 * r_new, np.concatenate(new_draw))
         n_new = ids.size
         natoms_before = self.engine.natoms
@@ -328,6 +363,13 @@ class Fragmentation:
         """Physical mass of the grains in the model (kg)."""
         return float(self.book_mass[self._local("id").astype(np.int64)].sum())
 
+    def solid_volume(self) -> float:
+        """Solid volume of the grains in the model (m^3): sphere volumes times one minus each
+        grain's internal porosity (the initial grains' phi_int until they break, 0 for fragments)."""
+        ids = self._local("id").astype(np.int64)
+        radius = np.array(self._local("radius"), dtype=float)
+        return float(np.sum(4.0 / 3.0 * math.pi * radius ** 3 * (1.0 - self.internal_porosity[ids])))
+
     def crushed_mass_fraction(self) -> float:
         """Fraction of the initial mass in initial grains that have broken (book masses)."""
         from analysis.psd import crushed_mass_fraction
@@ -348,7 +390,7 @@ class Fragmentation:
             self._books = {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
                            "simulated_mass_kg": float(np.sum(self._local("rmass"))),
                            "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
-                           "unresolved_mass_kg": self.unresolved_mass,
+                           "unresolved_mass_kg": self.unresolved_mass, "solid_volume_m3": self.solid_volume(),
                            "mass_closure": (self.book_total() + self.unresolved_mass - self.initial_mass)
                            / self.initial_mass}
         return dict(self._books)

@@ -32,7 +32,9 @@ Measures (one history row every ``record_every`` steps, and at every stage end):
   axes), ``q_lateral_mean_Pa`` = sigma_zz - (sigma_xx + sigma_yy)/2, and in CTC
   ``lateral_error_x``/``_y`` = sigma_ii / sigma_c - 1 (chunk averages);
 * ``porosity`` = 1 - (sum of sphere volumes) / cell volume (with crushing under the
-  ``keep_density`` rule the unresolved fines are not in it: they are off the DEM);
+  ``keep_density`` rule the unresolved fines are not in it: they are off the DEM); with
+  crushing also ``total_porosity``, which counts the intra-granular pores of grains with a
+  ``crushing.internal_porosity`` as pore space (:meth:`dem.fragmentation.Fragmentation.solid_volume`);
 * ``time_s``: simulated time since the restart; ``kinetic_energy_J``; grain count;
 * with ``energy_every`` (the energy audit, :class:`EnergyAudit`): the energy books
   ``work_J``, ``stored_normal_J``, ``stored_tangential_J``, ``kinetic_J``,
@@ -518,6 +520,8 @@ class PeriodicPath:
             row["lateral_error_y"] = float(sigma[1] / sigma_c - 1.0)
         if self.crushing is not None:
             row.update(self.crushing.books())
+            # inter- plus intra-granular pores (crushing.internal_porosity); = porosity when 0
+            row["total_porosity"] = 1.0 - row["solid_volume_m3"] / volume
         if self.audit is not None:
             row.update(self.audit.books())
         self.history.append(row)

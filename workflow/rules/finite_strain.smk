@@ -159,10 +159,83 @@ rule energy_books:
         "../scripts/energy_books.py"
 
 
+# Double-porosity variants (dissertation Figs 5.37-5.38): the isotropic crushing path of the
+# first size, r0, with the scene's crushing.internal_porosity set to each value of
+# finite_strain.internal_porosity (dem.fragmentation: fracture releases that pore fraction of
+# a grain); 0 is the isotropic_crushing run itself. Audited like that run, so that the
+# variants differ by the porosity only.
+FS_PHI = FS.get("internal_porosity") or []
+PHI_SIZE = FS["sizes"][0]
+
+
+def phi_label(value):
+    return f"{float(value):g}"
+
+
+def phi_history(value):
+    if float(value) == 0.0:
+        return f"{RESULTS}/paths/isotropic_crushing/n{PHI_SIZE}/r0.history.csv"
+    return f"{RESULTS}/paths/internal_porosity/phi{phi_label(value)}/n{PHI_SIZE}/r0.history.csv"
+
+
+def scene_with_internal_porosity(value):
+    base = SCENES["isotropic_crushing"]
+    return {**base, "name": f"{base['name']}-phi{phi_label(value)}",
+            "crushing": {**base["crushing"], "internal_porosity": float(value)}}
+
+
+rule internal_porosity_path:
+    input:
+        state=f"{RESULTS}/confined/periodic/{FS_START}/n{{n}}/r{{r}}.h5",
+        restart=f"{RESULTS}/confined/periodic/{FS_START}/n{{n}}/r{{r}}.restart",
+    output:
+        history=f"{RESULTS}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.history.csv",
+        summary=f"{RESULTS}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.summary.csv",
+        psd=f"{RESULTS}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.psd.h5",
+    wildcard_constraints:
+        phi=r"0\.\d+",
+    params:
+        study=study_subset("seed"),
+        material_path=STUDY["material"],
+        scene=lambda wc: scene_with_internal_porosity(wc.phi),
+        levels=FS["isotropic_levels_Pa"],
+        unload=FS["unload_levels_Pa"],
+        energy_every=FS["energy_every"],
+    log:
+        f"{LOGS}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.log",
+    benchmark:
+        f"{BENCH}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.tsv"
+    script:
+        "../scripts/path.py"
+
+
+INTERNAL_POROSITY_OUTPUTS = []
+if FS_PHI:
+
+    rule internal_porosity_variants:
+        input:
+            [phi_history(v) for v in FS_PHI],
+        output:
+            table=f"{RESULTS}/tables/internal_porosity.csv",
+            figure=report(f"{RESULTS}/figures/internal_porosity.png", caption="../report/internal_porosity.rst",
+                          category="Crushing"),
+        params:
+            values=[float(v) for v in FS_PHI],
+        log:
+            f"{LOGS}/internal_porosity_variants.log",
+        benchmark:
+            f"{BENCH}/internal_porosity_variants.tsv"
+        script:
+            "../scripts/internal_porosity_variants.py"
+
+    INTERNAL_POROSITY_OUTPUTS = rules.internal_porosity_variants.output
+
+
 rule finite_strain:
     input:
         rules.finite_strain_curves.output,
         rules.comminution.output,
         rules.energy_books.output,
+        INTERNAL_POROSITY_OUTPUTS,
         expand(f"{CURVES}/{{s}}_n{{n}}.csv", s=["isotropic", "isotropic_crushing", "ctc", "ctc_crushing"],
                n=FS["sizes"]),

@@ -98,3 +98,13 @@ properties:
       check_interval: {type: integer, minimum: 1, default: 1000}
       strength_rule: {enum: [tensile, characteristic], default: tensile}
       density_rule: {enum: [scale_density, keep_density], default: scale_density}
+      internal_porosity:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        default: 0.0
+        description: >
+          intra-granular pore fraction phi_int of an initial grain's volume, released into the
+          pore space between grains when it fractures (double porosity, dissertation Figs
+          5.37-5.38): the fragments pack a sphere of the grain's solid volume (1 - phi_int) at
+          the solid density rho / (1 - phi_int), so mass is conserved; fragments are pore-free

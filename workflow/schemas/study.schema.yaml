@@ -85,6 +85,15 @@ properties:
       ctc_confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
       axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       energy_every: {type: integer, minimum: 1, default: 20, description: "energy-audit sampling interval (steps)"}
+      internal_porosity:
+        type: array
+        items: {type: number, minimum: 0, exclusiveMaximum: 1}
+        minItems: 1
+        uniqueItems: true
+        description: >
+          double-porosity variants (Figs 5.37-5.38): the isotropic crushing path of the first
+          size, realization 0, once per value of the scene field crushing.internal_porosity (0:
+          the isotropic_crushing run itself); without it the variants are skipped
   partition:
     type: object
     required: [n_grains, k, realizations, confinement_Pa]
