@@ -86,9 +86,16 @@ def plot_isotropic(table, title: str = "Isotropic compression") -> Figure:
     ax = fig.add_subplot()
     ev = 100 * df["volumetric_strain"].to_numpy(float)
     ax.plot(ev, 1e-6 * df["mean_stress_Pa"], "k-", lw=1.5, label="curve")
+    shown = df[[c for c in ("mean_stress_Pa", "fit_Pa") if c in df.columns]].to_numpy(float)
+    top, bottom = float(np.nanmax(shown)), float(np.nanmin(shown))
+    clipped = False
     for col, style, lab in (("library_Pa", "C0--", "HEP library fit"), ("fit_Pa", "C3-", "HEP calibrated")):
         if col in df.columns:
+            if col == "library_Pa" and np.nanmax(df[col].to_numpy(float)) > 3.0 * top > 0:
+                clipped, lab = True, lab + " (leaves the axes)"
             ax.plot(ev, 1e-6 * df[col], style, lw=1.2, label=lab)
+    if clipped:  # a library far off the curve would flatten the curve and the fit
+        ax.set_ylim(1e-6 * min(0.0, 1.3 * bottom), 1.3e-6 * top)
     ref = float(df["reference_mean_stress_Pa"].iloc[0]) if "reference_mean_stress_Pa" in df.columns else 0.0
     # DEM curves count V0 at the confined state; say so on the axis
     ax.set_xlabel("volumetric strain 1 - V/V0 [%]" if ref == 0.0
