@@ -3,6 +3,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -84,7 +85,10 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert (comparison.n_partition == 8).all() and (comparison.n_periodic == 2).all()
     assert comparison[["mean_partition_Pa", "mean_periodic_Pa", "wasserstein_Pa", "ks_pvalue"]].notna().all().all()
     variants = pd.read_csv(project_copy / "results/ci/tables/internal_porosity.csv")
-    assert (variants.internal_porosity == 0.0).all() and (variants.porosity == variants.total_porosity).all()
+    # without intra-granular pores the total porosity is the inter-granular one (the two are
+    # computed from different sums: equal to round-off, 1e-12)
+    assert (variants.internal_porosity == 0.0).all()
+    assert np.allclose(variants.total_porosity, variants.porosity, rtol=1e-12, atol=0)
     crushing = pd.read_csv(project_copy / "results/ci/tables/crushing_by_pressure.csv")
     assert set(crushing.level_Pa) == {5e6, 20e6}  # finite_strain.isotropic_levels_Pa of ci.yaml
     # comminuted (20 MPa PSD) against virgin ensembles: both at 1 MPa, n = 150, kinds x moduli each
