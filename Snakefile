@@ -36,4 +36,5 @@ rule all:
         rules.hep.input,
         COMMINUTED_OUTPUTS,
         PARTITION_TARGETS,
+        rules.accuracy.input,  # what each numerical knob costs in time (README, "Numerical knobs")
     default_target: True

@@ -104,7 +104,7 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert rep.returncode == 0, rep.stderr[-3000:]
     categories = report_categories(report)
     expected = {"Ensembles": 1, "Micro-boundaries": 1, "Homogenization": 6, "Finite strain": 2, "Crushing": 2,
-                "HEP model": 10, "Partitioning": 2, "Comminuted ensembles": 2}
+                "HEP model": 10, "Partitioning": 2, "Comminuted ensembles": 2, "Accuracy and cost": 2}
     for stage, count in expected.items():
         figures = [f for group in categories.get(stage, {}).values() for f in group]
         assert len(figures) >= count, (stage, figures)
