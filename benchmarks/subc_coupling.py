@@ -60,6 +60,7 @@ import pandas as pd
 from dem.benchmark import confined_block
 from dem.boundary.alpha import alpha_caps
 from dem.boundary.micro import coupling_commands
+from dem.accuracy import timed as dem_timed
 from dem.config import load_config
 from dem.engine import Engine, ghost_cutoff_command, restart_commands
 from dem.material import Material
@@ -73,9 +74,7 @@ def equilibrated_restart(material, block, scene, sigma_c, path) -> dict:
     run = MicroRun.from_data_file(block["data"], block["bounds"], block["types"], scene, material.density, sigma_c,
                                   block["time_step"], stress=isotropic(sigma_c), progress=lambda m: None)
     with run:
-        c0, t0 = time.process_time(), time.perf_counter()
-        final = run.equilibrate(label="benchmark")
-        cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+        final, cpu, wall = dem_timed(lambda: run.equilibrate(label="benchmark"))
         run.write_restart(str(path))
         x, r = run.coupling.positions()
         caps = run.coupling.caps
@@ -115,10 +114,8 @@ def open_coupled(restart, scene, material, sigma_c, types, own_radius=False) -> 
 
 
 def timed(fn) -> tuple[float, float]:
-    """(CPU seconds of this process, wall seconds) of fn()."""
-    c0, t0 = time.process_time(), time.perf_counter()
-    fn()
-    return time.process_time() - c0, time.perf_counter() - t0
+    """(CPU seconds of this process, wall seconds) of fn() (:func:`dem.accuracy.timed`)."""
+    return dem_timed(fn)[1:]
 
 
 def coordination(engine) -> float:

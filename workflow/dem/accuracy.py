@@ -155,10 +155,11 @@ def _add_errors(rows: list[dict], metrics, knob: str, values) -> list[dict]:
     return rows
 
 
-def _timed(fn):
-    c0, w0 = time.process_time(), time.time()
+def timed(fn):
+    """(fn(), CPU seconds of this process, wall seconds) of one call of ``fn``."""
+    c0, w0 = time.process_time(), time.perf_counter()
     out = fn()
-    return out, time.process_time() - c0, time.time() - w0
+    return out, time.process_time() - c0, time.perf_counter() - w0
 
 
 def _quiet(msg):
@@ -167,7 +168,7 @@ def _quiet(msg):
 
 def _confine_row(realization, material, scene, sigma_c, bins, seed, workdir) -> tuple[dict, float, float]:
     from dem.confine import confine
-    result, cpu, wall = _timed(lambda: confine(realization, material, scene, sigma_c, bins, seed, workdir,
+    result, cpu, wall = timed(lambda: confine(realization, material, scene, sigma_c, bins, seed, workdir,
                                                progress=_quiet))
     s = result.summary
     return {"steps": int(s["steps"]), **{m: float(s[m]) for m in CONFINE_METRICS}}, cpu, wall
@@ -251,7 +252,7 @@ def _subc_runner(realization, material, box_scene, sigma_c, bins, seed, workdir)
                 return final, z, r.volume()
             finally:
                 r.close()
-        (final, z, volume), cpu, wall = _timed(go)
+        (final, z, volume), cpu, wall = timed(go)
         p = float(final["mean_stress_Pa"])
         return {"steps": int(final["step"]), "mean_stress_Pa": p, "porosity": 1.0 - solid / volume,
                 "coordination_number": float(z), "boundary_stress_error": abs(p - sigma_c) / sigma_c}, cpu, wall
@@ -284,7 +285,7 @@ def _crush_runner(realization, material, scene, sigma_c, bins, seed, workdir, le
                 res = path.isotropic([float(level)])
                 snap = path.psd_snapshots[-1]
                 return res, snap
-        (res, snap), cpu, wall = _timed(go)
+        (res, snap), cpu, wall = timed(go)
         return {"steps": int(res.summary["steps"]), "crushed_mass_fraction": float(res.summary["crushed_mass_fraction"]),
                 "n_grains": int(res.summary["n_grains"]),
                 "d50_m": _mass_quantile(snap["diameter"], snap["mass"], 0.5),
@@ -574,7 +575,7 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
         timings = {id(row): [] for row, _, _ in live}
         for _ in range(repeats):
             for row, advance, _ in live:
-                timings[id(row)].append(_timed(lambda: advance(steps))[1:])
+                timings[id(row)].append(timed(lambda: advance(steps))[1:])
         for row, _, model in live:
             natoms = model.natoms if hasattr(model, "natoms") else model.engine.natoms
             if natoms != len(radii):

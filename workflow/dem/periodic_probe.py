@@ -36,7 +36,7 @@ import numpy as np
 from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, restart_commands
 from dem.health import RunHealth
 from dem.probes import (PROBES, RESTART_ATTEMPTS, RESTART_CHECK, ProbeResult, ProbeState, _check_probe_scene,
-                        _ramp_steps, _rows, strain_direction)
+                        _ramp_steps, _rows, _solid_volume, strain_direction)
 
 
 def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
@@ -185,10 +185,6 @@ class PeriodicCell:
         return ProbeState(self.contact_stress(), nan, np.zeros((3, 3)), self.deformation_gradient(), self.volume(),
                           self.step, float(unbalanced))
 
-    def solid_volume(self) -> float:
-        r = self.engine.gather("radius", 1)
-        return float(np.sum(4.0 / 3.0 * np.pi * r ** 3))
-
     def close(self) -> None:
         self.engine.close()
 
@@ -223,7 +219,7 @@ def periodic_probe(start, name: str, sigma_c: float, density: float, size: float
             run.advance(int(n["probe_hold_steps"]))
             states.append(run.snapshot(run.equilibrate(tolerance, f"probe {name} half {k}")))
         return ProbeResult(name, "periodic", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, run.solid_volume(), run.health.summary())
+                           run.engine.natoms, _solid_volume(run), run.health.summary())
     finally:
         run.close()
 

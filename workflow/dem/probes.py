@@ -243,7 +243,8 @@ def subc_probe(start, name: str, sigma_c: float, density: float, moduli: dict, s
         run.close()
 
 
-def _solid_volume(run: MicroRun) -> float:
+def _solid_volume(run) -> float:
+    """Sum of the grain volumes (m^3) of a run on an engine (MicroRun, periodic cell)."""
     r = run.engine.gather("radius", 1)
     return float(np.sum(4.0 / 3.0 * np.pi * r ** 3))
 
