@@ -27,6 +27,10 @@ equilibrium:
   # tighter value would not be reached (the minimum hold probe_hold_steps comes first)
   unbalanced_force_tolerance: 5.0e-3
   max_steps: 200000
+  # a cut partition subdomain is settled when p also changes by at most this fraction over one
+  # probe_hold_steps window (a 102-grain subdomain met the force tolerance while p still fell
+  # by 2 %, which gave a negative secant K); 1e-3 is ~2 % of a probe's stress increment
+  hold_drift_tolerance: 1.0e-3
 health:                       # run-health limits (dem.health); a crossed one stops the run
   check_every: 1000           # steps between checks (stage ends and checkpoints are checked too)
   max_lost_atoms: 0

@@ -341,25 +341,23 @@ def probe_subdomain(subdomain_state_path, material, probe_scene: dict, log_path=
     return rows
 
 
-HOLD_DRIFT = 1.0e-3  # relative change of p allowed over one probe_hold_steps window
-
-
 def _hold_until_stationary(run, label: str) -> dict:
     """Hold a run (its boundary fixed) until the unbalanced-force tolerance holds *and* the mean
-    stress p changes by at most HOLD_DRIFT p over one further probe_hold_steps window; returns the
-    last history row.  The force tolerance alone is not enough for a cut state: a 102-grain
+    stress p changes by at most the scene's equilibrium.hold_drift_tolerance (times p) over one
+    further probe_hold_steps window; returns the last history row.  The force tolerance alone is not enough for a cut state: a 102-grain
     subdomain met it after 1000 steps while p still fell from 0.44 to 0.43 MPa over the next
     3000 steps, a drift as large as a probe's increment (K probe_strain, ~4 % of p), which gave
     a negative secant K.  1e-3 p is ~2 % of that increment and above the 1e-3-level wander of
     rattlers in a settled subdomain."""
     window = int(run.scene["numerics"]["probe_hold_steps"])
+    drift = float(run.scene["equilibrium"]["hold_drift_tolerance"])
     max_steps = int(run.scene["equilibrium"]["max_steps"])
     row = run.equilibrate(label=label)
     while True:
         p0 = row["mean_stress_Pa"]
         run.advance(window)
         row = run.equilibrate(label=label)
-        if abs(row["mean_stress_Pa"] - p0) <= HOLD_DRIFT * abs(p0):
+        if abs(row["mean_stress_Pa"] - p0) <= drift * abs(p0):
             return row
         if run.step >= max_steps:
             raise RuntimeError(f"{label}: mean stress still drifting after {run.step} steps "

@@ -58,6 +58,13 @@ properties:
       stress_tolerance: {type: number, exclusiveMinimum: 0, default: 0.005}
       unbalanced_force_tolerance: {type: number, exclusiveMinimum: 0, default: 0.01}
       max_steps: {type: integer, minimum: 1, default: 5000000}
+      hold_drift_tolerance:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-3
+        description: >
+          relative change of the mean stress allowed over one numerics.probe_hold_steps window
+          before a cut partition subdomain counts as settled (dem.partition)
   health:
     description: >
       run-health limits (dem.health): every run checks these invariants at its progress points
