@@ -1,6 +1,7 @@
 """A killed confinement resumes from its checkpoint when the workflow is rerun."""
 import json
 import os
+import random
 import shutil
 import signal
 import subprocess
@@ -36,22 +37,28 @@ def _snakemake(cwd, *extra):
 
 @pytest.mark.slow
 def test_killed_confinement_resumes_and_matches_uninterrupted_run(tmp_path):
-    killed = _copy_project(tmp_path / "killed", 1.0)
-    reference = _copy_project(tmp_path / "reference", 1.0)
+    # a checkpoint at every servo check in both projects, so that their checkpoint steps
+    # coincide and the resumed run can be held to the uninterrupted one bit for bit
+    killed = _copy_project(tmp_path / "killed", 1.0e-9)
+    reference = _copy_project(tmp_path / "reference", 1.0e-9)
 
     proc = subprocess.Popen(_snakemake(killed), cwd=killed, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     checkpoint = killed / WORK / "checkpoint.json"
     deadline = time.time() + 300
+    kill_after = random.Random(5).uniform(0.5, 3.0)  # seconds after the first checkpoint
+    first = None
     while time.time() < deadline and proc.poll() is None:
-        if checkpoint.exists() and json.loads(checkpoint.read_text())["step"] > 0:
+        if first is None and checkpoint.exists():
+            first = time.time()
+        if first is not None and time.time() - first > kill_after:
             break
-        time.sleep(0.2)
-    assert proc.poll() is None, "the run finished before it could be killed; lower checkpoint_seconds"
-    saved_step = json.loads(checkpoint.read_text())["step"]
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not (killed / TARGET).exists()
+    saved_step = json.loads(checkpoint.read_text())["step"]
 
     # what a user does after a hard kill: unlock, then rerun (incomplete outputs are redone)
     unlock = subprocess.run(_snakemake(killed, "--unlock"), cwd=killed, capture_output=True, text=True, timeout=120)
@@ -69,15 +76,13 @@ def test_killed_confinement_resumes_and_matches_uninterrupted_run(tmp_path):
     assert ref.returncode == 0, ref.stderr[-3000:]
     a = pd.read_csv(killed / TARGET.replace(".h5", ".summary.csv")).iloc[0]
     b = pd.read_csv(reference / TARGET.replace(".h5", ".summary.csv")).iloc[0]
-    scene = yaml.safe_load((killed / "inputs/scenes/periodic_confine.yaml").read_text())
-    tol = scene["equilibrium"]["stress_tolerance"]
-    # both at equilibrium at sigma_c, so they agree to within twice the stress tolerance
-    assert abs(a.mean_stress_Pa - b.mean_stress_Pa) / 1e6 < 2 * tol
-    assert a.unbalanced_force_ratio < scene["equilibrium"]["unbalanced_force_tolerance"]
-    # the resumed run continued the same packing.  Granular trajectories are chaotic and a
-    # checkpoint, written at wall-clock-dependent steps, re-initialises LAMMPS there, so even two
-    # uninterrupted runs of these inputs end apart (seen: porosity 0.3876 and 0.3881 after 56 600
-    # and 52 000 steps; resumed runs 0.392-0.394): 0.01 bounds that, far below the 0.3 -> 0.39
-    # change of the confinement itself
-    assert abs(a.porosity - b.porosity) < 0.01
     assert a.steps > resumed_at
+    # the resumed run continued the uninterrupted trajectory: the same packing, bit for bit
+    # (granular confinement is chaotic: a 1e-13 change of one contact force ends this cell
+    # anywhere in porosity 0.38-0.40)
+    for column in b.index:
+        if column != "wall_time_s":
+            assert a[column] == b[column] or (pd.isna(a[column]) and pd.isna(b[column])), column
+    history_a = pd.read_csv(killed / TARGET.replace(".h5", ".history.csv"))
+    history_b = pd.read_csv(reference / TARGET.replace(".h5", ".history.csv"))
+    pd.testing.assert_frame_equal(history_a, history_b, check_exact=True)

@@ -138,10 +138,12 @@ class _Confinement:
         self.history: list[dict] = []
         workdir.mkdir(parents=True, exist_ok=True)
         self.checkpoint = Checkpoint(workdir, fingerprint(realization, scene, sigma_c, property_bins, seed))
-        self.engine = Engine(log_path)
+        self.log_path = log_path
         saved = self.checkpoint.load()
+        self.engine = Engine(log_path, append_log=saved is not None)
         if saved is not None:
-            self._resume(saved)
+            self._continue_from(saved)
+            self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
         else:
             positions = random_sequential_placement(radii0, edge, rng, periodic=self.boundary == "periodic")
             self.bounds = np.array([[0.0, edge]] * 3)
@@ -156,10 +158,21 @@ class _Confinement:
         self._last_checkpoint = time.time()
         self.health = RunHealth(self.engine, scene, f"confine {self.boundary}", material.density, self.d_mean,
                                 self.types, last_good_path=workdir / "last_good.h5", start_step=self.step)
+        if saved is not None:
+            self.health.restore(saved["health"])
 
     # -- checkpoints ------------------------------------------------------------------------
-    def _resume(self, saved: dict) -> None:
-        """Continue from the checkpoint's LAMMPS restart and servo state."""
+    # A checkpoint is taken at the top of the servo loop, and the run then continues from the
+    # file it has just written, through the same commands a resumed job sends (a new LAMMPS
+    # instance, read_restart, the pair model and fixes issued again, run 0).  A job killed after
+    # a checkpoint and resumed therefore follows the uninterrupted trajectory bit for bit.
+    # Continuing the in-memory model instead would not: re-reading a restart changes the
+    # summation order of a few contact forces (1e-13 relative), and a confinement is chaotic
+    # enough to carry that to a different final packing (300 grains at 1 MPa: porosity
+    # 0.380-0.400 over 16 such perturbations of one run).
+
+    def _continue_from(self, saved: dict) -> None:
+        """Continue from the checkpoint's LAMMPS restart and servo state (on a new engine)."""
         self.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
         self.bounds = np.asarray(saved["bounds"])
         self.history = saved["history"]
@@ -172,19 +185,35 @@ class _Confinement:
         self.engine.command(ghost_cutoff_command(float(self.radii_true.max() * self.multiplier),
                                                  self.numerics["neighbor_skin"] * self.d_mean))
         self.engine.command(f"timestep {self.dt:.10g}")
-        self._deform_id = "deform_pressure_resumed"
-        self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
+        # a restart carries the deform fix's own restart data; a fix of the same ID defined after
+        # read_restart would take it up and reset its box reference, so each continuation names
+        # its fix after its step
+        self._deform_id = f"deform_pressure_{self.step}"
+        self._deform_rate_max = None
+        self._needs_setup = True
+        self._continued_at = self.step
 
-    def _maybe_checkpoint(self) -> None:
+    def _maybe_checkpoint(self) -> bool:
+        """Write a checkpoint when numerics.checkpoint_seconds have passed and continue from it;
+        True when it did (the caller then starts the model as a resumed run does)."""
         every = self.numerics["checkpoint_seconds"]
-        if every <= 0 or time.time() - self._last_checkpoint < every:
-            return
+        if every <= 0 or time.time() - self._last_checkpoint < every or self.step == self._continued_at:
+            # (the state at the step a run continued from is that checkpoint already; writing
+            # and reading it again would change a few forces in their last bit)
+            return False
         self._check_health(self.stress(), force=True)  # a checkpoint holds a state that passed
         self.checkpoint.save(self.engine, {"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
-                                           "bounds": self.bounds.tolist(), "history": self.history})
-        self._last_checkpoint = time.time()
-        self._needs_setup = True
+                                           "bounds": self.bounds.tolist(), "history": self.history,
+                                           "health": self.health.books()})
         self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
+        commands = self.engine.commands
+        self.engine.close()
+        self.engine = Engine(self.log_path, commands=commands, append_log=True)
+        self.health.engine = self.engine
+        self._continue_from(self.checkpoint.load())
+        self._define_measures()
+        self._last_checkpoint = time.time()
+        return True
 
     # -- measurement ----------------------------------------------------------------------
     def _time_step(self) -> float:
@@ -247,9 +276,8 @@ class _Confinement:
         return False
 
     _deform_rate_max = None
-    # a restart carries the deform fix's own restart data; a fix of the same ID defined after
-    # read_restart would take it up and reset its box reference, so a resumed run uses another ID
     _deform_id = "deform_pressure"
+    _continued_at = None  # the step of the checkpoint this run last continued from
     _needs_setup = True
 
     def _rescale_to_sampled_radii(self):
@@ -298,6 +326,8 @@ class _Confinement:
         self.engine.run(0)
         t0, last_report = time.time(), -1.0
         while True:
+            if self._maybe_checkpoint():
+                self.engine.run(0)  # what run() of a resumed job starts with
             sigma = self.stress()
             p = float(sigma[:3].mean())
             error = (self.sigma_c - p) / self.sigma_c
@@ -327,7 +357,6 @@ class _Confinement:
                 last_report = time.time()
                 self.progress(f"[confine {self.boundary}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  "
                               f"error {error:+.2e}  unbalanced {unbalanced:.2e}  wall {last_report - t0:6.1f} s")
-            self._maybe_checkpoint()
             changed = self._apply_rate(rate, rate_max, interval)
             self.engine.run(interval, setup=changed or self._needs_setup)
             self._needs_setup = False

@@ -369,16 +369,23 @@ def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, 
 class Engine:
     """One LAMMPS instance with a record of every command sent to it.
 
-    log_path: LAMMPS log file (the rule's log), or None for no log.  Screen output is off.
+    log_path: LAMMPS log file (the rule's log), or None for no log; append_log: continue that
+    file instead of starting it anew (a run resumed from a checkpoint).  Screen output is off.
+    commands: the record to append to (a run that re-reads its checkpoint keeps one record).
     """
 
     log_path: str | None = None
     commands: list[str] = field(default_factory=list)
+    append_log: bool = False
 
     def __post_init__(self):
         lammps = load_lammps()
-        args = ["-log", str(self.log_path) if self.log_path else "none", "-screen", "none", "-nocite"]
+        fresh_log = self.log_path and not self.append_log
+        args = ["-log", str(self.log_path) if fresh_log else "none", "-screen", "none", "-nocite"]
         self.lmp = lammps.lammps(cmdargs=args)
+        if self.log_path and self.append_log:
+            # a run continued from a checkpoint keeps the log of what came before it
+            self.lmp.command(f"log {self.log_path} append")
 
     # -- commands ---------------------------------------------------------------------
     def command(self, line: str) -> None:

@@ -339,6 +339,17 @@ class RunHealth:
         self.good = self._snapshot(step, values, grains)
         return values
 
+    def books(self) -> dict:
+        """What a checkpoint keeps of the monitor (JSON-ready): the worst values, the number of
+        checks and the step of the last one, so a resumed run reports the whole run."""
+        return {"worst": dict(self.worst), "n_checks": self.n_checks, "last_step": self._last_step}
+
+    def restore(self, books: dict) -> None:
+        """Take up the monitor's books from a checkpoint (:meth:`books`)."""
+        self.worst.update({k: float(v) for k, v in books["worst"].items()})
+        self.n_checks = int(books["n_checks"])
+        self._last_step = books["last_step"]
+
     def summary(self) -> dict:
         """Worst value of each invariant over the run's checks, and the number of checks."""
         out = {"health_checks": self.n_checks}

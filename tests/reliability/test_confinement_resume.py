@@ -1,0 +1,74 @@
+"""A confinement killed after a checkpoint and resumed follows the uninterrupted trajectory
+bit for bit (dem.confine: a run continues from every checkpoint it writes through the same
+commands a resumed job sends).
+
+Both runs checkpoint at every servo check (numerics.checkpoint_seconds tiny), so their
+checkpoint steps coincide; the kill comes right after the K-th checkpoint is on disk, which is
+what a SIGKILL anywhere before the next checkpoint leaves behind.  Granular confinement is
+chaotic (a 1e-13 change of one contact force ends 300 grains at porosity 0.380-0.400), so
+anything short of the same trajectory would show as a different final packing.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import scene_copy
+
+# columns that measure the run's own wall clock, not the packing
+CLOCK_COLUMNS = {"wall_time_s"}
+
+
+def _grains(material, n_grains, seed):
+    from dem.material import sample_grains
+    return sample_grains(material, np.random.default_rng(seed), n_grains)
+
+
+def _confine(grains, material, scene, workdir, kill_after=None):
+    """Confine to 1 MPa; with kill_after=K the run dies right after its K-th checkpoint."""
+    from dem import confine as module
+
+    saves = []
+    original = module.Checkpoint.save
+
+    def save(self, engine, state):
+        original(self, engine, state)
+        saves.append(state["step"])
+        if kill_after is not None and len(saves) == kill_after:
+            raise KeyboardInterrupt("killed after a checkpoint")
+
+    module.Checkpoint.save = save
+    try:
+        return module.confine(grains, material, scene, 1.0e6, {"youngs_modulus": 2, "friction": 2}, seed=11,
+                              workdir=workdir, progress=lambda m: None), saves
+    finally:
+        module.Checkpoint.save = original
+
+
+def _same(a, b):
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene_name", ["periodic_confine", "box_confine"])
+def test_resumed_confinement_is_the_uninterrupted_one_bit_for_bit(tmp_path, eglin, scene_name):
+    scene = scene_copy(scene_name)
+    scene["numerics"]["checkpoint_seconds"] = 1.0e-9  # a checkpoint at every servo check
+    grains = _grains(eglin, 150, seed=5)
+    reference, steps = _confine(grains, eglin, scene, tmp_path / "reference")
+    assert len(steps) > 20, "too few checkpoints to place kills"
+    kills = np.random.default_rng(2).choice(np.arange(1, len(steps)), size=3, replace=False)
+    for k in sorted(int(k) for k in kills):
+        work = tmp_path / f"killed_{k}"
+        with pytest.raises(KeyboardInterrupt):
+            _confine(grains, eglin, scene, work, kill_after=k)
+        assert (work / "checkpoint.json").exists()
+        resumed, _ = _confine(grains, eglin, scene, work)
+        for key, value in reference.summary.items():
+            if key not in CLOCK_COLUMNS:
+                assert _same(resumed.summary[key], value), (k, key, resumed.summary[key], value)
+        assert len(resumed.history) == len(reference.history)
+        for row_a, row_b in zip(resumed.history, reference.history):
+            assert [c for c in row_b if not _same(row_a[c], row_b[c])] == [], (k, row_b["step"], [(c, row_a[c], row_b[c]) for c in row_b if not _same(row_a[c], row_b[c])])
+        for name in ("position", "velocity", "angular_velocity", "radius"):
+            assert np.array_equal(resumed.arrays[name], reference.arrays[name]), (k, name)
