@@ -37,6 +37,8 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
+from dem.state import read_table
+
 from analysis.bounds import bound_ratios, rve_size
 from analysis.stats import grubbs_filter, weibull_fit
 
@@ -80,7 +82,7 @@ def _as_frame(table: TableLike, name: str = "table") -> pd.DataFrame:
             raise ValueError(f"{name} must be a DataFrame or a .csv path, got {p}")
         if not p.is_file():
             raise ValueError(f"{name}: file {p} does not exist")
-        return pd.read_csv(p)
+        return read_table(p)
     raise ValueError(f"{name} must be a pandas DataFrame or a path to a CSV file, got {type(table).__name__}")
 
 
@@ -144,7 +146,7 @@ def summary_table(summary_csv_paths: Iterable[str | PathLike]) -> pd.DataFrame:
     for p in paths:
         if not p.is_file():
             raise ValueError(f"summary_csv_paths: file {p} does not exist")
-        row = pd.read_csv(p)
+        row = read_table(p)
         if len(row) != 1:
             raise ValueError(f"summary file {p} must hold exactly one row, found {len(row)}")
         _require(row, _SUMMARY_REQUIRED, f"summary file {p}")

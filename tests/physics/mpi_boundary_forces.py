@@ -5,16 +5,23 @@ Writes (rank 0) the per-grain boundary force arrays gathered by id after the fir
 and after 500 coupled steps.
 """
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from dem.config import load_config
+from dem.engine import AtomTypes
+from dem.material import Material
 from dem.micro_run import MicroRun, isotropic
-from dem.state import mpi_rank
+from dem.state import mpi_rank, read_state
 
 restart, scene_file, sigma_c, out = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
 scene = load_config(scene_file, "scene")
-run = MicroRun(restart, scene, 2720.0, sigma_c, None, stress=isotropic(sigma_c), progress=lambda m: None)
+# the confinement's state beside its restart holds the atom types (restarts need the pair model issued again)
+material = Material.from_yaml(Path(__file__).resolve().parents[2] / "inputs/materials/eglin_sand.yaml")
+types = AtomTypes.from_state(read_state(restart.replace(".restart", ".h5"))[0], material.poisson_ratio,
+                             material.restitution)
+run = MicroRun(restart, scene, 2720.0, sigma_c, None, stress=isotropic(sigma_c), progress=lambda m: None, types=types)
 first = np.column_stack([run.engine.gather(f"d_bf{a}", 1) for a in "xyz"])
 ids_first = run.coupling.caps.ids.copy()
 run.advance(500)

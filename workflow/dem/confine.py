@@ -48,12 +48,14 @@ GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts 
 
 @dataclass
 class ConfinementResult:
-    """Final state arrays (ordered by grain id), a one-row summary, and the servo history."""
+    """Final state arrays (ordered by grain id), a one-row summary, the servo history, the
+    commands sent to LAMMPS, and the final contact virial ((6,) J, dem.engine.Engine.contact_virial)."""
 
     arrays: dict
     summary: dict
     history: list = field(default_factory=list)
     commands: list = field(default_factory=list)
+    contact_virial: np.ndarray | None = None
 
 
 def servo_strain_rate(error: float, p: float, sigma_c: float, numerics: dict, d_mean: float,
@@ -410,6 +412,9 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
         summary = run.summary()  # its final health check also stops on lost grains
         summary["wall_time_s"] = time.time() - wall0
         state = run.engine.state_arrays()
+        # what a read of the restart must give back (dem.engine.check_restart_read); the last
+        # force evaluation is the equilibrium check's
+        contact_virial = run.engine.contact_virial()
         if restart_path is not None:
             run.engine.command(f"write_restart {restart_path}")
         order = state["id"] - 1
@@ -423,7 +428,7 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
         progress(f"[confine {run.boundary}] done: p = {summary['mean_stress_Pa'] / 1e6:.4f} MPa, porosity "
                  f"{summary['porosity']:.4f}, Z = {summary['coordination_number']:.2f}, "
                  f"{summary['steps']} steps, {summary['wall_time_s']:.1f} s")
-        return ConfinementResult(arrays, summary, run.history, list(run.engine.commands))
+        return ConfinementResult(arrays, summary, run.history, list(run.engine.commands), contact_virial)
     finally:
         run.engine.close()
 
@@ -458,7 +463,8 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
         write_text(f"{log_path}.in", "\n".join(result.commands) + "\n")
         meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization, sigma_c_Pa=sigma_c,
                           lammps_version=result.summary["lammps_version"])
-        write_state(outputs["state"], result.arrays, {**meta, "summary": result.summary})
+        write_state(outputs["state"], result.arrays, {**meta, "summary": result.summary,
+                                                      "contact_virial_J": json.dumps(result.contact_virial.tolist())})
         row = {"study": study["study"], "realization": realization, **result.summary}
         with atomic_path(outputs["summary"]) as tmp:
             pd.DataFrame([row]).to_csv(tmp, index=False)

@@ -329,13 +329,45 @@ def restart_commands(restart_file: str, boundary: str, effects, numerics: dict, 
     share 'm m m'; a periodic restart continues periodic only).  Follow these commands with
     :func:`ghost_cutoff_command` once the radii are known, before the first run."""
     effects = check_effects(effects, boundary)
-    # With ``types`` the pair model is issued again: a periodic restart otherwise comes back
-    # with contact forces that differ from those it saved (5.04 MPa saved, 3.85 MPa read back
-    # on a 400-grain cell); re-issuing pair_style and every pair_coeff restores them exactly,
-    # contact history included.
-    pair = pair_commands(types, effects, cohesion, rolling) if types is not None else []
+    # The pair model is always issued again.  pair granular read back from a restart of this
+    # LAMMPS build has no pairwise cutoff: the log says "master list distance cutoff = 0" and
+    # "No pairwise cutoff or binsize set. Atom sorting therefore disabled", the neighbour bins
+    # collapse to one per axis, and the stencil then misses contacts with periodic images (a
+    # 300-grain cell confined at 0.996 MPa reads back at 0.737 MPa, in every start; a
+    # micro-boundary model with its non-periodic box keeps its contacts, but its neighbour
+    # search becomes O(N^2)).  Re-issuing pair_style and every pair_coeff restores the
+    # radius-based cutoff; the contact history, kept by its own fix, is untouched.
+    if types is None:
+        raise ValueError(f"restart {restart_file}: a model read from a restart needs its atom types "
+                         "(dem.engine.AtomTypes, e.g. AtomTypes.from_state of the state written beside it) "
+                         "to issue the pair model again")
+    pair = pair_commands(types, effects, cohesion, rolling)
     return ["atom_modify map array", f"read_restart {restart_file}", *pair, "comm_modify vel yes"] + \
         model_commands(boundary, effects, numerics, neighbor_skin, kinematic_axes=kinematic_axes, walls=walls)
+
+
+class RestartMismatch(RuntimeError):
+    """A model read from a restart does not carry the contact forces it was written with."""
+
+
+# Relative tolerance of a restart read-back: the contact virial of a re-read model differs from
+# the one written only by the summation order of its contact forces (measured 1e-14 relative on
+# 300-grain cells); one lost contact among a few hundred changes it by 1e-3 and more.
+RESTART_VIRIAL_RTOL = 1.0e-9
+
+
+def check_restart_read(measured, expected, restart_file, written_by: str) -> None:
+    """Raise RestartMismatch when a contact virial read back ((6,) J) differs from the one the
+    restart was written with (``expected``, (6,) J) by more than RESTART_VIRIAL_RTOL of its largest
+    component; the message names the file and the rule that writes it."""
+    measured, expected = np.asarray(measured, dtype=float), np.asarray(expected, dtype=float)
+    scale = float(np.max(np.abs(expected)))
+    error = float(np.max(np.abs(measured - expected)))
+    if not (np.all(np.isfinite(measured)) and error <= RESTART_VIRIAL_RTOL * scale):
+        raise RestartMismatch(
+            f"restart {restart_file}: read back with a contact virial {measured[:3].mean():.6g} J (mean normal) "
+            f"against {expected[:3].mean():.6g} J written (largest component error {error / scale:.2e} relative, "
+            f"allowed {RESTART_VIRIAL_RTOL:g}); the file is not the state it was written as: rerun {written_by}")
 
 
 def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, atom_types: np.ndarray,
@@ -390,7 +422,13 @@ class Engine:
     # -- commands ---------------------------------------------------------------------
     def command(self, line: str) -> None:
         self.commands.append(line)
-        self.lmp.command(line)
+        try:
+            self.lmp.command(line)
+        except Exception as err:  # LAMMPS raises plain Exception
+            if line.startswith("read_restart "):
+                from dem.rule_inputs import rule_input_error
+                raise rule_input_error(line.split()[1], f"LAMMPS cannot read it as a restart ({err})") from err
+            raise
 
     def run_commands(self, lines) -> None:
         for line in lines:
@@ -466,6 +504,14 @@ class Engine:
 
     def variable(self, name: str) -> float:
         return float(self.lmp.extract_variable(name))
+
+    def contact_virial(self) -> np.ndarray:
+        """Sum over grain contacts of f (x) l (J), (6,) xx yy zz xy xz yz, compression positive:
+        the pair virial of ``compute pressure_virial`` times the box volume, from the last force
+        evaluation (call after a run).  A restart read back must reproduce it (see
+        :func:`check_restart_read`)."""
+        box = self.box()
+        return self.compute_vector("pressure_virial", 6) * float(np.prod(box[:, 1] - box[:, 0]))
 
     def unbalanced_force_ratio(self, cundall_gamma: float | None) -> float:
         """Mean resultant force on grains / mean contact normal force (the equilibrium measure).

@@ -87,6 +87,9 @@ class MicroRun:
                                          kinematic_axes=self.kinematic_axes,
                                          skin=n["boundary_skin"], every=n["boundary_every"])
         self.engine.run(0)
+        # the contact virial of the state as read, before the boundary sets any velocity (KUBC
+        # stops its grains, which changes the damping part of their contact forces)
+        self.start_virial = self.engine.contact_virial()
         x, r = self.coupling.positions()
         self.coupling.update(0, x, r)
         # a fresh force evaluation with the boundary group in place, so that the stored
@@ -126,9 +129,13 @@ class MicroRun:
         """The model's time step (s)."""
         return float(self.engine.lmp.extract_global("dt"))
 
-    def write_restart(self, path) -> None:
-        """Write a LAMMPS restart of the current state (atoms, contact history, time step)."""
+    def write_restart(self, path) -> np.ndarray:
+        """Write a LAMMPS restart of the current state (atoms, contact history, time step) and
+        return its contact virial ((6,) J, dem.engine.Engine.contact_virial), which a read of
+        the restart must reproduce (dem.engine.check_restart_read)."""
+        virial = self.engine.contact_virial()
         self.engine.command(f"write_restart {path}")
+        return virial
 
     # -- loads --------------------------------------------------------------------------
     def set_load(self, stress=None, velocity_gradient=None) -> None:

@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from dem.engine import AtomTypes, Engine, pair_commands, restart_commands
+from dem.engine import AtomTypes, Engine, restart_commands
 from dem.health import RunHealth
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
@@ -364,15 +364,10 @@ class PeriodicPath:
             if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
                 raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
         self.engine = Engine(log_path)
-        cmds = restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
-                                self.numerics["neighbor_skin"] * self.d_mean)
-        # The pair model read back from a restart of this LAMMPS build does not reproduce the
-        # contact forces (the virial of the restarted cell differs from the one written, and
-        # a fixed cell gains energy).  Re-issuing the same pair style and coefficients right
-        # after read_restart restores them exactly and keeps the contact history.
-        at = next(k for k, c in enumerate(cmds) if c.startswith("read_restart")) + 1
-        cmds[at:at] = pair_commands(self.types, self.effects, scene.get("cohesion"), scene.get("rolling"))
-        self.engine.run_commands(cmds)
+        # the pair model is issued again after read_restart (dem.engine.restart_commands says why)
+        self.engine.run_commands(restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
+                                                  self.numerics["neighbor_skin"] * self.d_mean, types=self.types,
+                                                  cohesion=scene.get("cohesion"), rolling=scene.get("rolling")))
         self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
                             + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
         self.dt = float(self.engine.lmp.extract_global("dt"))

@@ -33,9 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, restart_commands
+from dem.engine import (AtomTypes, Engine, RestartMismatch, check_effects, check_restart_read, ghost_cutoff_command,
+                        restart_commands)
 from dem.health import RunHealth
-from dem.probes import (PROBES, RESTART_ATTEMPTS, RESTART_CHECK, ProbeResult, ProbeState, _check_probe_scene,
+from dem.probes import (PROBES, ProbeResult, ProbeState, _check_probe_scene,
                         _ramp_steps, _rows, _solid_volume, strain_direction)
 
 
@@ -224,28 +225,22 @@ def periodic_probe(start, name: str, sigma_c: float, density: float, size: float
         run.close()
 
 
-def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_pressure: float | None = None,
-               log_path=None, progress=print, density: float = math.nan, reference_stress: float | None = None):
-    """Factory of fresh PeriodicCells read from ``restart_file``.  With ``expected_pressure``
-    (Pa, compression positive) the contact mean stress read back must lie within
-    dem.probes.RESTART_CHECK of it, else the restart is read again (see
-    dem.probes.restart_start for why)."""
+def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_virial=None,
+               log_path=None, progress=print, density: float = math.nan, reference_stress: float | None = None,
+               written_by: str = "the probe settle (dem.periodic_probe.run_periodic_probes)"):
+    """Factory of fresh PeriodicCells read from ``restart_file``.  With ``expected_virial`` (the
+    contact virial, (6,) J, the restart was written with) each start checks that it reads back
+    the same contact forces and stops with dem.engine.RestartMismatch when it does not."""
 
     def start():
-        last = None
-        for _ in range(RESTART_ATTEMPTS):
-            cell = PeriodicCell(restart_file, scene, types, radius, log_path, density, reference_stress)
-            if expected_pressure is None:
-                return cell
-            p = -float(np.trace(cell.contact_stress())) / 3.0
-            if np.isfinite(p) and abs(p - expected_pressure) <= RESTART_CHECK * expected_pressure:
-                return cell
-            cell.close()
-            last = f"contact mean stress {p:.4g} Pa"
-            progress(f"restart {restart_file}: read back at {p:.4g} Pa instead of {expected_pressure:.4g} Pa; "
-                     "reading again")
-        raise RuntimeError(f"restart {restart_file}: the state at {expected_pressure:.4g} Pa was not recovered in "
-                           f"{RESTART_ATTEMPTS} attempts ({last})")
+        cell = PeriodicCell(restart_file, scene, types, radius, log_path, density, reference_stress)
+        if expected_virial is not None:
+            try:
+                check_restart_read(cell.engine.contact_virial(), expected_virial, restart_file, written_by)
+            except RestartMismatch:
+                cell.close()
+                raise
+        return cell
     return start
 
 
@@ -278,9 +273,10 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
                               density, sigma_c) as cell:
                 cell.equilibrate(label="settle before probes", progress=progress)
                 p_settled = cell.mean_stress()
+                expected = cell.engine.contact_virial()
                 cell.engine.command(f"write_restart {settled}")
                 base.update(settle_steps=cell.step, settle_s=time.time() - t0, settled_mean_stress_Pa=p_settled)
-            restart_file, expected = settled, p_settled
+            restart_file = settled
         else:
             expected = None
         results = []

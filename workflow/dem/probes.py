@@ -52,6 +52,7 @@ import numpy as np
 
 from analysis.bounds import (compliance_from_stress_probes, isotropic_from_compliance, isotropic_from_stiffness,
                              stiffness_from_strain_probes)
+from dem.engine import RestartMismatch, check_restart_read
 from dem.micro_run import MicroRun, isotropic
 
 PROBES = ("11", "22", "33", "23", "13", "12", "iso")
@@ -344,58 +345,48 @@ def _rows(boundary: str, results: list[ProbeResult], confined: ProbeState, sigma
 
 
 def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print,
-                  types=None):
+                  types=None, expected_virial=None, written_by: str = "the rule that wrote it"):
     """Factory of fresh MicroRuns at the confined state of ``restart_file`` under ``scene``'s
-    boundary (SUBC loaded at -sigma_c I, KUBC held).  types: the model's AtomTypes, to issue the
-    pair model again after the restart is read (see dem.engine.restart_commands)."""
+    boundary (SUBC loaded at -sigma_c I, KUBC held).  types: the model's AtomTypes (the pair
+    model is issued again after the restart is read, see dem.engine.restart_commands).
+    expected_virial: the contact virial ((6,) J) the restart was written with; each start then
+    checks that it reads back the same contact forces and stops with
+    dem.engine.RestartMismatch, naming the file and ``written_by``, when it does not."""
     stress = isotropic(sigma_c) if scene["boundary"] == "subc" else np.zeros((3, 3))
 
     def start():
-        # The state read back must be the confined one: its contact mean stress within
-        # RESTART_CHECK of sigma_c.  In about one process start in ten during development a
-        # model read from a restart came up with wrong contact forces (mean stress half of
-        # sigma_c, or a LAMMPS binning error) and was right when read again; the check makes
-        # such a start fail loudly or be retried instead of being measured.
-        last = None
-        for _ in range(RESTART_ATTEMPTS):
+        run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress,
+                       types=types)
+        if expected_virial is not None:
             try:
-                run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress,
-                               types=types)
-            except Exception as err:  # LAMMPS raises plain Exception
-                last = err
-                continue
-            p = -float(np.trace(run.contact_stress())) / 3.0
-            if np.isfinite(p) and abs(p - sigma_c) <= RESTART_CHECK * sigma_c:
-                return run
-            run.close()
-            last = f"contact mean stress {p:.4g} Pa"
-            progress(f"restart {restart_file}: read back at {p:.4g} Pa instead of {sigma_c:.4g} Pa; reading again")
-        raise RuntimeError(f"restart {restart_file}: the confined state at sigma_c = {sigma_c:.4g} Pa was not "
-                           f"recovered in {RESTART_ATTEMPTS} attempts ({last})")
+                check_restart_read(run.start_virial, expected_virial, restart_file, written_by)
+            except RestartMismatch:
+                run.close()
+                raise
+        return run
     return start
 
 
-RESTART_ATTEMPTS = 3
-RESTART_CHECK = 0.1  # relative; the confinement ends within its 0.5 % stress tolerance
-
-
 def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, out_restart, log_path=None,
-                    progress=print, types=None) -> dict:
+                    progress=print, types=None, expected_virial=None,
+                    written_by: str = "the rule that wrote it") -> tuple[dict, np.ndarray]:
     """Hold the confined state of ``restart_file`` under SUBC at -sigma_c I until the probe
     scene's equilibrium tolerance holds and write it to ``out_restart``; return the final
-    history row.  The confinement stage stops at a looser tolerance than a probe needs: the
+    history row and the contact virial ((6,) J) the restart was written with.  The confinement stage stops at a looser tolerance than a probe needs: the
     residual relaxation would otherwise be measured as part of every increment.
     """
     sc = dict(scene, boundary="subc")
-    with restart_start(restart_file, sc, sigma_c, density, log_path, progress, types)() as run:
+    with restart_start(restart_file, sc, sigma_c, density, log_path, progress, types, expected_virial,
+                       written_by)() as run:
         row = run.equilibrate(label="settle before probes")
-        run.write_restart(out_restart)
-    return row
+        virial = run.write_restart(out_restart)
+    return row, virial
 
 
 def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=None, progress=print,
                moduli: dict | None = None, probes=PROBES, base: dict | None = None,
-               settle: bool = True, types=None) -> tuple[list[dict], dict]:
+               settle: bool = True, types=None, restart_virial=None,
+               written_by: str = "the rule that wrote it") -> tuple[list[dict], dict]:
     """The full probe set from the SUBC-confined state in ``restart_file`` (a LAMMPS restart
     path, or a live MicroRun after :func:`dem.micro_run.subc_confine`, left open).
 
@@ -412,8 +403,11 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
     time (s) and per-probe time/steps; results maps boundary -> list of ProbeResult.
     settle: first hold the confined state to the probe tolerance (:func:`settle_confined`)
     and start every probe from that state; settle_steps and settle_s are in every row.
-    types: the model's dem.engine.AtomTypes; every restart read then issues the pair model
-    again, which a restart otherwise does not always restore (see restart_commands).
+    types: the model's dem.engine.AtomTypes; every restart read issues the pair model again
+    (see dem.engine.restart_commands).  restart_virial: the contact virial ((6,) J) that
+    ``restart_file`` was written with (its state's ``contact_virial_J``), written_by: the rule
+    that writes it; every start of a restart is checked against the virial it was written with
+    and stops loudly on a mismatch (dem.engine.check_restart_read).
     """
     scenes = [scene] if isinstance(scene, dict) else list(scene)
     by_boundary = {}
@@ -432,19 +426,24 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
         if isinstance(restart_file, MicroRun):
             # a live confined run (e.g. from subc_confine): its state becomes the probes' start
             live = str(Path(tmp) / "confined.restart")
-            restart_file.write_restart(live)
+            restart_virial, written_by = restart_file.write_restart(live), "the live confined run"
             restart_file = live
         if settle:
             t0 = time.time()
             settled = str(Path(tmp) / "settled.restart")
-            row = settle_confined(restart_file, scenes[0], sigma_c, density, settled,
-                                  f"{log_path}.settle" if log_path else None, progress, types=types)
+            row, restart_virial = settle_confined(restart_file, scenes[0], sigma_c, density, settled,
+                                                  f"{log_path}.settle" if log_path else None, progress,
+                                                  types=types, expected_virial=restart_virial,
+                                                  written_by=written_by)
+            written_by = "the probe settle (dem.probes.settle_confined)"
             base.update(settle_steps=int(row["step"]), settle_s=time.time() - t0)
             restart_file = settled
-        return _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types)
+        return _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types,
+                        restart_virial, written_by)
 
 
-def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types=None):
+def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types=None,
+             restart_virial=None, written_by="the rule that wrote it"):
     rows, results = [], {}
     for boundary in BOUNDARIES:
         if boundary not in by_boundary:
@@ -453,7 +452,7 @@ def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, mo
         out = []
         for p in probes:
             log = f"{log_path}.{boundary}_{p}" if log_path else None
-            start = restart_start(restart_file, sc, sigma_c, density, log, progress, types)
+            start = restart_start(restart_file, sc, sigma_c, density, log, progress, types, restart_virial, written_by)
             if boundary == "kubc":
                 r = kubc_probe(start, p, sigma_c, density)
             else:

@@ -33,9 +33,17 @@ def logging_to(path):
     if rank:
         path = f"{path}.rank{rank}"
     Path(path).parent.mkdir(parents=True, exist_ok=True)
+    from dem.rule_inputs import RuleInputError
+    stderr = sys.stderr
     with open(path, "w", buffering=1) as fh, contextlib.redirect_stdout(fh), contextlib.redirect_stderr(fh):
         try:
             yield fh
+        except RuleInputError as err:
+            # a bad input is the user's to fix, not a bug: one line, in the log and on the
+            # job's stderr (Snakemake shows it beside the failed job), and exit status 1
+            print(f"error: {err}", file=fh)
+            print(f"error: {err}", file=stderr, flush=True)
+            raise SystemExit(1) from None
         except Exception:
             import traceback
             traceback.print_exc(file=fh)

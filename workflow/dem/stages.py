@@ -60,7 +60,10 @@ def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path
                        "lost_atoms": n - run.engine.natoms, **run.health.summary()}
             meta = provenance(study, scene, n_grains=n, sigma_c_Pa=sigma_c, lammps_version=run.engine.version,
                               realization=summary["realization"])
-            write_state(outputs["state"], arrays, {**meta, "summary": summary})
+            # what a read of the restart must give back (dem.engine.check_restart_read)
+            virial = run.engine.contact_virial()
+            write_state(outputs["state"], arrays, {**meta, "summary": summary,
+                                                   "contact_virial_J": json.dumps(virial.tolist())})
             with atomic_path(outputs["restart"]) as tmp:
                 run.engine.command(f"write_restart {tmp}")
             with atomic_path(outputs["grains"]) as tmp:

@@ -89,8 +89,30 @@ def write_state(path, arrays: dict, attrs: dict, compression: str | None = "gzip
 
 
 def read_state(path) -> tuple[dict, dict]:
-    """Read a state file: (arrays, attributes)."""
-    with h5py.File(path, "r") as h5:
-        arrays = {name: h5[name][()] for name in h5.keys()}
-        attrs = {key: (v.decode() if isinstance(v, bytes) else v) for key, v in h5.attrs.items()}
+    """Read a state file: (arrays, attributes).
+
+    A missing, truncated or corrupt file raises dem.rule_inputs.RuleInputError naming the file
+    and the rule that writes it."""
+    from dem.rule_inputs import rule_input_error
+    try:
+        with h5py.File(path, "r") as h5:
+            arrays = {name: h5[name][()] for name in h5.keys()}
+            attrs = {key: (v.decode() if isinstance(v, bytes) else v) for key, v in h5.attrs.items()}
+    except (OSError, KeyError, ValueError) as err:  # h5py's errors for unreadable files and objects
+        raise rule_input_error(path, f"not a readable HDF5 state ({err})") from err
     return arrays, attrs
+
+
+def read_table(path):
+    """Read a CSV table of an earlier rule as a pandas DataFrame; an empty, truncated or
+    malformed file raises dem.rule_inputs.RuleInputError naming the file and its writer."""
+    import pandas as pd
+
+    from dem.rule_inputs import rule_input_error
+    try:
+        table = pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise rule_input_error(path, f"not a readable CSV table ({type(err).__name__}: {err})") from err
+    if table.empty:
+        raise rule_input_error(path, "a CSV table without rows (written by a run cut short?)")
+    return table

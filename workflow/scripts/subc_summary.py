@@ -4,9 +4,10 @@ import pandas as pd
 from analysis.figures import subc_history_figure
 from dem.provenance import logging_to
 from dem.stages import write_table
+from dem.state import read_table
 
 sm = snakemake  # noqa: F821
 with logging_to(sm.log[0]):
-    table = pd.concat([pd.read_csv(p) for p in sm.input.summaries], ignore_index=True)
+    table = pd.concat([read_table(p) for p in sm.input.summaries], ignore_index=True)
     write_table(sm.output.table, table)
     subc_history_figure(list(sm.input.histories), sm.output.figure)
