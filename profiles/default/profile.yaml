@@ -1,0 +1,9 @@
+# Local runs.  Snakemake loads this workflow profile by itself on every run: it looks for
+# profiles/default beside the Snakefile (`--workflow-profile none` turns it off).  It is also
+# loaded under `--profile workflow/profiles/slurm`, so it sets nothing the cluster profile needs
+# to set (resources live there and in the rules).
+cores: 2
+printshellcmds: true
+rerun-incomplete: true
+keep-going: false
+show-failed-logs: true
