@@ -3,15 +3,15 @@
 #   snakemake --cores 2                                        # the demo study (default)
 #   snakemake --cores 2 --configfile inputs/studies/ci.yaml    # the CI study
 #   snakemake --profile workflow/profiles/slurm --configfile inputs/studies/paper.yaml
+#   snakemake --cores 2 --config seed=7                        # the demo study, one key changed
 #
+# Snakemake loads the workflow profile profiles/default (local settings) by itself.
 # Every input (study, its material card, its scenes) is validated against the schemas in
-# workflow/schemas before the DAG is built: a bad input stops here with one message.
+# workflow/schemas before the DAG is built (workflow/rules/common.smk): a bad input, an
+# unknown key included, stops here with one message.
 import sys
-from pathlib import Path
 
-DEFAULT_STUDY = "inputs/studies/demo.yaml"
-if not config:
-    configfile: DEFAULT_STUDY
+DEFAULT_STUDY = "inputs/studies/demo.yaml"  # the study when no --configfile is given
 
 
 include: "workflow/rules/common.smk"

@@ -1,14 +1,23 @@
 # Shared helpers: study validation, naming of results, wildcard constraints.
-from dem.config import ConfigError, config_hash, validate, load_config
+import os
 
-STUDY_FILE = (list(getattr(workflow, "overwrite_configfiles", None) or []) or [DEFAULT_STUDY])[-1]
+from dem.config import ConfigError, config_hash, load_config, load_study_files
+
+# The study is read here, not from Snakemake's `config`: Snakemake reads --configfile with
+# PyYAML's YAML 1.1 rules (1e6 is a string there), the project's loader reads it as a number,
+# as it does for scenes.  --config overrides go on top, with or without --configfile.
+STUDY_FILES = [os.path.relpath(p) if not os.path.relpath(p).startswith("..") else str(p)
+               for p in workflow.config_settings.configfiles] or [DEFAULT_STUDY]
+STUDY_FILE = STUDY_FILES[-1]  # named in the messages of the stage checks
 try:
-    STUDY = validate(dict(config), "study", str(STUDY_FILE))
+    STUDY = load_study_files(STUDY_FILES, dict(workflow.config_settings.config))
     MATERIAL = load_config(STUDY["material"], "material")
     SCENES = {name: load_config(path, "scene") for name, path in STUDY["scenes"].items()}
 except ConfigError as err:
     sys.stderr.write(f"Invalid input: {err}\n")
     sys.exit(1)
+config.clear()
+config.update(STUDY)  # `config` is the validated study the DAG is built from
 
 NAME = STUDY["study"]
 RESULTS = f"results/{NAME}"

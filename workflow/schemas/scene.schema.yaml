@@ -15,12 +15,14 @@ properties:
   wall_friction: {type: number, minimum: 0, default: 0.0}
   cohesion:
     type: object
+    additionalProperties: false
     properties:
       surface_energy: {type: number, minimum: 0, description: "DMT surface energy (J/m^2)"}
       viscoelastic_damping: {type: number, minimum: 0, description: "eta_n0 of LAMMPS 'damping viscoelastic' (1/(s m)); restitution damping is not available with cohesion"}
     required: [surface_energy, viscoelastic_damping]
   rolling:
     type: object
+    additionalProperties: false
     properties:
       stiffness: {type: number, minimum: 0}
       damping: {type: number, minimum: 0}

@@ -6,6 +6,9 @@ required: [study, material, seed, source, ensembles, confinements_Pa, property_b
 # the partition stage probes periodic cells with the scene periodic_probe
 if: {required: [partition]}
 then: {properties: {scenes: {required: [periodic_probe]}}}
+# Every key of a study is known: a mistyped key ('partiton:') stops the workflow with the
+# nearest valid name instead of silently dropping a stage (dem.config.validate).
+additionalProperties: false
 properties:
   study: {type: string, pattern: "^[A-Za-z0-9_-]+$"}
   description: {type: string}
@@ -43,7 +46,19 @@ properties:
   scenes:
     type: object
     required: [box, periodic, subc, kubc_probe, subc_probe, isotropic, isotropic_crushing, ctc, ctc_crushing]
-    additionalProperties: {type: string}
+    additionalProperties: false
+    description: scene YAML file (path from the project root) of each role the rules give a scene
+    properties:
+      box: {type: string, description: "box (walls) confinement"}
+      periodic: {type: string, description: "periodic confinement"}
+      subc: {type: string, description: "SUBC confinement of the micro-boundary runs"}
+      kubc_probe: {type: string, description: "KUBC moduli probes"}
+      subc_probe: {type: string, description: "SUBC moduli probes"}
+      isotropic: {type: string, description: "isotropic finite-strain path"}
+      isotropic_crushing: {type: string, description: "isotropic path with crushing"}
+      ctc: {type: string, description: "CTC finite-strain path"}
+      ctc_crushing: {type: string, description: "CTC path with crushing"}
+      periodic_probe: {type: string, description: "periodic-cell probes of the partition stage"}
   mpi:
     type: object
     default: {}
@@ -117,12 +132,45 @@ properties:
   accuracy:
     type: object
     required: [n_grains, sigma_c_Pa, seed, property_bins, knobs]
-    description: settings of dem.accuracy.run_accuracy_study (knobs maps a scene or bins field to its values)
+    additionalProperties: false
+    description: settings of dem.accuracy.run_accuracy_study (dem.accuracy.STUDY_KEYS)
     properties:
-      n_grains: {type: integer, minimum: 2}
-      sigma_c_Pa: {type: number, exclusiveMinimum: 0}
-      seed: {type: integer, minimum: 0}
-      knobs: {type: object, minProperties: 1}
+      n_grains: {type: integer, minimum: 2, description: "grains in the reference realization"}
+      sigma_c_Pa: {type: number, exclusiveMinimum: 0, description: "confinement (Pa)"}
+      seed: {type: integer, minimum: 0, description: "seed of the realization and placements"}
+      property_bins:
+        type: object
+        required: [youngs_modulus, friction]
+        additionalProperties: false
+        description: atom-type bins of the base runs
+        properties:
+          youngs_modulus: {type: integer, minimum: 1}
+          friction: {type: integer, minimum: 1}
+      knobs:
+        type: object
+        minProperties: 1
+        description: >
+          {knob: [values]} swept one at a time; a knob is a scene field '<block>.<field>'
+          (numerics, equilibrium, crushing, health, path_settings) or a study field
+          'property_bins.<field>'; dem.config.knob_fields lists them and refuses any other name
+        additionalProperties: {type: array, items: {type: number}, minItems: 1}
+      knob_scene:
+        type: object
+        description: "{knob: scene} overrides; default 'subc' for numerics.boundary_* knobs, 'crushing' for crushing.* knobs, otherwise 'periodic'"
+        additionalProperties: {enum: [periodic, box, subc, crushing]}
+      ensemble:
+        type: object
+        required: [sizes]
+        additionalProperties: false
+        description: realizations-per-ensemble sweep (analysis of the confidence width against k realizations)
+        properties:
+          n_grains: {type: integer, minimum: 2, description: "grains per realization (default accuracy.n_grains)"}
+          sizes: {type: array, items: {type: integer, minimum: 2}, minItems: 1, uniqueItems: true, description: "realizations k per ensemble"}
+          n_boot: {type: integer, minimum: 1, description: "bootstrap resamples of the confidence interval (default 2000)"}
+          level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "confidence level (default 0.95)"}
+          default: {type: integer, minimum: 1, description: "the study's realizations, marked in the table"}
+      crushing_level_Pa: {type: number, exclusiveMinimum: 0, description: "isotropic stress of the d_min sweep (Pa), needed with crushing.* knobs"}
+      knee_tolerance: {type: number, exclusiveMinimum: 0, description: "relative error of the knee rule (analysis.accuracy.choose_knee; default 0.01)"}
   hep:
     type: object
     required: [library]
@@ -146,12 +194,52 @@ properties:
       settings:
         type: object
         default: {}
-        description: >
-          analysis.calibrate settings: pop_size, n_gen, seed, ftol, period, n_workers, polish,
-          polish_starts, log_scale, parameters, bounds, sweep_pairs, sweep_points, sweep_ga,
-          sweep_pop_size, sweep_n_gen, moga_pop_size, moga_n_gen, realization_pop_size,
-          realization_n_gen, cycle_pressures_Pa, final_pressure_Pa, points_per_leg,
-          confinements_Pa, max_axial_strain, n_axial (the last six shape the library curves)
+        additionalProperties: false
+        description: analysis.calibrate GA settings (defaults in its module docstring)
+        definitions:
+          hep_name: {enum: [ASUB0, ASUB1, ASUB1_YIELD, ASUB2, ASUBC, BSUB0, PSUB1, PSUB2, PSUBC, SHRMAX, USUB2, USUBC, VCURL]}
+        properties:
+          pop_size: {type: integer, minimum: 2}
+          n_gen: {type: integer, minimum: 1}
+          seed: {type: integer, minimum: 0}
+          ftol: {type: number, exclusiveMinimum: 0, description: "GA termination: change of the best loss over `period` generations"}
+          period: {type: integer, minimum: 1}
+          n_workers: {type: integer, minimum: 0, description: "processes evaluating a generation (0: all cores)"}
+          polish: {type: boolean, description: "local optimization of the GA finalists"}
+          polish_starts: {type: integer, minimum: 1}
+          log_scale: {type: boolean, description: "geometric scaling of variables whose bounds share one sign"}
+          parameters:
+            type: array
+            items: {$ref: "#/properties/hep/properties/settings/definitions/hep_name"}
+            uniqueItems: true
+            description: HEP constants calibrated (default the step's names)
+          bounds:
+            type: object
+            description: "{HEP constant: [lo, hi]} in SI (default analysis.calibrate.default_bounds)"
+            propertyNames: {$ref: "#/properties/hep/properties/settings/definitions/hep_name"}
+            additionalProperties: {type: array, items: {type: number}, minItems: 2, maxItems: 2}
+          sweep_pairs:
+            type: array
+            items:
+              type: array
+              items: {$ref: "#/properties/hep/properties/settings/definitions/hep_name"}
+              minItems: 2
+              maxItems: 2
+            description: parameter pairs of the loss sweeps (Figs 6.9-6.13)
+          sweep_points: {type: integer, minimum: 2}
+          sweep_ga: {type: boolean}
+          sweep_pop_size: {type: integer, minimum: 2}
+          sweep_n_gen: {type: integer, minimum: 1}
+          moga_pop_size: {type: integer, minimum: 2}
+          moga_n_gen: {type: integer, minimum: 1}
+          realization_pop_size: {type: integer, minimum: 2}
+          realization_n_gen: {type: integer, minimum: 1}
+          cycle_pressures_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1, description: "library curves: isotropic load-unload cycle peaks (Pa)"}
+          final_pressure_Pa: {type: number, exclusiveMinimum: 0, description: "library curves: last isotropic level (Pa)"}
+          points_per_leg: {type: integer, minimum: 2}
+          confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1, description: "library curves: CTC confinements (Pa)"}
+          max_axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+          n_axial: {type: integer, minimum: 2}
   benchmark:
     type: object
     additionalProperties: false
