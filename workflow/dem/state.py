@@ -28,11 +28,29 @@ def mpi_rank() -> int:
     return 0
 
 
+def process_umask() -> int:
+    """The process's file-mode creation mask (read from /proc on Linux, else set and restored)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)  # os.umask can only be read by setting it
+    os.umask(mask)
+    return mask
+
+
 @contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
     An interrupted job therefore never leaves a half-written result under the final name.
+    The file gets the mode a plain ``open(path, 'w')`` would give (0666 less the umask, 0644
+    under umask 022), so a group sharing the project can read the results; mkstemp alone
+    makes it owner-only.  A failed write (disk full, quota) raises OSError naming ``path``
+    with the original errno; the temporary file is removed and an older ``path`` is kept.
     Under MPI every rank runs the same script: only rank 0 writes; other ranks get a
     throwaway path (collective LAMMPS writes such as write_restart take rank 0's name).
     """
@@ -43,10 +61,17 @@ def atomic_path(path):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
     try:
-        yield tmp
-        os.replace(tmp, path)
+        os.fchmod(fd, 0o666 & ~process_umask())
+    finally:
+        os.close(fd)
+    try:
+        try:
+            yield tmp
+            os.replace(tmp, path)
+        except OSError as err:
+            # the message names the result, not the hidden temporary file the writer saw
+            raise OSError(err.errno, f"writing {path} failed: {err.strerror or err}", str(path)) from err
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
