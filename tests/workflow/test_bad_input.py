@@ -83,3 +83,54 @@ def test_yaml_exponent_floats_are_numbers(tmp_path):
     numerics = load_config(path, "scene")["numerics"]
     assert numerics["inertial_number"] == pytest.approx(1e-3)
     assert numerics["dt_safety"] == pytest.approx(0.2)
+
+
+def _rename(mapping, old, new):
+    mapping[new] = mapping.pop(old)
+
+
+TYPOS = {
+    "study": (dict(edit_study=lambda s: _rename(s, "partition", "partiton")), "'partiton'", "'partition'"),
+    "scene": (dict(edit_scene=lambda s: _rename(s["numerics"], "dt_safety", "dt_safty")),
+              "'numerics.dt_safty'", "'dt_safety'"),
+    "material": (dict(edit_material=lambda m: _rename(m, "restitution", "restitutoin")),
+                 "'restitutoin'", "'restitution'"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(TYPOS))
+def test_a_mistyped_key_stops_with_the_nearest_valid_name(tmp_path, kind):
+    """'partiton:' would otherwise build a valid DAG without the partition stage."""
+    edits, key, nearest = TYPOS[kind]
+    out = _dry_run(_bad_study(tmp_path, **edits))
+    assert out.returncode != 0
+    messages = [l for l in out.stderr.splitlines() if l.startswith("Invalid input:")]
+    assert len(messages) == 1, out.stderr
+    assert f"unknown key {key} (did you mean {nearest}?)" in messages[0]
+    assert str(tmp_path / {"study": "study.yaml", "scene": "scene.yaml", "material": "material.yaml"}[kind]) \
+        in messages[0]
+    assert "Job stats" not in out.stdout + out.stderr
+
+
+def test_exponent_number_in_a_study_dry_runs(tmp_path):
+    """confinements_Pa: [1e6] (PyYAML, which Snakemake reads --configfile with, makes it a string)."""
+    text = open(os.path.join(ROOT, "inputs/studies/ci.yaml")).read()
+    assert "confinements_Pa: [1.0e+6]" in text
+    study = tmp_path / "study.yaml"
+    study.write_text(text.replace("confinements_Pa: [1.0e+6]", "confinements_Pa: [1e6]"))
+    out = _dry_run(study)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "results/ci/confined/box/1MPa/" in out.stdout
+
+
+def test_config_override_without_configfile_applies_to_the_default_study():
+    """`snakemake --config seed=7` is the demo study with seed 7; the shell commands appear
+    without -p because the workflow profile profiles/default (printshellcmds) is loaded."""
+    demo_seed = load_config(os.path.join(ROOT, "inputs/studies/demo.yaml"), "study")["seed"]
+    assert demo_seed != 7
+    out = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--config", "seed=7"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "workflow specific profile profiles/default" in out.stderr
+    assert "results/demo/confined/" in out.stdout
+    assert " --seed 7 " in out.stdout and f" --seed {demo_seed} " not in out.stdout
