@@ -8,18 +8,10 @@ COMM = STUDY.get("comminuted")
 COMMINUTED_OUTPUTS = []
 
 if COMM:
-    def _comminuted_subset(field, values, allowed, where):
-        """Every value of comminuted.<field> must be one of the study's <where> (stop otherwise)."""
-        missing = [v for v in values if not any(abs(v - a) <= 1e-9 * abs(a) for a in allowed)]
-        if missing:
-            sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'comminuted.{field}': {missing} not in {where} "
-                             f"{list(allowed)}\n")
-            sys.exit(1)
-
-    _comminuted_subset("levels_Pa", COMM["levels_Pa"], FS["isotropic_levels_Pa"],
+    require_comminuted_subset("levels_Pa", COMM["levels_Pa"], FS["isotropic_levels_Pa"],
                        "finite_strain.isotropic_levels_Pa (the crush-up levels with a PSD snapshot)")
-    _comminuted_subset("sizes", COMM["sizes"], SIZES, "ensembles.sizes (the virgin ensembles compared with)")
-    _comminuted_subset("confinements_Pa", COMM["confinements_Pa"], STUDY["confinements_Pa"],
+    require_comminuted_subset("sizes", COMM["sizes"], SIZES, "ensembles.sizes (the virgin ensembles compared with)")
+    require_comminuted_subset("confinements_Pa", COMM["confinements_Pa"], STUDY["confinements_Pa"],
                        "confinements_Pa (the virgin confinements compared with)")
 
     COMM_LEVELS = [pressure_label(p) for p in COMM["levels_Pa"]]

@@ -46,9 +46,46 @@ def mpi_tasks(n):
 
 
 def study_subset(*keys):
-    """The study name plus only the keys a rule depends on, for its params: a change to an
-    unrelated part of the study must not make Snakemake rerun the rule."""
+    """The study name plus only the keys a job depends on (for its params), so that a change to
+    an unrelated part of the study does not make Snakemake run it again."""
     return {"study": NAME, **{k: STUDY[k] for k in keys}}
+
+
+# Helpers of the stage files (here, as the linter asks: rule files hold rules only).
+
+
+def report_figures(folder, caption, category):
+    """Output folder of figures <name>.png, shown in the report with caption and category."""
+    return report(directory(folder), patterns=["{name}.png"], caption=caption, category=category)
+
+
+def phi_label(value):
+    """Wildcard text of an internal porosity: 0.1 -> '0.1'."""
+    return f"{float(value):g}"
+
+
+def phi_history(value, n):
+    """History CSV of the double-porosity variant phi = value (n grains, r0); phi = 0 is the
+    isotropic_crushing run itself."""
+    if float(value) == 0.0:
+        return f"{RESULTS}/paths/isotropic_crushing/n{n}/r0.history.csv"
+    return f"{RESULTS}/paths/internal_porosity/phi{phi_label(value)}/n{n}/r0.history.csv"
+
+
+def scene_with_internal_porosity(value):
+    """The isotropic_crushing scene with crushing.internal_porosity = value."""
+    base = SCENES["isotropic_crushing"]
+    return {**base, "name": f"{base['name']}-phi{phi_label(value)}",
+            "crushing": {**base["crushing"], "internal_porosity": float(value)}}
+
+
+def require_comminuted_subset(field, values, allowed, where):
+    """Every value of comminuted.<field> must be one of the study's <where> (stop otherwise)."""
+    missing = [v for v in values if not any(abs(v - a) <= 1e-9 * abs(a) for a in allowed)]
+    if missing:
+        sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'comminuted.{field}': {missing} not in {where} "
+                         f"{list(allowed)}\n")
+        sys.exit(1)
 
 
 wildcard_constraints:

@@ -18,6 +18,7 @@ rule confine:
         seed=STUDY["seed"],
         bins=f"{STUDY['property_bins']['youngs_modulus']} {STUDY['property_bins']['friction']}",
         sigma_c=lambda wc: pressure_from_label(wc.sigma),
+        study=NAME,
     log:
         f"{LOGS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.log",
     benchmark:
@@ -28,7 +29,7 @@ rule confine:
     shell:
         "{resources.mpi} -n {resources.tasks} python -m dem.cli confine"
         " --realization {input} --scene-file {params.scene_file} --material-file {params.material_file}"
-        " --sigma-c {params.sigma_c} --study {NAME} --seed {params.seed} --bins {params.bins}"
+        " --sigma-c {params.sigma_c} --study {params.study} --seed {params.seed} --bins {params.bins}"
         " --realization-index {wildcards.r} --state {output.state} --restart {output.restart}"
         " --summary {output.summary} --history {output.history} --log {log}"
 

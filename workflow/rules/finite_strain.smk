@@ -166,22 +166,7 @@ rule energy_books:
 # variants differ by the porosity only.
 FS_PHI = FS.get("internal_porosity") or []
 PHI_SIZE = FS["sizes"][0]
-
-
-def phi_label(value):
-    return f"{float(value):g}"
-
-
-def phi_history(value):
-    if float(value) == 0.0:
-        return f"{RESULTS}/paths/isotropic_crushing/n{PHI_SIZE}/r0.history.csv"
-    return f"{RESULTS}/paths/internal_porosity/phi{phi_label(value)}/n{PHI_SIZE}/r0.history.csv"
-
-
-def scene_with_internal_porosity(value):
-    base = SCENES["isotropic_crushing"]
-    return {**base, "name": f"{base['name']}-phi{phi_label(value)}",
-            "crushing": {**base["crushing"], "internal_porosity": float(value)}}
+# phi_label, phi_history, scene_with_internal_porosity: workflow/rules/common.smk
 
 
 rule internal_porosity_path:
@@ -214,7 +199,7 @@ if FS_PHI:
 
     rule internal_porosity_variants:
         input:
-            [phi_history(v) for v in FS_PHI],
+            [phi_history(v, PHI_SIZE) for v in FS_PHI],
         output:
             table=f"{RESULTS}/tables/internal_porosity.csv",
             figure=report(f"{RESULTS}/figures/internal_porosity.png", caption="../report/internal_porosity.rst",

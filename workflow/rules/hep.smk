@@ -15,16 +15,11 @@ HEP_ISOTROPIC = f"{CURVES}/{HEP_CURVES.get('isotropic', 'isotropic_crushing')}_n
 HEP_CTC = f"{CURVES}/{HEP_CURVES.get('ctc', 'ctc_crushing')}_n{HEP_N}.csv"
 
 
-def hep_rule_dir(step):
-    return report(directory(f"{HEP_DIR}/{step}"), patterns=["{name}.png"],
-                  caption=f"../report/hep_{step}.rst", category="HEP model")
-
-
 rule hep_library_curves:
     input:
         HEP["library"],
     output:
-        hep_rule_dir("library"),
+        report_figures(f"{HEP_DIR}/library", "../report/hep_library.rst", "HEP model"),
     params:
         settings=HEP["settings"],
     log:
@@ -40,7 +35,7 @@ rule hep_bulk_calibration:
         curves=f"{HEP_ISOTROPIC}.csv",
         library=HEP["library"],
     output:
-        hep_rule_dir("bulk"),
+        report_figures(f"{HEP_DIR}/bulk", "../report/hep_bulk.rst", "HEP model"),
     params:
         settings=HEP["settings"],
     log:
@@ -56,7 +51,7 @@ use rule hep_bulk_calibration as hep_deviatoric_calibration with:
         curves=HEP_CTC,
         bulk=f"{HEP_DIR}/bulk",
     output:
-        hep_rule_dir("deviatoric"),
+        report_figures(f"{HEP_DIR}/deviatoric", "../report/hep_deviatoric.rst", "HEP model"),
     log:
         f"{LOGS}/hep/deviatoric.log",
     benchmark:
@@ -65,7 +60,7 @@ use rule hep_bulk_calibration as hep_deviatoric_calibration with:
 
 use rule hep_deviatoric_calibration as hep_moga_calibration with:
     output:
-        hep_rule_dir("moga"),
+        report_figures(f"{HEP_DIR}/moga", "../report/hep_moga.rst", "HEP model"),
     log:
         f"{LOGS}/hep/moga.log",
     benchmark:
@@ -77,7 +72,7 @@ use rule hep_deviatoric_calibration as hep_realization_calibration with:
         curves=f"{HEP_ISOTROPIC}_realizations.csv",
         bulk=f"{HEP_DIR}/bulk",
     output:
-        hep_rule_dir("realizations"),
+        report_figures(f"{HEP_DIR}/realizations", "../report/hep_realizations.rst", "HEP model"),
     log:
         f"{LOGS}/hep/realizations.log",
     benchmark:
