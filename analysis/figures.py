@@ -543,8 +543,10 @@ def path_curves_figure(history_paths: Sequence, path, x: str, y: str, xlabel: st
                        stage: str | None = None, dpi: float = DPI) -> Path:
     """Curves of several path runs, one panel per scene (e.g. with and without crushing).
 
-    x, y: history columns (strains are plotted in per cent, stresses in MPa); stage: keep only
-    rows of that stage (e.g. 'shear' for the axial part of CTC).
+    x, y: history columns; x is one of the history's logarithmic strains (dem.paths), plotted
+    as the engineering strain 1 - exp(-x) in per cent (1 - V/V0 for ``volumetric_strain``, the
+    measure of every other figure), y a stress, plotted in MPa; stage: keep only rows of that
+    stage (e.g. 'shear' for the axial part of CTC).
     """
     runs: dict = {}
     for p in history_paths:
@@ -556,7 +558,7 @@ def path_curves_figure(history_paths: Sequence, path, x: str, y: str, xlabel: st
         for (label, t), color in zip(sorted(tables.items()), _colors(len(tables))):
             if stage is not None and "stage" in t:
                 t = t[t["stage"] == stage]
-            ax.plot(100.0 * t[x], t[y] / 1e6, color=color, lw=1.0, label=label)
+            ax.plot(-100.0 * np.expm1(-t[x]), t[y] / 1e6, color=color, lw=1.0, label=label)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{title}: {scene}")

@@ -9,18 +9,25 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from analysis import curves, energy
 from analysis.figures import _figure, save_figure
 
 
+def _percent(table: pd.DataFrame, column: str) -> pd.DataFrame:
+    """A copy of ``table`` with the strain ``column`` in per cent (figures show strains in %)."""
+    return table.assign(**{column: 100.0 * table[column]})
+
+
 def isotropic_curve_tables(history_paths, mean_path, per_path, figure_path, title: str) -> pd.DataFrame:
     """Ensemble isotropic loading curve of one scene and size; returns the mean table."""
     mean, per = curves.isotropic_ensemble([pd.read_csv(p) for p in history_paths])
     curves.write_ensemble_tables(mean, per, mean_path, per_path)
-    fig = curves.plot_ensemble_curve(mean, "volumetric_strain", "mean_stress_Pa", per_realization=per, scale=1e-6,
-                                     xlabel="volumetric strain 1 - V/V0 (-)", ylabel="mean stress (MPa)")
+    fig = curves.plot_ensemble_curve(_percent(mean, "volumetric_strain"), "volumetric_strain", "mean_stress_Pa",
+                                     per_realization=_percent(per, "volumetric_strain"), scale=1e-6,
+                                     xlabel="volumetric strain 1 - V/V0 (%)", ylabel="mean stress (MPa)")
     fig.axes[0].set_title(title)
     save_figure(fig, figure_path)
     return mean
@@ -35,8 +42,9 @@ def ctc_curve_tables(history_paths_by_confinement: dict, mean_path, per_path, fi
         mean, per = curves.ctc_ensemble([pd.read_csv(p) for p in paths], sigma_c)
         means.append(mean)
         pers.append(per)
-        curves.plot_ensemble_curve(mean, "axial_strain", "q_Pa", ax=ax, scale=1e-6, label=f"{sigma_c / 1e6:g} MPa",
-                                   xlabel="axial strain 1 - L/L_conf (-)", ylabel="q (MPa)")
+        curves.plot_ensemble_curve(_percent(mean, "axial_strain"), "axial_strain", "q_Pa", ax=ax, scale=1e-6,
+                                   label=f"{sigma_c / 1e6:g} MPa", xlabel="axial strain 1 - L/L_conf (%)",
+                                   ylabel="q (MPa)")
     ax.set_title(title)
     ax.legend()
     curves.write_ensemble_tables(pd.concat(means, ignore_index=True), pd.concat(pers, ignore_index=True),
@@ -67,8 +75,9 @@ def internal_porosity_table(histories: dict) -> pd.DataFrame:
 
     histories: {internal porosity phi_int: isotropic crushing history (dem.paths)}.  One row per
     variant and stage end, ``internal_porosity`` first, then :data:`INTERNAL_POROSITY_COLUMNS`
-    (those the history holds): mean stress (Pa), volumetric strain 1 - V/V0, inter-granular
-    ``porosity`` and ``total_porosity`` (with the intra-granular pores), crushed mass fraction,
+    (those the history holds): mean stress (Pa), volumetric strain ln(V0/V) (the history's
+    logarithmic measure), inter-granular ``porosity`` and ``total_porosity`` (with the
+    intra-granular pores), crushed mass fraction,
     broken grains, grains, mass closure and, where audited, the work and crushing books (J).
     """
     rows = []
@@ -91,11 +100,12 @@ def plot_internal_porosity(histories: dict):
     for phi in sorted(histories):
         h = histories[phi]
         label = f"internal porosity {phi:g}"
-        left.plot(h["volumetric_strain"], h["mean_stress_Pa"] / 1e6, lw=1.2, label=label)
-        right.plot(h["volumetric_strain"], h["total_porosity"], lw=1.2, label=label)
-    left.set_xlabel("volumetric strain 1 - V/V0 (-)")
+        strain = -100.0 * np.expm1(-h["volumetric_strain"])  # the history's ln(V0/V) as 1 - V/V0, %
+        left.plot(strain, h["mean_stress_Pa"] / 1e6, lw=1.2, label=label)
+        right.plot(strain, h["total_porosity"], lw=1.2, label=label)
+    left.set_xlabel("volumetric strain 1 - V/V0 (%)")
     left.set_ylabel("mean stress (MPa)")
-    right.set_xlabel("volumetric strain 1 - V/V0 (-)")
+    right.set_xlabel("volumetric strain 1 - V/V0 (%)")
     right.set_ylabel("total porosity (inter- + intra-granular)")
     for ax in (left, right):
         ax.grid(alpha=0.3)
