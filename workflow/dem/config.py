@@ -140,9 +140,9 @@ def validate(instance: dict, kind: str, source: str) -> dict:
         elif "items" in rule and isinstance(rule.get("items"), dict) and "enum" in rule["items"]:
             allowed = f" (allowed: {rule['items']['enum']})"
         raise ConfigError(f"{source}: field '{field}': {message}{allowed}")
-    if kind == "study":
-        for message in _knob_errors(instance, source):
-            raise ConfigError(message)
+    knob_error = next(_knob_errors(instance, source), None) if kind == "study" else None
+    if knob_error:
+        raise ConfigError(knob_error)
     return _fill_defaults(instance, schema)
 
 
