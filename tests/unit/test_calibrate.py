@@ -100,24 +100,68 @@ def test_is_non_dominated_and_compromise_rule():
     assert cal.compromise_index(F[cal.is_non_dominated(F)]) == 2
 
 
-def test_nsga2_front_is_non_dominated(lib):
-    truth = lib.replace(A=350e6, B_0=-3e-9, nu_load=0.3)
-    curves = cal.synthetic_curves(truth, "ctc", confinements_Pa=(5e6, 200e6), n_axial=11, max_axial_strain=0.06)
-    res = cal.calibrate_moga(curves, lib, dict(moga_pop_size=12, moga_n_gen=5, seed=0, parameters=["ASUB1_YIELD", "BSUB0", "VCURL"]))
+def _dominates(a, b):
+    """a dominates b (minimization), written out here rather than taken from the module."""
+    return bool(np.all(a <= b) and np.any(a < b))
+
+
+def test_nsga2_front_lies_on_the_analytic_pareto_set(lib):
+    """Two confinements made with different Poisson's ratios (0.20 at 5 MPa, 0.35 at 200 MPa),
+    one free parameter (VCURL): f_5MPa vanishes at 0.20 and grows on both sides, f_200MPa
+    vanishes at 0.35 and grows on both sides (checked on a brute-force grid below), so the
+    Pareto set is exactly the interval [0.20, 0.35] and the front is the grid's curve over it."""
+    nu_a, nu_b, c_a, c_b = 0.20, 0.35, 5e6, 200e6
+    kw = dict(n_axial=11, max_axial_strain=0.06)
+    curves = pd.concat([cal.synthetic_curves(lib.replace(nu_load=nu_a), "ctc", confinements_Pa=(c_a,), **kw),
+                        cal.synthetic_curves(lib.replace(nu_load=nu_b), "ctc", confinements_Pa=(c_b,), **kw)],
+                       ignore_index=True)
+    lo, hi = 0.10, 0.40
+    # brute force: both objectives on a fine grid, unimodal with minima at nu_a and nu_b
+    nu = np.linspace(lo, hi, 61)
+    L = cal.ctc_loss(hep.stack_params(lib, {"VCURL": nu}), curves)       # (2, 61)
+    assert np.all(np.diff(L[0][nu <= nu_a]) < 0) and np.all(np.diff(L[0][nu >= nu_a]) > 0)
+    assert np.all(np.diff(L[1][nu <= nu_b]) < 0) and np.all(np.diff(L[1][nu >= nu_b]) > 0)
+    in_set = (nu >= nu_a - 1e-12) & (nu <= nu_b + 1e-12)
+    brute = np.array([not any(_dominates(L[:, j], L[:, i]) for j in range(nu.size)) for i in range(nu.size)])
+    np.testing.assert_array_equal(brute, in_set)
+
+    res = cal.calibrate_moga(curves, lib, dict(moga_pop_size=16, moga_n_gen=10, seed=0, parameters=["VCURL"],
+                                               bounds={"VCURL": [lo, hi]}))
     front = res["front"]
-    F = front[[c for c in front.columns if c.startswith("f_")]].to_numpy()
-    assert F.shape[1] == 2 and np.all(np.isfinite(F))
-    assert cal.is_non_dominated(F).all()
+    v = front["VCURL"].to_numpy()
+    F = front[[f"f_{c_a:.6g}", f"f_{c_b:.6g}"]].to_numpy()
+    # the reported objectives are the losses of the reported parameters (recomputed here)
+    np.testing.assert_allclose(F.T, cal.ctc_loss(hep.stack_params(lib, {"VCURL": v}), curves), rtol=1e-12)
+    # every member in the Pareto set: a member outside it is dominated by any member between it
+    # and the nearer end, so it survives only while the population holds none there; 0.005
+    # (1/60 of the search range) is the spacing 16 members leave near the ends after 10
+    # generations of crowding-distance selection
+    assert np.all((v >= nu_a - 0.005) & (v <= nu_b + 0.005)), v
+    # crowding distance keeps the extremes: the front spans most of the set
+    assert v.max() - v.min() > 0.8 * (nu_b - nu_a)
     assert front["is_compromise"].sum() == 1
-    assert int(np.flatnonzero(front["is_compromise"])[0]) == cal.compromise_index(F)
 
 
-def test_deviatoric_soga_improves_on_start(lib):
-    truth = lib.replace(A=300e6, B_0=-2e-9, nu_load=0.25)
-    curves = cal.synthetic_curves(truth, "ctc", confinements_Pa=(50e6,), n_axial=11, max_axial_strain=0.06)
-    tab = cal.calibrate_deviatoric(curves, lib, dict(pop_size=10, n_gen=4, seed=0))
-    start_loss = float(cal.ctc_loss(lib, curves)[0])
-    assert len(tab) == 1 and tab["loss"].iloc[0] <= start_loss   # the start seeds the population
+def test_deviatoric_soga_recovers_generating_constants(lib):
+    """CTC curve at 50 MPa made with nu = 0.25 and A = 300 MPa (B0, Y0 of the library), taken
+    to 15 % axial strain so it reaches the failure surface: the plateau is
+    q = A (1 - exp(B0 p)), p = 50 MPa + q/3, i.e. 100.60 MPa by hand
+    (300 (1 - exp(-4.89e-9 * 83.53e6)) = 300 (1 - 0.66466)); the elastic slope fixes nu.
+    The GA, started from the library (nu 0.327, A 410 MPa), must find both back."""
+    truth = lib.replace(A=300e6, nu_load=0.25)
+    curves = cal.synthetic_curves(truth, "ctc", confinements_Pa=(50e6,), n_axial=31, max_axial_strain=0.15)
+    # the curve really reaches the plateau computed by hand (round-off of the 5-digit hand value)
+    assert curves["q_Pa"].iloc[-1] == pytest.approx(100.60e6, rel=1e-4)
+    bounds = {"VCURL": [0.1, 0.4], "ASUB1_YIELD": [150e6, 600e6]}
+    tab = cal.calibrate_deviatoric(curves, lib, dict(pop_size=12, n_gen=10, seed=0, bounds=bounds,
+                                                     parameters=["VCURL", "ASUB1_YIELD"]))
+    assert float(cal.ctc_loss(lib, curves)[0]) > 0.2          # the start is far from the data
+    # A sets the plateau alone (relative error of q there = that of A); nu sets the elastic
+    # slope 3G with d ln G / d nu = -2/(1-2nu) - 1/(1+nu) = -4.8 at 0.25, so 3 % on nu is 3.6 %
+    # on the slope: a fit at relative L2 below 0.03 leaves neither more than about 3 % off
+    assert tab["loss"].iloc[0] < 0.03
+    assert tab["VCURL"].iloc[0] == pytest.approx(0.25, rel=0.03)
+    assert tab["ASUB1_YIELD"].iloc[0] == pytest.approx(300e6, rel=0.03)
 
 
 def test_per_realization_calibration_and_csv(truth, tmp_path):
