@@ -23,17 +23,35 @@ def _g_direct(x):
     return np.max(np.abs(x - x.mean())) / x.std(ddof=1)
 
 
-def test_critical_value_matches_direct_formula():
-    for n in (3, 5, 10, 30, 100, 1000):
-        for alpha in (0.01, 0.05, 0.1):
-            # Same formula, same scipy call: equal to rounding.
-            assert grubbs_critical(n, alpha) == pytest.approx(_gc_direct(n, alpha), rel=1e-14)
+# Published critical values of the two-sided Grubbs test, 3 decimals (Grubbs, Technometrics 11,
+# 1969, Table 1; the same columns as ASTM E178's two-sided 5 % and 1 % levels).
+GRUBBS_TABLE = {
+    0.05: {3: 1.155, 4: 1.481, 5: 1.715, 6: 1.887, 7: 2.020, 8: 2.126, 9: 2.215, 10: 2.290, 15: 2.549,
+           20: 2.709, 25: 2.822, 30: 2.908, 40: 3.036, 50: 3.128, 100: 3.383},
+    0.01: {3: 1.155, 4: 1.496, 5: 1.764, 6: 1.973, 7: 2.139, 8: 2.274, 9: 2.387, 10: 2.482, 15: 2.806,
+           20: 3.001, 25: 3.135, 30: 3.236},
+}
 
 
-def test_critical_value_known_table_entry():
-    # Published two-sided Grubbs table (alpha=0.05): n=10 -> 2.290, n=20 -> 2.709.
-    assert grubbs_critical(10, 0.05) == pytest.approx(2.290, abs=1e-3)
-    assert grubbs_critical(20, 0.05) == pytest.approx(2.709, abs=1e-3)
+@pytest.mark.parametrize("alpha", sorted(GRUBBS_TABLE))
+def test_critical_value_against_published_table(alpha):
+    for n, g_table in GRUBBS_TABLE[alpha].items():
+        # 1.5e-3: the table's rounding (5e-4) plus the gap between eq. 3.67 (a Bonferroni-type
+        # bound) and the exact distribution the tables were computed from (below 1e-3 here)
+        assert grubbs_critical(n, alpha) == pytest.approx(g_table, abs=1.5e-3), (n, alpha)
+
+
+@pytest.mark.parametrize("n", [3, 10, 100])
+def test_critical_value_below_the_largest_possible_statistic(n):
+    # No sample of n values has G above (n-1)/sqrt(n) (Samuelson's inequality), reached by one
+    # value against n-1 equal ones; G_c rises towards it as alpha -> 0 and falls with alpha.
+    g_max = (n - 1) / np.sqrt(n)
+    assert grubbs_statistic(np.r_[np.zeros(n - 1), 1.0])[0] == pytest.approx(g_max, rel=1e-12)
+    levels = [0.2, 0.05, 0.01, 1e-4, 1e-8]
+    g = [grubbs_critical(n, a) for a in levels]
+    assert np.all(np.diff(g) > 0) and g[-1] <= g_max * (1 + 1e-15)
+    if n <= 10:   # the approach is slow in n: at alpha = 1e-8 it is within 1 % only for small samples
+        assert g_max - g[-1] < 0.01 * g_max
 
 
 def test_planted_outliers_removed_and_decision_matches_direct_computation():
