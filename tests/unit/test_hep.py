@@ -261,34 +261,59 @@ def test_region1_unloads_elastically(demo):
     np.testing.assert_allclose(P, demo.K_0 * mu, rtol=1e-15)       # eq. 3.49
 
 
-def test_energy_term_closed_form(demo):
-    p = demo.replace(energy=True)
-    e, mu = 5e4, 0.1
-    eta = 1.1
-    S = p.b_e / (e / (p.e_0 * eta ** 2) + 1)
-    assert float(hep.energy_pressure(p, e, mu)) == pytest.approx((p.a_e + S) * p.rho_0 * eta * e, rel=1e-14)
-    assert float(hep.energy_pressure(demo, e, mu)) == 0.0
+def test_energy_pressure_hand_values_and_limits(demo):
+    """Eqs. 3.36-3.37 at two points worked by hand, and their limits in e."""
+    p = demo.replace(energy=True, a_e=0.5, b_e=1.0, e_0=1e5, rho_0=2000.0)
+    # mu = 0.1, e = 5e4 J/kg: eta = 1.1, rho = 2200 kg/m^3, e/(e0 eta^2) = 5e4/1.21e5 = 50/121,
+    # S = 1/(1 + 50/121) = 121/171, P_e = (1/2 + 121/171) 2200 * 5e4 = (206.5/171) 1.1e8 = 132.8362573 MPa
+    assert float(hep.energy_pressure(p, 5e4, 0.1)) == pytest.approx(132.8362573e6, rel=1e-9)
+    # mu = 0, e = e0 = 1e5: S = b/2 = 0.5, P_e = (0.5 + 0.5) 2000 * 1e5 = 200 MPa
+    assert float(hep.energy_pressure(p, 1e5, 0.0)) == pytest.approx(200e6, rel=1e-12)
+    # cold limit e -> 0: S -> b, P_e / (rho e) -> a + b = 1.5; hot limit e -> inf: S -> 0, -> a = 0.5
+    # (relative corrections e/e0 = 1e-8 and e0/e = 1e-8)
+    assert float(hep.energy_pressure(p, 1e-3, 0.0)) / (2000 * 1e-3) == pytest.approx(1.5, rel=1e-7)
+    assert float(hep.energy_pressure(p, 1e13, 0.0)) / (2000 * 1e13) == pytest.approx(0.5, rel=1e-7)
+    assert float(hep.energy_pressure(demo, 5e4, 0.1)) == 0.0        # the term is off by default
 
 
 # ----------------------------------------------------------------------------- deviatoric
 
 
-def test_shear_modulus_formula_and_cap(lib):
-    dP, mu = 2e9, 0.1
-    B = (1 - mu) * dP
-    G = 1.5 * B * (1 - 2 * lib.nu_load) / (1 + lib.nu_load)
-    assert float(hep.shear_modulus(lib, dP, mu, True)) == pytest.approx(G, rel=1e-14)
-    Gu = 1.5 * B * (1 - 2 * lib.nu_unload) / (1 + lib.nu_unload)
-    assert float(hep.shear_modulus(lib, dP, mu, False)) == pytest.approx(Gu, rel=1e-14)
-    assert float(hep.shear_modulus(lib, 1e14, mu, True)) == lib.G_max
-    p = lib.replace(bulk_modulus_form="one_plus_mu")
-    assert float(hep.shear_modulus(p, dP, mu, True)) == pytest.approx(G * 1.1 / 0.9, rel=1e-14)
+def test_shear_modulus_hand_values_and_limits(lib):
+    """Eqs. 3.61-3.62 at points worked by hand; isotropic elasticity G = E/(2(1+nu)) with
+    E = 3B(1-2nu) as the independent check of the 1.5 (1-2nu)/(1+nu) factor."""
+    p = lib.replace(nu_load=0.25, nu_unload=0.0, G_max=5e9)
+    # dP/dmu = 2 GPa at mu = 0.1: B = 0.9 * 2 = 1.8 GPa; nu = 0.25: E = 3 * 1.8 * 0.5 = 2.7 GPa,
+    # G = 2.7 / 2.5 = 1.08 GPa
+    assert float(hep.shear_modulus(p, 2e9, 0.1, True)) == pytest.approx(1.08e9, rel=1e-12)
+    # unloading, nu = 0: E = 3B = 5.4 GPa, G = E/2 = 2.7 GPa
+    assert float(hep.shear_modulus(p, 2e9, 0.1, False)) == pytest.approx(2.7e9, rel=1e-12)
+    # rho dP/drho form: B = 1.1 * 2 = 2.2 GPa, G = 3 * 2.2 * 0.5 / 2.5 = 1.32 GPa
+    assert float(hep.shear_modulus(p.replace(bulk_modulus_form="one_plus_mu"), 2e9, 0.1, True)) == \
+        pytest.approx(1.32e9, rel=1e-12)
+    # cap: dP/dmu = 10 GPa gives 5.4 GPa > G_max = 5 GPa
+    assert float(hep.shear_modulus(p, 1e10, 0.1, True)) == 5e9
+    # incompressible limit nu -> 1/2: G/B -> 0 (here 1.5 * 2e-4 / 1.4999 = 2.0001e-4)
+    g = float(hep.shear_modulus(p.replace(nu_load=0.4999), 2e9, 0.1, True))
+    assert g / 1.8e9 == pytest.approx(2.0001e-4, rel=1e-4)
+    # a softening branch (negative slope) gives no negative shear stiffness
+    assert float(hep.shear_modulus(p, -1e9, 0.1, True)) == 0.0
 
 
-def test_yield_surface(lib):
-    p = np.array([0.0, 5e6, 1e8, 1e9])
-    np.testing.assert_allclose(hep.yield_stress(lib, p), lib.A - lib.C * np.exp(lib.B_0 * p), rtol=1e-15)
-    assert float(hep.yield_stress(lib, 0.0)) == lib.Y_0
+def test_yield_surface_hand_values_and_limits(lib):
+    """Eq. 3.59, Y = A - C exp(B0 p), C = A - Y0, at points worked by hand."""
+    p = lib.replace(A=300e6, Y_0=10e6, B_0=-2e-9)          # C = 290 MPa
+    pr = np.array([0.0, 1e8, 5e8])
+    # p = 0: Y = Y0 = 10 MPa; 100 MPa: exp(-0.2) = 0.81873075, 300 - 290 * 0.81873075 = 62.568082 MPa;
+    # 500 MPa: exp(-1) = 0.36787944, 300 - 290 * 0.36787944 = 193.314962 MPa
+    np.testing.assert_allclose(hep.yield_stress(p, pr), [10e6, 62.568082e6, 193.314962e6], rtol=1e-8)
+    # high pressure: Y -> A; friction slope at p = 0: dY/dp = -C B0 = 290e6 * 2e-9 = 0.58
+    assert float(hep.yield_stress(p, 1e11)) == pytest.approx(300e6, rel=1e-12)
+    h = 1e3       # forward difference: curvature C B0^2 h / 2 ~ 6e-7 relative
+    assert (float(hep.yield_stress(p, h)) - 10e6) / h == pytest.approx(0.58, rel=1e-5)
+    # Y0 = 0: no strength at zero pressure and none in tension
+    q = lib.replace(A=300e6, Y_0=0.0, B_0=-2e-9)
+    np.testing.assert_array_equal(hep.yield_stress(q, np.array([0.0, -1e8])), [0.0, 0.0])
 
 
 @pytest.mark.parametrize("conf", [5e6, 50e6, 400e6])
