@@ -140,3 +140,95 @@ def test_save_figure_rejects_bad_path(tmp_path, table):
     with pytest.raises(ValueError, match=".png"):
         fg.save_figure(fig, tmp_path / "effective.pdf")
     assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- plotted data
+
+
+def _errorbar_series(ax):
+    """{label: (x, y, half-heights of the error bars)} of every errorbar drawn on `ax`."""
+    out = {}
+    for c in ax.containers:
+        line, _, bars = c.lines
+        x, y = (np.asarray(v, float) for v in line.get_data())
+        seg = np.asarray(bars[0].get_segments()) if bars else np.full((len(x), 2, 2), np.nan)
+        out[c.get_label()] = (x, y, 0.5 * (seg[:, 1, 1] - seg[:, 0, 1]))
+    return out
+
+
+def test_effective_moduli_series_are_the_ensemble_means(table):
+    """Each plotted point is the mean (bar: sample s.d.) of the kept rows of its boundary, kind
+    and confinement at the chosen n, in MPa, recomputed here from the table rows.  n = 1000
+    holds the rows the outlier filter removed (so the filter shows in the means), the default
+    n is the largest."""
+    assert not table.loc[table.n == 1000, "kept"].all()
+    for n, fig in ((1000, fg.plot_effective_moduli(table, n=1000)), (table["n"].max(), fg.plot_effective_moduli(table))):
+        _check_effective_means(table, n, fig)
+
+
+def _check_effective_means(table, n, fig):
+    for ax, m in zip(fig.axes, ("E", "G", "K")):
+        series = _errorbar_series(ax)
+        assert len(series) == 4
+        for b in ("KUBC", "SUBC"):
+            for k in ("secant", "tangent"):
+                (label,) = [lb for lb in series if lb.startswith(f"{b} {k}")]
+                x, y, e = series[label]
+                confs = np.sort(table["confinement_Pa"].unique())
+                np.testing.assert_allclose(x, confs / 1e6, rtol=1e-15)
+                for i, c in enumerate(confs):
+                    v = table.loc[(table.boundary == b) & (table.kind == k) & (table.confinement_Pa == c)
+                                  & (table.n == n) & table.kept, m].to_numpy()
+                    assert v.size >= 3
+                    # float round-off of a mean of a handful of values, then / 1e6
+                    assert y[i] == pytest.approx(v.mean() / 1e6, rel=1e-12)
+                    assert e[i] == pytest.approx(v.std(ddof=1) / 1e6, rel=1e-9)
+
+
+def test_bound_ratio_series_are_the_table_ratios(table):
+    """Each curve is the ratio column of its (kind, modulus, confinement) rows, against n (x
+    spread by one display factor per curve), with the bootstrap interval as its bar; and the
+    synthetic table was built with KUBC = SUBC (1 + 3/sqrt(n)) realization by realization, so
+    where the outlier filter kept the same realizations the ratio is that factor."""
+    ratios = bound_ratio_table(table, n_boot=200)
+    fig = fg.plot_bound_ratios(ratios, delta=0.05)
+    kinds, moduli = ("secant", "tangent"), ("E", "G", "K")
+    checked = 0
+    for i, k in enumerate(kinds):
+        for j, m in enumerate(moduli):
+            ax = fig.axes[i * len(moduli) + j]
+            lines = {ln.get_label(): ln for ln in ax.get_lines() if ln.get_marker() == "o"}
+            for c in (1e6, 5e6):
+                g = ratios[(ratios.kind == k) & (ratios.modulus == m) & (ratios.confinement_Pa == c)].sort_values("n")
+                x, y = (np.asarray(v, float) for v in lines[f"{c / 1e6:g} MPa"].get_data())
+                np.testing.assert_allclose(y, g["ratio"], rtol=1e-15)
+                f = x / g["n"].to_numpy(float)
+                # one display factor per curve, a few percent at most (10**(+-0.0125) here)
+                assert np.ptp(f) < 1e-12 and abs(np.log10(f[0])) <= 0.0125 + 1e-12
+                for nn, r in zip(g["n"], g["ratio"]):
+                    rows = table[(table.kind == k) & (table.confinement_Pa == c) & (table.n == nn)]
+                    ku = set(rows.loc[(rows.boundary == "KUBC") & rows.kept, "realization"])
+                    su = set(rows.loc[(rows.boundary == "SUBC") & rows.kept, "realization"])
+                    if ku == su:
+                        assert r == pytest.approx(1 + 3 / np.sqrt(nn), rel=1e-12)
+                        checked += 1
+    assert checked > 0
+
+
+def test_window_and_porosity_series_are_the_ensemble_means():
+    """Window size (mm) and porosity points are the means over realizations of each
+    (confinement, boundary, n), bars the sample s.d., recomputed here from the summary rows."""
+    s = _summary(np.random.default_rng(1))
+    fig = fg.plot_window_and_porosity(s)
+    ax_w, ax_p = fig.axes
+    for ax, col, scale in ((ax_w, "window_size_m", 1e3), (ax_p, "porosity", 1.0)):
+        series = _errorbar_series(ax)
+        assert len(series) == 4
+        for b in ("walls", "periodic"):
+            for c in (1e6, 5e6):
+                x, y, e = series[f"{c / 1e6:g} MPa, {b}"]
+                for i, n in enumerate((1000, 10000, 100000)):
+                    v = s.loc[(s.boundary == b) & (s.sigma_c_Pa == c) & (s.n_grains == n), col].to_numpy()
+                    assert y[i] == pytest.approx(scale * v.mean(), rel=1e-12)
+                    assert e[i] == pytest.approx(scale * v.std(ddof=1), rel=1e-9)
+                    assert x[i] / n == pytest.approx(x[0] / 1000, rel=1e-12)   # one display factor
