@@ -210,6 +210,11 @@ def test_figures_label_axes_with_units(truth, iso_curve, tmp_path):
                 continue
             assert "[" in ax.get_xlabel() and "]" in ax.get_xlabel(), ax.get_xlabel()
             assert "[" in ax.get_ylabel() and "]" in ax.get_ylabel(), ax.get_ylabel()
+    # the isotropic figure draws the curve it was given: strain in %, stress in MPa
+    (curve_line,) = [ln for ln in figs[0].axes[0].get_lines() if ln.get_label() == "curve"]
+    x, y = curve_line.get_data()
+    np.testing.assert_allclose(x, 100 * iso_curve["volumetric_strain"], rtol=1e-15)
+    np.testing.assert_allclose(y, 1e-6 * iso_curve["mean_stress_Pa"], rtol=1e-15)
     # pressures are shown in MPa: the sweep's x axis spans the bounds divided by 1e6
     lo, hi = cal.default_bounds(truth, ["PSUB2"])["PSUB2"]
     assert figs[2].axes[0].get_xlim() == pytest.approx((lo / 1e6, hi / 1e6))
