@@ -12,14 +12,18 @@ REL = 1e-10
 
 
 def _check_valid(caps):
-    """Finite everywhere, closed, Gauss identity; returns the relative closure."""
+    """Finite everywhere, closed (sum A_q = 0), and the volume equal to the one the cap
+    triangles enclose (signed tetrahedra on their centroid, computed here).  The Gauss
+    identity sum x_q (x) A_q = V I is not checked: the centroid shift enforces it."""
     for arr in (caps.area, caps.centroid, caps.vertices):
         assert np.all(np.isfinite(arr))
     assert np.isfinite(caps.volume) and caps.volume > 0
     amag = np.linalg.norm(caps.area, axis=1).sum()
     assert np.linalg.norm(caps.area.sum(0)) / amag < REL
-    m = caps.centroid.T @ caps.area
-    assert np.abs(m - caps.volume * np.eye(3)).max() / caps.volume < REL
+    v, f, _ = caps.triangles
+    v = v - v.mean(axis=0)      # a nearby origin: less cancellation in the triple products
+    vol = np.einsum("ki,ki->", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])) / 6
+    assert abs(vol - caps.volume) / caps.volume < 1e-9
 
 
 def simple_cubic(n, a=1e-3):
@@ -43,6 +47,12 @@ def test_perfect_simple_cubic_lattice():
     caps = alpha_caps(x, r)
     _check_valid(caps)
     assert np.array_equal(caps.ids, np.nonzero(outer)[0])
+    # the cubes of the lattice (orthoradius^2 = 3a^2/4 - a^2/4 = a^2/2 < alpha = (2a)^2) fill the
+    # hull of the centres; every boundary facet lies in a hull face and the cube's orthocentre
+    # is inside, so every cap vertex sits kappa r = a/(2 sqrt 2) above its face and the fan
+    # points are means of them: V lies between the hull and the box pushed out by kappa r
+    side = (n - 1) * a
+    assert side**3 < caps.volume <= (side + 2 * a / (2 * np.sqrt(2))) ** 3 * (1 + 1e-12)
     g = np.rint(x[caps.ids] / a).astype(int)
     face = (g[:, 2] == n - 1) & np.all((g[:, :2] > 0) & (g[:, :2] < n - 1), axis=1)
     np.testing.assert_allclose(caps.area[face], np.tile([0, 0, a * a], (face.sum(), 1)), atol=1e-12 * a * a)

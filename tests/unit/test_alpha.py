@@ -62,25 +62,63 @@ def _sym(seed):
 
 
 @pytest.mark.parametrize("case", ["lattice_case", "ball_case"])
-def test_closure_volume_and_moment_identities(case, request):
+def test_closure_and_zero_net_force(case, request):
+    """sum A_q = 0 (a closed surface; nothing in the construction enforces it) and hence no net
+    force from a uniform traction.  The Gauss identity sum x_q (x) A_q = V I is not asserted:
+    the centroid shift enforces it, so it holds whatever V and A_q are."""
     x, r, caps = request.getfixturevalue(case)
     a, xq = caps.area, caps.centroid
     amag = np.linalg.norm(a, axis=1).sum()
     assert np.all(np.isfinite(a)) and np.all(np.isfinite(xq))
     assert np.linalg.norm(a.sum(0)) / amag < REL
     assert caps.volume > 0
-    assert abs(np.einsum("qi,qi->", xq, a) / 3 - caps.volume) / caps.volume < REL
-    # the origin is away from the aggregate for the lattice case, so x_q x ... is not trivially small
-    scale = np.einsum("q,q->", np.linalg.norm(xq, axis=1), np.linalg.norm(a, axis=1))
     for seed in range(3):
         s = _sym(seed)
         f = a @ s.T  # sigma . A_q
-        snorm = np.linalg.norm(s, 2)
-        assert np.linalg.norm(f.sum(0)) / (snorm * amag) < REL
-        assert np.linalg.norm(np.cross(xq, f).sum(0)) / (snorm * scale) < REL
-    # and the full Gauss identity behind both: sum x_q (x) A_q = V I
-    m = xq.T @ a
-    assert np.abs(m - caps.volume * np.eye(3)).max() / caps.volume < REL
+        assert np.linalg.norm(f.sum(0)) / (np.linalg.norm(s, 2) * amag) < REL
+
+
+def fcc_ball(radius_cells, a=1.0e-3):
+    """FCC sites (lattice constant a) within radius_cells * a of a site, touching spheres r = a/(2 sqrt 2)."""
+    m = 2 * int(np.ceil(radius_cells)) + 2
+    g = np.stack(np.meshgrid(*[np.arange(-m, m + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    g = g[g.sum(1) % 2 == 0]
+    x = g * (a / 2)
+    x = x[np.linalg.norm(x, axis=1) <= radius_cells * a * (1 + 1e-12)]
+    return x, np.full(len(x), a / (2 * np.sqrt(2)))
+
+
+def test_fcc_ball_against_the_sphere():
+    """A ball of radius R = 6a cut from an FCC lattice of touching spheres, default alpha.
+
+    Bounds that follow from the lattice and the documented construction, not from the code:
+    - deep grains (|x| <= R - a) are not on the boundary: every lattice cell (tetrahedral and
+      octahedral holes, circumradius <= a/2, vertices within a of each other) around them is
+      a cell of the finite set, with orthoradius^2 = a^2/4 - r^2 = a^2/8 < alpha = (4 r)^2;
+    - V >= N_deep a^3/4: the rhombic-dodecahedral Laguerre cell (a^3/4) of a deep grain lies
+      in its solid star, and the solid lies inside the cap surface;
+    - V <= (4/3) pi (R + a/2)^3 and every cap point lies within R + a/2 of the centre: the cap
+      vertices sit at most 2 kappa r_f = a/2 outside facets that lie within the ball R;
+    - the cap centroids of boundary grains lie between R - a and R + a/2 (plus the reported
+      centroid shift).
+    """
+    a, R = 1.0e-3, 6.0e-3
+    x, r = fcc_ball(6.0, a)
+    caps = alpha_caps(x, r)
+    dist = np.linalg.norm(x, axis=1)
+    deep = dist <= R - a
+    assert not np.any(np.isin(np.nonzero(deep)[0], caps.ids))
+    amag = np.linalg.norm(caps.area, axis=1).sum()
+    assert np.linalg.norm(caps.area.sum(0)) / amag < REL
+    assert caps.volume >= deep.sum() * a**3 / 4
+    assert caps.volume <= 4 / 3 * np.pi * (R + a / 2) ** 3
+    assert np.linalg.norm(caps.vertices, axis=1).max() <= (R + a / 2) * (1 + 1e-12)
+    rq = np.linalg.norm(caps.centroid, axis=1)
+    assert rq.min() >= R - a - caps.centroid_shift and rq.max() <= R + a / 2 + caps.centroid_shift
+    # outward: the caps' vector areas point away from the centre, so the radial flux
+    # sum A_q . x_q/|x_q| is positive and at most the total cap area
+    flux = (caps.area * (caps.centroid / rq[:, None])).sum()
+    assert 0.9 * amag < flux <= amag * (1 + 1e-12)
 
 
 @pytest.mark.parametrize("case", ["lattice_case", "ball_case"])
