@@ -42,7 +42,8 @@ What is asserted, and why these bands:
   estimate (Makse et al., PRL 83, 5070, 1999; Agnolin and Roux, PRE 76, 061304, 2007: K near
   the Voigt/EMT value, G far below it); non-affine relaxation takes K below K_aff by up to a
   third at Z ~ 3.3, while the radius and force spread of Eglin's wide PSD puts K_aff above the
-  equal-sphere K_EMT by up to about a third (15-27 % in these cells), hence +-30 %;
+  equal-sphere K_EMT by up to about a third (15-27 % in five 300-grain cells at 5 MPa), hence
+  +-30 %;
   FACTS.md measured 0.63 GPa against 0.64 GPa on the demo's cells;
 - G < G_EMT and (G/K) < (G/K)_EMT: the known failure of EMT for shear (same references):
   shear relies on non-affine relaxation far more than compression does.
