@@ -63,7 +63,11 @@ def coupling_commands(kind: str, kinematic_axes=(False, False, False)) -> list[s
     cmds = [
         "fix boundary_data all property/atom d_bfx d_bfy d_bfz i_on_boundary ghost no",
         "variable on_boundary atom i_on_boundary",
+        # a restart keeps its groups: 'empty' leaves the boundary grains of the run that wrote
+        # it in the group (KUBC would freeze them from the first force evaluation on), 'clear'
+        # empties it
         "group boundary_grains empty",
+        "group boundary_grains clear",
     ]
     traction = kind in ("subc", "mubc")
     kinematic = kind in ("kubc", "mubc")
