@@ -2,6 +2,8 @@
 import json
 import os
 import random
+import re
+import shlex
 import shutil
 import signal
 import subprocess
@@ -18,9 +20,28 @@ TARGET = "results/ci/confined/periodic/1MPa/n300/r0.h5"
 WORK = "results/ci/confined/periodic/1MPa/n300/r0.work"
 
 
+def readme_commands():
+    """(run command, [resume commands]) as the README gives them: the snakemake part of the
+    first set-up command, and the commands of the 'Interrupted runs' section."""
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```bash\n(.*?)```", text, re.S)
+    run = next(b for b in blocks if "snakemake --cores" in b).strip().split("&&")[-1].strip()
+    section = text.split("## Interrupted runs", 1)[1]
+    resume = re.search(r"```bash\n(.*?)```", section, re.S).group(1).strip().splitlines()
+    return run, resume
+
+
+def _command(line, *extra):
+    """A README command line for the ci study and the test's target (same program, the test's Python)."""
+    words = shlex.split(line)
+    assert words[0] == "snakemake", line
+    return [sys.executable, "-m", "snakemake", *words[1:], "--configfile", "inputs/studies/ci.yaml", *extra,
+            "--", TARGET]
+
+
 def _copy_project(dest, checkpoint_seconds):
     dest.mkdir(parents=True)
-    for name in ("Snakefile", "workflow", "inputs"):
+    for name in ("Snakefile", "workflow", "inputs", "profiles"):
         src = ROOT / name
         (shutil.copytree if src.is_dir() else shutil.copy)(src, dest / name)
     scene_path = dest / "inputs/scenes/periodic_confine.yaml"
@@ -30,22 +51,26 @@ def _copy_project(dest, checkpoint_seconds):
     return dest
 
 
-def _snakemake(cwd, *extra):
-    return [sys.executable, "-m", "snakemake", "--cores", "1", "--configfile", "inputs/studies/ci.yaml",
-            *extra, "--", TARGET]
-
-
 @pytest.mark.slow
 def test_killed_confinement_resumes_and_matches_uninterrupted_run(tmp_path):
+    run_line, resume_lines = readme_commands()
+    assert [line.split()[:2] for line in resume_lines] == [["snakemake", "--unlock"], run_line.split()[:2]]
     # a checkpoint at every servo check in both projects, so that their checkpoint steps
     # coincide and the resumed run can be held to the uninterrupted one bit for bit
     killed = _copy_project(tmp_path / "killed", 1.0e-9)
     reference = _copy_project(tmp_path / "reference", 1.0e-9)
 
-    proc = subprocess.Popen(_snakemake(killed), cwd=killed, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    proc = subprocess.Popen(_command(run_line), cwd=killed, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     checkpoint = killed / WORK / "checkpoint.json"
     deadline = time.time() + 300
+    # a second run in the same directory while the first holds the lock refuses to start
+    locks = killed / ".snakemake/locks"
+    while time.time() < deadline and proc.poll() is None and not (locks.is_dir() and any(locks.iterdir())):
+        time.sleep(0.05)
+    second = subprocess.run(_command(run_line), cwd=killed, capture_output=True, text=True, timeout=300)
+    assert proc.poll() is None, "the first run ended before the second started; the lock was not tested"
+    assert second.returncode != 0 and "Directory cannot be locked" in second.stderr, second.stderr[-2000:]
     kill_after = random.Random(5).uniform(0.5, 3.0)  # seconds after the first checkpoint
     first = None
     while time.time() < deadline and proc.poll() is None:
@@ -60,19 +85,17 @@ def test_killed_confinement_resumes_and_matches_uninterrupted_run(tmp_path):
     assert not (killed / TARGET).exists()
     saved_step = json.loads(checkpoint.read_text())["step"]
 
-    # what a user does after a hard kill: unlock, then rerun (incomplete outputs are redone)
-    unlock = subprocess.run(_snakemake(killed, "--unlock"), cwd=killed, capture_output=True, text=True, timeout=120)
-    assert unlock.returncode == 0, unlock.stderr[-2000:]
-    again = subprocess.run(_snakemake(killed, "--rerun-incomplete"), cwd=killed, capture_output=True, text=True,
-                           timeout=900)
-    assert again.returncode == 0, again.stderr[-3000:]
+    # what a user does after a hard kill: the README's commands, verbatim
+    for line in resume_lines:
+        done = subprocess.run(_command(line), cwd=killed, capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, (line, done.stderr[-3000:])
     log = (killed / "logs/ci/confined/periodic/1MPa/n300/r0.log").read_text()
     assert "resuming from the checkpoint at step" in log
     resumed_at = int(log.split("resuming from the checkpoint at step")[1].split()[0])
     assert resumed_at >= saved_step > 0
     assert not (killed / WORK).exists()  # the work folder is cleaned after success
 
-    ref = subprocess.run(_snakemake(reference), cwd=reference, capture_output=True, text=True, timeout=900)
+    ref = subprocess.run(_command(run_line), cwd=reference, capture_output=True, text=True, timeout=900)
     assert ref.returncode == 0, ref.stderr[-3000:]
     a = pd.read_csv(killed / TARGET.replace(".h5", ".summary.csv")).iloc[0]
     b = pd.read_csv(reference / TARGET.replace(".h5", ".summary.csv")).iloc[0]

@@ -116,6 +116,38 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
                       "--allowed-rules", "confine", "--", target, cwd=project_copy)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "1 of 1 steps" in again.stderr
+    # the whole study once more: nothing to do
+    noop = snakemake("-n", "--cores", "1", "--configfile", "inputs/studies/ci.yaml", cwd=project_copy)
+    assert noop.returncode == 0, noop.stderr[-3000:]
+    assert "Nothing to be done" in noop.stdout + noop.stderr
+    # one knob of the KUBC probe scene changed: exactly the jobs that use that scene, and the
+    # tables gathered from them, are to be redone (Snakemake sees the scene through the rules'
+    # params), none of the confinements, paths or HEP steps
+    scene = project_copy / "inputs/scenes/kubc_probe.yaml"
+    text = scene.read_text()
+    assert "probe_strain:" in text
+    scene.write_text(text.replace("probe_strain:", "probe_strain: 2.0e-4 #", 1))
+    knob = snakemake("-n", "--cores", "1", "--configfile", "inputs/studies/ci.yaml", cwd=project_copy)
+    assert knob.returncode == 0, knob.stderr[-3000:]
+    jobs = dry_run_job_counts(knob.stdout)
+    assert jobs.get("moduli_probes") == 4  # 2 sizes x 2 realizations at 1 MPa
+    assert jobs.get("partition_subdomain_probes", 0) >= 1
+    untouched = {"source_model", "realization", "confine", "subc_confine", "subc_summary", "ensemble_summary",
+                 "isotropic_path", "ctc_path", "energy_books", "partition_parent", "partition_periodic_probes",
+                 "hep_library_curves", "hep_bulk_calibration", "hep_deviatoric_calibration"}
+    assert not untouched & set(jobs), jobs
+
+
+def dry_run_job_counts(stdout: str) -> dict:
+    """{rule: job count} from the 'Job stats' table of a Snakemake dry run."""
+    lines = stdout.split("Job stats:", 1)[1].splitlines()
+    counts = {}
+    for line in lines[3:]:
+        parts = line.split()
+        if len(parts) != 2 or not parts[1].isdigit():
+            break
+        counts[parts[0]] = int(parts[1])
+    return counts
 
 
 @pytest.mark.slow

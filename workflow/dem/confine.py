@@ -82,25 +82,38 @@ def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: d
 class Checkpoint:
     """A LAMMPS restart plus the Python-side servo state, in a run's work folder.
 
-    Written every numerics.checkpoint_seconds of wall time; both files are renamed into place,
-    the JSON last, so a job killed at any moment leaves either the previous complete
-    checkpoint or the new one.  A checkpoint of other inputs (fingerprint) is ignored.
+    Written every numerics.checkpoint_seconds of wall time.  The restart goes to a file named
+    after its step, the JSON (which names that restart) is renamed into place after it and is
+    the commit point, and older restarts are removed only then: a job killed at any moment,
+    even between the two renames, leaves a JSON and the restart of the same step.  A
+    checkpoint of other inputs (fingerprint) is ignored.
     """
 
     def __init__(self, workdir: Path, key: str):
-        self.restart, self.state, self.key = workdir / "checkpoint.restart", workdir / "checkpoint.json", key
+        self.workdir, self.state, self.key = workdir, workdir / "checkpoint.json", key
+        self.restart = None  # the restart of the last checkpoint written or loaded
 
     def load(self) -> dict | None:
-        if not (self.state.exists() and self.restart.exists()):
+        if not self.state.exists():
             return None
         saved = json.loads(self.state.read_text())
-        return saved if saved.get("fingerprint") == self.key else None
+        restart = self.workdir / saved.get("restart", "")
+        if saved.get("fingerprint") != self.key or not restart.is_file():
+            return None
+        self.restart = restart
+        return saved
 
     def save(self, engine, state: dict) -> None:
-        with atomic_path(self.restart) as tmp:
+        restart = self.workdir / f"checkpoint.{state['step']}.restart"
+        with atomic_path(restart) as tmp:
             engine.command(f"write_restart {tmp}")
         with atomic_path(self.state) as tmp:
-            Path(tmp).write_text(json.dumps({**state, "fingerprint": self.key}))
+            Path(tmp).write_text(json.dumps({**state, "restart": restart.name, "fingerprint": self.key}))
+        self.restart = restart
+        if mpi_rank() == 0:
+            for old in self.workdir.glob("checkpoint.*.restart"):
+                if old != restart:
+                    old.unlink()
 
 
 class _Confinement:
