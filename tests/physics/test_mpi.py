@@ -83,3 +83,74 @@ def test_boundary_forces_identical_on_one_and_two_ranks(tmp_path, realizations):
     np.testing.assert_allclose(two["first"], one["first"], rtol=0, atol=1e-12 * scale)
     assert np.count_nonzero(np.linalg.norm(one["first"], axis=1)) == len(one["ids_first"])
     assert np.isfinite(two["later"]).all() and np.abs(two["later"]).max() > 0
+
+
+def _cli(ranks, command, *args):
+    done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "dem.cli", command,
+                           "--tasks", str(ranks), *map(str, args)], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+
+
+def _subc(tmp_path, box_restart, ranks, tag):
+    """SUBC confinement of a box-confined state at 1 MPa on ``ranks`` ranks: (summary row, state prefix)."""
+    box = box_restart.replace(".restart", "")
+    out = tmp_path / f"subc_{tag}_np{ranks}"
+    _cli(ranks, "subc-confine", "--box-state", f"{box}.h5", "--box-restart", box_restart,
+         "--scene-file", ROOT / "inputs/scenes/subc_confine.yaml",
+         "--material-file", ROOT / "inputs/materials/eglin_sand.yaml", "--sigma-c", "1e6", "--study", "mpi-test",
+         "--seed", "5", "--state", f"{out}.h5", "--restart", f"{out}.restart", "--history", f"{out}.history.csv",
+         "--summary", f"{out}.csv", "--surface", f"{out}.vtk", "--grains", f"{out}.dump", "--log", f"{out}.log")
+    return pd.read_csv(f"{out}.csv").iloc[0], out
+
+
+def _probes(tmp_path, subc, ranks, tag):
+    """The KUBC and SUBC probe sets of a SUBC state on ``ranks`` ranks, indexed by (boundary, kind)."""
+    probes = tmp_path / f"probes_{tag}_np{ranks}.csv"
+    _cli(ranks, "moduli-probes", "--state", f"{subc}.h5", "--restart", f"{subc}.restart",
+         "--scene-files", ROOT / "inputs/scenes/kubc_probe.yaml", ROOT / "inputs/scenes/subc_probe.yaml",
+         "--material-file", ROOT / "inputs/materials/eglin_sand.yaml", "--sigma-c", "1e6", "--study", "mpi-test",
+         "--realization-index", "0", "--output", probes, "--log", tmp_path / f"probes_{tag}_np{ranks}.log")
+    return pd.read_csv(probes).set_index(["boundary", "modulus_kind"])
+
+
+MODULI = [(key, column) for key in (("kubc", "secant"), ("subc", "secant")) for column in ("E_Pa", "G_Pa", "K_Pa")]
+
+
+def test_two_rank_subc_confinement_and_probes_agree_with_serial_within_ensemble_scatter(tmp_path, realizations):
+    """SUBC confinement and KUBC/SUBC probes on 2 ranks against 1 rank.
+
+    From the same SUBC state the probes on two ranks differ from one rank only by the order of
+    floating-point sums, which a probe of a few thousand steps in a jammed packing carries to
+    1e-7 (KUBC) and 1e-4 (SUBC) of the moduli (measured on 150 grains); 1e-2 bounds that with
+    room, and is far below the realization scatter.  The whole chain on two ranks ends in
+    another packing (the confinement is chaotic), whose moduli must lie within the range of
+    three serial realizations.
+    """
+    boxes = [_cli_confine(tmp_path, realizations[r], "box", r, 1)[1] for r in range(3)]
+    serial = [_subc(tmp_path, boxes[r], 1, f"r{r}") for r in range(3)]
+    serial_moduli = [_probes(tmp_path, serial[r][1], 1, f"r{r}") for r in range(3)]
+    same_state = _probes(tmp_path, serial[0][1], 2, "r0_serial_state")
+    for key, column in MODULI:
+        assert abs(same_state.loc[key, column] / serial_moduli[0].loc[key, column] - 1) < 1e-2, (key, column)
+    # the SUBC state is held at sigma_c on both: the stress is the servo's, not the packing's
+    tolerance = load_config(ROOT / "inputs/scenes/subc_confine.yaml", "scene")["equilibrium"]["stress_tolerance"]
+    parallel, subc2 = _subc(tmp_path, boxes[0], 2, "r0")
+    for summary in (parallel, serial[0][0]):
+        assert abs(summary.contact_mean_stress_Pa - 1e6) / 1e6 < 2 * tolerance
+    chain = _probes(tmp_path, subc2, 2, "r0")
+    for key, column in MODULI:
+        values = [m.loc[key, column] for m in serial_moduli]
+        assert min(values) - (max(values) - min(values)) <= chain.loc[key, column] <= max(values) + (
+            max(values) - min(values)), (key, column, chain.loc[key, column], values)
+
+
+def test_a_run_that_does_not_get_its_mpi_ranks_stops(tmp_path):
+    # what an srun that does not reach the mpich wheel's MPI does: N serial copies, each world size 1
+    done = subprocess.run([sys.executable, "-m", "dem.cli", "confine", "--tasks", "2", "--realization", "x.h5",
+                           "--scene-file", "s", "--material-file", "m", "--study", "s", "--state", "o.h5",
+                           "--restart", "o.r", "--summary", "o.csv", "--history", "h.csv", "--log", "o.log",
+                           "--sigma-c", "1e6", "--seed", "1", "--bins", "2", "2", "--realization-index", "0"],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert done.returncode == 2
+    assert "LAMMPS runs on 1 MPI rank(s), but the job was given 2 task(s)" in done.stderr
+    assert "Traceback" not in done.stderr

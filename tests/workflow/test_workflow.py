@@ -155,13 +155,16 @@ def test_paper_study_dry_runs_on_the_slurm_profile_with_mpi_tasks():
     """The cluster path: the paper study through the SLURM executor plugin's profile.
 
     Realizations of n >= mpi.min_grains (1e5 in paper.yaml) run LAMMPS on mpi.tasks ranks:
-    3 sizes (1e5, 1e6, 5e6) x 100 realizations x 7 confinements x 2 boundaries = 4200 jobs, and
-    the box confinements of the comminuted ensembles of those sizes: 5 levels (each at its own
-    confinement) x 3 sizes x 100 realizations = 1500 jobs.
+    3 sizes (1e5, 1e6, 5e6) x 100 realizations x 7 confinements x 2 boundaries = 4200
+    confinements, and as many SUBC confinements and probe sets as there are box confinements
+    (2100 each); the comminuted ensembles of those sizes, 5 levels (each at its own
+    confinement) x 3 sizes x 100 realizations, add 1500 each of box confinement, SUBC
+    confinement and probe sets.
     """
     out = snakemake("-n", "-F", "-p", "--profile", "workflow/profiles/slurm", "--configfile",
                     "inputs/studies/paper.yaml")
     assert out.returncode == 0, out.stderr[-3000:]
     text = out.stdout + out.stderr
-    assert text.count("mpi=srun, tasks=16") == 4200 + 1500
-    assert "srun -n 16 python -m dem.cli confine" in text
+    assert text.count("mpi=srun, tasks=16") == 4200 + 1500 + 2 * (2100 + 1500)
+    for command in ("confine", "subc-confine", "moduli-probes"):
+        assert f"srun -n 16 python -m dem.cli {command} --tasks 16" in text, command

@@ -8,6 +8,10 @@ only rank 0 writes files.
     python -m dem.cli confine --realization R.h5 --scene-file S.yaml --material-file M.yaml \\
         --sigma-c 5e6 --study demo --seed 1 --bins 3 3 --realization-index 0 \\
         --state out.h5 --restart out.restart --summary out.csv --history out.csv --log out.log
+
+``subc-confine`` and ``moduli-probes`` take the inputs and outputs of their rules the same way
+(``--help`` lists them).  ``--tasks N`` makes the run stop unless LAMMPS runs on N ranks: a
+launcher that does not reach the mpich wheel's MPI starts N serial copies instead.
 """
 from __future__ import annotations
 
@@ -25,6 +29,23 @@ def _confine(args) -> None:
                          args.realization_index,
                          {"state": args.state, "restart": args.restart, "summary": args.summary,
                           "history": args.history}, args.log)
+
+
+def _subc_confine(args) -> None:
+    from dem.config import load_config
+    from dem.stages import run_subc_confinement_rule
+    run_subc_confinement_rule(args.box_state, args.box_restart, {"study": args.study, "seed": args.seed},
+                              args.material_file, load_config(args.scene_file, "scene"), args.sigma_c,
+                              {"state": args.state, "restart": args.restart, "history": args.history,
+                               "summary": args.summary, "surface": args.surface, "grains": args.grains}, args.log)
+
+
+def _moduli_probes(args) -> None:
+    from dem.config import load_config
+    from dem.stages import run_moduli_probes_rule
+    scenes = [load_config(path, "scene") for path in args.scene_files]
+    run_moduli_probes_rule(args.state, args.restart, args.study, args.material_file, scenes, args.sigma_c,
+                           args.realization_index, args.output, args.log)
 
 
 def _replicated(args) -> None:
@@ -56,7 +77,31 @@ def main(argv=None) -> int:
     b.add_argument("--replicate", type=int, required=True)
     b.add_argument("--steps", type=int, required=True)
     b.set_defaults(func=_replicated)
+    s = sub.add_parser("subc-confine", help="replace the walls of a box-confined realization by SUBC at sigma_c")
+    for name in ("box-state", "box-restart", "scene-file", "material-file", "study", "state", "restart", "history",
+                 "summary", "surface", "grains", "log"):
+        s.add_argument(f"--{name}", required=True)
+    s.add_argument("--sigma-c", type=float, required=True, help="confinement (Pa)")
+    s.add_argument("--seed", type=int, required=True)
+    s.set_defaults(func=_subc_confine)
+    m = sub.add_parser("moduli-probes", help="KUBC and SUBC probe sets of one SUBC-confined realization")
+    for name in ("state", "restart", "material-file", "study", "output", "log"):
+        m.add_argument(f"--{name}", required=True)
+    m.add_argument("--scene-files", nargs="+", required=True, help="probe scenes (KUBC, SUBC)")
+    m.add_argument("--sigma-c", type=float, required=True, help="confinement (Pa)")
+    m.add_argument("--realization-index", type=int, required=True)
+    m.set_defaults(func=_moduli_probes)
+    for command in (c, s, m):
+        command.add_argument("--tasks", type=int, default=None,
+                             help="MPI ranks the job was given; the run stops unless LAMMPS runs on that many")
     args = parser.parse_args(argv)
+    if getattr(args, "tasks", None) is not None:
+        from dem.engine import check_world_size
+        try:
+            check_world_size(args.tasks)
+        except RuntimeError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     args.func(args)
     return 0
 

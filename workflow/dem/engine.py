@@ -72,6 +72,23 @@ def load_lammps():
     return module
 
 
+def check_world_size(tasks: int) -> None:
+    """Stop unless LAMMPS runs on ``tasks`` MPI ranks.
+
+    A launcher (``srun``, another MPI's ``mpiexec``) that does not reach the MPI library LAMMPS
+    is linked to starts ``tasks`` independent serial copies, each of which would do the whole
+    run and race for the same files.  Raises RuntimeError naming both counts and what to check.
+    """
+    lmp = load_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    size = int(lmp.extract_setting("world_size"))
+    lmp.close()
+    if size != int(tasks):
+        raise RuntimeError(
+            f"LAMMPS runs on {size} MPI rank(s), but the job was given {tasks} task(s): the launcher does not "
+            "start one MPI job with the mpich wheel's library (check resources.mpi of the rule or the profile, "
+            "e.g. 'mpiexec' from the virtual environment, or srun with --mpi=pmi2)")
+
+
 # --------------------------------------------------------------------------------------
 # Pure command builders
 # --------------------------------------------------------------------------------------

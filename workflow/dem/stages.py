@@ -24,6 +24,24 @@ def write_table(path, rows) -> None:
         pd.DataFrame(rows).to_csv(tmp, index=False)
 
 
+def run_moduli_probes_rule(state_path, restart_path, study_name: str, material_path, scenes: list, sigma_c: float,
+                           realization: int, output, log_path) -> list[dict]:
+    """The KUBC and SUBC probe sets of one SUBC-confined realization (its state HDF5 and restart)
+    to a CSV of probe rows (dem.probes.run_probes); LAMMPS logs go to ``<log>.lammps.*``."""
+    from dem.probes import run_probes
+
+    with logging_to(log_path):
+        material = Material.from_yaml(material_path)
+        state, attrs = read_state(state_path)
+        types = AtomTypes.from_state(state, material.poisson_ratio, material.restitution)
+        rows, _ = run_probes(restart_path, scenes, sigma_c, material.density, log_path=f"{log_path}.lammps",
+                             types=types, restart_virial=json.loads(attrs["contact_virial_J"]),
+                             written_by="rule subc_confine",
+                             base={"study": study_name, "realization": int(realization)})
+        write_table(output, rows)
+    return rows
+
+
 def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path, scene: dict, sigma_c: float,
                               outputs: dict, log_path) -> None:
     """Walls -> SUBC at sigma_c I.  outputs: state, restart, history, summary, surface (VTK), grains (dump)."""

@@ -27,7 +27,7 @@ rule confine:
         mpi="mpiexec",
         tasks=lambda wc: mpi_tasks(int(wc.n)),
     shell:
-        "{resources.mpi} -n {resources.tasks} python -m dem.cli confine"
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli confine --tasks {resources.tasks}"
         " --realization {input} --scene-file {params.scene_file} --material-file {params.material_file}"
         " --sigma-c {params.sigma_c} --study {params.study} --seed {params.seed} --bins {params.bins}"
         " --realization-index {wildcards.r} --state {output.state} --restart {output.restart}"

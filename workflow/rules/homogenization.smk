@@ -9,16 +9,23 @@ rule moduli_probes:
     output:
         f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv",
     params:
-        scenes=[SCENES["kubc_probe"], SCENES["subc_probe"]],
-        material_path=STUDY["material"],
+        scene_files=f"{STUDY['scenes']['kubc_probe']} {STUDY['scenes']['subc_probe']}",
+        scene_hashes=[config_hash(SCENES["kubc_probe"]), config_hash(SCENES["subc_probe"])],
+        material_file=STUDY["material"],
         sigma_c=lambda wc: pressure_from_label(wc.sigma),
         study=NAME,
     log:
         f"{LOGS}/probes/{{sigma}}/n{{n}}/r{{r}}.log",
     benchmark:
         f"{BENCH}/probes/{{sigma}}/n{{n}}/r{{r}}.tsv"
-    script:
-        "../scripts/moduli_probes.py"
+    resources:
+        mpi="mpiexec",
+        tasks=lambda wc: mpi_tasks(int(wc.n)),
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli moduli-probes --tasks {resources.tasks}"
+        " --state {input.state} --restart {input.restart} --scene-files {params.scene_files}"
+        " --material-file {params.material_file} --sigma-c {params.sigma_c} --study {params.study}"
+        " --realization-index {wildcards.r} --output {output} --log {log}"
 
 
 HOMOG = f"{RESULTS}/homogenization"

@@ -13,16 +13,27 @@ rule subc_confine:
         surface=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.surface.vtk",
         grains=f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.grains.dump",
     params:
-        study=study_subset("seed"),
-        material_path=STUDY["material"],
-        scene=SCENES["subc"],
+        # what the run depends on (a change reruns it); the scene file's content is tracked
+        # through its hash
+        study=NAME,
+        seed=STUDY["seed"],
+        material_file=STUDY["material"],
+        scene_file=STUDY["scenes"]["subc"],
+        scene_hash=config_hash(SCENES["subc"]),
         sigma_c=lambda wc: pressure_from_label(wc.sigma),
     log:
         f"{LOGS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.log",
     benchmark:
         f"{BENCH}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.tsv"
-    script:
-        "../scripts/subc_confine.py"
+    resources:
+        mpi="mpiexec",
+        tasks=lambda wc: mpi_tasks(int(wc.n)),
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli subc-confine --tasks {resources.tasks}"
+        " --box-state {input.state} --box-restart {input.restart} --scene-file {params.scene_file}"
+        " --material-file {params.material_file} --sigma-c {params.sigma_c} --study {params.study}"
+        " --seed {params.seed} --state {output.state} --restart {output.restart} --history {output.history}"
+        " --summary {output.summary} --surface {output.surface} --grains {output.grains} --log {log}"
 
 
 rule subc_summary:

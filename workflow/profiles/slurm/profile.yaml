@@ -23,7 +23,12 @@ set-resources:
     mem_mb_per_cpu: 2000
     runtime: 720
   subc_confine:
-    mem_mb: 8000
+    mpi: "srun"
+    mem_mb_per_cpu: 2000
+    runtime: 720
+  moduli_probes:
+    mpi: "srun"
+    mem_mb_per_cpu: 2000
     runtime: 720
   comminuted_source:  # the comminuted ensembles reuse the rules above under these names
     mem_mb: 16000
@@ -33,7 +38,12 @@ set-resources:
     mem_mb_per_cpu: 2000
     runtime: 720
   comminuted_subc_confine:
-    mem_mb: 8000
+    mpi: "srun"
+    mem_mb_per_cpu: 2000
+    runtime: 720
+  comminuted_moduli_probes:
+    mpi: "srun"
+    mem_mb_per_cpu: 2000
     runtime: 720
   hep_bulk_calibration:
     cpus_per_task: 16
