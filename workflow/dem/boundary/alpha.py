@@ -104,6 +104,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,7 +112,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-__all__ = ["AlphaCaps", "alpha_caps", "default_alpha", "write_surface_vtk"]
+__all__ = ["AlphaCaps", "PHASES", "alpha_caps", "default_alpha", "write_surface_vtk"]
 
 #: multiple of the mean radius giving the default probe radius sqrt(alpha) (see module doc)
 DEFAULT_ALPHA_RADIUS_FACTOR = 4.0
@@ -264,7 +265,7 @@ def _parse_triangulation_text(s):
     return dim, pts, cells, nbrs
 
 
-def _triangulate(xs, w):
+def _triangulate(xs, w, clock=None):
     """Regular triangulation of weighted points.
 
     Parameters
@@ -284,12 +285,18 @@ def _triangulate(xs, w):
     new_p = _CGAL_Kernel.new_Point_3
     pts = [new_wp(new_p(a, b, c), ww) for (a, b, c), ww in zip(xs.tolist(), w.tolist())]
     tri = Regular_triangulation_3(pts)
+    if clock is not None:
+        clock.lap("cgal_build")
     if tri.dimension() < 3:
         raise ValueError(
             "centers: the grains are coplanar or collinear (the triangulation has dimension "
             f"{tri.dimension()}), so they enclose no volume"
         )
-    dim, fpts, cells, nbrs = _parse_triangulation_text(str(tri))
+    text = str(tri)
+    if clock is not None:
+        clock.lap("cgal_export")
+    dim, fpts, cells, nbrs = _parse_triangulation_text(text)
+    del text
     # Map file vertices back to input rows.  The text has 6 significant digits, so match by
     # nearest neighbour and accept only unambiguous matches; otherwise re-read with full
     # precision (17 digits round-trips doubles exactly).
@@ -302,6 +309,8 @@ def _triangulate(xs, w):
                 dim, fpts, cells, nbrs = _parse_triangulation_text(fh.read())
         vmap = _match_vertices_exact(fpts[:, :3], xs)
     lut = np.concatenate([[-1], vmap])
+    if clock is not None:
+        clock.lap("parse")
     return lut[cells], nbrs
 
 
@@ -402,7 +411,8 @@ _FACET_OUT = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
 # main entry
 
 
-def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=None) -> AlphaCaps:
+def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=None,
+               timings=None) -> AlphaCaps:
     """Weighted alpha-shape boundary grains with Laguerre cap area vectors.
 
     Parameters
@@ -423,8 +433,12 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
         Indices of grains expected on the boundary, e.g. the boundary of the previous update of
         a moving aggregate.  The shell is then the grains within 2 rbar + r_max of these
         (finer than the occupancy grid, so fewer grains are triangulated), certified as any
-        shell; if the certificate fails, the full triangulation decides.  Same result as
-        without it.
+        shell; if the certificate fails, the occupancy-grid shell and then the full
+        triangulation decide.  Same result as without it.
+    timings : dict, optional
+        Filled with the wall time in s of each phase (keys in `PHASES`, summed over the shell
+        attempts) and, under ``"path"``, the computation that gave the result (``"near"``,
+        ``"grid"`` or ``"full"``).
 
     Returns
     -------
@@ -436,41 +450,85 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
         Bad shapes or values, fewer than 4 grains, coplanar grains, or an alpha for which no
         closed boundary with positive volume exists.
     """
+    clock = _PhaseClock(timings)
     x_in, r, alpha, kappa = _check_inputs(centers, radii, alpha, cap_offset)
     # work relative to the centroid: smaller coordinates, less cancellation
     origin = x_in.mean(axis=0)
     x = x_in - origin
     w = r * r
-
-    keep = _dedupe(x, r)
+    n = len(r)
     if shell is None:
-        shell = keep.size > 5_000
+        shell = n > 5_000
     if shell:
-        if near is None:
-            cand = _shell_candidates(x[keep], r[keep], alpha)
-        else:
-            cand = _shell_near(x[keep], r[keep], x[_check_near(near, len(r))])
-        if cand is not None:
-            sub = keep[cand]
+        attempts = []
+        if near is not None:
+            xb = x[_check_near(near, n)]
+            attempts.append(("near", lambda: _shell_near(x, r, xb)))
+        attempts.append(("grid", lambda: _shell_candidates(x, r, alpha)))
+        everyone = np.arange(n)
+        for path, make_shell in attempts:
+            cand = make_shell()
+            if cand is None:
+                clock.lap("shell")
+                continue
+            # duplicate centres share their shell membership (it depends on the centre only)
+            sub = cand[_dedupe(x[cand], r[cand])]
+            clock.lap("shell")
             try:
-                res = _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=True)
-            except (ValueError, RuntimeError):  # a bad shell: the full computation decides
+                res = _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=True, clock=clock)
+            except (ValueError, RuntimeError):  # a bad shell: the next attempt decides
                 res = None
-            if res is not None and _shell_certified(x, w, keep, sub, res):
-                return _finish(res, origin, alpha)
-    res = _caps_from_subset(x, r, w, keep, alpha, kappa)
+            if res is not None:
+                ok = _shell_certified(x, w, everyone, sub, res)
+                clock.lap("certificate")
+                if ok:
+                    clock.done(path)
+                    return _finish(res, origin, alpha)
+    keep = _dedupe(x, r)
+    clock.lap("shell")
+    res = _caps_from_subset(x, r, w, keep, alpha, kappa, clock=clock)
+    clock.done("full")
     return _finish(res, origin, alpha)
 
 
-def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
+#: phases reported by `alpha_caps(..., timings=)`: shell selection (and duplicate removal),
+#: CGAL construction (point objects and triangulation), CGAL's text export, its parse and
+#: vertex matching, the numpy geometry (orthospheres to caps), the shell certificate
+PHASES = ("shell", "cgal_build", "cgal_export", "parse", "geometry", "certificate")
+
+
+class _PhaseClock:
+    """Accumulates wall time per phase into a caller's dict (no-op when it is None)."""
+
+    def __init__(self, out):
+        self.out = out
+        if out is not None:
+            out.clear()
+            out.update({k: 0.0 for k in PHASES})
+        self.t = time.perf_counter()
+
+    def lap(self, phase):
+        if self.out is not None:
+            t = time.perf_counter()
+            self.out[phase] += t - self.t
+            self.t = t
+
+    def done(self, path):
+        if self.out is not None:
+            self.out["path"] = path
+
+
+def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
     """Boundary of the grains `sub` (indices into x).  Geometry in the shifted frame."""
+    if clock is None:
+        clock = _PhaseClock(None)
     if sub.size < 4:
         raise ValueError(
             f"centers: at least 4 distinct non-coplanar grains are needed; got {sub.size} distinct centres"
         )
     xs = x[sub]
     ws = w[sub]
-    cells_l, nbrs = _triangulate(xs, ws)
+    cells_l, nbrs = _triangulate(xs, ws, clock)
     # local -> global grain indices
     cells = np.where(cells_l >= 0, sub[np.maximum(cells_l, 0)], -1)
     m = len(cells)
@@ -559,6 +617,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
 
     res = _assemble_caps(x, tri, v_f)
     if not want_check:
+        clock.lap("geometry")
         return res
     # orthospheres to certify a shell computation: exterior finite cells and boundary solids
     chk = np.zeros(m, dtype=bool)
@@ -571,6 +630,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
     r2_f[flat] = np.inf  # flat slivers: no cheap certificate
     z_f[flat] = 0.0
     res["check_spheres"] = (z_f, r2_f)
+    clock.lap("geometry")
     return res
 
 
@@ -792,6 +852,11 @@ def _check_near(near, n):
     return idx
 
 
+def _grid_cells(x, lo, s):
+    """Integer cell coordinates (N,3) of points x (m) on a grid of spacing s (m) from lo."""
+    return np.floor((x - lo) / s).astype(np.int64)
+
+
 def _shell_near(x, r, xb):
     """Indices (into x) of grains within 2 rbar + r_max of the points xb (m), or None.
 
@@ -799,13 +864,36 @@ def _shell_near(x, r, xb):
     solid tetrahedra reach about one grain below the surface, and their orthospheres about as
     far again; 2 rbar + r_max passed the certificate on dense packings with r_max / rbar from
     1.2 to 3 (benchmarks/subc_coupling.py), where the occupancy grid keeps 60 to 90 %.
+    Only the grains in grid cells (size = depth) next to a cell holding a point of xb are
+    measured, so the cost is one pass over the N centres plus a tree query of the few nearby.
     """
     depth = 2.0 * r.mean() + r.max()
-    d, _ = cKDTree(xb).query(x, k=1, distance_upper_bound=depth)
-    keep = np.isfinite(d)
-    if keep.sum() > 0.8 * len(r):
+    lo = np.minimum(x.min(axis=0), xb.min(axis=0)) - depth
+    ic = _grid_cells(x, lo, depth)
+    ib = _grid_cells(xb, lo, depth)
+    shape = np.maximum(ic.max(axis=0), ib.max(axis=0)) + 2
+    if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: plain tree query
+        cand = np.arange(len(x))
+    else:
+        from scipy import ndimage
+
+        occ = np.zeros(shape, dtype=bool)
+        occ[ib[:, 0], ib[:, 1], ib[:, 2]] = True
+        # a grain within `depth` of a seed lies in the seed's cell or in one of its 26 neighbours
+        occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool))
+        cand = np.nonzero(occ[ic[:, 0], ic[:, 1], ic[:, 2]])[0]
+    if cand.size > 0.8 * len(r):
         return None
-    return np.nonzero(keep)[0]
+    d, _ = cKDTree(xb).query(x[cand], k=1, distance_upper_bound=depth)
+    keep = cand[np.isfinite(d)]
+    if keep.size > 0.8 * len(r):
+        return None
+    return keep
+
+
+#: grid cells (of 2.5 rbar) around the shell whose removed grains the certificate checks
+#: one by one; removed grains further in are bounded together through a distance transform
+_BAND_CELLS = 2
 
 
 def _shell_certified(x, w, keep, sub, res):
@@ -814,35 +902,81 @@ def _shell_certified(x, w, keep, sub, res):
     Every exterior cell and every solid cell on a boundary facet must have an orthosphere that
     no removed grain enters (power |z - c_d|^2 - w_d >= rho^2); a simplex with such an empty
     orthosphere is a simplex of the full regular triangulation, so the boundary facets, their
-    classification and the exterior's connectivity are unchanged.  Checked first
-    conservatively with the Euclidean distance to the nearest removed centre and the largest
-    removed weight, then exactly (every removed grain within reach) for the spheres that fail
-    the quick test: one large removed grain would otherwise reject spheres that only smaller
-    ones come near.
+    classification and the exterior's connectivity are unchanged.
+
+    The removed grains (in `keep`, not in `sub`) are split on a grid of cell 2.5 rbar: those
+    within `_BAND_CELLS` cells of a shell grain's cell (the band) are checked exactly, through
+    the nearest one in power distance (a 4-D tree of the centres lifted by sqrt(w_max - w): the
+    squared lifted distance is the power plus w_max); those further in (most of a large
+    aggregate) only through a lower bound of their distance: that to the centre of the nearest
+    outer cell of theirs less half a cell diagonal.  Spheres that bound does not clear are checked exactly against them too, so the
+    answer is that of the check of every sphere against every removed grain.
     """
-    removed = np.setdiff1d(keep, sub, assume_unique=True)
-    if removed.size == 0:
-        return True
     z, rho2 = res["check_spheres"]
-    wr = w[removed]
-    w_max = wr.max()
-    tree = cKDTree(x[removed])
-    d, _ = tree.query(z, k=1)
-    doubt = ~(d * d - w_max >= rho2)
-    if not doubt.any():
+    removed = np.zeros(len(x), dtype=bool)
+    removed[keep] = True
+    removed[sub] = False
+    if not removed.any():
         return True
-    zd, r2d = z[doubt], rho2[doubt]
-    if not np.all(np.isfinite(r2d)) or doubt.sum() > _EXACT_CHECK_FRACTION * doubt.size:
-        return False  # flat slivers have no certificate; many doubts mean a too thin shell
-    # removed grains that can reach each doubtful sphere: |z - c| < sqrt(rho^2 + w_max)
-    near = tree.query_ball_point(zd, np.sqrt(np.maximum(r2d + w_max, 0.0)), return_sorted=False)
-    counts = np.fromiter((len(l) for l in near), dtype=np.int64, count=len(near))
-    if counts.sum() == 0:
+    if not np.all(np.isfinite(rho2)):
+        return False  # flat slivers: no certificate
+    rem = np.nonzero(removed)[0]
+    s = 2.5 * np.sqrt(w[sub]).mean()
+    lo = x.min(axis=0) - s
+    ic = _grid_cells(x, lo, s)
+    shape = ic.max(axis=0) + 2
+    far = np.zeros(0, dtype=np.int64)
+    ok = np.ones(len(rho2), dtype=bool)
+    if np.prod(shape.astype(float)) <= 5e7:
+        from scipy import ndimage
+
+        occ = np.zeros(shape, dtype=bool)
+        occ[ic[sub, 0], ic[sub, 1], ic[sub, 2]] = True
+        band_cells = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool),
+                                             iterations=_BAND_CELLS)
+        in_band = band_cells[ic[rem, 0], ic[rem, 1], ic[rem, 2]]
+        far, rem = rem[~in_band], rem[in_band]
+        if far.size:
+            far_occ = np.zeros(shape, dtype=bool)
+            far_occ[ic[far, 0], ic[far, 1], ic[far, 2]] = True
+            # a segment from z to a far grain enters the far cells through an outer one (one
+            # with an empty neighbour) unless z lies in a far cell, so the distance from z to
+            # the nearest outer far cell's centre, less half a cell diagonal, bounds it below
+            inner = ndimage.binary_erosion(far_occ, structure=np.ones((3, 3, 3), dtype=bool),
+                                           border_value=0)
+            outer = np.argwhere(far_occ & ~inner)
+            d, _ = cKDTree(lo + (outer + 0.5) * s).query(z, k=1)
+            lower = d - 0.5 * np.sqrt(3.0) * s
+            iz = _grid_cells(z, lo, s)
+            inside = np.all((iz >= 0) & (iz < shape), axis=1)
+            izc = np.clip(iz, 0, shape - 1)
+            in_far = inside & far_occ[izc[:, 0], izc[:, 1], izc[:, 2]]
+            ok = ~in_far & (lower > 0) & (lower * lower - w[far].max() >= rho2)
+    if not _spheres_empty_of(x, w, rem, z, rho2):
+        return False
+    if not ok.all():
+        return _spheres_empty_of(x, w, far, z[~ok], rho2[~ok])
+    return True
+
+
+def _spheres_empty_of(x, w, grains, z, rho2):
+    """True if no grain of `grains` has power < rho2 to any orthosphere (z (k,3) m, rho2 m^2).
+
+    The nearest grain in power distance |z - c|^2 - w is the nearest in Euclidean distance
+    after lifting c to (c, sqrt(w_max - w)) and z to (z, 0); the two nearest are taken and
+    their power evaluated directly.
+    """
+    if grains.size == 0 or len(z) == 0:
         return True
-    which = np.repeat(np.arange(len(near)), counts)
-    idx = np.fromiter((i for l in near for i in l), dtype=np.int64, count=int(counts.sum()))
-    dz = x[removed[idx]] - zd[which]
-    return bool(np.all((dz * dz).sum(1) - wr[idx] >= r2d[which]))
+    wg = w[grains]
+    lift = np.sqrt(wg.max() - wg)
+    tree = cKDTree(np.column_stack([x[grains], lift]))
+    k = min(2, grains.size)
+    _, j = tree.query(np.column_stack([z, np.zeros(len(z))]), k=k)
+    j = j.reshape(len(z), k)
+    dz = x[grains[j]] - z[:, None, :]
+    power = (dz * dz).sum(2) - wg[j]
+    return bool(np.all(power.min(axis=1) >= rho2))
 
 
 # ----------------------------------------------------------------------------------------
