@@ -904,13 +904,17 @@ def _shell_certified(x, w, keep, sub, res):
     orthosphere is a simplex of the full regular triangulation, so the boundary facets, their
     classification and the exterior's connectivity are unchanged.
 
-    The removed grains (in `keep`, not in `sub`) are split on a grid of cell 2.5 rbar: those
-    within `_BAND_CELLS` cells of a shell grain's cell (the band) are checked exactly, through
-    the nearest one in power distance (a 4-D tree of the centres lifted by sqrt(w_max - w): the
-    squared lifted distance is the power plus w_max); those further in (most of a large
-    aggregate) only through a lower bound of their distance: that to the centre of the nearest
-    outer cell of theirs less half a cell diagonal.  Spheres that bound does not clear are checked exactly against them too, so the
-    answer is that of the check of every sphere against every removed grain.
+    The answer is that of the check of every sphere against every removed grain (in `keep`,
+    not in `sub`), reached in three steps on a grid of cell 2.5 rbar, so that no search
+    structure over all removed grains is built:
+
+    1. spheres cleared by a lower bound of their distance to any removed grain (through the
+       grid cells holding removed grains, `_clear_of_cells`) are done;
+    2. the others are checked exactly against the removed grains within `_BAND_CELLS` cells of
+       a shell grain's cell (the band), through the nearest grain in power distance
+       (`_spheres_empty_of`), and by the same lower bound against the removed grains further
+       in;
+    3. the few that this bound does not clear are checked exactly against those too.
     """
     z, rho2 = res["check_spheres"]
     removed = np.zeros(len(x), dtype=bool)
@@ -925,38 +929,64 @@ def _shell_certified(x, w, keep, sub, res):
     lo = x.min(axis=0) - s
     ic = _grid_cells(x, lo, s)
     shape = ic.max(axis=0) + 2
-    far = np.zeros(0, dtype=np.int64)
-    ok = np.ones(len(rho2), dtype=bool)
-    if np.prod(shape.astype(float)) <= 5e7:
-        from scipy import ndimage
+    if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: exact check only
+        return _spheres_empty_of(x, w, rem, z, rho2)
+    from scipy import ndimage
 
+    def cleared(grains, zz, rr):
         occ = np.zeros(shape, dtype=bool)
-        occ[ic[sub, 0], ic[sub, 1], ic[sub, 2]] = True
-        band_cells = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool),
-                                             iterations=_BAND_CELLS)
-        in_band = band_cells[ic[rem, 0], ic[rem, 1], ic[rem, 2]]
-        far, rem = rem[~in_band], rem[in_band]
-        if far.size:
-            far_occ = np.zeros(shape, dtype=bool)
-            far_occ[ic[far, 0], ic[far, 1], ic[far, 2]] = True
-            # a segment from z to a far grain enters the far cells through an outer one (one
-            # with an empty neighbour) unless z lies in a far cell, so the distance from z to
-            # the nearest outer far cell's centre, less half a cell diagonal, bounds it below
-            inner = ndimage.binary_erosion(far_occ, structure=np.ones((3, 3, 3), dtype=bool),
-                                           border_value=0)
-            outer = np.argwhere(far_occ & ~inner)
-            d, _ = cKDTree(lo + (outer + 0.5) * s).query(z, k=1)
-            lower = d - 0.5 * np.sqrt(3.0) * s
-            iz = _grid_cells(z, lo, s)
-            inside = np.all((iz >= 0) & (iz < shape), axis=1)
-            izc = np.clip(iz, 0, shape - 1)
-            in_far = inside & far_occ[izc[:, 0], izc[:, 1], izc[:, 2]]
-            ok = ~in_far & (lower > 0) & (lower * lower - w[far].max() >= rho2)
-    if not _spheres_empty_of(x, w, rem, z, rho2):
+        occ[ic[grains, 0], ic[grains, 1], ic[grains, 2]] = True
+        return _clear_of_cells(occ, lo, s, zz, rr + w[grains].max())
+
+    ok = cleared(rem, z, rho2)
+    if ok.all():
+        return True
+    z, rho2 = z[~ok], rho2[~ok]
+    occ = np.zeros(shape, dtype=bool)
+    occ[ic[sub, 0], ic[sub, 1], ic[sub, 2]] = True
+    band_cells = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool),
+                                         iterations=_BAND_CELLS)
+    in_band = band_cells[ic[rem, 0], ic[rem, 1], ic[rem, 2]]
+    far, band = rem[~in_band], rem[in_band]
+    if not _spheres_empty_of(x, w, band, z, rho2):
         return False
-    if not ok.all():
-        return _spheres_empty_of(x, w, far, z[~ok], rho2[~ok])
-    return True
+    if far.size == 0:
+        return True
+    ok = cleared(far, z, rho2)
+    return ok.all() or _spheres_empty_of(x, w, far, z[~ok], rho2[~ok])
+
+
+def _clear_of_cells(occ, lo, s, z, reach2):
+    """Mask (k,): no point of the cells `occ` lies within sqrt(reach2) of z (k,3) m.
+
+    occ: boolean grid, cells of size s (m) from lo (m); reach2 (k,) m^2.  Two lower bounds of
+    the distance from z to the cells: that to their bounding box, then (for the points it does
+    not clear) that to the centre of the nearest outer cell (one with an empty neighbour of its
+    26) less half a cell diagonal: a segment from z to an occupied cell enters the occupied
+    cells through an outer one unless z lies in an occupied cell itself (bound 0 there).
+    """
+    from scipy import ndimage
+
+    cells = np.argwhere(occ)
+    box_lo = lo + cells.min(axis=0) * s
+    box_hi = lo + (cells.max(axis=0) + 1) * s
+    gap = np.maximum(np.maximum(box_lo - z, z - box_hi), 0.0)
+    ok = (gap * gap).sum(1) >= reach2
+    if ok.all():
+        return ok
+    todo = np.nonzero(~ok)[0]
+    inner = ndimage.binary_erosion(occ, structure=np.ones((3, 3, 3), dtype=bool), border_value=0)
+    outer = np.argwhere(occ & ~inner)
+    zt = z[todo]
+    d, _ = cKDTree(lo + (outer + 0.5) * s).query(zt, k=1)
+    lower = np.maximum(d - 0.5 * np.sqrt(3.0) * s, 0.0)
+    iz = _grid_cells(zt, lo, s)
+    shape = np.array(occ.shape)
+    inside = np.all((iz >= 0) & (iz < shape), axis=1)
+    izc = np.clip(iz, 0, shape - 1)
+    lower[inside & occ[izc[:, 0], izc[:, 1], izc[:, 2]]] = 0.0
+    ok[todo] = lower * lower >= reach2[todo]
+    return ok
 
 
 def _spheres_empty_of(x, w, grains, z, rho2):
