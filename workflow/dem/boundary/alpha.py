@@ -108,7 +108,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -265,16 +265,17 @@ def _parse_triangulation_text(s):
     return dim, pts, cells, nbrs
 
 
-def _triangulate(xs, w, clock=None):
+def _triangulate(xs, w, clock=None, ids=None):
     """Regular triangulation of weighted points.
 
     Parameters
     ----------
     xs : (n,3) float, distinct points (m);  w : (n,) weights r^2 (m^2).
+    clock : `_PhaseClock` or None;  ids : (n,) int, optional labels of the points.
 
     Returns
     -------
-    cells : (m,4) int64 indices into xs, -1 for the infinite vertex
+    cells : (m,4) int64 indices into xs (or their `ids`), -1 for the infinite vertex
     nbrs : (m,4) int64, neighbour opposite each vertex
     """
     from CGAL import _CGAL_Kernel
@@ -308,7 +309,7 @@ def _triangulate(xs, w, clock=None):
             with open(path) as fh:
                 dim, fpts, cells, nbrs = _parse_triangulation_text(fh.read())
         vmap = _match_vertices_exact(fpts[:, :3], xs)
-    lut = np.concatenate([[-1], vmap])
+    lut = np.concatenate([[-1], vmap if ids is None else ids[vmap]])
     if clock is not None:
         clock.lap("parse")
     return lut[cells], nbrs
@@ -528,11 +529,9 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
         )
     xs = x[sub]
     ws = w[sub]
-    cells_l, nbrs = _triangulate(xs, ws, clock)
-    # local -> global grain indices
-    cells = np.where(cells_l >= 0, sub[np.maximum(cells_l, 0)], -1)
+    cells, nbrs = _triangulate(xs, ws, clock, ids=sub)  # global grain indices, -1 infinite
     m = len(cells)
-    finite = np.all(cells >= 0, axis=1)
+    finite = cells.min(axis=1) >= 0
     fin_idx = np.nonzero(finite)[0]
     fc = cells[fin_idx]
     z_fin, rho2_f = _orthospheres(x, w, fc)
@@ -559,16 +558,20 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
     rho2[fin_idx] = rho2_f
     out = rho2 > alpha  # infinite cells are out
 
-    # exterior = out-cells connected (through out-out facets) to an infinite cell
-    rows = np.repeat(np.arange(m), 4)
-    cols = nbrs.ravel()
-    both_out = out[rows] & out[cols]
-    g = coo_matrix(
-        (np.ones(int(both_out.sum()), dtype=np.int8), (rows[both_out], cols[both_out])), shape=(m, m)
-    ).tocsr()
-    _, lab = connected_components(g, directed=False)
-    ext_labels = np.unique(lab[~finite])
-    exterior = np.isin(lab, ext_labels) & out
+    # exterior = out-cells connected (through out-out facets) to an infinite cell: components
+    # of the graph of out-cells, a neighbour that is not out replaced by a self-loop
+    out_idx = np.nonzero(out)[0]
+    k = out_idx.size
+    pos = np.full(m, -1, dtype=np.int64)
+    pos[out_idx] = np.arange(k)
+    nb = pos[nbrs[out_idx]]
+    nb = np.where(nb >= 0, nb, np.arange(k)[:, None])
+    g = csr_matrix((np.ones(4 * k, dtype=np.int8), nb.ravel(), np.arange(0, 4 * k + 1, 4)), shape=(k, k))
+    n_comp, lab = connected_components(g, directed=True, connection="weak")
+    ext_comp = np.zeros(n_comp, dtype=bool)
+    ext_comp[lab[pos[~finite]]] = True
+    exterior = np.zeros(m, dtype=bool)
+    exterior[out_idx] = ext_comp[lab]
     solid = ~exterior
 
     # boundary facets: solid cell, exterior neighbour
