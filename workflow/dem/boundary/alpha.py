@@ -885,8 +885,6 @@ def _shell_near(x, r, xb):
         # a grain within `depth` of a seed lies in the seed's cell or in one of its 26 neighbours
         occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool))
         cand = np.nonzero(occ[ic[:, 0], ic[:, 1], ic[:, 2]])[0]
-    if cand.size > 0.8 * len(r):
-        return None
     d, _ = cKDTree(xb).query(x[cand], k=1, distance_upper_bound=depth)
     keep = cand[np.isfinite(d)]
     if keep.size > 0.8 * len(r):
