@@ -114,6 +114,8 @@ def test_result_independent_of_grain_order(case):
         assert np.array_equal(ids[order], full.ids)
         amag = np.abs(full.area).max()
         assert np.abs(caps.area[order] - full.area).max() < REL * amag
+        size = np.abs(full.centroid - full.centroid.mean(0)).max()
+        assert np.abs(caps.centroid[order] - full.centroid).max() < REL * size
         assert caps.volume == pytest.approx(full.volume, rel=REL)
 
 
@@ -134,11 +136,11 @@ def test_perfect_lattice_shell_equals_full():
         assert caps.volume == pytest.approx(full.volume, rel=REL)
 
 
-@pytest.mark.parametrize("depth", [1.0, 3.0])
+@pytest.mark.parametrize("depth", [1.0, 2.0, 3.0])
 def test_certificate_agrees_with_every_sphere_against_every_removed_grain(depth):
     """On an aggregate large enough for the grid split (band, far grains), the certificate
     decides as the check of every sphere against every removed grain, for shells that pass and
-    shells that fail."""
+    shells that fail (at 2 rbar only grains of the band enter the spheres)."""
     x, r = polydisperse_block(18, seed=9)
     xs = x - x.mean(0)
     w = r * r
