@@ -23,8 +23,8 @@ Usage:
 
 Writes one row per size and kind: n_grains, n_boundary, mode, path (the computation that gave
 the result: near / grid / full), repeats, median_s, min_s, max_s (wall), target_s, cpu_median_s
-(CPU time of this process), the median wall time of each phase (<phase>_s, phases in
-dem.boundary.alpha.PHASES), the check against the full triangulation, volume_m3, closure
+(CPU time of this process), the median wall and CPU time of each phase (<phase>_s,
+<phase>_cpu_s; phases in dem.boundary.alpha.PHASES), the check against the full triangulation, volume_m3, closure
 (|sum A| / sum |A|), peak_rss_gb (of the process so far), 1-minute load average, host.
 """
 
@@ -117,6 +117,7 @@ def main(argv=None):
                 cpu_median_s=statistics.median(cpu),
             )
             row.update({f"{k}_s": statistics.median(p[k] for p in phases) for k in PHASES})
+            row.update({f"{k}_cpu_s": statistics.median(p[k + "_cpu"] for p in phases) for k in PHASES})
             if full is not None:
                 row["same_ids_as_full"] = bool(np.array_equal(caps.ids, full.ids))
                 if row["same_ids_as_full"]:

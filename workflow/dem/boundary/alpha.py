@@ -438,8 +438,8 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
         triangulation decide.  Same result as without it.
     timings : dict, optional
         Filled with the wall time in s of each phase (keys in `PHASES`, summed over the shell
-        attempts) and, under ``"path"``, the computation that gave the result (``"near"``,
-        ``"grid"`` or ``"full"``).
+        attempts), the CPU time of this process in each (keys ``<phase>_cpu``) and, under
+        ``"path"``, the computation that gave the result (``"near"``, ``"grid"`` or ``"full"``).
 
     Returns
     -------
@@ -499,20 +499,23 @@ PHASES = ("shell", "cgal_build", "cgal_export", "parse", "geometry", "certificat
 
 
 class _PhaseClock:
-    """Accumulates wall time per phase into a caller's dict (no-op when it is None)."""
+    """Accumulates wall and CPU time per phase into a caller's dict (no-op when it is None)."""
 
     def __init__(self, out):
         self.out = out
         if out is not None:
             out.clear()
             out.update({k: 0.0 for k in PHASES})
+            out.update({k + "_cpu": 0.0 for k in PHASES})
         self.t = time.perf_counter()
+        self.c = time.process_time()
 
     def lap(self, phase):
         if self.out is not None:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             self.out[phase] += t - self.t
-            self.t = t
+            self.out[phase + "_cpu"] += c - self.c
+            self.t, self.c = t, c
 
     def done(self, path):
         if self.out is not None:
