@@ -68,31 +68,55 @@ duplicate centres give a valid triangulation without zero-volume cells, and it i
 fastest of the three candidates timed for this project (FACTS.md: 0.10 s / 0.74 s / 7.5 s at
 N = 1e4 / 1e5 / 1e6, against 0.2 s / 4 s / 63 s for a 4-D lifted qhull hull, which also
 returns zero-volume tetrahedra on lattices, and 0.7 s / 10 s / 100 s for gudhi's weighted
-AlphaComplex).  The bindings have no bulk array export and iterating cell handles from Python
-is slow, so the triangulation is read back through its text serialization (one string,
-parsed by numpy; vertices are matched to the input by their printed coordinates, with an
-exact 17-digit re-read when that is ambiguous); all geometry afterwards is vectorized numpy
-over arrays of cells and facets.  Floating-point slivers of the exact triangulation (relative
-volume < 1e-10) take the orthosphere limit of co-circular points, or are outside otherwise.
+AlphaComplex).  The bindings (cgal 6.0.1) have no bulk array or binary export: the
+triangulation's `write_to_file(path, precision)` writes the same text (3x slower at 17
+digits), and iterating cell handles from Python costs about 0.7 us per cell plus 0.6 us per
+vertex lookup, against about 1.3 us per cell for the whole text export with neighbours.  So
+the triangulation is read back through its text serialization (one string, parsed by numpy;
+vertices are matched to the input by their printed coordinates, with an exact 17-digit
+re-read when that is ambiguous); all geometry afterwards is vectorized numpy over arrays of
+cells and facets.  Floating-point slivers of the exact triangulation (relative volume <
+1e-10) take the orthosphere limit of co-circular points, or are outside otherwise.
 
 Surface shell
 -------------
-For N > 5000 only grains within 2 h + 2 r_max of the outside of a coarse occupancy grid
-(h = 2.5 rbar) are triangulated, or, when the caller knows where the surface was (``near``:
-the boundary of the previous update of a moving aggregate), the grains within 2 rbar + r_max
-of those grains, a thinner shell (about half of a 1e4-grain block instead of 60 to 90 %).
+For N > 5000 only a surface shell is triangulated: when the caller knows where the surface
+was (``near``: the boundary of the previous update of a moving aggregate), the grains within
+2 rbar + r_max of those grains (about 2 x the boundary count on a jittered lattice: 23 000 of
+97 000 grains at N = 1e5); otherwise, or if that shell fails, the grains within 2 h + 2 r_max
+of the outside of a coarse occupancy grid (h = 2.5 rbar; 60 to 90 % of a 1e4-grain block);
+if that fails too, all grains.  Both selections are one pass over the N centres on a grid
+plus a tree query of the few grains near the seed, so no step but the triangulation of the
+shell grows faster than N.
+
 A certificate then checks that no removed grain enters the orthosphere of any exterior
 tetrahedron or of any solid tetrahedron on a boundary facet; such simplices belong to the
-full regular triangulation, so the boundary is the same.  The check is quick (nearest
-removed centre, largest removed weight) and exact only for the few spheres the quick test
-doubts.  If it fails, the full triangulation is used.
+full regular triangulation, so the boundary is the same.  The check decides as the test of
+every sphere against every removed grain, without a search structure over the removed grains
+(most of a large aggregate): spheres are first cleared by a lower bound of their distance to
+the grid cells holding removed grains (bounding box, then the nearest outer cell), the rest
+exactly against the removed grains within two cells of the shell (nearest grain in power
+distance, through a 4-D tree of lifted centres), and by the same cell bound against those
+further in (exactly, for any sphere it does not clear).
 
-Measured here (benchmarks/alpha_caps.py, jittered cubic packing, 2 shared cores): median
-wall 0.14 s / 0.51 s / 4.1 s at N = 1e4 / 1e5 / 1e6 at load average 1.4 (CPU 0.097 s /
-0.51 s / 4.0 s; at load average ~4 the wall times were 0.25 s / 1.2 s / 12 s); CGAL's build
-and text export are about half of it.  On the dense 1e4-grain SUBC block of
-benchmarks/subc_coupling.py (r_max / rbar = 3): 0.14 s with the occupancy-grid shell, 0.09 s
-with the previous boundary as the seed.
+Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on 2 cores
+shared with other jobs at load average 6 to 7, so CPU time is the steadier figure):
+
+=========  ==========  =================  =================  ======  ==========
+N          n_boundary  first update       seeded update      target  before
+=========  ==========  =================  =================  ======  ==========
+1e4        2 443       0.26 s (CPU 0.12)  0.22 s (CPU 0.11)          0.14 s
+1e5        11 263      1.6 s (CPU 0.76)   1.4 s (CPU 0.66)   0.3 s   CPU 0.78 / 0.67
+1e6        54 447      12 s (CPU 5.8)     3.3 s (CPU 3.2)    1.5 s   CPU 5.7 / 4.8
+=========  ==========  =================  =================  ======  ==========
+
+("before": the same calls with the shell selection and certificate of the previous version,
+interleaved with these at the same load, first / seeded.)  Per phase of the seeded update at
+1e6 (CPU s): shell 0.26, CGAL construction 0.73, text export 0.66, parse and vertex match
+0.47, geometry 0.65, certificate 0.39.  CGAL's construction, export and the parse cost about
+16 us of CPU per shell grain, and the shell holds at least the boundary grains and the layer
+below them, so through these bindings a 1e6-grain update stays above about 1.9 s on this
+machine whatever the rest costs.
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
@@ -454,7 +478,7 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
     clock = _PhaseClock(timings)
     x_in, r, alpha, kappa = _check_inputs(centers, radii, alpha, cap_offset)
     # work relative to the centroid: smaller coordinates, less cancellation
-    origin = x_in.mean(axis=0)
+    origin = _column_reduce(np.add, x_in) / len(x_in)
     x = x_in - origin
     w = r * r
     n = len(r)
@@ -826,9 +850,9 @@ def _shell_candidates(x, r, alpha):
 
     rbar = r.mean()
     h = 2.5 * rbar
-    lo = x.min(axis=0) - 2 * h
+    lo = _column_reduce(np.minimum, x) - 2 * h
     idx = np.floor((x - lo) / h).astype(np.int64)
-    shape = idx.max(axis=0) + 3
+    shape = _column_reduce(np.maximum, idx) + 3
     if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: not worth it
         return None
     occ = np.zeros(shape, dtype=bool)
@@ -858,6 +882,21 @@ def _check_near(near, n):
     return idx
 
 
+def _column_reduce(op, a):
+    """op.reduce of an (N, k) array over its rows -> (k,), e.g. op = np.minimum.
+
+    Same result as op.reduce(a, axis=0) (up to the order of a sum), about 10x faster for
+    large N: numpy reduces a C-ordered (N, 3) array along axis 0 a few elements at a time,
+    so the rows are first reduced in blocks of 128.
+    """
+    n, k = a.shape
+    m = n - n % 128
+    if m == 0:
+        return op.reduce(a, axis=0)
+    part = op.reduce(a[:m].reshape(-1, 128 * k), axis=0).reshape(128, k)
+    return op.reduce(np.concatenate([part, a[m:]]), axis=0)
+
+
 def _grid_cells(x, lo, s):
     """Integer cell coordinates (N,3) of points x (m) on a grid of spacing s (m) from lo."""
     return np.floor((x - lo) / s).astype(np.int64)
@@ -874,10 +913,10 @@ def _shell_near(x, r, xb):
     measured, so the cost is one pass over the N centres plus a tree query of the few nearby.
     """
     depth = 2.0 * r.mean() + r.max()
-    lo = np.minimum(x.min(axis=0), xb.min(axis=0)) - depth
+    lo = np.minimum(_column_reduce(np.minimum, x), _column_reduce(np.minimum, xb)) - depth
     ic = _grid_cells(x, lo, depth)
     ib = _grid_cells(xb, lo, depth)
-    shape = np.maximum(ic.max(axis=0), ib.max(axis=0)) + 2
+    shape = np.maximum(_column_reduce(np.maximum, ic), _column_reduce(np.maximum, ib)) + 2
     if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: plain tree query
         cand = np.arange(len(x))
     else:
@@ -930,9 +969,9 @@ def _shell_certified(x, w, keep, sub, res):
         return False  # flat slivers: no certificate
     rem = np.nonzero(removed)[0]
     s = 2.5 * np.sqrt(w[sub]).mean()
-    lo = x.min(axis=0) - s
+    lo = _column_reduce(np.minimum, x) - s
     ic = _grid_cells(x, lo, s)
-    shape = ic.max(axis=0) + 2
+    shape = _column_reduce(np.maximum, ic) + 2
     if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: exact check only
         return _spheres_empty_of(x, w, rem, z, rho2)
     from scipy import ndimage
@@ -972,8 +1011,8 @@ def _clear_of_cells(occ, lo, s, z, reach2):
     from scipy import ndimage
 
     cells = np.argwhere(occ)
-    box_lo = lo + cells.min(axis=0) * s
-    box_hi = lo + (cells.max(axis=0) + 1) * s
+    box_lo = lo + _column_reduce(np.minimum, cells) * s
+    box_hi = lo + (_column_reduce(np.maximum, cells) + 1) * s
     gap = np.maximum(np.maximum(box_lo - z, z - box_hi), 0.0)
     ok = (gap * gap).sum(1) >= reach2
     if ok.all():
