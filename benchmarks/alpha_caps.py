@@ -18,8 +18,11 @@ sets equal, max |A - A_full| / max |A_full|, |V / V_full - 1| (the fast paths mu
 rounding).
 
 Usage:
-    python benchmarks/alpha_caps.py [OUT.csv] [--sizes 1e4 1e5 1e6] [--repeats 5]
+    python benchmarks/alpha_caps.py [OUT.csv] [--sizes 1e4 1e5 1e6 5e6] [--repeats 5]
         [--modes first seeded] [--move 0.05] [--check-full 1e5]
+
+All four default sizes take about 5 min on one core of this machine (5e6: about 25 s per
+update, 2 GB peak memory, one timed call per kind).
 
 Writes one row per size and kind: n_grains, n_boundary, mode, path (the computation that gave
 the result: near / grid / full), repeats, median_s, min_s, max_s (wall), target_s, cpu_median_s
@@ -72,8 +75,9 @@ def target_for(n):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out", nargs="?", default="results/benchmarks/alpha_caps.csv")
-    ap.add_argument("--sizes", nargs="+", type=float, default=[1e4, 1e5, 1e6])
-    ap.add_argument("--repeats", type=int, default=5, help="timed calls per size and kind (at most 3 for N >= 1e6)")
+    ap.add_argument("--sizes", nargs="+", type=float, default=[1e4, 1e5, 1e6, 5e6])
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="timed calls per size and kind (at most 3 for N >= 5e5, 1 for N >= 2e6)")
     ap.add_argument("--modes", nargs="+", choices=["first", "seeded"], default=["first", "seeded"])
     ap.add_argument("--move", type=float, default=0.05,
                     help="displacement since the previous update, multiple of the radius")
@@ -88,7 +92,7 @@ def main(argv=None):
     rows = []
     for size in args.sizes:
         x, r = packing(int(size))
-        reps = args.repeats if len(r) < 500_000 else max(1, min(args.repeats, 3))
+        reps = args.repeats if len(r) < 500_000 else max(1, min(args.repeats, 3 if len(r) < 2_000_000 else 1))
         seed = alpha_caps(previous_positions(x, r, args.move), r).ids if "seeded" in args.modes else None
         full = alpha_caps(x, r, shell=False) if len(r) <= args.check_full else None
         for mode in args.modes:
