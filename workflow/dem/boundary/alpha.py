@@ -375,7 +375,7 @@ def _orthospheres(x, w, cells):
 
     Written on coordinate columns (1-D arrays): about 3x faster than (m,3) cross products.
     """
-    X, Y, Z = x[:, 0], x[:, 1], x[:, 2]
+    X, Y, Z = (np.ascontiguousarray(x[:, k]) for k in range(3))
     i0, i1, i2, i3 = cells[:, 0], cells[:, 1], cells[:, 2], cells[:, 3]
     x0, y0, z0 = X[i0], Y[i0], Z[i0]
     ax, ay, az = X[i1] - x0, Y[i1] - y0, Z[i1] - z0
@@ -410,9 +410,9 @@ def _facet_power_centres(x, w, tri):
 
     tri : (k,3) vertex indices; the normal follows the right-hand rule of the given order.
     """
-    pa = x[tri[:, 0]]
-    d1 = x[tri[:, 1]] - pa
-    d2 = x[tri[:, 2]] - pa
+    pa = _rows(x, tri[:, 0])
+    d1 = _rows(x, tri[:, 1]) - pa
+    d2 = _rows(x, tri[:, 2]) - pa
     wa = w[tri[:, 0]]
     b1 = (d1 * d1).sum(1) - w[tri[:, 1]] + wa
     b2 = (d2 * d2).sum(1) - w[tri[:, 2]] + wa
@@ -487,7 +487,7 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
     if shell:
         attempts = []
         if near is not None:
-            xb = x[_check_near(near, n)]
+            xb = _rows(x, _check_near(near, n))
             attempts.append(("near", lambda: _shell_near(x, r, xb)))
         attempts.append(("grid", lambda: _shell_candidates(x, r, alpha)))
         everyone = np.arange(n)
@@ -554,11 +554,30 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
         raise ValueError(
             f"centers: at least 4 distinct non-coplanar grains are needed; got {sub.size} distinct centres"
         )
-    xs = x[sub]
-    ws = w[sub]
-    cells, nbrs = _triangulate(xs, ws, clock, ids=sub)  # global grain indices, -1 infinite
+    if np.any(np.diff(sub) < 0):
+        sub = np.sort(sub)
+    res = _caps_of_points(_rows(x, sub), r[sub], w[sub], alpha, kappa, want_check, clock)
+    # shell indices -> grain indices (sub ascending keeps the ids ascending)
+    for key in ("ids", "facets", "face_owner"):
+        res[key] = sub[res[key]]
+    return res
+
+
+def _rows(a, idx):
+    """a[idx] for an (N, k) array a and integer indices idx (any shape): np.take along axis 0,
+    about 3x faster than fancy indexing of a 2-D array."""
+    return np.take(a, idx, axis=0)
+
+
+def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
+    """Boundary of all the grains given (x (n,3) m, r, w (n,)), in their own indices.
+
+    Run on the shell's own (small, contiguous) arrays, so that the many gathers of the geometry
+    stay in cache.
+    """
+    cells, nbrs = _triangulate(x, w, clock)  # indices into x, -1 infinite
     m = len(cells)
-    finite = cells.min(axis=1) >= 0
+    finite = np.minimum(np.minimum(cells[:, 0], cells[:, 1]), np.minimum(cells[:, 2], cells[:, 3])) >= 0
     fin_idx = np.nonzero(finite)[0]
     fc = cells[fin_idx]
     z_fin, rho2_f = _orthospheres(x, w, fc)
@@ -574,7 +593,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
         for i in range(4):
             yy, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
             fr.append(np.where(ok, rr, -np.inf))
-            d = x[bc[:, i]] - yy
+            d = _rows(x, bc[:, i]) - yy
             pw = (d * d).sum(1) - w[bc[:, i]]
             ref = (d * d).sum(1) + np.abs(rr) + w[bc[:, i]]
             cocirc &= ~ok | (np.abs(pw - rr) <= 1e-8 * ref)
@@ -614,12 +633,12 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
 
     # outward normal for needle facets (float area ~ 0): from the fourth vertex
     if not np.all(ok):
-        cen = x[tri].mean(axis=1)
-        dv = cen[~ok] - x[opp[~ok]]
+        cen = _rows(x, tri).mean(axis=1)
+        dv = cen[~ok] - _rows(x, opp[~ok])
         nn = np.linalg.norm(dv, axis=1, keepdims=True)
         n[~ok] = dv / np.where(nn > 0, nn, 1.0)
         y[~ok] = cen[~ok]
-        rho2_fac[~ok] = ((cen[~ok] - x[tri[~ok, 0]]) ** 2).sum(1) - w[tri[~ok, 0]]
+        rho2_fac[~ok] = ((cen[~ok] - _rows(x, tri[~ok, 0])) ** 2).sum(1) - w[tri[~ok, 0]]
 
     # Obtuse facets have their power centre outside the triangle (far outside for needles),
     # which would fold the caps; there the vertex is taken above the closest point of the
@@ -629,7 +648,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
 
     # position of the solid cell's orthocentre on the dual line y + t n (lower clamp), from
     # equal power to the fourth vertex d: t = (|y-d|^2 - w_d - rho_f^2) / (2 n.(d - y))
-    dy = x[opp] - y0
+    dy = _rows(x, opp) - y0
     hgt = (n * dy).sum(1)  # < 0: d lies inside
     num = (dy * dy).sum(1) - w[opp] - rho2_fac
     scale_len = np.sqrt(np.maximum((dy * dy).sum(1), 0.0))
@@ -669,7 +688,7 @@ def _clamp_to_triangle(x, tri, y):
 
     Modifies y in place; returns the mask of moved points.
     """
-    p0, p1, p2 = x[tri[:, 0]], x[tri[:, 1]], x[tri[:, 2]]
+    p0, p1, p2 = _rows(x, tri[:, 0]), _rows(x, tri[:, 1]), _rows(x, tri[:, 2])
     m = np.cross(p1 - p0, p2 - p0)
     m2 = (m * m).sum(1)
     # barycentric coordinates from signed sub-areas
@@ -732,8 +751,9 @@ def _assemble_caps(x, tri, v_f):
     # p_q: mean of the vertices of the facets incident to q, weighted by the facet's angle
     # at q.  On cospherical input (lattices) coplanar facets that split a polygon share one
     # vertex v_f, and angle weights make p_q independent of how the polygon was split.
-    e_next = x[b] - x[a]
-    e_prev = x[tri[:, [2, 0, 1]].ravel()] - x[a]
+    xa = _rows(x, a)
+    e_next = _rows(x, b) - xa
+    e_prev = _rows(x, tri[:, [2, 0, 1]].ravel()) - xa
     cosang = (e_next * e_prev).sum(1) / np.maximum(
         np.linalg.norm(e_next, axis=1) * np.linalg.norm(e_prev, axis=1), np.finfo(float).tiny
     )
@@ -742,10 +762,10 @@ def _assemble_caps(x, tri, v_f):
     # needle facets only (all angles ~0 at q): fall back to plain counts
     wt = np.where(wsum[inv] > 0, ang, 1.0)
     wsum = np.bincount(inv, weights=wt)
-    p = np.stack([np.bincount(inv, weights=wt * v_f[hf, k]) for k in range(3)], axis=1) / wsum[:, None]
-    pa = p[inv]
-    vg = v_f[g_of]
-    vf = v_f[hf]
+    vf = _rows(v_f, hf)
+    p = np.stack([np.bincount(inv, weights=wt * vf[:, k]) for k in range(3)], axis=1) / wsum[:, None]
+    pa = _rows(p, inv)
+    vg = _rows(v_f, g_of)
     at = 0.5 * np.cross(vg - pa, vf - pa)
     ct = (pa + vg + vf) / 3.0
     area = np.stack([np.bincount(inv, weights=at[:, k], minlength=ids.size) for k in range(3)], axis=1)
@@ -927,7 +947,7 @@ def _shell_near(x, r, xb):
         # a grain within `depth` of a seed lies in the seed's cell or in one of its 26 neighbours
         occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool))
         cand = np.nonzero(occ[ic[:, 0], ic[:, 1], ic[:, 2]])[0]
-    d, _ = cKDTree(xb).query(x[cand], k=1, distance_upper_bound=depth)
+    d, _ = cKDTree(xb).query(_rows(x, cand), k=1, distance_upper_bound=depth)
     keep = cand[np.isfinite(d)]
     if keep.size > 0.8 * len(r):
         return None
@@ -1043,11 +1063,11 @@ def _spheres_empty_of(x, w, grains, z, rho2):
         return True
     wg = w[grains]
     lift = np.sqrt(wg.max() - wg)
-    tree = cKDTree(np.column_stack([x[grains], lift]))
+    tree = cKDTree(np.column_stack([_rows(x, grains), lift]))
     k = min(2, grains.size)
     _, j = tree.query(np.column_stack([z, np.zeros(len(z))]), k=k)
     j = j.reshape(len(z), k)
-    dz = x[grains[j]] - z[:, None, :]
+    dz = _rows(x, grains[j]) - z[:, None, :]
     power = (dz * dz).sum(2) - wg[j]
     return bool(np.all(power.min(axis=1) >= rho2))
 
