@@ -881,7 +881,7 @@ def _shell_candidates(x, r, alpha):
     outside = lab == lab[0, 0, 0]
     dist = ndimage.distance_transform_edt(~outside) * h
     depth = 2 * h + 2 * r.max()
-    keep = dist[idx[:, 0], idx[:, 1], idx[:, 2]] <= depth
+    keep = dist.ravel()[_flat_cells(idx, shape)] <= depth
     if keep.sum() > 0.8 * len(r):
         return None
     return np.nonzero(keep)[0]
@@ -917,6 +917,11 @@ def _column_reduce(op, a):
     return op.reduce(np.concatenate([part, a[m:]]), axis=0)
 
 
+def _flat_cells(ic, shape):
+    """Linear (C-order) index (N,) of integer cell coordinates ic (N,3) in a grid of `shape`."""
+    return (ic[:, 0] * shape[1] + ic[:, 1]) * shape[2] + ic[:, 2]
+
+
 def _grid_cells(x, lo, s):
     """Integer cell coordinates (N,3) of points x (m) on a grid of spacing s (m) from lo."""
     return np.floor((x - lo) / s).astype(np.int64)
@@ -946,7 +951,7 @@ def _shell_near(x, r, xb):
         occ[ib[:, 0], ib[:, 1], ib[:, 2]] = True
         # a grain within `depth` of a seed lies in the seed's cell or in one of its 26 neighbours
         occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool))
-        cand = np.nonzero(occ[ic[:, 0], ic[:, 1], ic[:, 2]])[0]
+        cand = np.nonzero(occ.ravel()[_flat_cells(ic, shape)])[0]
     d, _ = cKDTree(xb).query(_rows(x, cand), k=1, distance_upper_bound=depth)
     keep = cand[np.isfinite(d)]
     if keep.size > 0.8 * len(r):
@@ -996,20 +1001,22 @@ def _shell_certified(x, w, keep, sub, res):
         return _spheres_empty_of(x, w, rem, z, rho2)
     from scipy import ndimage
 
+    flat = _flat_cells(ic, shape)  # (N,) linear cell index: 1-D gathers are fast
+
     def cleared(grains, zz, rr):
-        occ = np.zeros(shape, dtype=bool)
-        occ[ic[grains, 0], ic[grains, 1], ic[grains, 2]] = True
-        return _clear_of_cells(occ, lo, s, zz, rr + w[grains].max())
+        occ = np.zeros(int(np.prod(shape)), dtype=bool)
+        occ[flat[grains]] = True
+        return _clear_of_cells(occ.reshape(shape), lo, s, zz, rr + w[grains].max())
 
     ok = cleared(rem, z, rho2)
     if ok.all():
         return True
     z, rho2 = z[~ok], rho2[~ok]
-    occ = np.zeros(shape, dtype=bool)
-    occ[ic[sub, 0], ic[sub, 1], ic[sub, 2]] = True
-    band_cells = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool),
+    occ = np.zeros(int(np.prod(shape)), dtype=bool)
+    occ[flat[sub]] = True
+    band_cells = ndimage.binary_dilation(occ.reshape(shape), structure=np.ones((3, 3, 3), dtype=bool),
                                          iterations=_BAND_CELLS)
-    in_band = band_cells[ic[rem, 0], ic[rem, 1], ic[rem, 2]]
+    in_band = band_cells.ravel()[flat[rem]]
     far, band = rem[~in_band], rem[in_band]
     if not _spheres_empty_of(x, w, band, z, rho2):
         return False
