@@ -99,24 +99,30 @@ exactly against the removed grains within two cells of the shell (nearest grain 
 distance, through a 4-D tree of lifted centres), and by the same cell bound against those
 further in (exactly, for any sphere it does not clear).
 
-Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on 2 cores
-shared with other jobs at load average 6 to 7, so CPU time is the steadier figure):
+Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on a 2-core
+Xeon shared with other jobs at load average 3 to 4, so CPU time is the steadier figure; the
+seeded update is the one a running coupling makes):
 
-=========  ==========  =================  =================  ======  ==========
-N          n_boundary  first update       seeded update      target  before
-=========  ==========  =================  =================  ======  ==========
-1e4        2 443       0.26 s (CPU 0.12)  0.22 s (CPU 0.11)          0.14 s
-1e5        11 263      1.6 s (CPU 0.76)   1.4 s (CPU 0.66)   0.3 s   CPU 0.78 / 0.67
-1e6        54 447      12 s (CPU 5.8)     3.3 s (CPU 3.2)    1.5 s   CPU 5.7 / 4.8
-=========  ==========  =================  =================  ======  ==========
+=====  ==========  =====================  =====================  ======
+N      n_boundary  first update           seeded update          target
+=====  ==========  =====================  =====================  ======
+1e4    2 443       0.37 s wall, 0.20 CPU  0.26 s wall, 0.17 CPU
+1e5    11 263      1.26 s wall, 0.92 CPU  1.20 s wall, 0.85 CPU  0.3 s
+1e6    54 447      8.7 s wall, 5.2 CPU    6.1 s wall, 3.7 CPU    1.5 s
+5e6    160 370     37 s wall, 24 CPU      22 s wall, 16 CPU      8 s
+=====  ==========  =====================  =====================  ======
 
-("before": the same calls with the shell selection and certificate of the previous version,
-interleaved with these at the same load, first / seeded.)  Per phase of the seeded update at
-1e6 (CPU s): shell 0.26, CGAL construction 0.73, text export 0.66, parse and vertex match
-0.47, geometry 0.65, certificate 0.39.  CGAL's construction, export and the parse cost about
-16 us of CPU per shell grain, and the shell holds at least the boundary grains and the layer
-below them, so through these bindings a 1e6-grain update stays above about 1.9 s on this
-machine whatever the rest costs.
+CPU of the seeded update by phase (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.22 / 1.0, CGAL
+construction 0.22 / 1.0 / 3.5, text export 0.23 / 0.97 / 3.7, parse and vertex match 0.15 /
+0.57 / 3.2, geometry 0.13 / 0.58 / 2.9, certificate 0.06 / 0.41 / 1.6; peak memory 3.2 GB
+(the 1e6 full triangulation of the check; 2 GB at 5e6).  Against the previous shell
+selection and certificate (a tree over all grains), the same calls interleaved at the same
+load: 1e5 seeded 0.96 -> 0.77 s CPU, 1e6 seeded 5.4 -> 4.1 s, first 6.0 -> 4.9 s, 5e6 seeded
+25 -> 15 s.  Two thirds of what is left is CGAL's construction, its text export and the
+parse, about 20 us of CPU per shell grain, and the shell holds at least the boundary grains
+and the layer below them (the seeded shell is about 2 x the boundary count here): through
+these bindings a 1e6-grain update stays near 2 s of CPU on this machine whatever the rest
+costs.
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
@@ -960,7 +966,7 @@ def _shell_near(x, r, xb):
 
 
 #: grid cells (of 2.5 rbar) around the shell whose removed grains the certificate checks
-#: one by one; removed grains further in are bounded together through a distance transform
+#: one by one; removed grains further in are bounded together through their grid cells
 _BAND_CELLS = 2
 
 
