@@ -5,7 +5,7 @@ Packing: jittered cubic lattice (spacing 1 mm, jitter +-0.2 spacing, radii unifo
 
 Two kinds of update per size, each timed `--repeats` times on the same positions:
 
-* ``first`` — no previous boundary: the occupancy-grid shell (the first update of a run);
+* ``first`` — no previous boundary (the first update of a run): the occupancy-grid shell;
 * ``seeded`` — the update of a running coupling (dem.boundary.micro): the previous boundary,
   that of the packing with every grain displaced by `--move` times its radius in a random
   direction (half the default boundary skin of inputs/scenes/subc_confine.yaml), seeds the
@@ -27,8 +27,9 @@ update, 2 GB peak memory, one timed call per kind).
 Writes one row per size and kind: n_grains, n_boundary, mode, path (the computation that gave
 the result: near / grid / full), repeats, median_s, min_s, max_s (wall), target_s, cpu_median_s
 (CPU time of this process), the median wall and CPU time of each phase (<phase>_s,
-<phase>_cpu_s; phases in dem.boundary.alpha.PHASES), the check against the full triangulation, volume_m3, closure
-(|sum A| / sum |A|), peak_rss_gb (of the process so far), 1-minute load average, host.
+<phase>_cpu_s; phases in dem.boundary.alpha.PHASES), the check against the full
+triangulation, volume_m3, closure (|sum A| / sum |A|), peak_rss_gb (of the process so far),
+1-minute load average, host.
 """
 
 import argparse
@@ -125,7 +126,8 @@ def main(argv=None):
             if full is not None:
                 row["same_ids_as_full"] = bool(np.array_equal(caps.ids, full.ids))
                 if row["same_ids_as_full"]:
-                    row["area_diff_rel"] = float(np.abs(caps.area - full.area).max() / np.abs(full.area).max())
+                    amax = np.abs(full.area).max()
+                    row["area_diff_rel"] = float(np.abs(caps.area - full.area).max() / amax)
                     row["volume_diff_rel"] = abs(caps.volume / full.volume - 1.0)
             row.update(
                 volume_m3=caps.volume,

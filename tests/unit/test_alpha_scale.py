@@ -3,6 +3,7 @@ their certificate give the full triangulation's boundary, whatever the order of 
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from dem.boundary import alpha as mod
 from dem.boundary.alpha import alpha_caps
@@ -145,7 +146,7 @@ def test_certificate_agrees_with_every_sphere_against_every_removed_grain(depth)
     xs = x - x.mean(0)
     w = r * r
     full = alpha_caps(x, r, shell=False)
-    tree = mod.cKDTree(xs[full.ids])
+    tree = cKDTree(xs[full.ids])
     d, _ = tree.query(xs, k=1)
     sub = np.nonzero(d <= depth * r.mean())[0]
     removed = np.setdiff1d(np.arange(len(r)), sub)
