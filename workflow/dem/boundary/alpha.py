@@ -115,10 +115,10 @@ N      n_boundary  first update           seeded update          target
 CPU of the seeded update by phase (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.22 / 1.0, CGAL
 construction 0.22 / 1.0 / 3.5, text export 0.23 / 0.97 / 3.7, parse and vertex match 0.15 /
 0.57 / 3.2, geometry 0.13 / 0.58 / 2.9, certificate 0.06 / 0.41 / 1.6; peak memory 3.2 GB
-(the 1e6 full triangulation of the check; 2 GB at 5e6).  Against the previous shell
-selection and certificate (a tree over all grains), the same calls interleaved at the same
-load: 1e5 seeded 0.96 -> 0.77 s CPU, 1e6 seeded 5.4 -> 4.1 s, first 6.0 -> 4.9 s, 5e6 seeded
-25 -> 15 s.  Two thirds of what is left is CGAL's construction, its text export and the
+(the 1e6 full triangulation of the check; 2 GB at 5e6).  Against the previous version
+(shell selection, duplicate removal and certificate through sorts and trees over all grains),
+the same calls interleaved at the same load: 1e5 seeded 0.96 -> 0.77 s CPU, first 1.09 ->
+0.90 s; 1e6 seeded 5.4 -> 4.1 s, first 6.0 -> 4.9 s; 5e6 seeded 25 -> 15 s.  Two thirds of what is left is CGAL's construction, its text export and the
 parse, about 20 us of CPU per shell grain, and the shell holds at least the boundary grains
 and the layer below them (the seeded shell is about 2 x the boundary count here): through
 these bindings a 1e6-grain update stays near 2 s of CPU on this machine whatever the rest
