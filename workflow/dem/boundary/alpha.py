@@ -68,31 +68,61 @@ duplicate centres give a valid triangulation without zero-volume cells, and it i
 fastest of the three candidates timed for this project (FACTS.md: 0.10 s / 0.74 s / 7.5 s at
 N = 1e4 / 1e5 / 1e6, against 0.2 s / 4 s / 63 s for a 4-D lifted qhull hull, which also
 returns zero-volume tetrahedra on lattices, and 0.7 s / 10 s / 100 s for gudhi's weighted
-AlphaComplex).  The bindings have no bulk array export and iterating cell handles from Python
-is slow, so the triangulation is read back through its text serialization (one string,
-parsed by numpy; vertices are matched to the input by their printed coordinates, with an
-exact 17-digit re-read when that is ambiguous); all geometry afterwards is vectorized numpy
-over arrays of cells and facets.  Floating-point slivers of the exact triangulation (relative
-volume < 1e-10) take the orthosphere limit of co-circular points, or are outside otherwise.
+AlphaComplex).  The bindings (cgal 6.0.1) have no bulk array or binary export: the
+triangulation's `write_to_file(path, precision)` writes the same text (3x slower at 17
+digits), and iterating cell handles from Python costs about 0.7 us per cell plus 0.6 us per
+vertex lookup, against about 1.3 us per cell for the whole text export with neighbours.  So
+the triangulation is read back through its text serialization (one string, parsed by numpy;
+vertices are matched to the input by their printed coordinates, with an exact 17-digit
+re-read when that is ambiguous); all geometry afterwards is vectorized numpy over arrays of
+cells and facets.  Floating-point slivers of the exact triangulation (relative volume <
+1e-10) take the orthosphere limit of co-circular points, or are outside otherwise.
 
 Surface shell
 -------------
-For N > 5000 only grains within 2 h + 2 r_max of the outside of a coarse occupancy grid
-(h = 2.5 rbar) are triangulated, or, when the caller knows where the surface was (``near``:
-the boundary of the previous update of a moving aggregate), the grains within 2 rbar + r_max
-of those grains, a thinner shell (about half of a 1e4-grain block instead of 60 to 90 %).
+For N > 5000 only a surface shell is triangulated: when the caller knows where the surface
+was (``near``: the boundary of the previous update of a moving aggregate), the grains within
+2 rbar + r_max of those grains (about 2 x the boundary count on a jittered lattice: 23 000 of
+97 000 grains at N = 1e5); otherwise, or if that shell fails, the grains within 2 h + 2 r_max
+of the outside of a coarse occupancy grid (h = 2.5 rbar; 60 to 90 % of a 1e4-grain block);
+if that fails too, all grains.  Both selections are one pass over the N centres on a grid
+plus a tree query of the few grains near the seed, so no step but the triangulation of the
+shell grows faster than N.
+
 A certificate then checks that no removed grain enters the orthosphere of any exterior
 tetrahedron or of any solid tetrahedron on a boundary facet; such simplices belong to the
-full regular triangulation, so the boundary is the same.  The check is quick (nearest
-removed centre, largest removed weight) and exact only for the few spheres the quick test
-doubts.  If it fails, the full triangulation is used.
+full regular triangulation, so the boundary is the same.  The check decides as the test of
+every sphere against every removed grain, without a search structure over the removed grains
+(most of a large aggregate): spheres are first cleared by a lower bound of their distance to
+the grid cells holding removed grains (bounding box, then the nearest outer cell), the rest
+exactly against the removed grains within two cells of the shell (nearest grain in power
+distance, through a 4-D tree of lifted centres), and by the same cell bound against those
+further in (exactly, for any sphere it does not clear).
 
-Measured here (benchmarks/alpha_caps.py, jittered cubic packing, 2 shared cores): median
-wall 0.14 s / 0.51 s / 4.1 s at N = 1e4 / 1e5 / 1e6 at load average 1.4 (CPU 0.097 s /
-0.51 s / 4.0 s; at load average ~4 the wall times were 0.25 s / 1.2 s / 12 s); CGAL's build
-and text export are about half of it.  On the dense 1e4-grain SUBC block of
-benchmarks/subc_coupling.py (r_max / rbar = 3): 0.14 s with the occupancy-grid shell, 0.09 s
-with the previous boundary as the seed.
+Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on a 2-core
+Xeon shared with other jobs at load average 3 to 4, so CPU time is the steadier figure; the
+seeded update is the one a running coupling makes):
+
+=====  ==========  =====================  =====================  ======
+N      n_boundary  first update           seeded update          target
+=====  ==========  =====================  =====================  ======
+1e4    2 443       0.37 s wall, 0.20 CPU  0.26 s wall, 0.17 CPU
+1e5    11 263      1.26 s wall, 0.92 CPU  1.20 s wall, 0.85 CPU  0.3 s
+1e6    54 447      8.7 s wall, 5.2 CPU    6.1 s wall, 3.7 CPU    1.5 s
+5e6    160 370     37 s wall, 24 CPU      22 s wall, 16 CPU      8 s
+=====  ==========  =====================  =====================  ======
+
+CPU of the seeded update by phase (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.22 / 1.0, CGAL
+construction 0.22 / 1.0 / 3.5, text export 0.23 / 0.97 / 3.7, parse and vertex match 0.15 /
+0.57 / 3.2, geometry 0.13 / 0.58 / 2.9, certificate 0.06 / 0.41 / 1.6; peak memory 3.2 GB
+(the 1e6 full triangulation of the check; 2 GB at 5e6).  Against the previous version
+(shell selection, duplicate removal and certificate through sorts and trees over all grains),
+the same calls interleaved at the same load: 1e5 seeded 0.96 -> 0.77 s CPU, first 1.09 ->
+0.90 s; 1e6 seeded 5.4 -> 4.1 s, first 6.0 -> 4.9 s; 5e6 seeded 25 -> 15 s.  Two thirds of what is left is CGAL's construction, its text export and the
+parse, about 20 us of CPU per shell grain, and the shell holds at least the boundary grains
+and the layer below them (the seeded shell is about 2 x the boundary count here): through
+these bindings a 1e6-grain update stays near 2 s of CPU on this machine whatever the rest
+costs.
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
@@ -104,14 +134,15 @@ from __future__ import annotations
 
 import os
 import tempfile
+import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-__all__ = ["AlphaCaps", "alpha_caps", "default_alpha", "write_surface_vtk"]
+__all__ = ["AlphaCaps", "PHASES", "alpha_caps", "default_alpha", "write_surface_vtk"]
 
 #: multiple of the mean radius giving the default probe radius sqrt(alpha) (see module doc)
 DEFAULT_ALPHA_RADIUS_FACTOR = 4.0
@@ -264,16 +295,17 @@ def _parse_triangulation_text(s):
     return dim, pts, cells, nbrs
 
 
-def _triangulate(xs, w):
+def _triangulate(xs, w, clock=None, ids=None):
     """Regular triangulation of weighted points.
 
     Parameters
     ----------
     xs : (n,3) float, distinct points (m);  w : (n,) weights r^2 (m^2).
+    clock : `_PhaseClock` or None;  ids : (n,) int, optional labels of the points.
 
     Returns
     -------
-    cells : (m,4) int64 indices into xs, -1 for the infinite vertex
+    cells : (m,4) int64 indices into xs (or their `ids`), -1 for the infinite vertex
     nbrs : (m,4) int64, neighbour opposite each vertex
     """
     from CGAL import _CGAL_Kernel
@@ -284,12 +316,18 @@ def _triangulate(xs, w):
     new_p = _CGAL_Kernel.new_Point_3
     pts = [new_wp(new_p(a, b, c), ww) for (a, b, c), ww in zip(xs.tolist(), w.tolist())]
     tri = Regular_triangulation_3(pts)
+    if clock is not None:
+        clock.lap("cgal_build")
     if tri.dimension() < 3:
         raise ValueError(
             "centers: the grains are coplanar or collinear (the triangulation has dimension "
             f"{tri.dimension()}), so they enclose no volume"
         )
-    dim, fpts, cells, nbrs = _parse_triangulation_text(str(tri))
+    text = str(tri)
+    if clock is not None:
+        clock.lap("cgal_export")
+    dim, fpts, cells, nbrs = _parse_triangulation_text(text)
+    del text
     # Map file vertices back to input rows.  The text has 6 significant digits, so match by
     # nearest neighbour and accept only unambiguous matches; otherwise re-read with full
     # precision (17 digits round-trips doubles exactly).
@@ -301,7 +339,9 @@ def _triangulate(xs, w):
             with open(path) as fh:
                 dim, fpts, cells, nbrs = _parse_triangulation_text(fh.read())
         vmap = _match_vertices_exact(fpts[:, :3], xs)
-    lut = np.concatenate([[-1], vmap])
+    lut = np.concatenate([[-1], vmap if ids is None else ids[vmap]])
+    if clock is not None:
+        clock.lap("parse")
     return lut[cells], nbrs
 
 
@@ -341,7 +381,7 @@ def _orthospheres(x, w, cells):
 
     Written on coordinate columns (1-D arrays): about 3x faster than (m,3) cross products.
     """
-    X, Y, Z = x[:, 0], x[:, 1], x[:, 2]
+    X, Y, Z = (np.ascontiguousarray(x[:, k]) for k in range(3))
     i0, i1, i2, i3 = cells[:, 0], cells[:, 1], cells[:, 2], cells[:, 3]
     x0, y0, z0 = X[i0], Y[i0], Z[i0]
     ax, ay, az = X[i1] - x0, Y[i1] - y0, Z[i1] - z0
@@ -376,9 +416,9 @@ def _facet_power_centres(x, w, tri):
 
     tri : (k,3) vertex indices; the normal follows the right-hand rule of the given order.
     """
-    pa = x[tri[:, 0]]
-    d1 = x[tri[:, 1]] - pa
-    d2 = x[tri[:, 2]] - pa
+    pa = _rows(x, tri[:, 0])
+    d1 = _rows(x, tri[:, 1]) - pa
+    d2 = _rows(x, tri[:, 2]) - pa
     wa = w[tri[:, 0]]
     b1 = (d1 * d1).sum(1) - w[tri[:, 1]] + wa
     b2 = (d2 * d2).sum(1) - w[tri[:, 2]] + wa
@@ -402,7 +442,8 @@ _FACET_OUT = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
 # main entry
 
 
-def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=None) -> AlphaCaps:
+def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=None,
+               timings=None) -> AlphaCaps:
     """Weighted alpha-shape boundary grains with Laguerre cap area vectors.
 
     Parameters
@@ -423,8 +464,12 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
         Indices of grains expected on the boundary, e.g. the boundary of the previous update of
         a moving aggregate.  The shell is then the grains within 2 rbar + r_max of these
         (finer than the occupancy grid, so fewer grains are triangulated), certified as any
-        shell; if the certificate fails, the full triangulation decides.  Same result as
-        without it.
+        shell; if the certificate fails, the occupancy-grid shell and then the full
+        triangulation decide.  Same result as without it.
+    timings : dict, optional
+        Filled with the wall time in s of each phase (keys in `PHASES`, summed over the shell
+        attempts), the CPU time of this process in each (keys ``<phase>_cpu``) and, under
+        ``"path"``, the computation that gave the result (``"near"``, ``"grid"`` or ``"full"``).
 
     Returns
     -------
@@ -436,45 +481,109 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
         Bad shapes or values, fewer than 4 grains, coplanar grains, or an alpha for which no
         closed boundary with positive volume exists.
     """
+    clock = _PhaseClock(timings)
     x_in, r, alpha, kappa = _check_inputs(centers, radii, alpha, cap_offset)
     # work relative to the centroid: smaller coordinates, less cancellation
-    origin = x_in.mean(axis=0)
+    origin = _column_reduce(np.add, x_in) / len(x_in)
     x = x_in - origin
     w = r * r
-
-    keep = _dedupe(x, r)
+    n = len(r)
     if shell is None:
-        shell = keep.size > 5_000
+        shell = n > 5_000
     if shell:
-        if near is None:
-            cand = _shell_candidates(x[keep], r[keep], alpha)
-        else:
-            cand = _shell_near(x[keep], r[keep], x[_check_near(near, len(r))])
-        if cand is not None:
-            sub = keep[cand]
+        attempts = []
+        if near is not None:
+            xb = _rows(x, _check_near(near, n))
+            attempts.append(("near", lambda: _shell_near(x, r, xb)))
+        attempts.append(("grid", lambda: _shell_candidates(x, r, alpha)))
+        everyone = np.arange(n)
+        for path, make_shell in attempts:
+            cand = make_shell()
+            if cand is None:
+                clock.lap("shell")
+                continue
+            # duplicate centres share their shell membership (it depends on the centre only)
+            sub = cand[_dedupe(x[cand], r[cand])]
+            clock.lap("shell")
             try:
-                res = _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=True)
-            except (ValueError, RuntimeError):  # a bad shell: the full computation decides
+                res = _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=True, clock=clock)
+            except (ValueError, RuntimeError):  # a bad shell: the next attempt decides
                 res = None
-            if res is not None and _shell_certified(x, w, keep, sub, res):
-                return _finish(res, origin, alpha)
-    res = _caps_from_subset(x, r, w, keep, alpha, kappa)
+            if res is not None:
+                ok = _shell_certified(x, w, everyone, sub, res)
+                clock.lap("certificate")
+                if ok:
+                    clock.done(path)
+                    return _finish(res, origin, alpha)
+    keep = _dedupe(x, r)
+    clock.lap("shell")
+    res = _caps_from_subset(x, r, w, keep, alpha, kappa, clock=clock)
+    clock.done("full")
     return _finish(res, origin, alpha)
 
 
-def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
+#: phases reported by `alpha_caps(..., timings=)`: shell selection (and duplicate removal),
+#: CGAL construction (point objects and triangulation), CGAL's text export, its parse and
+#: vertex matching, the numpy geometry (orthospheres to caps), the shell certificate
+PHASES = ("shell", "cgal_build", "cgal_export", "parse", "geometry", "certificate")
+
+
+class _PhaseClock:
+    """Accumulates wall and CPU time per phase into a caller's dict (no-op when it is None)."""
+
+    def __init__(self, out):
+        self.out = out
+        if out is not None:
+            out.clear()
+            out.update({k: 0.0 for k in PHASES})
+            out.update({k + "_cpu": 0.0 for k in PHASES})
+        self.t = time.perf_counter()
+        self.c = time.process_time()
+
+    def lap(self, phase):
+        if self.out is not None:
+            t, c = time.perf_counter(), time.process_time()
+            self.out[phase] += t - self.t
+            self.out[phase + "_cpu"] += c - self.c
+            self.t, self.c = t, c
+
+    def done(self, path):
+        if self.out is not None:
+            self.out["path"] = path
+
+
+def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
     """Boundary of the grains `sub` (indices into x).  Geometry in the shifted frame."""
+    if clock is None:
+        clock = _PhaseClock(None)
     if sub.size < 4:
         raise ValueError(
             f"centers: at least 4 distinct non-coplanar grains are needed; got {sub.size} distinct centres"
         )
-    xs = x[sub]
-    ws = w[sub]
-    cells_l, nbrs = _triangulate(xs, ws)
-    # local -> global grain indices
-    cells = np.where(cells_l >= 0, sub[np.maximum(cells_l, 0)], -1)
+    if np.any(np.diff(sub) < 0):
+        sub = np.sort(sub)
+    res = _caps_of_points(_rows(x, sub), r[sub], w[sub], alpha, kappa, want_check, clock)
+    # shell indices -> grain indices (sub ascending keeps the ids ascending)
+    for key in ("ids", "facets", "face_owner"):
+        res[key] = sub[res[key]]
+    return res
+
+
+def _rows(a, idx):
+    """a[idx] for an (N, k) array a and integer indices idx (any shape): np.take along axis 0,
+    about 3x faster than fancy indexing of a 2-D array."""
+    return np.take(a, idx, axis=0)
+
+
+def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
+    """Boundary of all the grains given (x (n,3) m, r, w (n,)), in their own indices.
+
+    Run on the shell's own (small, contiguous) arrays, so that the many gathers of the geometry
+    stay in cache.
+    """
+    cells, nbrs = _triangulate(x, w, clock)  # indices into x, -1 infinite
     m = len(cells)
-    finite = np.all(cells >= 0, axis=1)
+    finite = np.minimum(np.minimum(cells[:, 0], cells[:, 1]), np.minimum(cells[:, 2], cells[:, 3])) >= 0
     fin_idx = np.nonzero(finite)[0]
     fc = cells[fin_idx]
     z_fin, rho2_f = _orthospheres(x, w, fc)
@@ -490,7 +599,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
         for i in range(4):
             yy, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
             fr.append(np.where(ok, rr, -np.inf))
-            d = x[bc[:, i]] - yy
+            d = _rows(x, bc[:, i]) - yy
             pw = (d * d).sum(1) - w[bc[:, i]]
             ref = (d * d).sum(1) + np.abs(rr) + w[bc[:, i]]
             cocirc &= ~ok | (np.abs(pw - rr) <= 1e-8 * ref)
@@ -501,16 +610,20 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
     rho2[fin_idx] = rho2_f
     out = rho2 > alpha  # infinite cells are out
 
-    # exterior = out-cells connected (through out-out facets) to an infinite cell
-    rows = np.repeat(np.arange(m), 4)
-    cols = nbrs.ravel()
-    both_out = out[rows] & out[cols]
-    g = coo_matrix(
-        (np.ones(int(both_out.sum()), dtype=np.int8), (rows[both_out], cols[both_out])), shape=(m, m)
-    ).tocsr()
-    _, lab = connected_components(g, directed=False)
-    ext_labels = np.unique(lab[~finite])
-    exterior = np.isin(lab, ext_labels) & out
+    # exterior = out-cells connected (through out-out facets) to an infinite cell: components
+    # of the graph of out-cells, a neighbour that is not out replaced by a self-loop
+    out_idx = np.nonzero(out)[0]
+    k = out_idx.size
+    pos = np.full(m, -1, dtype=np.int64)
+    pos[out_idx] = np.arange(k)
+    nb = pos[nbrs[out_idx]]
+    nb = np.where(nb >= 0, nb, np.arange(k)[:, None])
+    g = csr_matrix((np.ones(4 * k, dtype=np.int8), nb.ravel(), np.arange(0, 4 * k + 1, 4)), shape=(k, k))
+    n_comp, lab = connected_components(g, directed=True, connection="weak")
+    ext_comp = np.zeros(n_comp, dtype=bool)
+    ext_comp[lab[pos[~finite]]] = True
+    exterior = np.zeros(m, dtype=bool)
+    exterior[out_idx] = ext_comp[lab]
     solid = ~exterior
 
     # boundary facets: solid cell, exterior neighbour
@@ -526,12 +639,12 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
 
     # outward normal for needle facets (float area ~ 0): from the fourth vertex
     if not np.all(ok):
-        cen = x[tri].mean(axis=1)
-        dv = cen[~ok] - x[opp[~ok]]
+        cen = _rows(x, tri).mean(axis=1)
+        dv = cen[~ok] - _rows(x, opp[~ok])
         nn = np.linalg.norm(dv, axis=1, keepdims=True)
         n[~ok] = dv / np.where(nn > 0, nn, 1.0)
         y[~ok] = cen[~ok]
-        rho2_fac[~ok] = ((cen[~ok] - x[tri[~ok, 0]]) ** 2).sum(1) - w[tri[~ok, 0]]
+        rho2_fac[~ok] = ((cen[~ok] - _rows(x, tri[~ok, 0])) ** 2).sum(1) - w[tri[~ok, 0]]
 
     # Obtuse facets have their power centre outside the triangle (far outside for needles),
     # which would fold the caps; there the vertex is taken above the closest point of the
@@ -541,7 +654,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
 
     # position of the solid cell's orthocentre on the dual line y + t n (lower clamp), from
     # equal power to the fourth vertex d: t = (|y-d|^2 - w_d - rho_f^2) / (2 n.(d - y))
-    dy = x[opp] - y0
+    dy = _rows(x, opp) - y0
     hgt = (n * dy).sum(1)  # < 0: d lies inside
     num = (dy * dy).sum(1) - w[opp] - rho2_fac
     scale_len = np.sqrt(np.maximum((dy * dy).sum(1), 0.0))
@@ -559,6 +672,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
 
     res = _assemble_caps(x, tri, v_f)
     if not want_check:
+        clock.lap("geometry")
         return res
     # orthospheres to certify a shell computation: exterior finite cells and boundary solids
     chk = np.zeros(m, dtype=bool)
@@ -571,6 +685,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False):
     r2_f[flat] = np.inf  # flat slivers: no cheap certificate
     z_f[flat] = 0.0
     res["check_spheres"] = (z_f, r2_f)
+    clock.lap("geometry")
     return res
 
 
@@ -579,7 +694,7 @@ def _clamp_to_triangle(x, tri, y):
 
     Modifies y in place; returns the mask of moved points.
     """
-    p0, p1, p2 = x[tri[:, 0]], x[tri[:, 1]], x[tri[:, 2]]
+    p0, p1, p2 = _rows(x, tri[:, 0]), _rows(x, tri[:, 1]), _rows(x, tri[:, 2])
     m = np.cross(p1 - p0, p2 - p0)
     m2 = (m * m).sum(1)
     # barycentric coordinates from signed sub-areas
@@ -642,8 +757,9 @@ def _assemble_caps(x, tri, v_f):
     # p_q: mean of the vertices of the facets incident to q, weighted by the facet's angle
     # at q.  On cospherical input (lattices) coplanar facets that split a polygon share one
     # vertex v_f, and angle weights make p_q independent of how the polygon was split.
-    e_next = x[b] - x[a]
-    e_prev = x[tri[:, [2, 0, 1]].ravel()] - x[a]
+    xa = _rows(x, a)
+    e_next = _rows(x, b) - xa
+    e_prev = _rows(x, tri[:, [2, 0, 1]].ravel()) - xa
     cosang = (e_next * e_prev).sum(1) / np.maximum(
         np.linalg.norm(e_next, axis=1) * np.linalg.norm(e_prev, axis=1), np.finfo(float).tiny
     )
@@ -652,10 +768,10 @@ def _assemble_caps(x, tri, v_f):
     # needle facets only (all angles ~0 at q): fall back to plain counts
     wt = np.where(wsum[inv] > 0, ang, 1.0)
     wsum = np.bincount(inv, weights=wt)
-    p = np.stack([np.bincount(inv, weights=wt * v_f[hf, k]) for k in range(3)], axis=1) / wsum[:, None]
-    pa = p[inv]
-    vg = v_f[g_of]
-    vf = v_f[hf]
+    vf = _rows(v_f, hf)
+    p = np.stack([np.bincount(inv, weights=wt * vf[:, k]) for k in range(3)], axis=1) / wsum[:, None]
+    pa = _rows(p, inv)
+    vg = _rows(v_f, g_of)
     at = 0.5 * np.cross(vg - pa, vf - pa)
     ct = (pa + vg + vf) / 3.0
     area = np.stack([np.bincount(inv, weights=at[:, k], minlength=ids.size) for k in range(3)], axis=1)
@@ -760,9 +876,9 @@ def _shell_candidates(x, r, alpha):
 
     rbar = r.mean()
     h = 2.5 * rbar
-    lo = x.min(axis=0) - 2 * h
+    lo = _column_reduce(np.minimum, x) - 2 * h
     idx = np.floor((x - lo) / h).astype(np.int64)
-    shape = idx.max(axis=0) + 3
+    shape = _column_reduce(np.maximum, idx) + 3
     if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: not worth it
         return None
     occ = np.zeros(shape, dtype=bool)
@@ -771,7 +887,7 @@ def _shell_candidates(x, r, alpha):
     outside = lab == lab[0, 0, 0]
     dist = ndimage.distance_transform_edt(~outside) * h
     depth = 2 * h + 2 * r.max()
-    keep = dist[idx[:, 0], idx[:, 1], idx[:, 2]] <= depth
+    keep = dist.ravel()[_flat_cells(idx, shape)] <= depth
     if keep.sum() > 0.8 * len(r):
         return None
     return np.nonzero(keep)[0]
@@ -792,6 +908,31 @@ def _check_near(near, n):
     return idx
 
 
+def _column_reduce(op, a):
+    """op.reduce of an (N, k) array over its rows -> (k,), e.g. op = np.minimum.
+
+    Same result as op.reduce(a, axis=0) (up to the order of a sum), about 10x faster for
+    large N: numpy reduces a C-ordered (N, 3) array along axis 0 a few elements at a time,
+    so the rows are first reduced in blocks of 128.
+    """
+    n, k = a.shape
+    m = n - n % 128
+    if m == 0:
+        return op.reduce(a, axis=0)
+    part = op.reduce(a[:m].reshape(-1, 128 * k), axis=0).reshape(128, k)
+    return op.reduce(np.concatenate([part, a[m:]]), axis=0)
+
+
+def _flat_cells(ic, shape):
+    """Linear (C-order) index (N,) of integer cell coordinates ic (N,3) in a grid of `shape`."""
+    return (ic[:, 0] * shape[1] + ic[:, 1]) * shape[2] + ic[:, 2]
+
+
+def _grid_cells(x, lo, s):
+    """Integer cell coordinates (N,3) of points x (m) on a grid of spacing s (m) from lo."""
+    return np.floor((x - lo) / s).astype(np.int64)
+
+
 def _shell_near(x, r, xb):
     """Indices (into x) of grains within 2 rbar + r_max of the points xb (m), or None.
 
@@ -799,13 +940,34 @@ def _shell_near(x, r, xb):
     solid tetrahedra reach about one grain below the surface, and their orthospheres about as
     far again; 2 rbar + r_max passed the certificate on dense packings with r_max / rbar from
     1.2 to 3 (benchmarks/subc_coupling.py), where the occupancy grid keeps 60 to 90 %.
+    Only the grains in grid cells (size = depth) next to a cell holding a point of xb are
+    measured, so the cost is one pass over the N centres plus a tree query of the few nearby.
     """
     depth = 2.0 * r.mean() + r.max()
-    d, _ = cKDTree(xb).query(x, k=1, distance_upper_bound=depth)
-    keep = np.isfinite(d)
-    if keep.sum() > 0.8 * len(r):
+    lo = np.minimum(_column_reduce(np.minimum, x), _column_reduce(np.minimum, xb)) - depth
+    ic = _grid_cells(x, lo, depth)
+    ib = _grid_cells(xb, lo, depth)
+    shape = np.maximum(_column_reduce(np.maximum, ic), _column_reduce(np.maximum, ib)) + 2
+    if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: plain tree query
+        cand = np.arange(len(x))
+    else:
+        from scipy import ndimage
+
+        occ = np.zeros(shape, dtype=bool)
+        occ[ib[:, 0], ib[:, 1], ib[:, 2]] = True
+        # a grain within `depth` of a seed lies in the seed's cell or in one of its 26 neighbours
+        occ = ndimage.binary_dilation(occ, structure=np.ones((3, 3, 3), dtype=bool))
+        cand = np.nonzero(occ.ravel()[_flat_cells(ic, shape)])[0]
+    d, _ = cKDTree(xb).query(_rows(x, cand), k=1, distance_upper_bound=depth)
+    keep = cand[np.isfinite(d)]
+    if keep.size > 0.8 * len(r):
         return None
-    return np.nonzero(keep)[0]
+    return keep
+
+
+#: grid cells (of 2.5 rbar) around the shell whose removed grains the certificate checks
+#: one by one; removed grains further in are bounded together through their grid cells
+_BAND_CELLS = 2
 
 
 def _shell_certified(x, w, keep, sub, res):
@@ -814,35 +976,113 @@ def _shell_certified(x, w, keep, sub, res):
     Every exterior cell and every solid cell on a boundary facet must have an orthosphere that
     no removed grain enters (power |z - c_d|^2 - w_d >= rho^2); a simplex with such an empty
     orthosphere is a simplex of the full regular triangulation, so the boundary facets, their
-    classification and the exterior's connectivity are unchanged.  Checked first
-    conservatively with the Euclidean distance to the nearest removed centre and the largest
-    removed weight, then exactly (every removed grain within reach) for the spheres that fail
-    the quick test: one large removed grain would otherwise reject spheres that only smaller
-    ones come near.
+    classification and the exterior's connectivity are unchanged.
+
+    The answer is that of the check of every sphere against every removed grain (in `keep`,
+    not in `sub`), reached in three steps on a grid of cell 2.5 rbar, so that no search
+    structure over all removed grains is built:
+
+    1. spheres cleared by a lower bound of their distance to any removed grain (through the
+       grid cells holding removed grains, `_clear_of_cells`) are done;
+    2. the others are checked exactly against the removed grains within `_BAND_CELLS` cells of
+       a shell grain's cell (the band), through the nearest grain in power distance
+       (`_spheres_empty_of`), and by the same lower bound against the removed grains further
+       in;
+    3. the few that this bound does not clear are checked exactly against those too.
     """
-    removed = np.setdiff1d(keep, sub, assume_unique=True)
-    if removed.size == 0:
-        return True
     z, rho2 = res["check_spheres"]
-    wr = w[removed]
-    w_max = wr.max()
-    tree = cKDTree(x[removed])
-    d, _ = tree.query(z, k=1)
-    doubt = ~(d * d - w_max >= rho2)
-    if not doubt.any():
+    removed = np.zeros(len(x), dtype=bool)
+    removed[keep] = True
+    removed[sub] = False
+    if not removed.any():
         return True
-    zd, r2d = z[doubt], rho2[doubt]
-    if not np.all(np.isfinite(r2d)) or doubt.sum() > _EXACT_CHECK_FRACTION * doubt.size:
-        return False  # flat slivers have no certificate; many doubts mean a too thin shell
-    # removed grains that can reach each doubtful sphere: |z - c| < sqrt(rho^2 + w_max)
-    near = tree.query_ball_point(zd, np.sqrt(np.maximum(r2d + w_max, 0.0)), return_sorted=False)
-    counts = np.fromiter((len(l) for l in near), dtype=np.int64, count=len(near))
-    if counts.sum() == 0:
+    if not np.all(np.isfinite(rho2)):
+        return False  # flat slivers: no certificate
+    rem = np.nonzero(removed)[0]
+    s = 2.5 * np.sqrt(w[sub]).mean()
+    lo = _column_reduce(np.minimum, x) - s
+    ic = _grid_cells(x, lo, s)
+    shape = _column_reduce(np.maximum, ic) + 2
+    if np.prod(shape.astype(float)) > 5e7:  # very elongated or sparse input: exact check only
+        return _spheres_empty_of(x, w, rem, z, rho2)
+    from scipy import ndimage
+
+    flat = _flat_cells(ic, shape)  # (N,) linear cell index: 1-D gathers are fast
+
+    def cleared(grains, zz, rr):
+        occ = np.zeros(int(np.prod(shape)), dtype=bool)
+        occ[flat[grains]] = True
+        return _clear_of_cells(occ.reshape(shape), lo, s, zz, rr + w[grains].max())
+
+    ok = cleared(rem, z, rho2)
+    if ok.all():
         return True
-    which = np.repeat(np.arange(len(near)), counts)
-    idx = np.fromiter((i for l in near for i in l), dtype=np.int64, count=int(counts.sum()))
-    dz = x[removed[idx]] - zd[which]
-    return bool(np.all((dz * dz).sum(1) - wr[idx] >= r2d[which]))
+    z, rho2 = z[~ok], rho2[~ok]
+    occ = np.zeros(int(np.prod(shape)), dtype=bool)
+    occ[flat[sub]] = True
+    band_cells = ndimage.binary_dilation(occ.reshape(shape), structure=np.ones((3, 3, 3), dtype=bool),
+                                         iterations=_BAND_CELLS)
+    in_band = band_cells.ravel()[flat[rem]]
+    far, band = rem[~in_band], rem[in_band]
+    if not _spheres_empty_of(x, w, band, z, rho2):
+        return False
+    if far.size == 0:
+        return True
+    ok = cleared(far, z, rho2)
+    return ok.all() or _spheres_empty_of(x, w, far, z[~ok], rho2[~ok])
+
+
+def _clear_of_cells(occ, lo, s, z, reach2):
+    """Mask (k,): no point of the cells `occ` lies within sqrt(reach2) of z (k,3) m.
+
+    occ: boolean grid, cells of size s (m) from lo (m); reach2 (k,) m^2.  Two lower bounds of
+    the distance from z to the cells: that to their bounding box, then (for the points it does
+    not clear) that to the centre of the nearest outer cell (one with an empty neighbour of its
+    26) less half a cell diagonal: a segment from z to an occupied cell enters the occupied
+    cells through an outer one unless z lies in an occupied cell itself (bound 0 there).
+    """
+    from scipy import ndimage
+
+    cells = np.argwhere(occ)
+    box_lo = lo + _column_reduce(np.minimum, cells) * s
+    box_hi = lo + (_column_reduce(np.maximum, cells) + 1) * s
+    gap = np.maximum(np.maximum(box_lo - z, z - box_hi), 0.0)
+    ok = (gap * gap).sum(1) >= reach2
+    if ok.all():
+        return ok
+    todo = np.nonzero(~ok)[0]
+    inner = ndimage.binary_erosion(occ, structure=np.ones((3, 3, 3), dtype=bool), border_value=0)
+    outer = np.argwhere(occ & ~inner)
+    zt = z[todo]
+    d, _ = cKDTree(lo + (outer + 0.5) * s).query(zt, k=1)
+    lower = np.maximum(d - 0.5 * np.sqrt(3.0) * s, 0.0)
+    iz = _grid_cells(zt, lo, s)
+    shape = np.array(occ.shape)
+    inside = np.all((iz >= 0) & (iz < shape), axis=1)
+    izc = np.clip(iz, 0, shape - 1)
+    lower[inside & occ[izc[:, 0], izc[:, 1], izc[:, 2]]] = 0.0
+    ok[todo] = lower * lower >= reach2[todo]
+    return ok
+
+
+def _spheres_empty_of(x, w, grains, z, rho2):
+    """True if no grain of `grains` has power < rho2 to any orthosphere (z (k,3) m, rho2 m^2).
+
+    The nearest grain in power distance |z - c|^2 - w is the nearest in Euclidean distance
+    after lifting c to (c, sqrt(w_max - w)) and z to (z, 0); the two nearest are taken and
+    their power evaluated directly.
+    """
+    if grains.size == 0 or len(z) == 0:
+        return True
+    wg = w[grains]
+    lift = np.sqrt(wg.max() - wg)
+    tree = cKDTree(np.column_stack([_rows(x, grains), lift]))
+    k = min(2, grains.size)
+    _, j = tree.query(np.column_stack([z, np.zeros(len(z))]), k=k)
+    j = j.reshape(len(z), k)
+    dz = _rows(x, grains[j]) - z[:, None, :]
+    power = (dz * dz).sum(2) - wg[j]
+    return bool(np.all(power.min(axis=1) >= rho2))
 
 
 # ----------------------------------------------------------------------------------------
