@@ -16,7 +16,7 @@ import h5py
 import numpy as np
 import pandas as pd
 
-from analysis.figures import _colors, _figure, save_figure
+from analysis.figures import sequential_colors, new_figure, save_figure
 from analysis.psd import mass_cdf, mass_median, wasserstein_percent, weibull_fit, weibull_mass_cdf
 
 
@@ -85,10 +85,10 @@ def psd_figure(pooled: dict, initial: tuple, path) -> Path:
     against the Weibull fit of the initial PSD (dissertation Figs 5.8-5.13)."""
     sizes = sorted({n for n, _ in pooled})
     levels = sorted({level for _, level in pooled})
-    fig = _figure(None, (5.0 * len(sizes), 4.2))
+    fig = new_figure(None, (5.0 * len(sizes), 4.2))
     axes = fig.subplots(1, len(sizes), squeeze=False)[0]
     shape, scale = weibull_fit(*initial[:1])
-    colors = _colors(len(levels))
+    colors = sequential_colors(len(levels))
     for ax, n in zip(axes, sizes):
         d0 = np.sort(initial[0])
         grid = np.geomspace(max(d0.min(), 1e-6) / 3.0, d0.max() * 1.2, 200)
@@ -111,9 +111,9 @@ def psd_figure(pooled: dict, initial: tuple, path) -> Path:
 
 def crushing_figure(table: pd.DataFrame, path) -> Path:
     """Crushed-mass fraction and grain count (relative to n) against pressure, per n."""
-    fig = _figure(None, (10.0, 4.0))
+    fig = new_figure(None, (10.0, 4.0))
     ax1, ax2 = fig.subplots(1, 2)
-    for n, color in zip(sorted(table.n.unique()), _colors(table.n.nunique())):
+    for n, color in zip(sorted(table.n.unique()), sequential_colors(table.n.nunique())):
         t = table[table.n == n].sort_values("level_Pa")
         ax1.errorbar(t.level_Pa / 1e6, t.crushed_mass_fraction_mean, yerr=t.crushed_mass_fraction_std.fillna(0),
                      marker="o", color=color, capsize=3, label=f"n = {n}")
@@ -245,10 +245,10 @@ def comminuted_comparison_figure(table: pd.DataFrame, path, kind: str = "secant"
         raise ValueError(f"comparison table has no '{kind}' rows")
     confs = sorted(t["confinement_Pa"].unique())
     names = list(dict.fromkeys(t.sort_values("comminution_level_Pa", na_position="first")["ensemble"]))
-    colors = dict(zip(names, _colors(len(names))))
+    colors = dict(zip(names, sequential_colors(len(names))))
     log = t["n"].max() / t["n"].min() >= 10.0
     markers = {"E": "o", "K": "s", "G": "^"}
-    fig = _figure(None, (5.0 * len(confs), 8.0))
+    fig = new_figure(None, (5.0 * len(confs), 8.0))
     axes = fig.subplots(2, len(confs), squeeze=False)
     for col, conf in enumerate(confs):
         top, bottom = axes[0, col], axes[1, col]
@@ -290,7 +290,7 @@ def comminuted_comparison_outputs(probe_csvs: dict, seed: int, table_path, figur
     """Rule entry point: {level_Pa or None (virgin): probe CSV paths} -> the comparison table
     (written to ``table_path``) and its figure (``figure_path``)."""
     from analysis.homogenization import moduli_table
-    from dem.stages import write_table
+    from dem.tables import write_table
 
     moduli = {level: moduli_table(pd.concat([pd.read_csv(p) for p in paths], ignore_index=True))
               for level, paths in probe_csvs.items()}

@@ -13,7 +13,9 @@ Every dissipation is positive when energy leaves the mechanical books.
 The books close when ``W = dU_normal + dU_tangential + dK + D_cundall + D_viscous_normal +
 D_tangential + D_crushing`` (changes from the start of the books).  Which quantity measures what is stated
 at each function; :mod:`dem.paths` (``PeriodicPath(..., energy_every=...)``) samples the rates
-and integrates them.
+and integrates them.  The book columns, rates and closure live in :mod:`dem.energy_books` and the
+contact law's energies in :mod:`dem.contact` (the simulation needs them); this module adds the
+boundary work of a history, the energy recovered on unloading, and the figures.
 
 Pure numpy: per-contact arrays have shape (M,) or (M,3) (M contacts), per-grain arrays (N,) or
 (N,3); SI units (m, N, J, W).
@@ -23,154 +25,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-#: history columns of the books (J), in the order of the closure
-BOOK_COLUMNS = ("work_J", "stored_normal_J", "stored_tangential_J", "kinetic_J",
-                "dissipated_cundall_J", "dissipated_viscous_normal_J", "dissipated_tangential_J")
-#: the crushing term (J): in the books when present (dem.paths writes it, 0 without crushing;
-#: histories written before it existed come from runs without crushing, so it is optional)
-CRUSHING_COLUMN = "dissipated_crushing_J"
-
-
-def book_columns(books) -> tuple:
-    """The book columns of a history table or dict: :data:`BOOK_COLUMNS`, plus
-    :data:`CRUSHING_COLUMN` when it holds one."""
-    return BOOK_COLUMNS + ((CRUSHING_COLUMN,) if CRUSHING_COLUMN in books else ())
-
-
-# ------------------------------------------------------------------ contact energies
-
-def hertz_effective_modulus(pair_youngs: np.ndarray, poisson: float) -> np.ndarray:
-    """E* (Pa) of a contact whose pair model was given Young's modulus ``pair_youngs`` (the
-    ``pair_coeff I J hertz/material`` value, Pa) and Poisson ratio ``poisson``:
-    E* = E_IJ / (2 (1 - nu^2)), the convention of the engine's pair model."""
-    return np.asarray(pair_youngs, float) / (2.0 * (1.0 - poisson ** 2))
-
-
-def mindlin_effective_shear_modulus(pair_youngs: np.ndarray, poisson: float) -> np.ndarray:
-    """G* (Pa) of the Mindlin tangential model with k_t = NULL for the same pair coefficients:
-    G = E_IJ / (2 (1 + nu)), G* = G / (2 (2 - nu))."""
-    g = np.asarray(pair_youngs, float) / (2.0 * (1.0 + poisson))
-    return g / (2.0 * (2.0 - poisson))
-
-
-def effective_radius(r_i: np.ndarray, r_j: np.ndarray) -> np.ndarray:
-    """R* = R_i R_j / (R_i + R_j), m."""
-    r_i, r_j = np.asarray(r_i, float), np.asarray(r_j, float)
-    return r_i * r_j / (r_i + r_j)
-
-
-def hertz_force(overlap: np.ndarray, e_star: np.ndarray, r_star: np.ndarray) -> np.ndarray:
-    """Elastic Hertz normal force (4/3) E* sqrt(R*) delta^{3/2} (N); zero for delta <= 0."""
-    d = np.clip(np.asarray(overlap, float), 0.0, None)
-    return 4.0 / 3.0 * np.asarray(e_star, float) * np.sqrt(r_star) * d ** 1.5
-
-
-def hertz_normal_energy(overlap: np.ndarray, e_star: np.ndarray, r_star: np.ndarray) -> np.ndarray:
-    """Elastic energy of Hertz contacts, (8/15) E* sqrt(R*) delta^{5/2} (J, (M,)), the integral
-    of :func:`hertz_force` over the overlap; zero for delta <= 0."""
-    d = np.clip(np.asarray(overlap, float), 0.0, None)
-    return 8.0 / 15.0 * np.asarray(e_star, float) * np.sqrt(r_star) * d ** 2.5
-
-
-def mindlin_tangential_stiffness(overlap: np.ndarray, g_star: np.ndarray, r_star: np.ndarray) -> np.ndarray:
-    """Mindlin tangential stiffness k_t = 8 G* a with contact radius a = sqrt(R* delta) (N/m)."""
-    d = np.clip(np.asarray(overlap, float), 0.0, None)
-    return 8.0 * np.asarray(g_star, float) * np.sqrt(np.asarray(r_star, float) * d)
-
-
-def tangential_elastic_energy(tangential_force: np.ndarray, k_t: np.ndarray) -> np.ndarray:
-    """|F_t|^2 / (2 k_t) per contact (J, (M,)); tangential_force (M,3) N, k_t (M,) N/m.
-    Contacts with k_t = 0 (no overlap) store nothing."""
-    ft2 = np.sum(np.asarray(tangential_force, float) ** 2, axis=-1)
-    k_t = np.asarray(k_t, float)
-    out = np.zeros_like(ft2)
-    ok = k_t > 0
-    out[ok] = ft2[ok] / (2.0 * k_t[ok])
-    return out
-
-
-def restitution_damping_coefficient(restitution: float, m_star: np.ndarray, e_star: np.ndarray,
-                                    r_star: np.ndarray, overlap: np.ndarray) -> np.ndarray:
-    """Normal viscous damping coefficient eta_n (N s/m) of the restitution-based damping of a
-    Hertz contact: eta_n = 2 sqrt(5/6) beta sqrt(m* k_n), beta = -ln e / sqrt(ln^2 e + pi^2),
-    with the contact stiffness k_n = 2 E* a, a = sqrt(R* delta), and m* the effective mass
-    m_i m_j / (m_i + m_j) (kg).  The damping force is -eta_n times the normal relative velocity."""
-    if not 0.0 < restitution <= 1.0:
-        raise ValueError(f"restitution must lie in (0, 1], got {restitution!r}")
-    log_e = np.log(restitution)
-    beta = -log_e / np.sqrt(log_e ** 2 + np.pi ** 2)
-    a = np.sqrt(np.asarray(r_star, float) * np.clip(np.asarray(overlap, float), 0.0, None))
-    k_n = 2.0 * np.asarray(e_star, float) * a
-    return 2.0 * np.sqrt(5.0 / 6.0) * beta * np.sqrt(np.asarray(m_star, float) * k_n)
-
-
-# ------------------------------------------------------------------ rates
-
-def cundall_power(force_damped: np.ndarray, velocity: np.ndarray, gamma: float,
-                  torque_damped: np.ndarray | None = None, angular_velocity: np.ndarray | None = None,
-                  gamma_angular: float | None = None) -> float:
-    """Power (W, >= 0) drawn by Cundall local damping from the grains.
-
-    The damping replaces each force component F_k by F_k - gamma |F_k| sign(v_k), so it works at
-    the rate -gamma sum |F_k v_k|.  LAMMPS holds only the damped force f_k; with gamma < 1 its
-    sign is that of F_k, and |F_k| = |f_k| / (1 - gamma sign(f_k v_k)).  Torques likewise with
-    ``gamma_angular`` (default gamma).  force_damped, velocity, torque_damped,
-    angular_velocity: (N,3).  The velocity given here is the one at the sample (the end of a
-    step); the fix used the half-step velocity, so the sampled power is exact only where v did
-    not change sign within the half step (the sampling error of the audit).
-    """
-    if not 0.0 <= gamma < 1.0:
-        raise ValueError(f"gamma must lie in [0, 1), got {gamma!r}")
-
-    def one(f, v, g):
-        f, v = np.asarray(f, float), np.asarray(v, float)
-        undamped = np.abs(f) / (1.0 - g * np.sign(f * v))
-        return g * float(np.sum(undamped * np.abs(v)))
-
-    total = one(force_damped, velocity, gamma)
-    if torque_damped is not None and angular_velocity is not None:
-        total += one(torque_damped, angular_velocity, gamma if gamma_angular is None else gamma_angular)
-    return total
-
-
-def contact_relative_velocity(branch: np.ndarray, radius_i: np.ndarray, radius_j: np.ndarray,
-                              v_i: np.ndarray, v_j: np.ndarray, w_i: np.ndarray, w_j: np.ndarray,
-                              rate_of_deformation: np.ndarray | None = None) -> np.ndarray:
-    """Velocity (m/s, (M,3)) of the contact point of grain i relative to that of grain j.
-
-    branch: x_i - x_j (minimum image), (M,3) m; v, w: (M,3) velocities and spins of the two
-    grains; rate_of_deformation: (3,3) 1/s of the cell (fix deform with ``remap x`` keeps the
-    affine motion out of the grains' velocities, so it is added here: D (x_i - x_j)).
-    Contact points at R_i and R_j from the centres along the branch.
-    """
-    branch = np.asarray(branch, float)
-    dist = np.linalg.norm(branch, axis=1)
-    n = branch / dist[:, None]           # from j to i
-    vc_i = v_i + np.cross(w_i, -radius_i[:, None] * n)
-    vc_j = v_j + np.cross(w_j, radius_j[:, None] * n)
-    rel = vc_i - vc_j
-    if rate_of_deformation is not None:
-        rel = rel + branch @ np.asarray(rate_of_deformation, float).T
-    return rel
-
-
-def contact_powers(branch: np.ndarray, normal_force: np.ndarray, tangential_force: np.ndarray,
-                   relative_velocity: np.ndarray, elastic_normal_force: np.ndarray) -> dict:
-    """Powers absorbed by the contacts (W), from per-contact forces and relative velocities.
-
-    branch: x_i - x_j (M,3); normal_force: total normal force on i along the branch (N, (M,),
-    repulsive positive, elastic plus damping); tangential_force: tangential force on i (M,3) N;
-    relative_velocity: contact point of i relative to j (M,3); elastic_normal_force: the Hertz
-    part of the normal force (M,).  The contact absorbs -F_i . v_rel (F_i the force on i), split
-    into: ``normal_elastic_W`` = F_H delta_dot (rate of Hertz energy), ``viscous_normal_W`` =
-    (F_n - F_H) delta_dot (normal damping), ``tangential_W`` = -F_t . v_rel (tangential spring,
-    friction and tangential damping), with delta_dot = -n . v_rel the overlap rate.
-    """
-    n = branch / np.linalg.norm(branch, axis=1)[:, None]
-    overlap_rate = -np.einsum("ij,ij->i", n, relative_velocity)
-    return {"normal_elastic_W": float(np.sum(elastic_normal_force * overlap_rate)),
-            "viscous_normal_W": float(np.sum((normal_force - elastic_normal_force) * overlap_rate)),
-            "tangential_W": float(-np.sum(np.einsum("ij,ij->i", tangential_force, relative_velocity)))}
+# the books, rates and closure the simulation samples, and the contact law's energies: their
+# home is the simulation library; their names are available here too for post-processing
+from dem.contact import (effective_radius, hertz_effective_modulus, hertz_force,  # noqa: F401
+                         hertz_normal_energy, mindlin_effective_shear_modulus, mindlin_tangential_stiffness,
+                         restitution_damping_coefficient, tangential_elastic_energy)
+from dem.energy_books import (BOOK_COLUMNS, CRUSHING_COLUMN, SPLIT_TANGENTIAL, book_columns,  # noqa: F401
+                              closure, contact_powers, contact_relative_velocity, cundall_power)
 
 
 # ------------------------------------------------------------------ books
@@ -195,40 +56,6 @@ def boundary_work(history: pd.DataFrame) -> np.ndarray:
     d = np.diff(strain, axis=0)
     dw = 0.5 * (vol[1:] + vol[:-1]) * np.sum(sigma[1:] * (-d), axis=1)
     return np.concatenate([[0.0], np.cumsum(dw)])
-
-
-#: the tangential dissipation split into friction and tangential damping (see dem.paths.EnergyAudit)
-SPLIT_TANGENTIAL = ("sliding_work_J", "viscous_tangential_J")
-
-
-def closure(books: pd.DataFrame | dict, split_tangential: bool = False) -> dict:
-    """Closure of the books between the first and the last row (or of a dict of changes).
-
-    split_tangential: replace ``dissipated_tangential_J`` (tangential contact power minus the
-    change of tangential spring energy) by friction ``sliding_work_J`` plus tangential damping
-    ``viscous_tangential_J``, so that the tangential spring energy enters the balance too.
-    The crushing term enters when the books hold it (:func:`book_columns`).
-    Returns the changes of every term (J), ``balance_J`` = stored + kinetic + dissipated
-    changes, ``residual_J`` = work - balance, ``relative_residual`` = |residual| / |work|
-    (inf when no work was done).
-    """
-    columns = list(book_columns(books))
-    if split_tangential:
-        columns = [c for c in columns if c != "dissipated_tangential_J"] + list(SPLIT_TANGENTIAL)
-    if isinstance(books, pd.DataFrame):
-        missing = [c for c in columns if c not in books]
-        if missing:
-            raise ValueError(f"books lack column(s) {missing}")
-        change = {c: float(books[c].iloc[-1] - books[c].iloc[0]) for c in columns}
-    else:
-        change = {c: float(books[c]) for c in columns}
-    balance = sum(change[c] for c in columns[1:])
-    residual = change["work_J"] - balance
-    out = dict(change)
-    out["balance_J"] = balance
-    out["residual_J"] = residual
-    out["relative_residual"] = abs(residual) / abs(change["work_J"]) if change["work_J"] != 0 else float("inf")
-    return out
 
 
 def recovered_energy(history: pd.DataFrame, stage_prefix: str = "unload") -> pd.DataFrame:

@@ -70,7 +70,7 @@ TableLike = pd.DataFrame | str | PathLike
 # ----------------------------------------------------------------------------- helpers
 
 
-def _as_frame(table: TableLike, name: str = "table") -> pd.DataFrame:
+def as_frame(table: TableLike, name: str = "table") -> pd.DataFrame:
     """A DataFrame as is, or the contents of a CSV file given by its path."""
     if isinstance(table, pd.DataFrame):
         return table
@@ -84,7 +84,8 @@ def _as_frame(table: TableLike, name: str = "table") -> pd.DataFrame:
     raise ValueError(f"{name} must be a pandas DataFrame or a path to a CSV file, got {type(table).__name__}")
 
 
-def _require(table: pd.DataFrame, columns: Iterable[str], name: str = "table") -> None:
+def require_columns(table: pd.DataFrame, columns: Iterable[str], name: str = "table") -> None:
+    """Raise ValueError naming ``name`` when ``table`` lacks one of ``columns`` or is empty."""
     missing = [c for c in columns if c not in table.columns]
     if missing:
         raise ValueError(f"{name} lacks columns {missing}; it has {list(table.columns)}")
@@ -92,11 +93,13 @@ def _require(table: pd.DataFrame, columns: Iterable[str], name: str = "table") -
         raise ValueError(f"{name} is empty")
 
 
-def _check_moduli(table: pd.DataFrame, moduli: Sequence[str], name: str = "table") -> list[str]:
+def check_moduli(table: pd.DataFrame, moduli: Sequence[str], name: str = "table") -> list[str]:
+    """The modulus columns ``moduli`` as a list, after checking that ``table`` (a moduli table named
+    ``name``) has them with finite values and only known boundary and kind labels."""
     moduli = list(moduli)
     if not moduli:
         raise ValueError("moduli must name at least one modulus column")
-    _require(table, list(MODULI_GROUP) + moduli, name)
+    require_columns(table, list(MODULI_GROUP) + moduli, name)
     for m in moduli:
         v = pd.to_numeric(table[m], errors="coerce").to_numpy(float)
         bad = ~np.isfinite(v)
@@ -113,7 +116,7 @@ def _check_moduli(table: pd.DataFrame, moduli: Sequence[str], name: str = "table
     return moduli
 
 
-def _kept(table: pd.DataFrame) -> pd.DataFrame:
+def kept_rows(table: pd.DataFrame) -> pd.DataFrame:
     """Rows not removed by the outlier filter (all rows if there is no 'kept' column)."""
     return table[table["kept"].astype(bool)] if "kept" in table.columns else table
 
@@ -147,7 +150,7 @@ def summary_table(summary_csv_paths: Iterable[str | PathLike]) -> pd.DataFrame:
         row = pd.read_csv(p)
         if len(row) != 1:
             raise ValueError(f"summary file {p} must hold exactly one row, found {len(row)}")
-        _require(row, _SUMMARY_REQUIRED, f"summary file {p}")
+        require_columns(row, _SUMMARY_REQUIRED, f"summary file {p}")
         rows.append(row)
     cols = list(rows[0].columns)
     for p, row in zip(paths, rows):
@@ -170,8 +173,8 @@ def ensemble_statistics(summary: TableLike) -> pd.DataFrame:
     coordination_number (-): ``q_mean`` and ``q_std`` (sample standard deviation, ddof=1).
     ``q_std`` is NaN exactly where ``count`` is 1 (the spread of one value is undefined).
     """
-    s = _as_frame(summary, "summary")
-    _require(s, _SUMMARY_REQUIRED, "summary")
+    s = as_frame(summary, "summary")
+    require_columns(s, _SUMMARY_REQUIRED, "summary")
     by = (["study"] if "study" in s.columns else []) + ["boundary", "sigma_c_Pa", "n_grains"]
     for q in _SUMMARY_STATS:
         v = pd.to_numeric(s[q], errors="coerce").to_numpy(float)
@@ -205,8 +208,8 @@ def mark_outliers(table: TableLike, moduli: Sequence[str] = ("E", "G", "K"),
         and the group's ``group_mean``, ``group_std`` (ddof=1, all rows of the group, Pa)
         and ``group_count``. Empty (with these columns) if nothing was removed.
     """
-    t = _as_frame(table).copy()
-    moduli = _check_moduli(t, moduli)
+    t = as_frame(table).copy()
+    moduli = check_moduli(t, moduli)
     keep = pd.Series(True, index=t.index)
     removed = []
     ident = [c for c in ("realization",) if c in t.columns]
@@ -242,9 +245,9 @@ def weibull_fit_table(table: TableLike, moduli: Sequence[str] = ("E", "G", "K"))
     A group that cannot be fitted (fewer than 3 values, or all equal) has ``fitted`` False,
     NaN in the four numbers and the reason in ``note``.
     """
-    t = _as_frame(table)
-    moduli = _check_moduli(t, moduli)
-    t = _kept(t)
+    t = as_frame(table)
+    moduli = check_moduli(t, moduli)
+    t = kept_rows(t)
     rows = []
     for key, g in t.groupby(list(MODULI_GROUP), sort=True):
         for m in moduli:
@@ -276,8 +279,8 @@ def bound_ratio_table(table: TableLike, moduli: Sequence[str] = ("E", "G", "K"),
     ``ci_low``, ``ci_high`` (bootstrap percentile interval at ``level``), ``level``,
     ``n_upper``, ``n_lower`` and ``window`` (mean window size of the group, m).
     """
-    t = _as_frame(table)
-    moduli = _check_moduli(t, moduli)
+    t = as_frame(table)
+    moduli = check_moduli(t, moduli)
     return bound_ratios(t, moduli=moduli, by=["confinement_Pa", "kind", "n"], upper=UPPER, lower=LOWER,
                         keep_col="kept", window_col="window", n_boot=n_boot, seed=seed, level=level)
 
@@ -306,9 +309,9 @@ def rve_table(table: TableLike, delta: float = 0.05, moduli: Sequence[str] = ("E
     n_max, mm; <NA> if unknown) and ``status`` (text: "n = ... (interval ...)"
     or "not reached").
     """
-    t = _as_frame(table)
+    t = as_frame(table)
     if "ratio" in t.columns:
-        _require(t, ["confinement_Pa", "n", "ratio", "ci_low", "ci_high"], "ratio table")
+        require_columns(t, ["confinement_Pa", "n", "ratio", "ci_low", "ci_high"], "ratio table")
         ratios = t
     else:
         ratios = bound_ratio_table(t, moduli=moduli, n_boot=n_boot, seed=seed, level=level)
@@ -351,9 +354,9 @@ def kubc_subc_violations(table: TableLike, moduli: Sequence[str] = ("E", "G", "K
     (KUBC/SUBC, < 1) and ``kept`` if available. Empty (with these columns) if none.
     Raises ValueError if a realization has more than one row per boundary and kind.
     """
-    t = _as_frame(table)
-    moduli = _check_moduli(t, moduli)
-    _require(t, ["realization"])
+    t = as_frame(table)
+    moduli = check_moduli(t, moduli)
+    require_columns(t, ["realization"])
     key = ["n", "confinement_Pa", "kind", "realization"]
     dup = t.duplicated(key + ["boundary"], keep=False)
     if dup.any():

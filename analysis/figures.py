@@ -10,7 +10,7 @@ Every figure is drawn with matplotlib's Agg renderer on a `matplotlib.figure.Fig
 pyplot state), with labelled axes and units, a legend and a title saying what it shows; the
 n axis is logarithmic where n spans a decade or more. For each figure there is a
 ``plot_*`` function that returns the Figure (so its axes can be inspected) and a
-``*_figure`` function that writes it as PNG (default 150 dpi, exact requested size: no
+``*new_figure`` function that writes it as PNG (default 150 dpi, exact requested size: no
 tight bounding box) and returns the written path. Files are written under a temporary name
 and renamed, so an interrupted job leaves no half-written figure.
 
@@ -36,10 +36,10 @@ from analysis.ensemble import (
     LOWER,
     UPPER,
     TableLike,
-    _as_frame,
-    _check_moduli,
-    _kept,
-    _require,
+    as_frame,
+    check_moduli,
+    kept_rows,
+    require_columns,
     ensemble_statistics,
     weibull_fit_table,
 )
@@ -73,7 +73,8 @@ _BOUNDARY_STYLE = {UPPER: dict(marker="^", linestyle="-"), LOWER: dict(marker="v
 # ----------------------------------------------------------------------------- helpers
 
 
-def _figure(figsize, default) -> Figure:
+def new_figure(figsize, default) -> Figure:
+    """A Figure (constrained layout, Agg canvas, no pyplot state) of ``figsize`` inches, or ``default`` when None."""
     size = default if figsize is None else tuple(float(v) for v in figsize)
     if len(size) != 2 or not all(np.isfinite(v) and v > 0 for v in size):
         raise ValueError(f"figsize must be two positive numbers (inches), got {figsize}")
@@ -85,7 +86,7 @@ def _figure(figsize, default) -> Figure:
 def axes_or_new(ax, figsize=_PANEL):
     """``ax`` itself, or the axes of a new off-screen figure of ``figsize`` inches (the
     plotting functions that draw into a caller's axes or a figure of their own use it)."""
-    return ax if ax is not None else _figure(figsize, _PANEL).add_subplot()
+    return ax if ax is not None else new_figure(figsize, _PANEL).add_subplot()
 
 
 def _grid_size(rows: int, cols: int) -> tuple[float, float]:
@@ -142,7 +143,8 @@ def _offsets(k: int, count: int, log: bool) -> float:
     return 10.0**s if log else 1.0 + s
 
 
-def _colors(count: int):
+def sequential_colors(count: int):
+    """``count`` colours along viridis (dark to light), one per level of an ordered series."""
     from matplotlib import colormaps
     cmap = colormaps["viridis"]
     return [cmap(v) for v in (np.linspace(0.0, 0.85, count) if count > 1 else [0.0])]
@@ -167,12 +169,12 @@ def plot_window_and_porosity(summary: TableLike, figsize=None) -> Figure:
     ensemble (none where the ensemble has one realization). Series sharing an n are spread
     by a few percent along x (display only) so that their bars stay apart.
     """
-    s = _as_frame(summary, "summary")
+    s = as_frame(summary, "summary")
     stats = s if "porosity_mean" in s.columns else ensemble_statistics(s)
-    fig = _figure(figsize, _grid_size(1, 2))
+    fig = new_figure(figsize, _grid_size(1, 2))
     ax_w, ax_p = fig.subplots(1, 2)
     confs = sorted(stats["sigma_c_Pa"].unique())
-    colors = dict(zip(confs, _colors(len(confs))))
+    colors = dict(zip(confs, sequential_colors(len(confs))))
     series = list(stats.groupby(["sigma_c_Pa", "boundary"], sort=True))
     log = stats["n_grains"].max() / stats["n_grains"].min() >= 10.0
     for k, ((conf, bnd), g) in enumerate(series):
@@ -215,14 +217,14 @@ def plot_moduli_histogram(table: TableLike, n: int, confinement_Pa: float,
     each panel overlays KUBC and SUBC on common bins. Only rows kept by the outlier filter
     are counted (all rows when there is no ``kept`` column).
     """
-    t = _as_frame(table)
-    moduli = _check_moduli(t, moduli)
-    t = _kept(t)
+    t = as_frame(table)
+    moduli = check_moduli(t, moduli)
+    t = kept_rows(t)
     g = t[(t["n"] == n) & np.isclose(t["confinement_Pa"].to_numpy(float), float(confinement_Pa))]
     if len(g) == 0:
         raise ValueError(f"table has no kept rows for n = {n} at confinement_Pa = {confinement_Pa}")
     kinds = _present_kinds(g)
-    fig = _figure(figsize, _grid_size(len(kinds), len(moduli)))
+    fig = new_figure(figsize, _grid_size(len(kinds), len(moduli)))
     axes = np.atleast_2d(fig.subplots(len(kinds), len(moduli), squeeze=False))
     for i, kind in enumerate(kinds):
         gk = g[g["kind"] == kind]
@@ -247,11 +249,11 @@ def moduli_histograms(table: TableLike, out_dir: str | PathLike, moduli: Sequenc
                       figsize=None, dpi: float = DPI) -> list[Path]:
     """One histogram figure per n and confinement (`plot_moduli_histogram`), written to
     ``out_dir/moduli_histogram_n{n}_{confinement in MPa}MPa.png``; returns the paths."""
-    t = _as_frame(table)
-    _check_moduli(t, moduli)
+    t = as_frame(table)
+    check_moduli(t, moduli)
     out_dir = Path(out_dir)
     paths = []
-    for (n, conf), _ in _kept(t).groupby(["n", "confinement_Pa"], sort=True):
+    for (n, conf), _ in kept_rows(t).groupby(["n", "confinement_Pa"], sort=True):
         fig = plot_moduli_histogram(t, int(n), float(conf), moduli, figsize)
         paths.append(save_figure(fig, out_dir / f"moduli_histogram_n{int(n)}_{float(conf) / 1e6:g}MPa.png", dpi))
     return paths
@@ -272,9 +274,9 @@ def plot_weibull_fit(table: TableLike, kind: str = "secant", moduli: Sequence[st
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
-    t = _as_frame(table)
-    moduli = _check_moduli(t, moduli)
-    t = _kept(t)
+    t = as_frame(table)
+    moduli = check_moduli(t, moduli)
+    t = kept_rows(t)
     t = t[t["kind"] == kind]
     if len(t) == 0:
         raise ValueError(f"table has no kept rows of kind {kind!r}")
@@ -282,8 +284,8 @@ def plot_weibull_fit(table: TableLike, kind: str = "secant", moduli: Sequence[st
     cols = [(c, b) for c in sorted(t["confinement_Pa"].unique()) for b in (UPPER, LOWER)
             if ((t["confinement_Pa"] == c) & (t["boundary"] == b)).any()]
     ns = sorted(t["n"].unique())
-    colors = dict(zip(ns, _colors(len(ns))))
-    fig = _figure(figsize, _grid_size(len(moduli), len(cols)))
+    colors = dict(zip(ns, sequential_colors(len(ns))))
+    fig = new_figure(figsize, _grid_size(len(moduli), len(cols)))
     axes = fig.subplots(len(moduli), len(cols), squeeze=False)
     for i, m in enumerate(moduli):
         for j, (conf, b) in enumerate(cols):
@@ -330,8 +332,8 @@ def plot_bound_ratios(ratio_table: TableLike, delta: float = 0.05, figsize=None)
     drawn as given; curves sharing an n are spread by a few percent along x (display only).
     To draw one confinement or one kind per figure (as Figs 5.2-5.7), filter the table.
     """
-    r = _as_frame(ratio_table, "ratio_table")
-    _require(r, ["confinement_Pa", "kind", "n", "modulus", "ratio", "ci_low", "ci_high"], "ratio_table")
+    r = as_frame(ratio_table, "ratio_table")
+    require_columns(r, ["confinement_Pa", "kind", "n", "modulus", "ratio", "ci_low", "ci_high"], "ratio_table")
     delta = float(delta)
     if not (np.isfinite(delta) and delta > 0):
         raise ValueError(f"delta must be positive, got {delta}")
@@ -340,10 +342,10 @@ def plot_bound_ratios(ratio_table: TableLike, delta: float = 0.05, figsize=None)
         raise ValueError(f"ratio_table column 'kind' must hold {KINDS}")
     moduli = list(dict.fromkeys(r["modulus"]))
     confs = sorted(r["confinement_Pa"].unique())
-    colors = dict(zip(confs, _colors(len(confs))))
+    colors = dict(zip(confs, sequential_colors(len(confs))))
     level = float(r["level"].iloc[0]) if "level" in r.columns else None
     log = r["n"].max() / r["n"].min() >= 10.0
-    fig = _figure(figsize, _grid_size(len(kinds), len(moduli)))
+    fig = new_figure(figsize, _grid_size(len(kinds), len(moduli)))
     axes = fig.subplots(len(kinds), len(moduli), squeeze=False, sharex=True)
     for i, kind in enumerate(kinds):
         for j, m in enumerate(moduli):
@@ -386,8 +388,8 @@ def plot_rve(rve_table: TableLike, figsize=None) -> Figure:
     studied and marked with an open triangle). Confinements where the RVE is not reached
     are drawn as open triangles at the largest n studied (the RVE is larger than that).
     """
-    t = _as_frame(rve_table, "rve_table")
-    _require(t, ["confinement_Pa", "reached", "rve_n", "rve_n_low", "rve_n_high", "window_mm",
+    t = as_frame(rve_table, "rve_table")
+    require_columns(t, ["confinement_Pa", "reached", "rve_n", "rve_n_low", "rve_n_high", "window_mm",
                  "window_low_mm", "window_high_mm", "n_max", "window_max_mm"], "rve_table")
     t = t.sort_values("confinement_Pa")
     num = {c: pd.to_numeric(t[c], errors="coerce").astype(float).to_numpy()
@@ -396,7 +398,7 @@ def plot_rve(rve_table: TableLike, figsize=None) -> Figure:
     reached = t["reached"].astype(str).str.lower().isin(["true", "1"]).to_numpy()
     conf = t["confinement_Pa"].to_numpy(float) / 1e6
     delta = float(t["delta"].iloc[0]) if "delta" in t.columns else None
-    fig = _figure(figsize, _grid_size(1, 2))
+    fig = new_figure(figsize, _grid_size(1, 2))
     ax_n, ax_w = fig.subplots(1, 2)
     ax_n.plot(conf[reached], num["rve_n"][reached], "o-", color="C0", label="RVE size (point estimate)")
     lo = np.where(np.isnan(num["rve_n_low"]), num["rve_n"], num["rve_n_low"])
@@ -458,15 +460,15 @@ def plot_effective_moduli(table: TableLike, n: int | None = None, moduli: Sequen
     to the RVE) and the rows kept by the outlier filter. One panel per modulus; error bars
     are one sample standard deviation of the ensemble (none for a single realization).
     """
-    t = _as_frame(table)
-    moduli = _check_moduli(t, moduli)
-    t = _kept(t)
+    t = as_frame(table)
+    moduli = check_moduli(t, moduli)
+    t = kept_rows(t)
     n = int(t["n"].max()) if n is None else int(n)
     g = t[t["n"] == n]
     if len(g) == 0:
         raise ValueError(f"table has no kept rows with n = {n}; available n: {sorted(t['n'].unique())}")
     stats = g.groupby(["boundary", "kind", "confinement_Pa"], sort=True)[moduli].agg(["mean", "std"])
-    fig = _figure(figsize, _grid_size(1, len(moduli)))
+    fig = new_figure(figsize, _grid_size(1, len(moduli)))
     axes = fig.subplots(1, len(moduli), squeeze=False)[0]
     series = [(b, k) for k in KINDS for b in (UPPER, LOWER) if (b, k) in stats.index.droplevel(2)]
     colors = {(UPPER, "secant"): "C3", (LOWER, "secant"): "C0", (UPPER, "tangent"): "C1", (LOWER, "tangent"): "C2"}
@@ -500,9 +502,9 @@ def plot_histories(histories: dict, panels: Sequence[tuple], xlabel: str = "time
     histories: label -> DataFrame of one run; panels: (column, y label, log y?, transform or None)
     tuples, one panel each, stacked vertically.
     """
-    fig = _figure(figsize, (7.0, 2.4 * len(panels)))
+    fig = new_figure(figsize, (7.0, 2.4 * len(panels)))
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-    colors = _colors(len(histories))
+    colors = sequential_colors(len(histories))
     for (label, table), color in zip(histories.items(), colors):
         for ax, (column, ylabel, logy, transform) in zip(axes, panels):
             y = table[column].to_numpy(dtype=float)
@@ -550,10 +552,10 @@ def path_curves_figure(history_paths: Sequence, path, x: str, y: str, xlabel: st
     for p in history_paths:
         scene, label = _run_label(p)
         runs.setdefault(scene, {})[label] = pd.read_csv(p)
-    fig = _figure(None, (5.5 * len(runs), 4.2))
+    fig = new_figure(None, (5.5 * len(runs), 4.2))
     axes = fig.subplots(1, len(runs), squeeze=False)[0]
     for ax, (scene, tables) in zip(axes, sorted(runs.items())):
-        for (label, t), color in zip(sorted(tables.items()), _colors(len(tables))):
+        for (label, t), color in zip(sorted(tables.items()), sequential_colors(len(tables))):
             if stage is not None and "stage" in t:
                 t = t[t["stage"] == stage]
             ax.plot(100.0 * t[x], t[y] / 1e6, color=color, lw=1.0, label=label)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis import curves, energy
-from analysis.figures import _figure, save_figure
+from analysis.figures import new_figure, save_figure
 
 
 def isotropic_curve_tables(history_paths, mean_path, per_path, figure_path, title: str) -> pd.DataFrame:
@@ -29,7 +29,7 @@ def isotropic_curve_tables(history_paths, mean_path, per_path, figure_path, titl
 def ctc_curve_tables(history_paths_by_confinement: dict, mean_path, per_path, figure_path, title: str) -> pd.DataFrame:
     """Ensemble CTC curves of one scene and size, all confinements in one table pair."""
     means, pers = [], []
-    fig = _figure(None, (6.0, 4.5))
+    fig = new_figure(None, (6.0, 4.5))
     ax = fig.add_subplot(111)
     for sigma_c, paths in sorted(history_paths_by_confinement.items()):
         mean, per = curves.ctc_ensemble([pd.read_csv(p) for p in paths], sigma_c)
@@ -86,7 +86,7 @@ def internal_porosity_table(histories: dict) -> pd.DataFrame:
 def plot_internal_porosity(histories: dict):
     """Mean stress (MPa) and total porosity against volumetric strain of each double-porosity
     variant ({phi_int: history}, Figs 5.37-5.38); returns the figure."""
-    fig = _figure(None, (9.0, 3.8))
+    fig = new_figure(None, (9.0, 3.8))
     left, right = fig.subplots(1, 2)
     for phi in sorted(histories):
         h = histories[phi]
@@ -107,7 +107,7 @@ def plot_internal_porosity(histories: dict):
 def internal_porosity_outputs(values, history_paths, table_path, figure_path) -> pd.DataFrame:
     """Rule entry point: the variants' table (CSV) and figure (PNG); values and history_paths
     are parallel lists.  Returns the table."""
-    from dem.stages import write_table
+    from dem.tables import write_table
 
     values, history_paths = list(values), list(history_paths)
     if len(values) != len(history_paths) or not values:

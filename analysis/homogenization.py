@@ -36,7 +36,7 @@ def homogenization_outputs(probe_csvs, delta: float, seed: int, tables: dict, fi
     histogram_dir: folder for the per-n, per-confinement modulus histograms.
     Returns the DataFrames by the same names.
     """
-    from dem.stages import write_table
+    from dem.tables import write_table
 
     rows = pd.concat([pd.read_csv(p) for p in probe_csvs], ignore_index=True)
     marked, removed = ensemble.mark_outliers(moduli_table(rows))

@@ -162,7 +162,7 @@ def partition_outputs(by_k: dict, table_path, figure_path, kind: str = "secant")
     comparison table (CSV, :func:`partition_table`) and the figure (PNG, ``kind`` moduli, one
     row of panels per k); returns the table."""
     from analysis.figures import save_figure
-    from dem.stages import write_table
+    from dem.tables import write_table
 
     frames = {int(k): tuple(pd.concat([pd.read_csv(p) for p in paths], ignore_index=True) for paths in pair)
               for k, pair in by_k.items()}

@@ -14,6 +14,9 @@ import math
 import numpy as np
 from scipy import optimize, special, stats
 
+# the breakage books of a running model need it: its home is the simulation library
+from dem.fragmentation import crushed_mass_fraction
+
 __all__ = [
     "mass_cdf",
     "mass_median",
@@ -159,26 +162,3 @@ def weibull_fit(diameters, *, weighting: str = "number", masses=None) -> tuple[f
 
     (log_k, log_lam), _ = optimize.curve_fit(model, ds, mid, p0=(math.log(2.0), math.log(med)))
     return float(math.exp(log_k)), float(math.exp(log_lam))
-
-
-def crushed_mass_fraction(initial_ids, initial_diameters, current_ids, *,
-                          initial_masses=None) -> float:
-    """Fraction of the initial mass in grains that have broken.
-
-    A grain counts as crushed when its id is no longer present in the current set (the
-    engine deletes a broken grain and gives its fragments new ids). Parameters:
-    initial_ids (n,) ints; initial_diameters (n,) m (masses proportional to d^3 unless
-    initial_masses, kg, are given); current_ids (k,) ints. Returns a number in [0, 1].
-    """
-    ids0 = np.asarray(initial_ids)
-    d0 = _diameters(initial_diameters, "initial_diameters")
-    if ids0.shape != d0.shape or not np.issubdtype(ids0.dtype, np.integer):
-        raise ValueError("initial_ids must be an integer array of the shape of initial_diameters")
-    if np.unique(ids0).size != ids0.size:
-        raise ValueError("initial_ids must be unique")
-    ids1 = np.asarray(current_ids)
-    if ids1.ndim != 1 or (ids1.size and not np.issubdtype(ids1.dtype, np.integer)):
-        raise ValueError("current_ids must be a 1-D integer array")
-    w = _masses(initial_masses, d0, "initial_masses")
-    crushed = ~np.isin(ids0, ids1)
-    return float(np.sum(w[crushed]) / np.sum(w))

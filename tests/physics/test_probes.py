@@ -262,12 +262,12 @@ def test_run_probes_rejects_bad_input(tmp_path, root):
 def test_probe_rows_carry_the_worst_run_health():
     """One table row per boundary and modulus kind carries each health invariant's worst value
     over the probes (nan where no probe measured it) and the total number of checks."""
-    from dem.probes import _rows
+    from dem.probes import probe_rows
     results = _synthetic("kubc", 8.0e8, 4.5e8)
     for k, r in enumerate(results):
         r.health = {"health_checks": 2, "health_max_overlap_ratio": 0.01 * (k + 1),
                     "health_max_inertial_number": 1e-4 if k == 3 else float("nan")}
-    rows = _rows("kubc", results, results[0].states[0], 5e6, {"realization": 0})
+    rows = probe_rows("kubc", results, results[0].states[0], 5e6, {"realization": 0})
     assert len(rows) == 2
     for row in rows:
         assert row["health_checks"] == 2 * len(results)

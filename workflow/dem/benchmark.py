@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.confine import _Confinement, confine
-from dem.engine import Engine, setup_commands, write_data_file
+from dem.confine import confine
+from dem.engine import AtomTypes, Engine, mass_scaling, rayleigh_time_step, setup_commands, write_data_file
 from dem.material import Material
 
 
@@ -35,10 +35,18 @@ def dense_packing(material: Material, scene: dict, n: int, sigma_c: float, bins:
     row = {"case": "confinement", "n_grains": n, "steps": confined.summary["steps"], "wall_time_s": t_confine,
            "atom_steps_per_s": n * confined.summary["steps"] / t_confine,
            "note": f"periodic confinement to {sigma_c / 1e6:g} MPa from a loose placement"}
-    setup = _Confinement(grains, material, scene, sigma_c, bins, seed, workdir / "setup", None, lambda m: None)
-    types_table, densities, dt = setup.types, setup.densities, setup.dt
-    setup.engine.close()
+    if scene["boundary"] != "periodic":
+        raise ValueError(f"scene '{scene['name']}' field 'boundary': the dense packing is a periodic cell, "
+                         f"got '{scene['boundary']}'")
     arrays = confined.arrays
+    # the confinement's own types, grain densities and initial time step (a periodic cell keeps
+    # the sampled radii: mass scaling and the Rayleigh time follow them)
+    types_table = AtomTypes.from_state(arrays, material.poisson_ratio, material.restitution)
+    num = scene["numerics"]
+    densities, r_dt = mass_scaling(0.5 * np.asarray(grains["diameter"], dtype=float), material.density,
+                                   num["mass_scaling_quantile"])
+    dt = rayleigh_time_step(r_dt, material.density, float(types_table.youngs_modulus.max()), material.poisson_ratio,
+                            num["dt_safety"])
     order = arrays["id"] - 1
     data = workdir / "dense.data"
     write_data_file(data, arrays["position"], arrays["radius"], arrays["type"], densities[order],
@@ -126,7 +134,6 @@ def confined_block(material: Material, scene: dict, n: int, sigma_c: float, bins
     bounds (3,2) m, types (AtomTypes), time_step (s, the scene's safety on the Rayleigh time
     of the mass-scaled grains), n_grains, and confine_wall_s.
     """
-    from dem.engine import AtomTypes, mass_scaling, rayleigh_time_step
     from dem.material import sample_grains
 
     if replicate < 1:

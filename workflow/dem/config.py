@@ -119,3 +119,9 @@ def load_study(path) -> dict:
     study["_material"] = load_config(root / study["material"], "material")
     study["_scenes"] = {name: load_config(root / rel, "scene") for name, rel in study["scenes"].items()}
     return study
+
+
+def schema_defaults(block: dict, kind: str, field: str) -> dict:
+    """``block`` (the top-level field ``field`` of a ``kind`` input, e.g. a scene's ``health``)
+    with the schema's defaults filled in, for blocks built in code without validation."""
+    return _fill_defaults(block, _schema(kind)["properties"][field])

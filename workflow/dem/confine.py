@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.contact import HertzMindlin, contact_model
 from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, ghost_cutoff_command, mass_scaling,
-                        rayleigh_time_step,
                         restart_commands, setup_commands, wall_commands, write_data_file)
 from dem.health import RunHealth
 from dem.state import atomic_path, mpi_rank
@@ -123,6 +123,7 @@ class _Confinement:
                                                  property_bins["youngs_modulus"], property_bins["friction"])
         self.atom_types = types
         self.types = AtomTypes(youngs, friction, material.poisson_ratio, material.restitution)
+        self.contact = contact_model(scene, self.types)
         rng = np.random.default_rng(seed)
         n = self.numerics
         if self.boundary == "walls":
@@ -151,7 +152,7 @@ class _Confinement:
             self.engine.run_commands(setup_commands(
                 self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
                 self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
-                scene.get("wall_friction", 0.0)))
+                scene.get("wall_friction", 0.0), contact=self.contact))
         self._define_measures()
         self._last_checkpoint = time.time()
         self.health = RunHealth(self.engine, scene, f"confine {self.boundary}", material.density, self.d_mean,
@@ -163,6 +164,10 @@ class _Confinement:
         self.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
         self.bounds = np.asarray(saved["bounds"])
         self.history = saved["history"]
+        if not isinstance(self.contact, HertzMindlin):
+            # restart_commands re-issues the Hertz-Mindlin pair model only
+            raise ValueError(f"scene '{self.scene['name']}' field 'contact.normal': resuming a checkpoint is "
+                             f"available for the 'hertz' law only, not '{self.contact.law}'")
         walls = (wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0), self.effects)
                  if self.boundary == "walls" else None)
         self.engine.run_commands(restart_commands(str(self.checkpoint.restart), self.boundary, self.effects,
@@ -188,9 +193,8 @@ class _Confinement:
 
     # -- measurement ----------------------------------------------------------------------
     def _time_step(self) -> float:
-        return rayleigh_time_step(self.r_time_step * self.multiplier, self.material.density,
-                                  float(self.types.youngs_modulus.max()), self.material.poisson_ratio,
-                                  self.numerics["dt_safety"])
+        return self.contact.time_step(self.r_time_step * self.multiplier, self.material.density,
+                                      self.numerics["dt_safety"])
 
     def _define_measures(self):
         if self.boundary == "walls":
@@ -263,7 +267,7 @@ class _Confinement:
         for name in "xyz":
             self.engine.command(f"unfix wall_{name}")
         self.engine.run_commands(wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0),
-                                               self.effects))
+                                               self.effects, self.contact))
         if "cundall_damping" in self.effects:  # keep the damping after the walls
             self.engine.run_commands(["unfix cundall", cundall_command(self.numerics["damping"])])
         self.dt = self._time_step()

@@ -4,7 +4,7 @@ Two layers:
 
 * pure functions that turn a material (as atom types), a scene and a geometry into the
   list of LAMMPS commands a run needs (:func:`setup_commands`, :func:`pair_commands`,
-  :func:`wall_commands`).  They emit commands only for the effects the scene lists, so a
+  :func:`wall_commands`; the contact law's arguments come from :mod:`dem.contact`).  They emit commands only for the effects the scene lists, so a
   test can read the list without starting LAMMPS;
 * :class:`Engine`, a thin owner of one ``lammps.lammps`` instance that executes those
   commands, keeps every command it sent (``Engine.commands``), and offers the few
@@ -26,6 +26,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+# the contact law lives in dem.contact; its names used by the command builders' callers are
+# available here too (the LAMMPS layer is where they are emitted)
+from dem.contact import (AtomTypes, ContactModel, HertzMindlin, pair_friction,  # noqa: F401
+                         pair_youngs_modulus, rayleigh_time_step)
 
 # Effects a scene may list and what each emits (see setup_commands).
 KNOWN_EFFECTS = ("friction", "rolling", "cohesion", "cundall_damping", "crushing")
@@ -76,102 +81,32 @@ def load_lammps():
 # Pure command builders
 # --------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class AtomTypes:
-    """Grain properties binned into LAMMPS atom types.
-
-    youngs_modulus, friction_coefficient: (n_types,) per-type values (Pa, -).
-    poisson_ratio, restitution: scalars shared by all grains.
-    """
-
-    youngs_modulus: np.ndarray
-    friction_coefficient: np.ndarray
-    poisson_ratio: float
-    restitution: float
-
-    @property
-    def n_types(self) -> int:
-        return len(self.youngs_modulus)
-
-    @classmethod
-    def from_state(cls, arrays: dict, poisson_ratio: float, restitution: float) -> "AtomTypes":
-        """The types of a saved state (its ``type_youngs_modulus`` and ``type_friction`` tables)."""
-        return cls(np.asarray(arrays["type_youngs_modulus"], dtype=float),
-                   np.asarray(arrays["type_friction"], dtype=float), poisson_ratio, restitution)
-
-
-def pair_youngs_modulus(e_i: float, e_j: float) -> float:
-    """Young's modulus to give ``pair_coeff I J hertz/material`` for grains of moduli e_i, e_j (Pa).
-
-    With explicit I J coefficients LAMMPS forms E* = E_IJ / (2 (1 - nu^2)).  The Hertz
-    effective modulus of two grains with equal Poisson ratio is
-    E* = 1 / ((1 - nu^2)/e_i + (1 - nu^2)/e_j), so E_IJ is the harmonic mean 2 e_i e_j/(e_i+e_j).
-    """
-    return 2.0 * e_i * e_j / (e_i + e_j)
-
-
-def pair_friction(mu_i: float, mu_j: float) -> float:
-    """Contact friction coefficient of two grains: the smaller one (the rule Yade's FrictMat uses)."""
-    return min(mu_i, mu_j)
-
-
-def contact_model_args(youngs: float, poisson: float, restitution: float, friction: float,
-                       effects: tuple[str, ...], cohesion: dict | None, rolling: dict | None) -> str:
-    """Arguments of one ``pair_coeff``/``fix wall/gran granular`` contact model.
-
-    Normal: Hertz (``hertz/material``) or DMT cohesion (``dmt``, adds the surface energy) when the
-    scene lists ``cohesion``.  Tangential: Mindlin with Coulomb friction when ``friction`` is
-    listed, otherwise a zero-stiffness no-history model (frictionless; LAMMPS needs a tangential
-    model).  Rolling resistance (``rolling sds``) only with ``rolling``.
-    Damping: restitution-based viscous damping (``damping coeff_restitution``); with cohesion
-    viscoelastic damping with the scene's coefficient (``cohesion.viscoelastic_damping``).
-    """
-    if "cohesion" in effects:
-        # LAMMPS refuses restitution-based damping with a cohesive normal model, so cohesion
-        # scenes give a viscoelastic damping coefficient (eta_n0, 1/(s m)) of their own
-        normal = (f"dmt {youngs:.10g} {cohesion['viscoelastic_damping']:.10g} {poisson:.10g} "
-                  f"{cohesion['surface_energy']:.10g}")
-        damping = "damping viscoelastic"
-    else:
-        normal = f"hertz/material {youngs:.10g} {restitution:.10g} {poisson:.10g}"
-        damping = "damping coeff_restitution"
-    if "friction" in effects and friction > 0.0:
-        tangential = f"tangential mindlin NULL 1.0 {friction:.10g}"
-    else:
-        tangential = "tangential linear_nohistory 0.0 0.0"
-    parts = [normal, damping, tangential]
-    if "rolling" in effects:
-        parts.append(
-            f"rolling sds {rolling['stiffness']:.10g} {rolling['damping']:.10g} {rolling['friction']:.10g}")
-    return " ".join(parts)
-
-
 def pair_commands(types: AtomTypes, effects: tuple[str, ...], cohesion: dict | None = None,
-                  rolling: dict | None = None) -> list[str]:
-    """``pair_style granular`` and one explicit ``pair_coeff`` for every type pair I <= J."""
+                  rolling: dict | None = None, contact: ContactModel | None = None) -> list[str]:
+    """``pair_style granular`` and one explicit ``pair_coeff`` for every type pair I <= J.
+
+    contact: the scene's contact model (:func:`dem.contact.contact_model`, built over the same
+    types, effects, cohesion and rolling); None: Hertz–Mindlin over ``types`` and ``effects``.
+    """
+    model = contact if contact is not None else HertzMindlin(types, effects, cohesion, rolling)
     cmds = ["pair_style granular"]
     for i in range(types.n_types):
         for j in range(i, types.n_types):
-            e_ij = pair_youngs_modulus(types.youngs_modulus[i], types.youngs_modulus[j])
-            mu_ij = pair_friction(types.friction_coefficient[i], types.friction_coefficient[j])
-            args = contact_model_args(e_ij, types.poisson_ratio, types.restitution, mu_ij,
-                                      effects, cohesion, rolling)
-            cmds.append(f"pair_coeff {i + 1} {j + 1} {args}")
+            cmds.append(f"pair_coeff {i + 1} {j + 1} {model.pair_arguments(i, j)}")
     return cmds
 
 
 def wall_commands(bounds: np.ndarray, types: AtomTypes, wall_friction: float,
-                  effects: tuple[str, ...]) -> list[str]:
+                  effects: tuple[str, ...], contact: ContactModel | None = None) -> list[str]:
     """Six granular plane walls at ``bounds`` ((3,2) lo/hi in m), one fix per axis.
 
-    Walls are of the stiffest grain material (E of the stiffest type) and carry the
-    ``contacts`` per-atom array, from which the wall stresses are summed.  Wall friction is
-    its own scene knob (0 gives frictionless walls, the usual choice for compaction).
+    Walls are of the stiffest grain material (:meth:`dem.contact.ContactModel.wall_arguments`)
+    and carry the ``contacts`` per-atom array, from which the wall stresses are summed.  Wall
+    friction is its own scene knob (0 gives frictionless walls, the usual choice for compaction).
+    contact: the scene's contact model; None: Hertz–Mindlin over ``types`` and ``effects``.
     """
-    e_wall = float(np.max(types.youngs_modulus))
-    wall_effects = tuple(e for e in effects if e in ("friction",))
-    args = contact_model_args(e_wall, types.poisson_ratio, types.restitution, wall_friction,
-                              wall_effects, None, None)
+    model = contact if contact is not None else HertzMindlin(types, effects)
+    args = model.wall_arguments(wall_friction)
     cmds = []
     for axis, name in enumerate("xyz"):
         lo, hi = bounds[axis]
@@ -200,19 +135,6 @@ def mass_scaling(radii: np.ndarray, density: float, quantile: float) -> tuple[np
     return density * np.maximum(1.0, (r_q / radii) ** 2), r_q
 
 
-def rayleigh_time_step(radius_min: float, density: float, youngs_max: float, poisson: float,
-                       safety: float) -> float:
-    """Time step (s): Rayleigh-wave transit time of the smallest, stiffest grain times ``safety``.
-
-    T_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766), G = E / (2 (1 + nu)).
-    """
-    if radius_min <= 0 or density <= 0 or youngs_max <= 0:
-        raise ValueError("rayleigh_time_step: radius, density and modulus must be positive")
-    shear = youngs_max / (2.0 * (1.0 + poisson))
-    t_r = math.pi * radius_min * math.sqrt(density / shear) / (0.1631 * poisson + 0.8766)
-    return safety * t_r
-
-
 def check_effects(effects, boundary: str) -> tuple[str, ...]:
     """Validate a scene's effect list against each other and the boundary; return it as a tuple.
 
@@ -237,12 +159,13 @@ def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: Ato
                    effects, numerics: dict, time_step: float, neighbor_skin: float,
                    cohesion: dict | None = None, rolling: dict | None = None,
                    wall_friction: float = 0.0, thermo_every: int = 1000,
-                   kinematic_axes=(False, False, False)) -> list[str]:
+                   kinematic_axes=(False, False, False), contact: ContactModel | None = None) -> list[str]:
     """All commands that set up a granular model, in order.
 
     boundary: 'walls' (fixed plane walls, non-periodic box), 'periodic', or a micro-boundary
     ('subc', 'kubc', 'mubc', free box); bounds: (3,2) box lo/hi in m; data_file: LAMMPS data
-    file with the grains (atom_style sphere: id type diameter density x y z).
+    file with the grains (atom_style sphere: id type diameter density x y z); contact: the
+    scene's contact model (:func:`dem.contact.contact_model`; None: Hertz–Mindlin).
     """
     effects = check_effects(effects, boundary)
     cmds = [
@@ -254,9 +177,9 @@ def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: Ato
         "atom_modify map array",
         f"read_data {data_file}",
     ]
-    cmds += pair_commands(types, effects, cohesion, rolling)
+    cmds += pair_commands(types, effects, cohesion, rolling, contact)
     cmds.append(f"timestep {time_step:.10g}")
-    walls = wall_commands(bounds, types, wall_friction, effects) if boundary == "walls" else None
+    walls = wall_commands(bounds, types, wall_friction, effects, contact) if boundary == "walls" else None
     cmds += model_commands(boundary, effects, numerics, neighbor_skin, thermo_every, kinematic_axes, walls)
     return cmds
 

@@ -57,9 +57,9 @@ its own two local computes).  Every ``crushing.check_interval`` steps:
 6. mass scaling and time step: after every replacement the mass-scaling rule of the
    confinement (``dem.engine.mass_scaling``) is re-applied to the current grain set: grains
    below the ``numerics.mass_scaling_quantile`` radius R_q of the current radii get inertial
-   density rho_book (R_q / R)^2.  The time step is the Rayleigh step
-   (``dem.engine.rayleigh_time_step``) of the grain with the smallest R sqrt(rho_inertial),
-   stiffest type modulus, ``numerics.dt_safety``.  As fragments appear R_q and the time step
+   density rho_book (R_q / R)^2.  The time step is the pair model's
+   (:meth:`dem.contact.ContactModel.time_step` with ``numerics.dt_safety``; Hertz–Mindlin: the
+   Rayleigh step of the grain with the smallest R sqrt(rho_inertial), stiffest type modulus).  As fragments appear R_q and the time step
    fall.  With quantile 0 the inertial mass is the book mass.
 7. fragment strengths: a new survival draw per fragment, from a generator seeded by
    (seed, CRUSH_STREAM, parent id), so a run is reproducible whatever the order of events.
@@ -77,7 +77,7 @@ import numpy as np
 
 from dem.apollonian import apollonian_packing, comminution_limit, first_generation_radius, rotate_packing
 from dem.crushing import characteristic_to_tensile, find_broken, weibull_strength
-from dem.engine import rayleigh_time_step
+from dem.contact import AtomTypes, ContactModel, HertzMindlin
 
 CRUSH_STREAM = 5  # random stream of the fragment draws (see dem.cloud.rng_for's convention)
 STRENGTH_RULES = ("tensile", "characteristic")
@@ -112,6 +112,40 @@ def crushing_settings(scene: dict) -> dict:
     return out
 
 
+def crushed_mass_fraction(initial_ids, initial_diameters, current_ids, *,
+                          initial_masses=None) -> float:
+    """Fraction of the initial mass in grains that have broken.
+
+    A grain counts as crushed when its id is no longer present in the current set (a broken
+    grain is deleted and its fragments get new ids, never reused). Parameters:
+    initial_ids (n,) ints; initial_diameters (n,) m (masses proportional to d^3 unless
+    initial_masses, kg, are given); current_ids (k,) ints. Returns a number in [0, 1].
+    """
+    d0 = np.asarray(initial_diameters, dtype=float)
+    if d0.ndim != 1 or d0.size == 0:
+        raise ValueError("initial_diameters must be a non-empty 1-D array")
+    if not np.all(np.isfinite(d0)) or np.any(d0 <= 0):
+        raise ValueError("initial_diameters must be positive and finite")
+    ids0 = np.asarray(initial_ids)
+    if ids0.shape != d0.shape or not np.issubdtype(ids0.dtype, np.integer):
+        raise ValueError("initial_ids must be an integer array of the shape of initial_diameters")
+    if np.unique(ids0).size != ids0.size:
+        raise ValueError("initial_ids must be unique")
+    ids1 = np.asarray(current_ids)
+    if ids1.ndim != 1 or (ids1.size and not np.issubdtype(ids1.dtype, np.integer)):
+        raise ValueError("current_ids must be a 1-D integer array")
+    if initial_masses is None:
+        w = d0 ** 3
+    else:
+        w = np.asarray(initial_masses, dtype=float)
+        if w.shape != d0.shape:
+            raise ValueError(f"initial_masses must have the shape of the diameters {d0.shape}, got {w.shape}")
+        if not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+            raise ValueError("initial_masses must be finite, >= 0 and not all zero")
+    crushed = ~np.isin(ids0, ids1)
+    return float(np.sum(w[crushed]) / np.sum(w))
+
+
 class Fragmentation:
     """Breakage checks and grain replacement on a running periodic model.
 
@@ -122,7 +156,7 @@ class Fragmentation:
     """
 
     def __init__(self, engine, material, settings: dict, state: dict, numerics: dict, *, seed: int = 0,
-                 progress=None):
+                 progress=None, contact: ContactModel | None = None):
         if int(engine.lmp.extract_setting("world_size")) != 1:
             raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
         self.engine, self.material, self.settings = engine, material, settings
@@ -142,7 +176,9 @@ class Fragmentation:
         live = self._local("id").astype(np.int64)
         if set(live.tolist()) != set(ids.tolist()):
             raise ValueError("state 'id' must list exactly the grains of the running model")
-        self.youngs_max = float(np.max(state["type_youngs_modulus"]))
+        # the pair model's time step (default Hertz-Mindlin over the state's types)
+        self.contact = contact if contact is not None else HertzMindlin(
+            AtomTypes.from_state(state, material.poisson_ratio, material.restitution))
         self.max_id = int(ids.max())
         size = self.max_id + 1
         self.strength = np.full(size, np.nan)       # Pa, in the units compared with sigma_t
@@ -353,9 +389,8 @@ class Fragmentation:
         changed = np.abs(target - rmass) > 1e-12 * target
         rmass[changed] = target[changed]
         rho = rho_book * factor
-        k = int(np.argmin(radius * np.sqrt(rho)))  # Rayleigh time is proportional to R sqrt(rho)
-        self.time_step = rayleigh_time_step(float(radius[k]), float(rho[k]), self.youngs_max,
-                                            self.material.poisson_ratio, self.numerics["dt_safety"])
+        k = self.contact.critical_grain(radius, rho)
+        self.time_step = self.contact.time_step(float(radius[k]), float(rho[k]), self.numerics["dt_safety"])
         self.engine.command(f"timestep {self.time_step:.10g}")
 
     # -- books ----------------------------------------------------------------------------
@@ -372,7 +407,6 @@ class Fragmentation:
 
     def crushed_mass_fraction(self) -> float:
         """Fraction of the initial mass in initial grains that have broken (book masses)."""
-        from analysis.psd import crushed_mass_fraction
         return crushed_mass_fraction(self.initial_ids, self.initial_diameters, self._local("id").astype(np.int64),
                                      initial_masses=self.book_mass_initial())
 

@@ -102,9 +102,8 @@ class HealthError(RuntimeError):
 def health_limits(scene: dict) -> dict:
     """The scene's ``health`` block with the schema's defaults filled (scenes built in code
     without validation get the same defaults as a scene file)."""
-    from dem.config import _fill_defaults, _schema
-    block = dict(scene.get("health") or {})
-    return _fill_defaults(block, _schema("scene")["properties"]["health"])
+    from dem.config import schema_defaults
+    return schema_defaults(dict(scene.get("health") or {}), "scene", "health")
 
 
 # --------------------------------------------------------------------------------------

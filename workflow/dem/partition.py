@@ -226,7 +226,7 @@ def run_partition_rule(parent_state, study: dict, material_path, periodic_scene:
     from dem.engine import mass_scaling
     from dem.material import Material
     from dem.provenance import logging_to, provenance
-    from dem.stages import write_table
+    from dem.tables import write_table
     from dem.state import read_state, write_state
 
     ks, outputs, tables = [int(k) for k in ks], list(outputs), list(tables)
@@ -379,7 +379,7 @@ def run_subdomain_probes_rule(subdomain_state_paths, study: dict, material_path,
 
     from dem.material import Material
     from dem.provenance import logging_to
-    from dem.stages import write_table
+    from dem.tables import write_table
     from dem.state import read_state
 
     paths = list(subdomain_state_paths)

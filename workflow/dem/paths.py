@@ -55,12 +55,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from dem.contact import contact_model, effective_radius
+from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.engine import AtomTypes, Engine, pair_commands, restart_commands
 from dem.health import RunHealth
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
-TANGENTIAL_DAMPING_RATIO = 1.0  # eta_t / eta_n of the pair model (dem.engine.contact_model_args: mindlin NULL 1.0)
 RUN_HORIZON = 1_000_000_000  # 'run ... stop' bound: fix deform's trate counts time from 'start'
 
 STRESS_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
@@ -100,18 +101,20 @@ class EnergyAudit:
     * ``work_J``: boundary work of the cell, V sum_i sigma_i (-d ln L_i) per sampled interval
       with the contact-virial stress (compression positive) trapezoidal between samples and
       the mean volume (normal components: the cell is loaded along its axes);
-    * ``stored_normal_J``: Hertz energy (8/15) E* sqrt(R*) delta^{5/2} summed over the contacts
-      of ``compute pair/local`` (distance), with each pair's E* from its grains' types and R*
-      from their radii (ids from ``compute property/local``), at the sample;
+    * ``stored_normal_J``: energy of the normal springs (the scene's contact model,
+      :mod:`dem.contact`: Hertz (8/15) E* sqrt(R*) delta^{5/2}, linear k_n delta^2 / 2) summed
+      over the contacts of ``compute pair/local`` (distance), with each pair's moduli from its
+      grains' types and R* from their radii (ids from ``compute property/local``), at the sample;
     * ``stored_tangential_J``: |F_t|^2 / (2 k_t), F_t the contact's tangential force
-      (pair/local p1-p3), k_t = 8 G* a the Mindlin stiffness; F_t holds the tangential damping
+      (pair/local p1-p3), k_t the model's tangential stiffness (Mindlin 8 G* a, or the linear
+      spring); F_t holds the tangential damping
       force too, which is small in a quasi-static run;
     * ``kinetic_J``: ``compute ke`` + ``compute erotate/sphere`` (velocities without the cell's
       affine motion, which ``remap x`` keeps out of them);
     * ``dissipated_cundall_J``: integral of gamma sum |F_k v_k| over forces and torques
-      (:func:`analysis.energy.cundall_power`, from the per-atom damped force and velocity);
+      (:func:`dem.energy_books.cundall_power`, from the per-atom damped force and velocity);
     * ``dissipated_viscous_normal_J``: integral of sum (F_n - F_H(delta)) delta_dot, the normal
-      damping force (total normal force of pair/local minus the Hertz force of the overlap)
+      damping force (total normal force of pair/local minus the elastic force of the overlap)
       times the overlap rate from the grains' velocities, spins and the cell's rate;
     * ``dissipated_tangential_J`` (friction plus tangential damping): integral of the
       tangential contact power sum -F_t . v_rel minus the change of ``stored_tangential_J``.
@@ -122,9 +125,9 @@ class EnergyAudit:
       ``stored_tangential_J`` (it cancels).  Two further columns split that sum:
       ``sliding_work_J`` (friction: the tangential power of the contacts at the Coulomb limit,
       |F_t| >= (1 - SLIDING_TOLERANCE) mu F_n) and ``viscous_tangential_J`` (tangential damping
-      of the other contacts, eta_t v_t . v_rel with eta_t = TANGENTIAL_DAMPING_RATIO eta_n,
-      :func:`analysis.energy.restitution_damping_coefficient`); with them every tangential term
-      is measured on its own (``analysis.energy.closure(..., split_tangential=True)``), at the
+      of the other contacts, eta_t v_t . v_rel with the pair model's eta_t,
+      :meth:`dem.contact.ContactModel.tangential_damping`); with them every tangential term
+      is measured on its own (``dem.energy_books.closure(..., split_tangential=True)``), at the
       cost of classifying the contacts: LAMMPS does not report which contacts slid.
 
     * ``dissipated_crushing_J`` (with the ``crushing`` effect; 0 without): the mechanical energy
@@ -159,15 +162,7 @@ class EnergyAudit:
         eng.command("compute audit_pairs all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius")
         eng.command("compute audit_ids all property/local patom1 patom2 cutoff radius")
         eng.command("compute audit_erotate all erotate/sphere")
-        from dem.engine import pair_friction, pair_youngs_modulus
-        e, mu = path.types.youngs_modulus, path.types.friction_coefficient
-        n = path.types.n_types
-        pair_e = np.array([[pair_youngs_modulus(e[i], e[j]) for j in range(n)] for i in range(n)])
-        nu = path.types.poisson_ratio
-        from analysis.energy import hertz_effective_modulus, mindlin_effective_shear_modulus
-        self.e_star = hertz_effective_modulus(pair_e, nu)
-        self.g_star = mindlin_effective_shear_modulus(pair_e, nu)
-        self.mu = np.array([[pair_friction(mu[i], mu[j]) for j in range(n)] for i in range(n)])
+        self.contact = path.contact  # forces, energies, stiffnesses and damping of the pair model
         self.gamma = path.numerics["damping"] if "cundall_damping" in path.effects else 0.0
         self.frictional = "friction" in path.effects
         self.totals = {"work_J": 0.0, "dissipated_cundall_J": 0.0, "dissipated_viscous_normal_J": 0.0,
@@ -178,9 +173,6 @@ class EnergyAudit:
         self.snapshot = {}
 
     def _contacts(self, ids, pos, vel, omega, radius, types, rate, mass):
-        from analysis.energy import (contact_powers, contact_relative_velocity, effective_radius,
-                                     hertz_force, hertz_normal_energy, mindlin_tangential_stiffness,
-                                     tangential_elastic_energy)
         nrows = int(self.lmp.extract_compute("audit_pairs", 2, 4))
         zero = {"normal_elastic_W": 0.0, "viscous_normal_W": 0.0, "tangential_W": 0.0, "sliding_W": 0.0,
                 "viscous_tangential_W": 0.0,
@@ -196,24 +188,21 @@ class EnergyAudit:
         ti, tj = types[i] - 1, types[j] - 1
         r_star = effective_radius(radius[i], radius[j])
         overlap = radius[i] + radius[j] - dist
-        e_star = self.e_star[ti, tj]
-        f_h = hertz_force(overlap, e_star, r_star)
+        f_h = self.contact.normal_force(overlap, ti, tj, r_star)
         rel = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], rate)
         out = contact_powers(branch, fn, ft, rel, f_h)
-        k_t = mindlin_tangential_stiffness(overlap, self.g_star[ti, tj], r_star)
-        out["stored_normal_J"] = float(np.sum(hertz_normal_energy(overlap, e_star, r_star)))
+        k_t = self.contact.tangential_stiffness(overlap, ti, tj, r_star)
+        out["stored_normal_J"] = float(np.sum(self.contact.normal_energy(overlap, ti, tj, r_star)))
         out["stored_tangential_J"] = float(np.sum(tangential_elastic_energy(ft, k_t))) if self.frictional else 0.0
-        limit = self.mu[ti, tj] * np.clip(fn, 0.0, None)
+        limit = self.contact.friction[ti, tj] * np.clip(fn, 0.0, None)
         sliding = np.linalg.norm(ft, axis=1) >= (1.0 - self.SLIDING_TOLERANCE) * limit
         sliding &= limit > 0
         out["sliding_W"] = float(-np.sum(np.einsum("ij,ij->i", ft[sliding], rel[sliding])))
         # tangential damping of the sticking contacts: -eta_t v_t (v_t without the cell's
         # affine motion, as the pair model sees it) working on the full relative motion
-        from analysis.energy import restitution_damping_coefficient
         stick = ~sliding & (overlap > 0) & self.frictional
         m_star = mass[i] * mass[j] / (mass[i] + mass[j])
-        eta_t = TANGENTIAL_DAMPING_RATIO * restitution_damping_coefficient(
-            self.path.types.restitution, m_star, e_star, r_star, overlap)
+        eta_t = self.contact.tangential_damping(m_star, overlap, ti, tj, r_star)
         rel_pec = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], None)
         nrm = branch / dist[:, None]
         vt_pec = rel_pec - np.einsum("ij,ij->i", rel_pec, nrm)[:, None] * nrm
@@ -238,7 +227,6 @@ class EnergyAudit:
                 rate = np.zeros((3, 3))
             else:
                 rate = np.diag(np.log(length / self.previous["length"]) / (dt * self._previous_gap()))
-        from analysis.energy import cundall_power
         now = self._contacts(ids, pos, vel, omega, radius, types, rate, get("rmass"))
         now["cundall_W"] = cundall_power(force, vel, self.gamma, torque, omega) if self.gamma > 0 else 0.0
         now["sigma"], now["length"], now["step"] = sigma, length, int(lmp.extract_global("ntimestep"))
@@ -332,7 +320,7 @@ class PeriodicPath:
     energy_every : None (no energy books) or the sampling interval of the energy audit in
         steps (1: every step, the audit's design point): the rates of the books are sampled
         every ``energy_every`` steps and integrated (trapezoidal), and every history row gets
-        the columns of :data:`analysis.energy.BOOK_COLUMNS` and ``dissipated_crushing_J``
+        the columns of :data:`dem.energy_books.BOOK_COLUMNS` and ``dissipated_crushing_J``
         (see :class:`EnergyAudit`; with crushing it books each replacement).
     """
 
@@ -354,12 +342,13 @@ class PeriodicPath:
         self.types = AtomTypes(np.asarray(state["type_youngs_modulus"], dtype=float),
                                np.asarray(state["type_friction"], dtype=float),
                                material.poisson_ratio, material.restitution)
+        self.contact = contact_model(scene, self.types)
         self.record_every = int(self.settings["record_every"])
         if self.record_every < 1:
             raise ValueError("path_settings.record_every must be a positive number of steps")
         if energy_every is not None:
             if {"cohesion", "rolling"} & set(self.effects):
-                raise ValueError("energy_every: the energy audit books Hertz-Mindlin contacts only; "
+                raise ValueError("energy_every: the energy audit books the normal and tangential springs only; "
                                  "the scene's 'cohesion'/'rolling' energies are not measured")
             if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
                 raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
@@ -371,7 +360,7 @@ class PeriodicPath:
         # a fixed cell gains energy).  Re-issuing the same pair style and coefficients right
         # after read_restart restores them exactly and keeps the contact history.
         at = next(k for k, c in enumerate(cmds) if c.startswith("read_restart")) + 1
-        cmds[at:at] = pair_commands(self.types, self.effects, scene.get("cohesion"), scene.get("rolling"))
+        cmds[at:at] = pair_commands(self.types, self.effects, contact=self.contact)
         self.engine.run_commands(cmds)
         self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
                             + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
@@ -391,7 +380,7 @@ class PeriodicPath:
         if "crushing" in self.effects:
             from dem.fragmentation import Fragmentation, crushing_settings
             self.crushing = Fragmentation(self.engine, material, crushing_settings(scene), state,
-                                          self.numerics, seed=seed, progress=self.progress)
+                                          self.numerics, seed=seed, progress=self.progress, contact=self.contact)
             self.dt = self.crushing.time_step
         self.audit = EnergyAudit(self, int(energy_every)) if energy_every is not None else None
         # run health (dem.health); a failure writes the last good state to health_path
@@ -666,7 +655,6 @@ class PeriodicPath:
         if self.crushing is not None:
             summary.update(self.crushing.books())
         if self.audit is not None:
-            from analysis.energy import closure
             books = closure(hist)
             summary.update({f"energy_{k}": v for k, v in books.items()})
         summary.update(self.health.summary())
@@ -694,12 +682,12 @@ def write_psd_snapshots(path, snapshots: list, attrs: dict) -> None:
     ``id``, ``diameter`` (m), ``mass`` (kg) and the snapshot's scalars as attributes."""
     import h5py
 
-    from dem.state import atomic_path, _attr_value
+    from dem.state import atomic_path, hdf5_attribute
 
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as h5:
             for key, value in attrs.items():
-                h5.attrs[key] = _attr_value(value)
+                h5.attrs[key] = hdf5_attribute(value)
             for k, snap in enumerate(snapshots):
                 group = h5.create_group(f"snapshot_{k:03d}")
                 for name in ("id", "diameter", "mass"):

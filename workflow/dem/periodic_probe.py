@@ -13,7 +13,7 @@ interior is in equilibrium, and measures
   F = h h_ref^-1, exact for a periodic cell.
 
 Probe set, directions, sizes (scene ``numerics.probe_strain``), ramp lengths (the scene's
-inertial-number bound, :func:`dem.probes._ramp_steps`), the two halves (secant: confined state
+inertial-number bound, :func:`dem.probes.ramp_steps`), the two halves (secant: confined state
 to the probe end; tangent: second half) and the equilibrium test are those of the KUBC probe,
 so the two are compared like with like.  A shear probe ij is applied as a tilt of the cell
 (simple shear of engineering strain probe_strain: LAMMPS cells are upper-triangular), whose
@@ -21,7 +21,7 @@ symmetric part is the KUBC probe's pure shear; the measured strain is the symmet
 F_b F_a^-1 - I either way, so the difference is a rotation of order probe_strain.
 
 Assembly (least-squares stiffness, Voigt-type isotropic projection, the isotropic probe's
-bulk modulus) and the row format are those of :func:`dem.probes._rows` with boundary
+bulk modulus) and the row format are those of :func:`dem.probes.probe_rows` with boundary
 'periodic' (``tensor`` 'stiffness', no Love-Weber columns).
 """
 from __future__ import annotations
@@ -33,10 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, restart_commands
+from dem.contact import contact_model
+from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, pair_commands, restart_commands
 from dem.health import RunHealth
-from dem.probes import (PROBES, RESTART_ATTEMPTS, RESTART_CHECK, ProbeResult, ProbeState, _check_probe_scene,
-                        _ramp_steps, _rows, _solid_volume, strain_direction)
+from dem.probes import (PROBES, RESTART_ATTEMPTS, RESTART_CHECK, ProbeResult, ProbeState, check_probe_scene,
+                        probe_rows, ramp_steps, solid_volume, strain_direction)
 
 
 def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
@@ -82,8 +83,12 @@ class PeriodicCell:
         self.d_mean = float(2.0 * radius.mean())
         skin = n["neighbor_skin"] * self.d_mean
         self.engine = Engine(log_path)
-        self.engine.run_commands(restart_commands(str(restart_file), "periodic", self.effects, n, skin, types=types,
-                                                  cohesion=scene.get("cohesion"), rolling=scene.get("rolling")))
+        # the pair model is issued again right after read_restart (as restart_commands does with
+        # types), from the scene's contact model
+        cmds = restart_commands(str(restart_file), "periodic", self.effects, n, skin)
+        at = next(k for k, c in enumerate(cmds) if c.startswith("read_restart")) + 1
+        cmds[at:at] = pair_commands(types, self.effects, contact=contact_model(scene, types))
+        self.engine.run_commands(cmds)
         # shear probes tilt the cell; a restart of a probe state is triclinic already
         if not int(self.engine.lmp.extract_global("triclinic")):
             self.engine.command("change_box all triclinic")
@@ -208,18 +213,18 @@ def periodic_probe(start, name: str, sigma_c: float, density: float, size: float
     t0 = time.time()
     run = start()
     try:
-        n = _check_probe_scene(run.scene, "periodic")
+        n = check_probe_scene(run.scene, "periodic")
         size = n["probe_strain"] if size is None else float(size)
         half = 0.5 * size * strain_direction(name)
         states = [run.snapshot(run.unbalanced_ratio())]
         steps0 = run.step
         for k in (1, 2):
-            run.deform(tilt_increment(half), _ramp_steps(run, 0.5 * size, sigma_c, density))
+            run.deform(tilt_increment(half), ramp_steps(run, 0.5 * size, sigma_c, density))
             # a minimum hold lets the increment's wave cross the cell before the first check
             run.advance(int(n["probe_hold_steps"]))
             states.append(run.snapshot(run.equilibrate(tolerance, f"probe {name} half {k}")))
         return ProbeResult(name, "periodic", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, _solid_volume(run), run.health.summary())
+                           run.engine.natoms, solid_volume(run), run.health.summary())
     finally:
         run.close()
 
@@ -268,7 +273,7 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
     for p in probes:
         if p not in PROBES:
             raise ValueError(f"probes: unknown probe '{p}'; allowed: {PROBES}")
-    _check_probe_scene(scene, "periodic")
+    check_probe_scene(scene, "periodic")
     base = dict(base or {})
     with tempfile.TemporaryDirectory(prefix="periodic_probes_") as tmp:
         if settle:
@@ -290,7 +295,7 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
             r = periodic_probe(start, p, sigma_c, density)
             progress(f"[periodic probe {p}] {r.steps} steps, {r.wall_s:.1f} s")
             results.append(r)
-    return _rows("periodic", results, results[0].states[0], sigma_c, base), results
+    return probe_rows("periodic", results, results[0].states[0], sigma_c, base), results
 
 
 def run_periodic_probes_rule(state_path, restart_path, study: dict, material_path, scene: dict, sigma_c: float,
@@ -300,7 +305,7 @@ def run_periodic_probes_rule(state_path, restart_path, study: dict, material_pat
     plus ``base``).  The LAMMPS logs go to ``<log>.lammps.*``."""
     from dem.material import Material
     from dem.provenance import logging_to
-    from dem.stages import write_table
+    from dem.tables import write_table
     from dem.state import read_state
 
     with logging_to(log_path):

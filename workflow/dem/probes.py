@@ -30,7 +30,7 @@ between two states a, b (small strains); stress increments are differences of Ca
 stresses (tension positive, Pa).
 
 Isotropic projection: Voigt-type from a stiffness, Reuss-type from a compliance
-(:func:`analysis.bounds.isotropic_from_stiffness`, :func:`analysis.bounds.isotropic_from_compliance`;
+(:func:`dem.elasticity.isotropic_from_stiffness`, :func:`dem.elasticity.isotropic_from_compliance`;
 formulas in that module), both exact for an isotropic tensor.
 
 Scene numerics used (defaults in workflow/schemas/scene.schema.yaml): ``probe_strain``
@@ -50,8 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.bounds import (compliance_from_stress_probes, isotropic_from_compliance, isotropic_from_stiffness,
-                             stiffness_from_strain_probes)
+from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compliance, isotropic_from_stiffness,
+                            stiffness_from_strain_probes)
 from dem.micro_run import MicroRun, isotropic
 
 PROBES = ("11", "22", "33", "23", "13", "12", "iso")
@@ -145,7 +145,7 @@ class ProbeResult:
         return getattr(self.states[b], measure) - getattr(self.states[a], measure)
 
 
-def _check_probe_scene(scene: dict, boundary: str) -> dict:
+def check_probe_scene(scene: dict, boundary: str) -> dict:
     if scene.get("boundary") != boundary:
         raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a {boundary.upper()} probe needs "
                          f"'{boundary}', got '{scene.get('boundary')}'")
@@ -160,7 +160,7 @@ def _check_probe_scene(scene: dict, boundary: str) -> dict:
     return n
 
 
-def _ramp_steps(run: MicroRun, strain: float, sigma_c: float, density: float) -> int:
+def ramp_steps(run: MicroRun, strain: float, sigma_c: float, density: float) -> int:
     """Steps of one half's ramp: the scene minimum, or longer if the strain rate would exceed
     the quasi-static rate of the scene's inertial number."""
     n = run.scene["numerics"]
@@ -191,19 +191,19 @@ def kubc_probe(start, name: str, sigma_c: float, density: float, size: float | N
     t0 = time.time()
     run = start()
     try:
-        n = _check_probe_scene(run.scene, "kubc")
+        n = check_probe_scene(run.scene, "kubc")
         size = n["probe_strain"] if size is None else float(size)
         half = 0.5 * size * strain_direction(name)
         states = [_start_state(run)]
         steps0 = run.step
         for k in (1, 2):
-            ramp = _ramp_steps(run, 0.5 * size, sigma_c, density)
+            ramp = ramp_steps(run, 0.5 * size, sigma_c, density)
             run.set_load(velocity_gradient=half / (ramp * run.time_step))
             run.advance(ramp)
             run.set_load(velocity_gradient=np.zeros((3, 3)))
             states.append(_finish_half(run, f"KUBC probe {name} half {k}", tolerance))
         return ProbeResult(name, "kubc", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, _solid_volume(run), run.health.summary())
+                           run.engine.natoms, solid_volume(run), run.health.summary())
     finally:
         run.close()
 
@@ -222,7 +222,7 @@ def subc_probe(start, name: str, sigma_c: float, density: float, moduli: dict, s
     t0 = time.time()
     run = start()
     try:
-        n = _check_probe_scene(run.scene, "subc")
+        n = check_probe_scene(run.scene, "subc")
         size = n["probe_strain"] if size is None else float(size)
         direction, which = stress_direction(name)
         modulus = 3.0 * moduli["K"] if which == "K3" else moduli[which]
@@ -232,18 +232,18 @@ def subc_probe(start, name: str, sigma_c: float, density: float, moduli: dict, s
         steps0 = run.step
         subs = int(n["probe_substeps"])
         for k in (1, 2):
-            ramp = _ramp_steps(run, 0.5 * size, sigma_c, density)
+            ramp = ramp_steps(run, 0.5 * size, sigma_c, density)
             for j in range(1, subs + 1):
                 run.set_load(stress=base + (k - 1 + j / subs) * half)
                 run.advance(max(1, ramp // subs))
             states.append(_finish_half(run, f"SUBC probe {name} half {k}", tolerance))
         return ProbeResult(name, "subc", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, _solid_volume(run), run.health.summary())
+                           run.engine.natoms, solid_volume(run), run.health.summary())
     finally:
         run.close()
 
 
-def _solid_volume(run) -> float:
+def solid_volume(run) -> float:
     """Sum of the grain volumes (m^3) of a run on an engine (MicroRun, periodic cell)."""
     r = run.engine.gather("radius", 1)
     return float(np.sum(4.0 / 3.0 * np.pi * r ** 3))
@@ -299,7 +299,7 @@ def bulk_modulus_from_isotropic(result: ProbeResult, kind: str = "secant", measu
     return float(dp / -dev)
 
 
-def _rows(boundary: str, results: list[ProbeResult], confined: ProbeState, sigma_c: float, base: dict) -> list[dict]:
+def probe_rows(boundary: str, results: list[ProbeResult], confined: ProbeState, sigma_c: float, base: dict) -> list[dict]:
     rows = []
     volume = confined.volume
     common = {**base, "boundary": boundary, "sigma_c_Pa": float(sigma_c), "n_grains": results[0].n_grains,
@@ -467,5 +467,5 @@ def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, mo
             progress(f"[{boundary} probe {p}] {r.steps} steps, {r.wall_s:.1f} s")
             out.append(r)
         results[boundary] = out
-        rows += _rows(boundary, out, out[0].states[0], sigma_c, base)
+        rows += probe_rows(boundary, out, out[0].states[0], sigma_c, base)
     return rows, results

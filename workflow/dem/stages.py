@@ -9,19 +9,13 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from dem.boundary.alpha import write_surface_vtk
 from dem.engine import AtomTypes
 from dem.material import Material
 from dem.provenance import logging_to, provenance
 from dem.state import atomic_path, read_state, write_state, write_text
-
-
-def write_table(path, rows) -> None:
-    """A list of dicts or a DataFrame as CSV, atomically."""
-    with atomic_path(path) as tmp:
-        pd.DataFrame(rows).to_csv(tmp, index=False)
+from dem.tables import write_table
 
 
 def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path, scene: dict, sigma_c: float,

@@ -68,7 +68,8 @@ def write_text(path, text: str) -> None:
         Path(tmp).write_text(text)
 
 
-def _attr_value(value):
+def hdf5_attribute(value):
+    """``value`` as an HDF5 attribute: dicts and sequences as JSON text, None as \"none\"."""
     if isinstance(value, (dict, list, tuple)):
         return json.dumps(value, default=str)
     if value is None:
@@ -85,7 +86,7 @@ def write_state(path, arrays: dict, attrs: dict, compression: str | None = "gzip
                 kwargs = {"compression": compression} if compression and arr.size > 1024 else {}
                 h5.create_dataset(name, data=arr, **kwargs)
             for key, value in attrs.items():
-                h5.attrs[key] = _attr_value(value)
+                h5.attrs[key] = hdf5_attribute(value)
 
 
 def read_state(path) -> tuple[dict, dict]:

@@ -13,6 +13,13 @@ properties:
     items: {enum: [friction, rolling, cohesion, cundall_damping, crushing]}
     uniqueItems: true
   wall_friction: {type: number, minimum: 0, default: 0.0}
+  contact:
+    type: object
+    description: "contact law (dem.contact); a scene without this block is Hertz-Mindlin"
+    properties:
+      normal: {enum: [hertz, linear], default: hertz, description: "hertz: Hertz-Mindlin (hertz/material, mindlin); linear: Cundall-Strack springs (hooke, linear_history)"}
+      reference_radius_m: {type: number, exclusiveMinimum: 0, description: "linear: R_ref (m) of the reference state whose Hertz-Mindlin stiffnesses the springs take (k_n = 2 E* a_ref, k_t = 8 G* a_ref)"}
+      reference_overlap: {type: number, exclusiveMinimum: 0, description: "linear: delta_ref / R_ref of that reference state; a_ref = R_ref sqrt(delta_ref / R_ref)"}
   cohesion:
     type: object
     properties:

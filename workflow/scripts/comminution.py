@@ -3,7 +3,7 @@ import numpy as np
 
 from analysis.comminution import comminution_outputs
 from dem.provenance import logging_to
-from dem.stages import write_table
+from dem.tables import write_table
 from dem.state import read_state
 
 sm = snakemake  # noqa: F821

@@ -3,7 +3,7 @@ from dem.engine import AtomTypes
 from dem.material import Material
 from dem.probes import run_probes
 from dem.provenance import logging_to
-from dem.stages import write_table
+from dem.tables import write_table
 from dem.state import read_state
 
 sm = snakemake  # noqa: F821

@@ -3,7 +3,7 @@ import pandas as pd
 
 from analysis.figures import subc_history_figure
 from dem.provenance import logging_to
-from dem.stages import write_table
+from dem.tables import write_table
 
 sm = snakemake  # noqa: F821
 with logging_to(sm.log[0]):
