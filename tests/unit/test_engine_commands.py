@@ -66,3 +66,95 @@ def test_rayleigh_time_step_closed_form():
     expected = np.pi * 1e-4 * np.sqrt(2720 / g) / (0.1631 * 0.17 + 0.8766)
     assert rayleigh_time_step(1e-4, 2720, 95.9e9, 0.17, 1.0) == pytest.approx(expected, rel=1e-12)
     assert rayleigh_time_step(1e-4, 2720, 95.9e9, 0.17, 0.2) == pytest.approx(0.2 * expected, rel=1e-12)
+
+
+# ------------------------------------------------------------------ contact laws
+
+#: setup_commands of main 51b2f25 (before the contact model existed) for two types, walls,
+#: friction and Cundall damping: a Hertz scene must emit exactly these, in this order
+HERTZ_WALLS_BEFORE = [
+    'units si',
+    'atom_style sphere 1',
+    'boundary m m m',
+    'newton off',
+    'comm_modify vel yes',
+    'atom_modify map array',
+    'read_data grains.data',
+    'pair_style granular',
+    'pair_coeff 1 1 hertz/material 6.1e+10 0.5 0.17 damping coeff_restitution tangential mindlin NULL 1.0 0.3',
+    'pair_coeff 1 2 hertz/material 7.456851498e+10 0.5 0.17 damping coeff_restitution tangential mindlin NULL 1.0 0.3',
+    'pair_coeff 2 2 hertz/material 9.59e+10 0.5 0.17 damping coeff_restitution tangential mindlin NULL 1.0 0.45',
+    'timestep 1.25e-08',
+    'neighbor 1e-05 bin',
+    'neigh_modify delay 0 every 1 check yes',
+    'fix integrate all nve/sphere',
+    'fix wall_x all wall/gran granular hertz/material 9.59e+10 0.5 0.17 damping coeff_restitution tangential mindlin NULL 1.0 0.2 xplane 0 0.001 contacts',
+    'fix wall_y all wall/gran granular hertz/material 9.59e+10 0.5 0.17 damping coeff_restitution tangential mindlin NULL 1.0 0.2 yplane 0 0.002 contacts',
+    'fix wall_z all wall/gran granular hertz/material 9.59e+10 0.5 0.17 damping coeff_restitution tangential mindlin NULL 1.0 0.2 zplane -0.001 0.001 contacts',
+    'fix cundall all damping/cundall 0.3 0.3',
+    'compute pressure_virial all pressure NULL virial',
+    'compute contact_pairs all pair/local force cutoff radius',
+    'compute contact_force_mean all reduce ave c_contact_pairs inputs local',
+    'compute contacts_atom all contact/atom',
+    'compute coordination all reduce ave c_contacts_atom',
+    'compute kinetic all ke',
+    'thermo 1000',
+    'thermo_style custom step atoms ke c_pressure_virial[1] c_pressure_virial[2] c_pressure_virial[3]',
+    'thermo_modify lost error norm no',
+]
+TWO_TYPES = AtomTypes(np.array([6.1e10, 9.59e10]), np.array([0.3, 0.45]), 0.17, 0.5)
+WALL_BOUNDS = np.array([[0.0, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]])
+EFFECTS = ("friction", "cundall_damping")
+LINEAR = {"normal": "linear", "reference_radius_m": 2.0e-4, "reference_overlap": 1.0e-3}
+
+
+def walls_scene_commands(contact):
+    return setup_commands("walls", WALL_BOUNDS, "grains.data", TWO_TYPES, EFFECTS, NUMERICS, 1.25e-8, 1e-5,
+                          wall_friction=0.2, contact=contact)
+
+
+@pytest.mark.parametrize("block", [None, {}, {"normal": "hertz"}])
+def test_a_hertz_scene_emits_the_commands_it_did_before(block):
+    from dem.contact import contact_model
+    scene = {"effects": list(EFFECTS), **({} if block is None else {"contact": block})}
+    assert walls_scene_commands(contact_model(scene, TWO_TYPES)) == HERTZ_WALLS_BEFORE
+    assert walls_scene_commands(None) == HERTZ_WALLS_BEFORE
+
+
+def test_a_linear_scene_emits_hooke_springs_for_grains_and_walls():
+    from dem.contact import contact_model
+    cmds = walls_scene_commands(contact_model({"effects": list(EFFECTS), "contact": LINEAR}, TWO_TYPES))
+    springs = [c for c in cmds if c.startswith("pair_coeff") or "wall/gran" in c]
+    assert len(springs) == 3 + 3
+    assert all(" hooke " in c and "tangential linear_history" in c and "coeff_restitution" in c for c in springs)
+    assert not any("hertz" in c or "mindlin" in c for c in cmds)
+    # everything else is the Hertz scene's: only the contact law changed
+    others = [c for c in cmds if c not in springs]
+    assert others == [c for c in HERTZ_WALLS_BEFORE if not (c.startswith("pair_coeff") or "wall/gran" in c)]
+    # stiffer grains make stiffer springs (the law keeps the Young's modulus distribution)
+    k_n = [float(c.split(" hooke ")[1].split()[0]) for c in springs[:3]]
+    assert k_n[0] < k_n[1] < k_n[2]
+
+
+def test_linear_scene_fields_are_checked():
+    from dem.contact import contact_model
+    with pytest.raises(ValueError, match="reference_overlap"):
+        contact_model({"effects": ["friction"], "contact": {"normal": "linear", "reference_radius_m": 1e-4}},
+                      TWO_TYPES)
+    with pytest.raises(ValueError, match="contact.normal"):
+        contact_model({"effects": ["friction"], "contact": {"normal": "jkr"}}, TWO_TYPES)
+    with pytest.raises(ValueError, match="cohesive"):
+        contact_model({"effects": ["cohesion"], "contact": LINEAR}, TWO_TYPES)
+    with pytest.raises(ValueError, match="mass_scaling_quantile"):
+        contact_model({"effects": ["friction"], "contact": LINEAR, "numerics": {"mass_scaling_quantile": 0.1}},
+                      TWO_TYPES)
+
+
+def test_the_scene_schema_knows_the_contact_block():
+    from dem.config import ConfigError, validate
+    scene = {"name": "s", "boundary": "periodic", "path": "confine", "effects": ["friction"]}
+    assert "contact" not in validate(dict(scene), "scene", "test")   # existing scenes stay as they were
+    assert validate(dict(scene, contact={}), "scene", "test")["contact"]["normal"] == "hertz"
+    assert validate(dict(scene, contact=dict(LINEAR)), "scene", "test")["contact"]["normal"] == "linear"
+    with pytest.raises(ConfigError, match="contact"):
+        validate(dict(scene, contact={"normal": "spring"}), "scene", "test")

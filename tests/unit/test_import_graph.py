@@ -20,8 +20,8 @@ PACKAGES = {"dem": ROOT / "workflow" / "dem", "analysis": ROOT / "analysis"}
 STAGE_LAYER = {"dem.stages", "dem.cli", "analysis.hep_stage"}
 
 #: Temporary exemption from the dem -> analysis rule, one file only: dem/accuracy.py imports
-#: analysis.accuracy; that pair is being reworked on its own (its rule is checked again once
-#: the import is gone: delete the entry then).  Every other module is checked.
+#: analysis.accuracy; that pair is being reworked on its own (delete the entry once the import
+#: is gone).  Every other module is checked, and the exempt one still is by every other rule.
 DEM_TO_ANALYSIS_EXEMPT = {"dem.accuracy"}
 
 
@@ -130,10 +130,7 @@ def test_libraries_do_not_import_the_stage_layer():
 
 
 def test_no_import_cycle():
-    graph = import_graph()
-    for exempt in DEM_TO_ANALYSIS_EXEMPT:  # its edges into analysis are the exempt ones
-        graph[exempt] = {t for t in graph[exempt] if not t.startswith("analysis")}
-    found = cycles(graph)
+    found = cycles(import_graph())
     assert not found, f"import cycles: {found}"
 
 
