@@ -27,6 +27,36 @@ def test_hertz_energy_is_integral_of_force():
     assert hertz_normal_energy(-1e-6, e_star, r_star) == 0.0
 
 
+@pytest.mark.parametrize("law", ["hertz", "linear"])
+def test_contact_model_energy_is_integral_of_its_force(law):
+    """The energy audit books each law's normal energy as the integral of that law's elastic
+    force over the overlap (quadrature of a smooth integrand: relative 1e-10), for an unequal
+    type pair, and zero tangential stiffness without overlap."""
+    from dem.contact import contact_model
+    from dem.engine import AtomTypes
+    types = AtomTypes(np.array([6.0e10, 9.59e10]), np.array([0.3, 0.4]), 0.17, 0.5)
+    block = {"normal": law, "reference_radius_m": 2.0e-4, "reference_overlap": 1.0e-3}
+    model = contact_model({"effects": ["friction"], "contact": block}, types)
+    r_star = np.array([7.5e-5])
+    ti, tj = np.array([0]), np.array([1])
+    for delta in (1e-7, 3e-6):
+        integral, _ = quad(lambda d: model.normal_force(np.array([d]), ti, tj, r_star)[0], 0.0, delta)
+        assert model.normal_energy(np.array([delta]), ti, tj, r_star)[0] == pytest.approx(integral, rel=1e-10)
+    assert model.normal_energy(np.array([-1e-6]), ti, tj, r_star)[0] == 0.0
+    assert model.tangential_stiffness(np.array([-1e-6]), ti, tj, r_star)[0] == 0.0
+    # the linear springs are the Hertz-Mindlin tangent stiffnesses at the reference state
+    # delta_ref = 1e-3 R_ref for a pair of effective radius R_ref: dF/d(delta) and k_t agree there
+    if law == "linear":
+        hertz = contact_model({"effects": ["friction"]}, types)
+        r_ref, d_ref = np.array([2.0e-4]), np.array([2.0e-7])
+        h = 1e-12  # central difference of a smooth force: relative error ~ (h/delta)^2
+        k_hertz = (hertz.normal_force(d_ref + h, ti, tj, r_ref) - hertz.normal_force(d_ref - h, ti, tj, r_ref)) / (2 * h)
+        # Hertz force 4/3 E* sqrt(R) d^1.5 has tangent 2 E* sqrt(R d), eq. 3.17 (rel 1e-6: the difference)
+        assert model.normal_force(np.array([1.0]), ti, tj, r_ref)[0] == pytest.approx(k_hertz[0], rel=1e-6)
+        assert model.tangential_stiffness(np.array([1e-9]), ti, tj, r_ref)[0] == pytest.approx(
+            hertz.tangential_stiffness(d_ref, ti, tj, r_ref)[0], rel=1e-12)
+
+
 def test_effective_moduli_and_tangential_energy():
     nu, e = 0.25, 7.0e10
     # same grain on both sides: E* = E/(2(1-nu^2)), G* = G/(2(2-nu)) (Hertz-Mindlin identities)
