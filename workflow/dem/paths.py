@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from dem.contact import contact_model, effective_radius
+from dem.contact import contact_model, effective_radius, tangential_elastic_energy
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.engine import AtomTypes, Engine, pair_commands, restart_commands
 from dem.health import RunHealth
