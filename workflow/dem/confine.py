@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.contact import HertzMindlin, contact_model
+from dem.contact import contact_model
 from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, ghost_cutoff_command, mass_scaling,
                         restart_commands, setup_commands, wall_commands, write_data_file)
 from dem.health import RunHealth
@@ -48,12 +48,14 @@ GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts 
 
 @dataclass
 class ConfinementResult:
-    """Final state arrays (ordered by grain id), a one-row summary, and the servo history."""
+    """Final state arrays (ordered by grain id), a one-row summary, the servo history, the
+    commands sent to LAMMPS, and the final contact virial ((6,) J, dem.engine.Engine.contact_virial)."""
 
     arrays: dict
     summary: dict
     history: list = field(default_factory=list)
     commands: list = field(default_factory=list)
+    contact_virial: np.ndarray | None = None
 
 
 def servo_strain_rate(error: float, p: float, sigma_c: float, numerics: dict, d_mean: float,
@@ -139,10 +141,12 @@ class _Confinement:
         self.history: list[dict] = []
         workdir.mkdir(parents=True, exist_ok=True)
         self.checkpoint = Checkpoint(workdir, fingerprint(realization, scene, sigma_c, property_bins, seed))
-        self.engine = Engine(log_path)
+        self.log_path = log_path
         saved = self.checkpoint.load()
+        self.engine = Engine(log_path, append_log=saved is not None)
         if saved is not None:
-            self._resume(saved)
+            self._continue_from(saved)
+            self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
         else:
             positions = random_sequential_placement(radii0, edge, rng, periodic=self.boundary == "periodic")
             self.bounds = np.array([[0.0, edge]] * 3)
@@ -157,39 +161,61 @@ class _Confinement:
         self._last_checkpoint = time.time()
         self.health = RunHealth(self.engine, scene, f"confine {self.boundary}", material.density, self.d_mean,
                                 self.types, last_good_path=workdir / "last_good.h5", start_step=self.step)
+        if saved is not None:
+            self.health.restore(saved["health"])
 
     # -- checkpoints ------------------------------------------------------------------------
-    def _resume(self, saved: dict) -> None:
-        """Continue from the checkpoint's LAMMPS restart and servo state."""
+    # A checkpoint is taken at the top of the servo loop, and the run then continues from the
+    # file it has just written, through the same commands a resumed job sends (a new LAMMPS
+    # instance, read_restart, the pair model and fixes issued again, run 0).  A job killed after
+    # a checkpoint and resumed therefore follows the uninterrupted trajectory bit for bit.
+    # Continuing the in-memory model instead would not: re-reading a restart changes the
+    # summation order of a few contact forces (1e-13 relative), and a confinement is chaotic
+    # enough to carry that to a different final packing (300 grains at 1 MPa: porosity
+    # 0.380-0.400 over 16 such perturbations of one run).
+
+    def _continue_from(self, saved: dict) -> None:
+        """Continue from the checkpoint's LAMMPS restart and servo state (on a new engine)."""
         self.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
         self.bounds = np.asarray(saved["bounds"])
         self.history = saved["history"]
-        if not isinstance(self.contact, HertzMindlin):
-            # restart_commands re-issues the Hertz-Mindlin pair model only
-            raise ValueError(f"scene '{self.scene['name']}' field 'contact.normal': resuming a checkpoint is "
-                             f"available for the 'hertz' law only, not '{self.contact.law}'")
-        walls = (wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0), self.effects)
-                 if self.boundary == "walls" else None)
+        walls = (wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0), self.effects,
+                               self.contact) if self.boundary == "walls" else None)
         self.engine.run_commands(restart_commands(str(self.checkpoint.restart), self.boundary, self.effects,
                                                   self.numerics, self.numerics["neighbor_skin"] * self.d_mean,
-                                                  walls=walls, types=self.types, cohesion=self.scene.get("cohesion"),
-                                                  rolling=self.scene.get("rolling")))
+                                                  walls=walls, types=self.contact))
         self.engine.command(ghost_cutoff_command(float(self.radii_true.max() * self.multiplier),
                                                  self.numerics["neighbor_skin"] * self.d_mean))
         self.engine.command(f"timestep {self.dt:.10g}")
-        self._deform_id = "deform_pressure_resumed"
-        self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
+        # a restart carries the deform fix's own restart data; a fix of the same ID defined after
+        # read_restart would take it up and reset its box reference, so each continuation names
+        # its fix after its step
+        self._deform_id = f"deform_pressure_{self.step}"
+        self._deform_rate_max = None
+        self._needs_setup = True
+        self._continued_at = self.step
 
-    def _maybe_checkpoint(self) -> None:
+    def _maybe_checkpoint(self) -> bool:
+        """Write a checkpoint when numerics.checkpoint_seconds have passed and continue from it;
+        True when it did (the caller then starts the model as a resumed run does)."""
         every = self.numerics["checkpoint_seconds"]
-        if every <= 0 or time.time() - self._last_checkpoint < every:
-            return
+        if every <= 0 or time.time() - self._last_checkpoint < every or self.step == self._continued_at:
+            # (the state at the step a run continued from is that checkpoint already; writing
+            # and reading it again would change a few forces in their last bit)
+            return False
         self._check_health(self.stress(), force=True)  # a checkpoint holds a state that passed
         self.checkpoint.save(self.engine, {"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
-                                           "bounds": self.bounds.tolist(), "history": self.history})
-        self._last_checkpoint = time.time()
-        self._needs_setup = True
+                                           "bounds": self.bounds.tolist(), "history": self.history,
+                                           "health": self.health.books()})
         self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
+        commands = self.engine.commands
+        self.engine.close()
+        self.engine = Engine(self.log_path, commands=commands, append_log=True)
+        self.health.engine = self.engine
+        self._continue_from(self.checkpoint.load())
+        self._define_measures()
+        self._last_checkpoint = time.time()
+        return True
 
     # -- measurement ----------------------------------------------------------------------
     def _time_step(self) -> float:
@@ -251,9 +277,8 @@ class _Confinement:
         return False
 
     _deform_rate_max = None
-    # a restart carries the deform fix's own restart data; a fix of the same ID defined after
-    # read_restart would take it up and reset its box reference, so a resumed run uses another ID
     _deform_id = "deform_pressure"
+    _continued_at = None  # the step of the checkpoint this run last continued from
     _needs_setup = True
 
     def _rescale_to_sampled_radii(self):
@@ -302,6 +327,8 @@ class _Confinement:
         self.engine.run(0)
         t0, last_report = time.time(), -1.0
         while True:
+            if self._maybe_checkpoint():
+                self.engine.run(0)  # what run() of a resumed job starts with
             sigma = self.stress()
             p = float(sigma[:3].mean())
             error = (self.sigma_c - p) / self.sigma_c
@@ -331,7 +358,6 @@ class _Confinement:
                 last_report = time.time()
                 self.progress(f"[confine {self.boundary}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  "
                               f"error {error:+.2e}  unbalanced {unbalanced:.2e}  wall {last_report - t0:6.1f} s")
-            self._maybe_checkpoint()
             changed = self._apply_rate(rate, rate_max, interval)
             self.engine.run(interval, setup=changed or self._needs_setup)
             self._needs_setup = False
@@ -385,6 +411,9 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
         summary = run.summary()  # its final health check also stops on lost grains
         summary["wall_time_s"] = time.time() - wall0
         state = run.engine.state_arrays()
+        # what a read of the restart must give back (dem.engine.check_restart_read); the last
+        # force evaluation is the equilibrium check's
+        contact_virial = run.engine.contact_virial()
         if restart_path is not None:
             run.engine.command(f"write_restart {restart_path}")
         order = state["id"] - 1
@@ -398,7 +427,7 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
         progress(f"[confine {run.boundary}] done: p = {summary['mean_stress_Pa'] / 1e6:.4f} MPa, porosity "
                  f"{summary['porosity']:.4f}, Z = {summary['coordination_number']:.2f}, "
                  f"{summary['steps']} steps, {summary['wall_time_s']:.1f} s")
-        return ConfinementResult(arrays, summary, run.history, list(run.engine.commands))
+        return ConfinementResult(arrays, summary, run.history, list(run.engine.commands), contact_virial)
     finally:
         run.engine.close()
 
@@ -433,7 +462,8 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
         write_text(f"{log_path}.in", "\n".join(result.commands) + "\n")
         meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization, sigma_c_Pa=sigma_c,
                           lammps_version=result.summary["lammps_version"])
-        write_state(outputs["state"], result.arrays, {**meta, "summary": result.summary})
+        write_state(outputs["state"], result.arrays, {**meta, "summary": result.summary,
+                                                      "contact_virial_J": json.dumps(result.contact_virial.tolist())})
         row = {"study": study["study"], "realization": realization, **result.summary}
         with atomic_path(outputs["summary"]) as tmp:
             pd.DataFrame([row]).to_csv(tmp, index=False)

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling
+from dem.contact import contact_model
 from dem.engine import Engine, cundall_command, ghost_cutoff_command, restart_commands, setup_commands
 from dem.health import RunHealth
 from dem.measure import AncillaryGrid, love_weber_stress
@@ -73,9 +74,10 @@ class MicroRun:
             self.engine.run_commands(self.setup)
         else:
             # neighbour skin is relative to the mean diameter; read it from the restart first
+            # the pair model issued again after read_restart: the scene's contact law over the types
+            contact = contact_model(s, self.types) if self.types is not None else None
             self.engine.run_commands(restart_commands(self.restart_file, self.kind, self.effects, n, 1.0e-6,
-                                                      self.kinematic_axes, types=self.types,
-                                                      cohesion=s.get("cohesion"), rolling=s.get("rolling")))
+                                                      self.kinematic_axes, types=contact))
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
         self.engine.command(f"neighbor {n['neighbor_skin'] * self.d_mean:.10g} bin")
@@ -87,6 +89,9 @@ class MicroRun:
                                          kinematic_axes=self.kinematic_axes,
                                          skin=n["boundary_skin"], every=n["boundary_every"])
         self.engine.run(0)
+        # the contact virial of the state as read, before the boundary sets any velocity (KUBC
+        # stops its grains, which changes the damping part of their contact forces)
+        self.start_virial = self.engine.contact_virial()
         x, r = self.coupling.positions()
         self.coupling.update(0, x, r)
         # a fresh force evaluation with the boundary group in place, so that the stored
@@ -115,7 +120,8 @@ class MicroRun:
         skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
         cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
                               scene["effects"], scene["numerics"], time_step, skin,
-                              scene.get("cohesion"), scene.get("rolling"), kinematic_axes=kinematic_axes)
+                              scene.get("cohesion"), scene.get("rolling"), kinematic_axes=kinematic_axes,
+                              contact=contact_model(scene, types))
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,
                    velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
@@ -126,9 +132,13 @@ class MicroRun:
         """The model's time step (s)."""
         return float(self.engine.lmp.extract_global("dt"))
 
-    def write_restart(self, path) -> None:
-        """Write a LAMMPS restart of the current state (atoms, contact history, time step)."""
+    def write_restart(self, path) -> np.ndarray:
+        """Write a LAMMPS restart of the current state (atoms, contact history, time step) and
+        return its contact virial ((6,) J, dem.engine.Engine.contact_virial), which a read of
+        the restart must reproduce (dem.engine.check_restart_read)."""
+        virial = self.engine.contact_virial()
         self.engine.command(f"write_restart {path}")
+        return virial
 
     # -- loads --------------------------------------------------------------------------
     def set_load(self, stress=None, velocity_gradient=None) -> None:

@@ -57,7 +57,7 @@ import pandas as pd
 
 from dem.contact import contact_model, effective_radius, tangential_elastic_energy
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
-from dem.engine import AtomTypes, Engine, pair_commands, restart_commands
+from dem.engine import AtomTypes, Engine, restart_commands
 from dem.health import RunHealth
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
@@ -353,15 +353,10 @@ class PeriodicPath:
             if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
                 raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
         self.engine = Engine(log_path)
-        cmds = restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
-                                self.numerics["neighbor_skin"] * self.d_mean)
-        # The pair model read back from a restart of this LAMMPS build does not reproduce the
-        # contact forces (the virial of the restarted cell differs from the one written, and
-        # a fixed cell gains energy).  Re-issuing the same pair style and coefficients right
-        # after read_restart restores them exactly and keeps the contact history.
-        at = next(k for k, c in enumerate(cmds) if c.startswith("read_restart")) + 1
-        cmds[at:at] = pair_commands(self.types, self.effects, contact=self.contact)
-        self.engine.run_commands(cmds)
+        # the pair model is issued again after read_restart (dem.engine.restart_commands says why),
+        # the scene's contact law over the state's types
+        self.engine.run_commands(restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
+                                                  self.numerics["neighbor_skin"] * self.d_mean, types=self.contact))
         self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
                             + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
         self.dt = float(self.engine.lmp.extract_global("dt"))

@@ -34,10 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from dem.contact import contact_model
-from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, pair_commands, restart_commands
+from dem.engine import (AtomTypes, Engine, RestartMismatch, check_effects, check_restart_read, ghost_cutoff_command,
+                        restart_commands)
 from dem.health import RunHealth
-from dem.probes import (PROBES, RESTART_ATTEMPTS, RESTART_CHECK, ProbeResult, ProbeState, check_probe_scene,
-                        probe_rows, ramp_steps, solid_volume, strain_direction)
+from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, probe_rows, ramp_steps, solid_volume,
+                        strain_direction)
 
 
 def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
@@ -83,12 +84,9 @@ class PeriodicCell:
         self.d_mean = float(2.0 * radius.mean())
         skin = n["neighbor_skin"] * self.d_mean
         self.engine = Engine(log_path)
-        # the pair model is issued again right after read_restart (as restart_commands does with
-        # types), from the scene's contact model
-        cmds = restart_commands(str(restart_file), "periodic", self.effects, n, skin)
-        at = next(k for k, c in enumerate(cmds) if c.startswith("read_restart")) + 1
-        cmds[at:at] = pair_commands(types, self.effects, contact=contact_model(scene, types))
-        self.engine.run_commands(cmds)
+        # the pair model issued again after read_restart is the scene's contact law over the types
+        self.engine.run_commands(restart_commands(str(restart_file), "periodic", self.effects, n, skin,
+                                                  types=contact_model(scene, types)))
         # shear probes tilt the cell; a restart of a probe state is triclinic already
         if not int(self.engine.lmp.extract_global("triclinic")):
             self.engine.command("change_box all triclinic")
@@ -229,28 +227,22 @@ def periodic_probe(start, name: str, sigma_c: float, density: float, size: float
         run.close()
 
 
-def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_pressure: float | None = None,
-               log_path=None, progress=print, density: float = math.nan, reference_stress: float | None = None):
-    """Factory of fresh PeriodicCells read from ``restart_file``.  With ``expected_pressure``
-    (Pa, compression positive) the contact mean stress read back must lie within
-    dem.probes.RESTART_CHECK of it, else the restart is read again (see
-    dem.probes.restart_start for why)."""
+def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_virial=None,
+               log_path=None, progress=print, density: float = math.nan, reference_stress: float | None = None,
+               written_by: str = "the probe settle (dem.periodic_probe.run_periodic_probes)"):
+    """Factory of fresh PeriodicCells read from ``restart_file``.  With ``expected_virial`` (the
+    contact virial, (6,) J, the restart was written with) each start checks that it reads back
+    the same contact forces and stops with dem.engine.RestartMismatch when it does not."""
 
     def start():
-        last = None
-        for _ in range(RESTART_ATTEMPTS):
-            cell = PeriodicCell(restart_file, scene, types, radius, log_path, density, reference_stress)
-            if expected_pressure is None:
-                return cell
-            p = -float(np.trace(cell.contact_stress())) / 3.0
-            if np.isfinite(p) and abs(p - expected_pressure) <= RESTART_CHECK * expected_pressure:
-                return cell
-            cell.close()
-            last = f"contact mean stress {p:.4g} Pa"
-            progress(f"restart {restart_file}: read back at {p:.4g} Pa instead of {expected_pressure:.4g} Pa; "
-                     "reading again")
-        raise RuntimeError(f"restart {restart_file}: the state at {expected_pressure:.4g} Pa was not recovered in "
-                           f"{RESTART_ATTEMPTS} attempts ({last})")
+        cell = PeriodicCell(restart_file, scene, types, radius, log_path, density, reference_stress)
+        if expected_virial is not None:
+            try:
+                check_restart_read(cell.engine.contact_virial(), expected_virial, restart_file, written_by)
+            except RestartMismatch:
+                cell.close()
+                raise
+        return cell
     return start
 
 
@@ -283,9 +275,10 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
                               density, sigma_c) as cell:
                 cell.equilibrate(label="settle before probes", progress=progress)
                 p_settled = cell.mean_stress()
+                expected = cell.engine.contact_virial()
                 cell.engine.command(f"write_restart {settled}")
                 base.update(settle_steps=cell.step, settle_s=time.time() - t0, settled_mean_stress_Pa=p_settled)
-            restart_file, expected = settled, p_settled
+            restart_file = settled
         else:
             expected = None
         results = []

@@ -22,12 +22,14 @@ properties:
       reference_overlap: {type: number, exclusiveMinimum: 0, description: "linear: delta_ref / R_ref of that reference state; a_ref = R_ref sqrt(delta_ref / R_ref)"}
   cohesion:
     type: object
+    additionalProperties: false
     properties:
       surface_energy: {type: number, minimum: 0, description: "DMT surface energy (J/m^2)"}
       viscoelastic_damping: {type: number, minimum: 0, description: "eta_n0 of LAMMPS 'damping viscoelastic' (1/(s m)); restitution damping is not available with cohesion"}
     required: [surface_energy, viscoelastic_damping]
   rolling:
     type: object
+    additionalProperties: false
     properties:
       stiffness: {type: number, minimum: 0}
       damping: {type: number, minimum: 0}
