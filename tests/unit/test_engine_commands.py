@@ -158,3 +158,19 @@ def test_the_scene_schema_knows_the_contact_block():
     assert validate(dict(scene, contact=dict(LINEAR)), "scene", "test")["contact"]["normal"] == "linear"
     with pytest.raises(ConfigError, match="contact"):
         validate(dict(scene, contact={"normal": "spring"}), "scene", "test")
+
+
+def test_a_restart_issues_the_scenes_contact_law_again():
+    """The pair model issued after read_restart is the scene's law: a contact model handed to
+    restart_commands as the types (as every restarting run does) gives its springs, and atom
+    types alone give the Hertz-Mindlin pairs they always did."""
+    from dem.contact import contact_model
+    from dem.engine import restart_commands
+    linear = contact_model({"effects": list(EFFECTS), "contact": LINEAR}, TWO_TYPES)
+    hertz = contact_model({"effects": list(EFFECTS)}, TWO_TYPES)
+    args = ("r.restart", "periodic", EFFECTS, NUMERICS, 1e-5)
+    pairs = lambda cmds: [c for c in cmds if c.startswith("pair_coeff")]  # noqa: E731
+    assert pairs(restart_commands(*args, types=hertz)) == pairs(restart_commands(*args, types=TWO_TYPES))
+    assert pairs(restart_commands(*args, types=TWO_TYPES)) == [c for c in HERTZ_WALLS_BEFORE if c.startswith("pair_coeff")]
+    springs = pairs(restart_commands(*args, types=linear))
+    assert len(springs) == 3 and all(" hooke " in c and "linear_history" in c for c in springs)
