@@ -16,6 +16,7 @@ properties:
   contact:
     type: object
     description: "contact law (dem.contact); a scene without this block is Hertz-Mindlin"
+    additionalProperties: false
     properties:
       normal: {enum: [hertz, linear], default: hertz, description: "hertz: Hertz-Mindlin (hertz/material, mindlin); linear: Cundall-Strack springs (hooke, linear_history)"}
       reference_radius_m: {type: number, exclusiveMinimum: 0, description: "linear: R_ref (m) of the reference state whose Hertz-Mindlin stiffnesses the springs take (k_n = 2 E* a_ref, k_t = 8 G* a_ref)"}
