@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling
+from dem.contact import contact_model
 from dem.engine import Engine, cundall_command, ghost_cutoff_command, restart_commands, setup_commands
 from dem.health import RunHealth
 from dem.measure import AncillaryGrid, love_weber_stress
@@ -73,9 +74,10 @@ class MicroRun:
             self.engine.run_commands(self.setup)
         else:
             # neighbour skin is relative to the mean diameter; read it from the restart first
+            # the pair model issued again after read_restart: the scene's contact law over the types
+            contact = contact_model(s, self.types) if self.types is not None else None
             self.engine.run_commands(restart_commands(self.restart_file, self.kind, self.effects, n, 1.0e-6,
-                                                      self.kinematic_axes, types=self.types,
-                                                      cohesion=s.get("cohesion"), rolling=s.get("rolling")))
+                                                      self.kinematic_axes, types=contact))
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
         self.engine.command(f"neighbor {n['neighbor_skin'] * self.d_mean:.10g} bin")
@@ -118,7 +120,8 @@ class MicroRun:
         skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
         cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
                               scene["effects"], scene["numerics"], time_step, skin,
-                              scene.get("cohesion"), scene.get("rolling"), kinematic_axes=kinematic_axes)
+                              scene.get("cohesion"), scene.get("rolling"), kinematic_axes=kinematic_axes,
+                              contact=contact_model(scene, types))
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,
                    velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
