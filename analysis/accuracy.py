@@ -1,5 +1,9 @@
 """Tables, knees and Pareto figures of the accuracy-versus-time study (see dem.accuracy).
 
+The study runs as one job per knob value (dem.accuracy's rule entry points write one
+measurement each); :func:`gather_study` makes the table, the defaults and the figures from
+them.
+
 A row is a dict with at least ``value`` (the knob setting), ``cpu_s`` (CPU time of the run, s)
 and ``error`` (relative error against the tightest setting, dimensionless); ``is_default``
 marks the scene's current value.
@@ -143,3 +147,66 @@ def pareto_figure(rows: list[dict], knob: str, path, error_key: str = "error", e
     finally:
         plt.close(fig)
     return path
+
+
+def gather_study(settings: dict, scenes: dict, measurements: dict, ensemble: list[dict], table_path, defaults_path,
+                 figures_dir) -> dict:
+    """The study's table, defaults and Pareto figures from its measurements.
+
+    settings: the study's accuracy block (keys: dem.accuracy.STUDY_KEYS); scenes: name ->
+    validated scene dict (as for dem.accuracy.study_plan); measurements: {(scene name, run
+    name): measurement dict} for every run of dem.accuracy.plan_runs; ensemble: the
+    measurements of ensemble realizations 0 .. max(sizes)-1, in order ([] without an ensemble
+    block).  Writes ``table_path`` (all rows), ``defaults_path`` (knob, current default, knee,
+    tightest, their errors and CPU times) and ``pareto_<knob>.png`` into ``figures_dir``.
+    Returns {'table': path, 'defaults': path, 'figures': {knob: path}}.
+    """
+    import pandas as pd
+
+    from dem.accuracy import (add_errors, ensemble_rows, ensemble_sizes, knob_row, metrics_of,
+                              realization_spread, study_plan)
+
+    tolerance = float(settings.get("knee_tolerance", 0.01))
+    all_rows, knees = [], []
+    for plan in study_plan(settings, scenes):
+        scene = scenes[plan.scene]
+        missing = [v for v in plan.values if (plan.scene, plan.run_name(v)) not in measurements]
+        if missing:
+            raise ValueError(f"knob '{plan.knob}': no measurement of value(s) {missing} "
+                             f"(runs {[plan.run_name(v) for v in missing]} of scene '{plan.scene}')")
+        rows = [knob_row(plan.knob, v, scene, measurements[(plan.scene, plan.run_name(v))], plan.default)
+                for v in plan.values]
+        all_rows += add_errors(rows, metrics_of(scene), plan.knob, plan.values)
+        knees.append((plan.knob, rows, plan.default))
+    sizes = ensemble_sizes(settings)
+    spread = None
+    if sizes:
+        ens = settings["ensemble"]
+        default = ens.get("default")
+        ens_rows = ensemble_rows(ensemble, sizes, scenes["periodic"].get("name"), int(settings["seed"]),
+                                 n_boot=int(ens.get("n_boot", 2000)), level=float(ens.get("level", 0.95)))
+        for r in ens_rows:
+            r["is_default"] = default is not None and r["value"] == default
+        all_rows += ens_rows
+        knees.append(("ensemble.n_realizations", ens_rows, default))
+        spread = realization_spread(ens_rows)
+    table = write_table(all_rows, table_path)
+    drows = defaults_rows(knees, tolerance)
+    if spread is not None:
+        # the knee again with the tolerance raised to the realization spread: the knee a
+        # one-realization comparison can resolve
+        for d, (knob, krows, _) in zip(drows, knees):
+            d["realization_spread"] = spread
+            d["knee_at_spread"] = choose_knee(krows, max(tolerance, spread))["value"] \
+                if knob != "ensemble.n_realizations" else d["knee"]
+    defaults = Path(defaults_path)
+    defaults.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(drows).to_csv(defaults, index=False)
+    figures = {}
+    for knob, krows, _ in knees:
+        ensemble_knob = knob == "ensemble.n_realizations"
+        figures[knob] = pareto_figure(
+            krows, knob, Path(figures_dir) / f"pareto_{knob.replace('.', '_')}.png", tolerance=tolerance,
+            spread=None if ensemble_knob else spread,
+            error_label="relative 95 % t-interval width of mean porosity (-)" if ensemble_knob else None)
+    return {"table": str(table), "defaults": str(defaults), "figures": {k: str(v) for k, v in figures.items()}}

@@ -1,10 +1,14 @@
 """What accuracy costs in time: one-knob sweeps against the tightest setting, and the cost of
 each contact effect per time step.
 
-Knob sweeps (:func:`knob_sweep`).  On one fixed reference realization and scene, one numerical
-knob is changed alone (every other field of the scene stays as it is) and the run is repeated
-for each value.  Each run records its CPU time (``time.process_time`` of this process, which
-runs LAMMPS in-process; serial), its wall time, its time steps, and the results that matter:
+Knob sweeps.  On one fixed reference realization and scene, one numerical knob is changed
+alone (every other field of the scene stays as it is) and the run is repeated for each value
+(:func:`measure`; the workflow runs each value as its own job, :func:`knob_sweep` runs a sweep
+in one process).  The unchanged scene is the default value of every knob swept on it: it is
+run once (``DEFAULT_RUN``) and shared.  SUBC and crushing runs continue one shared start (a
+box confinement, a periodic confinement: :func:`make_base`).  Each run records its CPU time
+(``time.process_time`` of its process, which runs LAMMPS in-process; serial), its wall time,
+its time steps, and the results that matter:
 
 * confinement (periodic cell or box): mean stress p (Pa), porosity n, coordination number Z;
 * SUBC confinement from a box restart: the same, with p the contact-based stress average over
@@ -19,15 +23,17 @@ result is its relative difference to the tightest run, |m - m_tight| / |m_tight|
 primary ``error`` of a row is the largest of those relative errors (so it is exactly 0 at the
 tightest value, and a knob cannot hide a wrong porosity behind a right stress).
 
-Ensemble size (:func:`ensemble_sweep`): the width of the 95 % interval of the ensemble-mean
+Ensemble size (:func:`ensemble_rows`, one confinement per realization
+:func:`ensemble_measurement`): the width of the 95 % interval of the ensemble-mean
 porosity from the first k realizations, against the total CPU time of those k confinements.
 Both a percentile bootstrap and a Student-t interval are tabulated; the error of k is the
 Student-t width relative to the mean (the bootstrap of 2-4 values has at most k^k distinct
 resamples and is far too narrow there).  The realization spread (:func:`realization_spread`)
 is the noise floor of every one-realization knob comparison.
 
-Knee (:func:`analysis.accuracy.choose_knee`): the cheapest value whose error is at most the
-study's ``knee_tolerance`` (relative; see that function).
+The table, the knees (the cheapest value whose error is at most the study's
+``knee_tolerance``) and the Pareto figures are gathered from the measurements by
+:mod:`analysis.accuracy`; this module imports no analysis code.
 
 Effects (:func:`effects_cost`): one dense periodic packing is confined once; its final
 positions are written to a LAMMPS data file, and every variant (no effects, friction,
@@ -40,13 +46,10 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import time
 from pathlib import Path
 
 import numpy as np
-
-from scipy.stats import t as student_t
 
 from dem.config import ConfigError, validate
 
@@ -135,7 +138,13 @@ def override(scene: dict, property_bins: dict, knob: str, value) -> tuple[dict, 
     return scene, bins
 
 
-def _add_errors(rows: list[dict], metrics, knob: str, values) -> list[dict]:
+def add_errors(rows: list[dict], metrics, knob: str, values) -> list[dict]:
+    """Add ``err_<metric>``, ``error`` and ``is_tightest`` to the rows of one knob (in place).
+
+    rows: one dict per value of ``values`` (key ``value``) with the ``metrics``; the error of a
+    metric is |m - m_tight| / |m_tight| against the row of the tightest value (absolute where
+    m_tight is 0); ``error`` is the largest of them.  Returns ``rows``.
+    """
     tight = tightest_value(knob, values)
     ref = next(r for r in rows if r["value"] == tight)
     for r in rows:
@@ -166,18 +175,145 @@ def _quiet(msg):
     pass
 
 
-def _confine_row(realization, material, scene, sigma_c, bins, seed, workdir) -> tuple[dict, float, float]:
+# --------------------------------------------------------------------------------------
+# One run of the sweep: a measurement.  A measurement is a dict: cpu_s, wall_s, steps and
+# the metrics of its kind (``metrics_of``); the rows of the table are made of measurements.
+# --------------------------------------------------------------------------------------
+
+def base_kind(scene: dict) -> str | None:
+    """Which shared start a run of ``scene`` continues: 'subc' (a box restart), 'crushing' (a
+    periodic confinement, restart and state) or None (a confinement from the realization)."""
+    if scene["boundary"] == "subc":
+        return "subc"
+    if "crushing" in scene.get("effects", ()):
+        return "crushing"
+    return None
+
+
+def metrics_of(scene: dict) -> tuple[str, ...]:
+    """The metrics compared for runs of ``scene`` (see the module docstring)."""
+    return {"subc": SUBC_METRICS, "crushing": CRUSH_METRICS, None: CONFINE_METRICS}[base_kind(scene)]
+
+
+def confine_measurement(realization, material, scene, sigma_c, bins, seed, workdir) -> dict:
+    """Confinement of the realization with ``scene`` (periodic or walls) to sigma_c (Pa)."""
     from dem.confine import confine
     result, cpu, wall = timed(lambda: confine(realization, material, scene, sigma_c, bins, seed, workdir,
                                                progress=_quiet))
     s = result.summary
-    return {"steps": int(s["steps"]), **{m: float(s[m]) for m in CONFINE_METRICS}}, cpu, wall
+    return {"cpu_s": cpu, "wall_s": wall, "steps": int(s["steps"]), **{m: float(s[m]) for m in CONFINE_METRICS}}
+
+
+def subc_base(realization, material, box_scene, sigma_c, bins, seed, workdir, restart_path) -> dict:
+    """The box confinement every SUBC run continues: writes the LAMMPS restart ``restart_path``
+    and returns the state arrays (with the atom-type tables the SUBC runs need)."""
+    from dem.confine import confine
+    return confine(realization, material, box_scene, sigma_c, bins, seed, Path(workdir),
+                   restart_path=str(restart_path), progress=_quiet).arrays
+
+
+def subc_measurement(restart, box_state: dict, realization, material, scene, sigma_c) -> dict:
+    """SUBC confinement at sigma_c (Pa) from the box restart (its CPU time only is counted)."""
+    from dem.engine import AtomTypes
+    from dem.micro_run import subc_confine
+    # the pair model is issued again after the restart is read (dem.engine.restart_commands):
+    # without it a restart can come back with wrong contact forces
+    types = AtomTypes.from_state(box_state, material.poisson_ratio, material.restitution)
+    solid = 4.0 / 3.0 * math.pi * float(np.sum((0.5 * np.asarray(realization["diameter"])) ** 3))
+
+    def go():
+        r, final = subc_confine(restart, scene, sigma_c, material.density, progress=_quiet, types=types)
+        try:
+            z = r.engine.compute_scalar("coordination")
+            return final, z, r.volume()
+        finally:
+            r.close()
+    (final, z, volume), cpu, wall = timed(go)
+    p = float(final["mean_stress_Pa"])
+    return {"cpu_s": cpu, "wall_s": wall, "steps": int(final["step"]), "mean_stress_Pa": p,
+            "porosity": 1.0 - solid / volume, "coordination_number": float(z),
+            "boundary_stress_error": abs(p - sigma_c) / sigma_c}
+
+
+def _mass_quantile(diameter, mass, q: float) -> float:
+    """Diameter (m) below which the fraction q of the (book) mass lies."""
+    order = np.argsort(diameter)
+    cum = np.cumsum(np.asarray(mass, dtype=float)[order])
+    return float(np.asarray(diameter)[order][np.searchsorted(cum, q * cum[-1])])
+
+
+def crushing_base(realization, material, scene, sigma_c, bins, seed, workdir, restart_path) -> dict:
+    """The periodic confinement (the crushing scene's numerics, no crushing) every crushing
+    run continues: writes the restart ``restart_path``, returns the state arrays."""
+    from dem.confine import confine
+    base = copy.deepcopy(scene)
+    base["effects"] = [e for e in base["effects"] if e != "crushing"]
+    base["path"] = "confine"
+    base.setdefault("numerics", {}).setdefault("initial_solid_fraction", 0.30)
+    base["numerics"].setdefault("target_solid_fraction", 0.60)
+    return confine(realization, material, base, sigma_c, bins, seed, Path(workdir),
+                   restart_path=str(restart_path), progress=_quiet).arrays
+
+
+def crushing_measurement(restart, state: dict, material, scene, seed, level_Pa) -> dict:
+    """Isotropic compression with crushing from the confined state to ``level_Pa`` (Pa)."""
+    from dem.paths import PeriodicPath
+
+    def go():
+        with PeriodicPath(restart, scene, material, state, seed=seed, progress=_quiet) as path:
+            res = path.isotropic([float(level_Pa)])
+            return res, path.psd_snapshots[-1]
+    (res, snap), cpu, wall = timed(go)
+    return {"cpu_s": cpu, "wall_s": wall, "steps": int(res.summary["steps"]),
+            "crushed_mass_fraction": float(res.summary["crushed_mass_fraction"]),
+            "n_grains": int(res.summary["n_grains"]),
+            "d50_m": _mass_quantile(snap["diameter"], snap["mass"], 0.5),
+            "d10_m": _mass_quantile(snap["diameter"], snap["mass"], 0.1)}
+
+
+def make_base(kind: str, realization, material, scenes: dict, sigma_c, bins, seed, workdir, restart_path) -> dict:
+    """The shared start of ``kind`` ('subc': scenes['box']; 'crushing': scenes['crushing'])."""
+    if kind == "subc":
+        if "box" not in scenes:
+            raise ValueError("knob sweep: a 'subc' scene needs scenes['box'] (the box confinement it continues)")
+        return subc_base(realization, material, scenes["box"], sigma_c, bins, seed, workdir, restart_path)
+    if kind == "crushing":
+        return crushing_base(realization, material, scenes["crushing"], sigma_c, bins, seed, workdir, restart_path)
+    raise ValueError(f"unknown base kind {kind!r}; expected 'subc' or 'crushing'")
+
+
+def measure(realization, material, scene, sigma_c, bins, seed, workdir, *, base=None,
+            path_level_Pa=None) -> dict:
+    """One run of ``scene`` (with atom-type ``bins``): a measurement (see ``metrics_of``).
+
+    base: (restart path, state arrays) of the shared start when ``base_kind(scene)`` is not
+    None; path_level_Pa: the isotropic stress (Pa) of a crushing scene.
+    """
+    kind = base_kind(scene)
+    if kind is None:
+        return confine_measurement(realization, material, scene, sigma_c, bins, seed, workdir)
+    if base is None:
+        raise ValueError(f"scene '{scene.get('name')}': a '{kind}' run needs its base (restart, state)")
+    restart, state = base
+    if kind == "subc":
+        return subc_measurement(restart, state, realization, material, scene, sigma_c)
+    if path_level_Pa is None:
+        raise ValueError("a crushing scene needs path_level_Pa (the isotropic stress, Pa)")
+    return crushing_measurement(restart, state, material, scene, seed, path_level_Pa)
+
+
+def knob_row(knob: str, value, scene: dict, measurement: dict, default) -> dict:
+    """The table row of one value of a knob: knob, value, scene name, the measurement, is_default."""
+    return {"knob": knob, "value": value, "scene": scene.get("name"), "cpu_s": measurement["cpu_s"],
+            "wall_s": measurement["wall_s"],
+            **{k: v for k, v in measurement.items() if k not in ("cpu_s", "wall_s")}, "is_default": value == default}
 
 
 def knob_sweep(reference_realization: dict, material, base_scene: dict, sigma_c: float, knob: str, values: list,
                property_bins: dict, seed: int, workdir, *, default=None, box_scene: dict | None = None,
                path_level_Pa: float | None = None, progress=print) -> list[dict]:
-    """Run ``base_scene`` once per value of ``knob`` (changed alone) and compare with the tightest.
+    """Run ``base_scene`` once per value of ``knob`` (changed alone), in this process, and compare
+    with the tightest.  (The workflow runs the same measurements as one job each.)
 
     reference_realization: dict of (N,) arrays (diameter m, youngs_modulus Pa,
     friction_angle_deg, survival_draw) of one realization.  material: dem.material.Material.
@@ -201,96 +337,25 @@ def knob_sweep(reference_realization: dict, material, base_scene: dict, sigma_c:
     default = knob_default(base_scene, property_bins, knob) if default is None else default
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    boundary = base_scene["boundary"]
-    crushing = "crushing" in base_scene.get("effects", ())
+    kind = base_kind(base_scene)
+    base = None
+    if kind is not None:
+        restart = workdir / "base.restart"
+        scenes = {"box": box_scene} if kind == "subc" and box_scene is not None else {}
+        if kind == "crushing":
+            scenes["crushing"] = base_scene
+        base = (restart, make_base(kind, reference_realization, material, scenes, sigma_c, property_bins, seed,
+                                   workdir / "base", restart))
     rows = []
-    if boundary == "subc":
-        metrics, runner = SUBC_METRICS, _subc_runner(reference_realization, material, box_scene, sigma_c,
-                                                     property_bins, seed, workdir)
-    elif crushing:
-        if path_level_Pa is None:
-            raise ValueError("knob_sweep: a crushing scene needs path_level_Pa (the isotropic stress, Pa)")
-        metrics, runner = CRUSH_METRICS, _crush_runner(reference_realization, material, base_scene, sigma_c,
-                                                       property_bins, seed, workdir, path_level_Pa)
-    else:
-        metrics, runner = CONFINE_METRICS, None
     for k, value in enumerate(values):
         scene, bins = override(base_scene, property_bins, knob, value)
-        run_dir = workdir / f"{knob.replace('.', '_')}_{k}"
-        if runner is None:
-            row, cpu, wall = _confine_row(reference_realization, material, scene, sigma_c, bins, seed, run_dir)
-        else:
-            row, cpu, wall = runner(scene, bins, run_dir)
-        row = {"knob": knob, "value": value, "scene": base_scene.get("name"), "cpu_s": cpu, "wall_s": wall,
-               **row, "is_default": value == default}
-        progress(f"[accuracy] {knob} = {value!r}: cpu {cpu:.2f} s, {row['steps']} steps, "
-                 + ", ".join(f"{m} {v:.6g}" for m, v in row.items() if m in metrics or m == "boundary_stress_error"))
+        m = measure(reference_realization, material, scene, sigma_c, bins, seed, workdir / f"{knob}_{k}",
+                    base=base, path_level_Pa=path_level_Pa)
+        row = knob_row(knob, value, base_scene, m, default)
+        progress(f"[accuracy] {knob} = {value!r}: cpu {m['cpu_s']:.2f} s, {m['steps']} steps, "
+                 + ", ".join(f"{k} {v:.6g}" for k, v in m.items() if k in metrics_of(base_scene)))
         rows.append(row)
-    return _add_errors(rows, metrics, knob, values)
-
-
-def _subc_runner(realization, material, box_scene, sigma_c, bins, seed, workdir):
-    """A box restart made once; then one SUBC confinement per scene."""
-    from dem.confine import confine
-    from dem.micro_run import subc_confine
-    if box_scene is None:
-        raise ValueError("knob_sweep: a 'subc' scene needs box_scene (the box confinement it continues)")
-    from dem.engine import AtomTypes
-    restart = Path(workdir) / "box.restart"
-    box = confine(realization, material, box_scene, sigma_c, bins, seed, Path(workdir) / "box",
-                  restart_path=str(restart), progress=_quiet)
-    # the pair model is issued again after the restart is read (dem.engine.restart_commands):
-    # without it a restart can come back with wrong contact forces
-    types = AtomTypes.from_state(box.arrays, material.poisson_ratio, material.restitution)
-    solid = 4.0 / 3.0 * math.pi * float(np.sum((0.5 * np.asarray(realization["diameter"])) ** 3))
-
-    def run(scene, _bins, run_dir):
-        def go():
-            r, final = subc_confine(restart, scene, sigma_c, material.density, progress=_quiet, types=types)
-            try:
-                z = r.engine.compute_scalar("coordination")
-                return final, z, r.volume()
-            finally:
-                r.close()
-        (final, z, volume), cpu, wall = timed(go)
-        p = float(final["mean_stress_Pa"])
-        return {"steps": int(final["step"]), "mean_stress_Pa": p, "porosity": 1.0 - solid / volume,
-                "coordination_number": float(z), "boundary_stress_error": abs(p - sigma_c) / sigma_c}, cpu, wall
-    return run
-
-
-def _mass_quantile(diameter, mass, q: float) -> float:
-    """Diameter (m) below which the fraction q of the (book) mass lies."""
-    order = np.argsort(diameter)
-    cum = np.cumsum(np.asarray(mass, dtype=float)[order])
-    return float(np.asarray(diameter)[order][np.searchsorted(cum, q * cum[-1])])
-
-
-def _crush_runner(realization, material, scene, sigma_c, bins, seed, workdir, level):
-    """A periodic confinement made once (with the scene's numerics); one crushing path per scene."""
-    from dem.confine import confine
-    from dem.paths import PeriodicPath
-    restart = Path(workdir) / "periodic.restart"
-    base = copy.deepcopy(scene)
-    base["effects"] = [e for e in base["effects"] if e != "crushing"]
-    base["path"] = "confine"
-    base.setdefault("numerics", {}).setdefault("initial_solid_fraction", 0.30)
-    base["numerics"].setdefault("target_solid_fraction", 0.60)
-    state = confine(realization, material, base, sigma_c, bins, seed, Path(workdir) / "confine",
-                    restart_path=str(restart), progress=_quiet).arrays
-
-    def run(sc, _bins, run_dir):
-        def go():
-            with PeriodicPath(restart, sc, material, state, seed=seed, progress=_quiet) as path:
-                res = path.isotropic([float(level)])
-                snap = path.psd_snapshots[-1]
-                return res, snap
-        (res, snap), cpu, wall = timed(go)
-        return {"steps": int(res.summary["steps"]), "crushed_mass_fraction": float(res.summary["crushed_mass_fraction"]),
-                "n_grains": int(res.summary["n_grains"]),
-                "d50_m": _mass_quantile(snap["diameter"], snap["mass"], 0.5),
-                "d10_m": _mass_quantile(snap["diameter"], snap["mass"], 0.1)}, cpu, wall
-    return run
+    return add_errors(rows, metrics_of(base_scene), knob, values)
 
 
 def bootstrap_mean_ci(values, n_boot: int, level: float, rng: np.random.Generator) -> tuple[float, float]:
@@ -302,11 +367,28 @@ def bootstrap_mean_ci(values, n_boot: int, level: float, rng: np.random.Generato
     return (float(np.quantile(means, 0.5 * (1.0 - level))), float(np.quantile(means, 0.5 * (1.0 + level))))
 
 
-def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: list[int], property_bins: dict,
-                   seed: int, workdir, *, n_boot: int = 2000, level: float = 0.95, progress=print) -> list[dict]:
-    """Ensemble size against CPU time: max(sizes) realizations of ``n_grains`` grains are sampled
-    and confined once each; for each k in sizes the first k give the mean porosity, its bootstrap
-    interval (``level``, ``n_boot`` resamples) and the summed CPU time.
+def ensemble_realization(material, n_grains: int, seed: int, index: int) -> dict:
+    """Realization ``index`` (0-based) of the ensemble sweep: the index-th draw of ``n_grains``
+    grains from one generator seeded with ``seed`` (so each can be made in its own job)."""
+    from dem.material import sample_grains
+    rng = np.random.default_rng(seed)
+    for _ in range(int(index) + 1):
+        grains = sample_grains(material, rng, int(n_grains))
+    return grains
+
+
+def ensemble_measurement(material, scene: dict, sigma_c: float, n_grains: int, index: int, property_bins: dict,
+                         seed: int, workdir) -> dict:
+    """Confinement of ensemble realization ``index`` (placement seed seed + 1 + index)."""
+    grains = ensemble_realization(material, n_grains, seed, index)
+    return confine_measurement(grains, material, scene, sigma_c, property_bins, seed + 1 + int(index), workdir)
+
+
+def ensemble_rows(measurements: list[dict], sizes: list[int], scene_name, seed: int, *, n_boot: int = 2000,
+                  level: float = 0.95) -> list[dict]:
+    """Ensemble size against CPU time, from the confinements of realizations 0 .. max(sizes)-1
+    (``measurements``, in order): for each k in sizes the first k give the mean porosity, its
+    bootstrap interval (``level``, ``n_boot`` resamples) and the summed CPU time.
 
     Rows: knob 'ensemble.n_realizations', value k, cpu_s, wall_s, steps (summed), porosity
     (ensemble mean), ci_low, ci_high, ci_width (bootstrap), porosity_std (sample std of the k
@@ -314,29 +396,24 @@ def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: 
     coordination_std, mean_stress_Pa, mean_stress_std, err_porosity = |mean_k - mean_K| / mean_K,
     error = t_ci_width / mean_K (relative interval width; no finite ensemble has a zero error).
     """
-    from dem.material import sample_grains
+    from scipy.stats import t as student_t
     sizes = sorted(int(k) for k in sizes)
     if sizes[0] < 2:
         raise ValueError(f"ensemble sizes must be >= 2 (a bootstrap interval needs two realizations), got {sizes}")
-    rng = np.random.default_rng(seed)
-    results = []
-    for i in range(sizes[-1]):
-        grains = sample_grains(material, rng, int(n_grains))
-        row, cpu, wall = _confine_row(grains, material, scene, sigma_c, property_bins, seed + 1 + i,
-                                      Path(workdir) / f"ensemble_{i}")
-        results.append((row, cpu, wall))
-        progress(f"[accuracy] ensemble realization {i}: cpu {cpu:.2f} s, porosity {row['porosity']:.5f}")
-    poro = np.array([r[0]["porosity"] for r in results])
-    coord = np.array([r[0]["coordination_number"] for r in results])
-    stress = np.array([r[0]["mean_stress_Pa"] for r in results])
+    if len(measurements) < sizes[-1]:
+        raise ValueError(f"ensemble sizes up to {sizes[-1]} need as many realizations, got {len(measurements)}")
+    poro = np.array([m["porosity"] for m in measurements])
+    coord = np.array([m["coordination_number"] for m in measurements])
+    stress = np.array([m["mean_stress_Pa"] for m in measurements])
     boot = np.random.default_rng(seed + 7919)
-    full = poro.mean()
+    full = poro[:sizes[-1]].mean()
     rows = []
     for k in sizes:
         lo, hi = bootstrap_mean_ci(poro[:k], n_boot, level, boot)
-        rows.append({"knob": "ensemble.n_realizations", "value": k, "scene": scene.get("name"),
-                     "cpu_s": float(sum(r[1] for r in results[:k])), "wall_s": float(sum(r[2] for r in results[:k])),
-                     "steps": int(sum(r[0]["steps"] for r in results[:k])), "porosity": float(poro[:k].mean()),
+        rows.append({"knob": "ensemble.n_realizations", "value": k, "scene": scene_name,
+                     "cpu_s": float(sum(m["cpu_s"] for m in measurements[:k])),
+                     "wall_s": float(sum(m["wall_s"] for m in measurements[:k])),
+                     "steps": int(sum(m["steps"] for m in measurements[:k])), "porosity": float(poro[:k].mean()),
                      "ci_low": lo, "ci_high": hi, "ci_width": hi - lo,
                      "porosity_std": float(poro[:k].std(ddof=1)),
                      "t_ci_width": 2.0 * float(student_t.ppf(0.5 * (1.0 + level), k - 1)) * float(poro[:k].std(ddof=1))
@@ -352,7 +429,7 @@ def ensemble_sweep(material, scene: dict, sigma_c: float, n_grains: int, sizes: 
 
 def realization_spread(ensemble_rows: list[dict]) -> float:
     """Largest relative standard deviation between realizations of the confinement metrics
-    (porosity, coordination number, mean stress) in the largest ensemble of ensemble_sweep rows.
+    (porosity, coordination number, mean stress) in the largest ensemble of ensemble_rows.
 
     A one-realization knob error below it cannot be told apart from the chaos of a packing's
     trajectory (any change of a knob sends one realization to another, equally likely packing).
@@ -363,7 +440,7 @@ def realization_spread(ensemble_rows: list[dict]) -> float:
 
 
 # --------------------------------------------------------------------------------------
-# The study
+# The study as jobs: its plan, and one rule entry point per kind of job
 # --------------------------------------------------------------------------------------
 
 STUDY_KEYS = {
@@ -379,8 +456,21 @@ STUDY_KEYS = {
     "knee_tolerance": "relative error of the knee rule (see analysis.accuracy.choose_knee)",
 }
 
+DEFAULT_RUN = "default"
 
-def _scene_for(knob: str, settings: dict) -> str:
+
+def check_settings(settings: dict) -> None:
+    """ValueError naming the key for a missing or unknown key of the study's accuracy block."""
+    for key in ("n_grains", "sigma_c_Pa", "seed", "property_bins", "knobs"):
+        if key not in settings:
+            raise ValueError(f"accuracy settings: missing key '{key}' ({STUDY_KEYS[key]})")
+    unknown = set(settings) - set(STUDY_KEYS)
+    if unknown:
+        raise ValueError(f"accuracy settings: unknown key(s) {sorted(unknown)}; allowed: {sorted(STUDY_KEYS)}")
+
+
+def scene_for(knob: str, settings: dict) -> str:
+    """Name of the scene (a key of the study's accuracy scenes) a knob is swept on."""
     explicit = (settings.get("knob_scene") or {}).get(knob)
     if explicit:
         return explicit
@@ -391,106 +481,171 @@ def _scene_for(knob: str, settings: dict) -> str:
     return "periodic"
 
 
-def _cached(path: Path, values, sweep) -> list[dict]:
-    """Rows of one sweep from ``path`` when it holds exactly ``values``; else run ``sweep`` and store them.
+def value_token(value) -> str:
+    """File-name text of a knob value: repr of the number (round-trips: float(repr(x)) == x)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"knob value {value!r}: a number is expected")
+    return repr(int(value)) if isinstance(value, (int, np.integer)) else repr(float(value))
 
-    A study interrupted after some knobs resumes at the next knob (a knob is the unit of work).
-    The cache lives in the study's work folder; delete it to measure again.
+
+class KnobPlan:
+    """The values of one knob and the run each comes from.
+
+    knob: dotted field path; scene: name of the scene it is swept on; default: the scene's
+    (or property_bins') current value; values: the swept values, the default appended when
+    the list lacks it (it is always measured, to be marked on the curve).  The default value
+    of every knob of one scene is the same run (the unchanged scene): ``run_name`` gives it the
+    name ``DEFAULT_RUN``; any other value runs under '<knob>=<value_token>'.
     """
-    import pandas as pd
-    if path.exists():
-        df = pd.read_csv(path)
-        if sorted(df["value"].tolist()) == sorted(float(v) for v in values):
-            rows = df.to_dict("records")
-            for r in rows:  # integer knobs come back as floats from the CSV
-                match = [v for v in values if float(v) == r["value"]]
-                r["value"] = match[0]
-            return rows
-    rows = sweep()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(path, index=False)
-    return rows
+
+    def __init__(self, knob: str, scene: str, default, values):
+        self.knob, self.scene, self.default = knob, scene, default
+        self.values = list(values)
+        if default not in self.values:
+            self.values.append(default)
+        if len(set(self.values)) != len(self.values):
+            raise ValueError(f"knob '{knob}': values must be distinct, got {self.values}")
+        tightest_value(knob, self.values)
+
+    def run_name(self, value) -> str:
+        return DEFAULT_RUN if value == self.default else f"{self.knob}={value_token(value)}"
 
 
-def run_accuracy_study(settings: dict, material_path, scenes: dict, out_dir, progress=print) -> dict:
-    """All sweeps of ``settings`` (keys: ``STUDY_KEYS``), with tables and Pareto figures.
+def study_plan(settings: dict, scenes: dict) -> list[KnobPlan]:
+    """One KnobPlan per knob of ``settings`` (the study's accuracy block), in its order.
 
-    scenes: name -> scene file path or validated scene dict; 'periodic' is required, 'box' and
-    'subc' for SUBC knobs, 'crushing' for crushing.* knobs.  Writes into out_dir:
-    ``accuracy.csv`` (all rows), ``pareto_<knob>.png`` (one per knob), ``defaults.csv``
-    (knob, current default, knee value, tightest value, their errors and CPU times).
-    Returns {'table': path, 'defaults': path, 'figures': {knob: path}}.
+    scenes: name -> validated scene dict ('periodic' required; 'box' and 'subc' for SUBC
+    knobs, 'crushing' for crushing.* knobs).  Raises ValueError naming the key or knob.
     """
-    import pandas as pd
-
-    from analysis.accuracy import choose_knee, defaults_rows, pareto_figure, write_table
-    from dem.config import load_config
-    from dem.material import Material, sample_grains
-
-    for key in ("n_grains", "sigma_c_Pa", "seed", "property_bins", "knobs"):
-        if key not in settings:
-            raise ValueError(f"accuracy settings: missing key '{key}' ({STUDY_KEYS[key]})")
-    unknown = set(settings) - set(STUDY_KEYS)
-    if unknown:
-        raise ValueError(f"accuracy settings: unknown key(s) {sorted(unknown)}; allowed: {sorted(STUDY_KEYS)}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    material = Material.from_yaml(material_path)
-    loaded = {name: (load_config(s, "scene") if isinstance(s, (str, os.PathLike)) else s)
-              for name, s in scenes.items()}
-    if "periodic" not in loaded:
+    check_settings(settings)
+    if "periodic" not in scenes:
         raise ValueError("scenes: 'periodic' is required")
-    seed, sigma_c, bins = int(settings["seed"]), float(settings["sigma_c_Pa"]), dict(settings["property_bins"])
-    realization = sample_grains(material, np.random.default_rng(seed), int(settings["n_grains"]))
-    tolerance = float(settings.get("knee_tolerance", 0.01))
-    all_rows, figures, knees = [], {}, []
-    work = out / "work"
+    bins = dict(settings["property_bins"])
+    plans = []
     for knob, values in settings["knobs"].items():
-        name = _scene_for(knob, settings)
-        if name not in loaded:
+        name = scene_for(knob, settings)
+        if name not in scenes:
             raise ValueError(f"knob '{knob}' runs scene '{name}', which scenes does not give")
-        scene = loaded[name]
-        default = knob_default(scene, bins, knob)
-        values = list(values)
-        if default not in values:  # the default is always measured, to be marked on the curve
-            values.append(default)
-        rows = _cached(work / f"{knob}.rows.csv", values, lambda: knob_sweep(
-            realization, material, scene, sigma_c, knob, values, bins, seed, work / knob, default=default,
-            box_scene=loaded.get("box"), path_level_Pa=settings.get("crushing_level_Pa"), progress=progress))
-        all_rows += rows
-        knees.append((knob, rows, default))
+        scene = scenes[name]
+        if base_kind(scene) == "subc" and "box" not in scenes:
+            raise ValueError(f"knob '{knob}': scene '{name}' is SUBC and needs scenes['box'] (its box confinement)")
+        if base_kind(scene) == "crushing" and settings.get("crushing_level_Pa") is None:
+            raise ValueError(f"knob '{knob}': scene '{name}' crushes and needs crushing_level_Pa ("
+                             f"{STUDY_KEYS['crushing_level_Pa']})")
+        plans.append(KnobPlan(knob, name, knob_default(scene, bins, knob), values))
+    return plans
+
+
+def plan_runs(plans: list[KnobPlan]) -> dict:
+    """{(scene name, run name): (knob or None, value or None)}: every distinct run of the plan,
+    the default of each scene once (knob None)."""
+    runs = {}
+    for p in plans:
+        for v in p.values:
+            name = p.run_name(v)
+            runs[(p.scene, name)] = (None, None) if name == DEFAULT_RUN else (p.knob, v)
+    return runs
+
+
+def ensemble_sizes(settings: dict) -> list[int]:
+    """Sorted ensemble sizes of the sweep, the study's own realization count (default) included;
+    [] without an ensemble block."""
     ens = settings.get("ensemble")
-    if ens:
-        default = ens.get("default")
-        sizes = sorted(set(int(k) for k in ens["sizes"]) | ({int(default)} if default is not None else set()))
-        rows = _cached(work / "ensemble.rows.csv", sizes, lambda: ensemble_sweep(
-            material, loaded["periodic"], sigma_c, int(ens.get("n_grains", settings["n_grains"])), sizes, bins, seed,
-            work / "ensemble", n_boot=int(ens.get("n_boot", 2000)), level=float(ens.get("level", 0.95)),
-            progress=progress))
-        for r in rows:
-            r["is_default"] = default is not None and r["value"] == default
-        all_rows += rows
-        knees.append(("ensemble.n_realizations", rows, default))
-    table = write_table(all_rows, out / "accuracy.csv")
-    drows = defaults_rows(knees, tolerance)
-    if ens:
-        # the knee again with the tolerance raised to the realization spread: the knee a
-        # one-realization comparison can resolve
-        spread = realization_spread(rows)
-        for d, (knob, krows, _) in zip(drows, knees):
-            d["realization_spread"] = spread
-            d["knee_at_spread"] = choose_knee(krows, max(tolerance, spread))["value"] \
-                if knob != "ensemble.n_realizations" else d["knee"]
-    defaults = out / "defaults.csv"
-    pd.DataFrame(drows).to_csv(defaults, index=False)
-    spread = realization_spread(rows) if ens else None
-    for knob, krows, _ in knees:
-        ensemble = knob == "ensemble.n_realizations"
-        figures[knob] = pareto_figure(
-            krows, knob, out / f"pareto_{knob.replace('.', '_')}.png", tolerance=tolerance,
-            spread=None if ensemble else spread,
-            error_label="relative 95 % t-interval width of mean porosity (-)" if ensemble else None)
-    return {"table": str(table), "defaults": str(defaults), "figures": {k: str(v) for k, v in figures.items()}}
+    if not ens:
+        return []
+    default = ens.get("default")
+    return sorted(set(int(k) for k in ens["sizes"]) | ({int(default)} if default is not None else set()))
+
+
+def reference_realization(material, settings: dict) -> dict:
+    """The one realization every knob is swept on (``n_grains`` grains, generator ``seed``)."""
+    from dem.material import sample_grains
+    return sample_grains(material, np.random.default_rng(int(settings["seed"])), int(settings["n_grains"]))
+
+
+def _work_folder(output) -> Path:
+    return Path(output).with_suffix(".work")
+
+
+def _clear(workdir: Path) -> None:
+    import shutil
+    shutil.rmtree(workdir, ignore_errors=True)
+
+
+def write_measurement(path, measurement: dict) -> None:
+    """One measurement as JSON (floats written by repr: they read back bit for bit)."""
+    import json
+
+    from dem.state import write_text
+    write_text(path, json.dumps(measurement, indent=1) + "\n")
+
+
+def read_measurement(path) -> dict:
+    import json
+    return json.loads(Path(path).read_text())
+
+
+def run_accuracy_base_rule(settings: dict, material_path, scenes: dict, kind: str, restart_path, state_path,
+                           log_path) -> None:
+    """Rule accuracy_base: the shared start ('subc' or 'crushing') of the reference realization.
+
+    Writes the LAMMPS restart and the state (HDF5: the arrays of the confined state)."""
+    from dem.material import Material
+    from dem.provenance import logging_to
+    from dem.state import atomic_path, write_state
+
+    with logging_to(log_path):
+        material = Material.from_yaml(material_path)
+        realization = reference_realization(material, settings)
+        seed, sigma_c, bins = int(settings["seed"]), float(settings["sigma_c_Pa"]), dict(settings["property_bins"])
+        workdir = _work_folder(state_path)
+        with atomic_path(restart_path) as restart_tmp:
+            arrays = make_base(kind, realization, material, scenes, sigma_c, bins, seed, workdir, restart_tmp)
+        write_state(state_path, arrays, {"accuracy_base": kind, "seed": seed, "sigma_c_Pa": sigma_c})
+        _clear(workdir)
+        print(f"[accuracy] base '{kind}' done: {len(arrays['radius'])} grains")
+
+
+def run_accuracy_run_rule(settings: dict, material_path, scene: dict, knob, value, base, output, log_path) -> None:
+    """Rule accuracy_run: one measurement, ``scene`` with ``knob`` set to ``value`` (knob None:
+    the scene as it is, the default run shared by every knob of that scene).
+
+    base: None or (restart path, state HDF5 path) of the shared start.  Writes ``output`` (JSON)."""
+    from dem.material import Material
+    from dem.provenance import logging_to
+    from dem.state import read_state
+
+    with logging_to(log_path):
+        material = Material.from_yaml(material_path)
+        realization = reference_realization(material, settings)
+        seed, sigma_c, bins = int(settings["seed"]), float(settings["sigma_c_Pa"]), dict(settings["property_bins"])
+        if knob is not None:
+            scene, bins = override(scene, bins, knob, value)
+        loaded = None if base is None else (str(base[0]), read_state(base[1])[0])
+        workdir = _work_folder(output)
+        m = measure(realization, material, scene, sigma_c, bins, seed, workdir, base=loaded,
+                    path_level_Pa=settings.get("crushing_level_Pa"))
+        write_measurement(output, m)
+        _clear(workdir)
+        print(f"[accuracy] {'default run' if knob is None else f'{knob} = {value!r}'}: cpu {m['cpu_s']:.2f} s, {m['steps']} steps, "
+              + ", ".join(f"{k} {v:.6g}" for k, v in m.items() if k in metrics_of(scene)))
+
+
+def run_accuracy_ensemble_rule(settings: dict, material_path, scene: dict, index: int, output, log_path) -> None:
+    """Rule accuracy_ensemble_run: the confinement of ensemble realization ``index``; writes JSON."""
+    from dem.material import Material
+    from dem.provenance import logging_to
+
+    with logging_to(log_path):
+        material = Material.from_yaml(material_path)
+        ens = settings["ensemble"]
+        workdir = _work_folder(output)
+        m = ensemble_measurement(material, scene, float(settings["sigma_c_Pa"]),
+                                 int(ens.get("n_grains", settings["n_grains"])), int(index),
+                                 dict(settings["property_bins"]), int(settings["seed"]), workdir)
+        write_measurement(output, m)
+        _clear(workdir)
+        print(f"[accuracy] ensemble realization {index}: cpu {m['cpu_s']:.2f} s, porosity {m['porosity']:.5f}")
 
 
 # --------------------------------------------------------------------------------------
@@ -596,29 +751,3 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
         if r["status"].startswith("ok"):
             r["relative_to_none"] = r["cpu_us_per_step"] / base
     return rows
-
-
-def main(argv=None) -> None:
-    """``python -m dem.accuracy SETTINGS.yaml OUT_DIR``: run :func:`run_accuracy_study`.
-
-    SETTINGS.yaml holds ``material`` (card path), ``scenes`` (name -> scene path), and
-    ``settings`` (the keys of ``STUDY_KEYS``); relative paths are taken from the current folder.
-    """
-    import argparse
-    import json
-
-    from dem.config import read_yaml
-    ap = argparse.ArgumentParser(description=main.__doc__)
-    ap.add_argument("settings")
-    ap.add_argument("out_dir")
-    args = ap.parse_args(argv)
-    spec = read_yaml(args.settings)
-    for key in ("material", "scenes", "settings"):
-        if key not in spec:
-            raise ValueError(f"{args.settings}: missing key '{key}'")
-    paths = run_accuracy_study(spec["settings"], spec["material"], spec["scenes"], args.out_dir)
-    print(json.dumps(paths, indent=1))
-
-
-if __name__ == "__main__":
-    main()

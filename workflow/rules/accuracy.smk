@@ -1,23 +1,110 @@
 # What accuracy costs in time: each numerical knob swept alone on one reference realization,
 # the error of the results against the tightest setting beside the CPU time, a Pareto figure
 # per knob and the knee of each curve next to the current default.
-#   snakemake --cores 1 accuracy
+#   snakemake --cores 2 accuracy
+# One job per knob value (the unchanged scene, the default of every knob swept on it, runs
+# once and is shared); SUBC and crushing values continue one shared start each (box or periodic
+# confinement); one job per ensemble realization; a local rule gathers the table and figures.
+# Snakemake's outputs are the only cache: an interrupted sweep reruns only the unfinished values.
+from dem.accuracy import DEFAULT_RUN, ensemble_sizes, plan_runs, study_plan
 
 ACC = STUDY["accuracy"]
+ACC_DIR = f"{RESULTS}/accuracy"
+# the study's scenes under the names the accuracy block speaks of (dem.accuracy.scene_for)
+ACC_SCENES = {"periodic": SCENES["periodic"], "box": SCENES["box"], "subc": SCENES["subc"],
+              "crushing": SCENES["isotropic_crushing"]}
+try:
+    ACC_RUNS = plan_runs(study_plan(ACC, ACC_SCENES))
+except ValueError as err:
+    sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'accuracy': {err}\n")
+    sys.exit(1)
+ACC_ENSEMBLE = list(range(max(ensemble_sizes(ACC), default=0)))
+# the settings a measurement depends on (a change to knee_tolerance or the ensemble block
+# reruns only the gathering)
+ACC_RUN_SETTINGS = {k: ACC[k] for k in ("n_grains", "sigma_c_Pa", "seed", "property_bins", "crushing_level_Pa")
+                    if k in ACC}
+
+localrules: accuracy_study, accuracy
+
+
+def accuracy_base_inputs(wildcards):
+    """The shared start a run of the scene continues (none for a confinement)."""
+    from dem.accuracy import base_kind
+    kind = base_kind(ACC_SCENES[wildcards.scene])
+    return {} if kind is None else {"restart": f"{ACC_DIR}/base/{kind}.restart", "state": f"{ACC_DIR}/base/{kind}.h5"}
+
+
+rule accuracy_base:
+    output:
+        restart=f"{ACC_DIR}/base/{{kind}}.restart",
+        state=f"{ACC_DIR}/base/{{kind}}.h5",
+    wildcard_constraints:
+        kind="subc|crushing",
+    params:
+        settings=ACC_RUN_SETTINGS,
+        material_path=STUDY["material"],
+        scenes=lambda w: {k: ACC_SCENES[k] for k in ({"subc": ["box"], "crushing": ["crushing"]}[w.kind])},
+    log:
+        f"{LOGS}/accuracy/base_{{kind}}.log",
+    benchmark:
+        f"{BENCH}/accuracy/base_{{kind}}.tsv"
+    script:
+        "../scripts/accuracy_base.py"
+
+
+rule accuracy_run:
+    input:
+        unpack(accuracy_base_inputs),
+    output:
+        f"{ACC_DIR}/runs/{{scene}}/{{run}}.json",
+    wildcard_constraints:
+        scene="periodic|subc|crushing|box",
+        run=r"default|[a-z_]+\.[a-z_]+=[-+.0-9e]+",
+    params:
+        settings=ACC_RUN_SETTINGS,
+        material_path=STUDY["material"],
+        scene=lambda w: ACC_SCENES[w.scene],
+        knob=lambda w: ACC_RUNS[(w.scene, w.run)][0],
+        value=lambda w: ACC_RUNS[(w.scene, w.run)][1],
+    log:
+        f"{LOGS}/accuracy/{{scene}}/{{run}}.log",
+    benchmark:
+        f"{BENCH}/accuracy/{{scene}}/{{run}}.tsv"
+    script:
+        "../scripts/accuracy_run.py"
+
+
+rule accuracy_ensemble_run:
+    output:
+        f"{ACC_DIR}/runs/ensemble/{{i}}.json",
+    wildcard_constraints:
+        i=r"\d+",
+    params:
+        settings={**ACC_RUN_SETTINGS, "ensemble": ACC.get("ensemble")},
+        material_path=STUDY["material"],
+        scene=ACC_SCENES["periodic"],
+    log:
+        f"{LOGS}/accuracy/ensemble/{{i}}.log",
+    benchmark:
+        f"{BENCH}/accuracy/ensemble/{{i}}.tsv"
+    script:
+        "../scripts/accuracy_ensemble_run.py"
 
 
 rule accuracy_study:
+    input:
+        runs=[f"{ACC_DIR}/runs/{scene}/{run}.json" for scene, run in ACC_RUNS],
+        ensemble=[f"{ACC_DIR}/runs/ensemble/{i}.json" for i in ACC_ENSEMBLE],
     output:
-        table=f"{RESULTS}/accuracy/accuracy.csv",
-        defaults=report(f"{RESULTS}/accuracy/defaults.csv", caption="../report/accuracy_defaults.rst",
+        table=f"{ACC_DIR}/accuracy.csv",
+        defaults=report(f"{ACC_DIR}/defaults.csv", caption="../report/accuracy_defaults.rst",
                         category="Accuracy and cost"),
-        figures=report(directory(f"{RESULTS}/accuracy/figures"), patterns=["{name}.png"],
+        figures=report(directory(f"{ACC_DIR}/figures"), patterns=["{name}.png"],
                        caption="../report/accuracy_pareto.rst", category="Accuracy and cost"),
     params:
         settings=ACC,
-        material_path=STUDY["material"],
-        scenes={"periodic": STUDY["scenes"]["periodic"], "box": STUDY["scenes"]["box"],
-                "subc": STUDY["scenes"]["subc"], "crushing": STUDY["scenes"]["isotropic_crushing"]},
+        run_keys=list(ACC_RUNS),
+        scenes=ACC_SCENES,
     log:
         f"{LOGS}/accuracy.log",
     benchmark:

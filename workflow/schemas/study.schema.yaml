@@ -117,7 +117,7 @@ properties:
   accuracy:
     type: object
     required: [n_grains, sigma_c_Pa, seed, property_bins, knobs]
-    description: settings of dem.accuracy.run_accuracy_study (knobs maps a scene or bins field to its values)
+    description: settings of the accuracy sweep, dem.accuracy.STUDY_KEYS (knobs maps a scene or bins field to its values)
     properties:
       n_grains: {type: integer, minimum: 2}
       sigma_c_Pa: {type: number, exclusiveMinimum: 0}

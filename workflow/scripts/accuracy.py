@@ -1,15 +1,14 @@
-"""Rule accuracy_study: knob sweeps, Pareto figures and the defaults table."""
-import shutil
+"""Rule accuracy_study: the table, defaults and Pareto figures gathered from the measurements."""
 from pathlib import Path
 
-from dem.accuracy import run_accuracy_study
+from analysis.accuracy import gather_study
+from dem.accuracy import read_measurement
 from dem.provenance import logging_to
 
 sm = snakemake  # noqa: F821
 with logging_to(sm.log[0]):
-    out_dir = Path(sm.output.table).parent
-    paths = run_accuracy_study(dict(sm.params.settings), sm.params.material_path, dict(sm.params.scenes), out_dir)
-    figures = Path(sm.output.figures)
-    figures.mkdir(parents=True, exist_ok=True)
-    for png in paths["figures"].values():
-        shutil.move(str(png), figures / Path(png).name)
+    measurements = {tuple(key): read_measurement(path) for key, path in zip(sm.params.run_keys, sm.input.runs)}
+    ensemble = [read_measurement(path) for path in sm.input.ensemble]
+    Path(sm.output.figures).mkdir(parents=True, exist_ok=True)
+    gather_study(dict(sm.params.settings), dict(sm.params.scenes), measurements, ensemble, sm.output.table,
+                 sm.output.defaults, sm.output.figures)
