@@ -113,25 +113,80 @@ def test_bootstrap_mean_ci_brackets_the_mean_and_shrinks():
         bootstrap_mean_ci([0.4], 100, 0.95, np.random.default_rng(1))
 
 
-def test_tiny_sweep_error_is_zero_at_tightest(scene, tmp_path):
-    from dem.material import Material, sample_grains
-    material = Material.from_yaml(ROOT / "inputs/materials/eglin_sand.yaml")
-    grains = sample_grains(material, np.random.default_rng(3), 60)
-    rows = knob_sweep(grains, material, scene, 1.0e6, "numerics.dt_safety", [0.3, 0.2], BINS, 5, tmp_path,
+def test_tiny_sweep_jobs_reproduce_the_one_process_sweep_and_share_the_default(scene, tmp_path):
+    """The workflow's one-job-per-value path (rule entry points, JSON measurements) gives the
+    same numbers as the sweep in one process, and the unchanged scene (the shared default run)
+    is the knob's default value: LAMMPS in one process is deterministic, so both are bit-equal."""
+    from dem.accuracy import read_measurement, run_accuracy_run_rule
+    from dem.material import Material
+    material_path = ROOT / "inputs/materials/eglin_sand.yaml"
+    material = Material.from_yaml(material_path)
+    settings = {"n_grains": 60, "sigma_c_Pa": 1.0e6, "seed": 5, "property_bins": BINS,
+                "knobs": {"numerics.dt_safety": [0.3, 0.2]}}
+    from dem.accuracy import reference_realization
+    grains = reference_realization(material, settings)
+    rows = knob_sweep(grains, material, scene, 1.0e6, "numerics.dt_safety", [0.3, 0.2], BINS, 5, tmp_path / "one",
                       progress=lambda m: None)
-    assert [r["value"] for r in rows] == [0.3, 0.2]
-    tight = [r for r in rows if r["is_tightest"]]
-    assert len(tight) == 1 and tight[0]["value"] == 0.2
-    assert tight[0]["error"] == 0.0  # compared with itself: exactly zero
-    assert all(tight[0][k] == 0.0 for k in ("err_mean_stress_Pa", "err_porosity", "err_coordination_number"))
-    other = rows[0]
-    assert np.isfinite(other["error"]) and other["error"] >= 0.0
-    assert other["error"] == max(other["err_mean_stress_Pa"], other["err_porosity"], other["err_coordination_number"])
-    # each run reached the confinement within the scene's stress tolerance
-    for r in rows:
-        assert abs(r["mean_stress_Pa"] / 1.0e6 - 1.0) < scene["equilibrium"]["stress_tolerance"]
-        assert r["cpu_s"] > 0 and r["steps"] > 0
-    assert [r["is_default"] for r in rows] == [False, True]  # the scene default is 0.2
+    assert [r["value"] for r in rows] == [0.3, 0.2] and [r["is_default"] for r in rows] == [False, True]
+    loose, tight = rows
+    # a different time step sends the packing to another state: the loose row differs from the
+    # tightest (the error is measured against the other run, not against itself)
+    assert loose["error"] > 0.0 and not loose["is_tightest"] and tight["is_tightest"]
+    assert loose["err_porosity"] == pytest.approx(abs(loose["porosity"] / tight["porosity"] - 1.0), rel=1e-12)
+    for knob, value, row in ((None, None, tight), ("numerics.dt_safety", 0.3, loose)):
+        out = tmp_path / "jobs" / f"{value}.json"
+        run_accuracy_run_rule(settings, material_path, scene, knob, value, None, out, tmp_path / f"{value}.log")
+        m = read_measurement(out)
+        for key in ("steps", "mean_stress_Pa", "porosity", "coordination_number"):
+            assert m[key] == row[key], (knob, key)
+        assert not out.with_suffix(".work").exists()  # the run folder is removed
+
+
+def test_gather_pairs_each_value_with_its_run(scene, tmp_path):
+    """Two knobs of one scene share its default run; each other value reads its own run; the
+    errors are against the tightest value's run (numbers worked by hand)."""
+    import pandas as pd
+
+    from analysis.accuracy import gather_study
+    from dem.accuracy import DEFAULT_RUN, plan_runs, study_plan
+    settings = {"n_grains": 60, "sigma_c_Pa": 1.0e6, "seed": 5, "property_bins": BINS, "knee_tolerance": 0.05,
+                "knobs": {"numerics.dt_safety": [0.1, 0.4], "property_bins.friction": [1, 5]}}
+    scenes = {"periodic": scene}
+    runs = plan_runs(study_plan(settings, scenes))
+    # the defaults (dt_safety 0.2, 3 friction bins) are appended and both are one run
+    assert sorted(runs) == sorted([("periodic", DEFAULT_RUN), ("periodic", "numerics.dt_safety=0.1"),
+                                   ("periodic", "numerics.dt_safety=0.4"), ("periodic", "property_bins.friction=1"),
+                                   ("periodic", "property_bins.friction=5")])
+
+    def m(cpu, p, n, z):
+        return {"cpu_s": cpu, "wall_s": cpu, "steps": 100, "mean_stress_Pa": p, "porosity": n,
+                "coordination_number": z}
+    measurements = {("periodic", DEFAULT_RUN): m(2.0, 1.00e6, 0.40, 4.0),
+                    ("periodic", "numerics.dt_safety=0.1"): m(4.0, 1.00e6, 0.41, 4.0),
+                    ("periodic", "numerics.dt_safety=0.4"): m(1.0, 1.00e6, 0.451, 4.0),
+                    ("periodic", "property_bins.friction=1"): m(1.5, 0.98e6, 0.40, 4.0),
+                    ("periodic", "property_bins.friction=5"): m(3.0, 1.00e6, 0.40, 4.4)}
+    out = gather_study(settings, scenes, measurements, [], tmp_path / "a.csv", tmp_path / "d.csv", tmp_path / "f")
+    table = pd.read_csv(out["table"]).set_index(["knob", "value"])
+    dt = table.loc["numerics.dt_safety"]
+    # tightest dt 0.1 (porosity 0.41): the default 0.40 is 1/41 off, 0.4 is 0.041/0.41 = 10 % off
+    assert dt.loc[0.1, "error"] == 0.0
+    assert dt.loc[0.2, "error"] == pytest.approx(0.01 / 0.41, rel=1e-12) and dt.loc[0.2, "is_default"]
+    assert dt.loc[0.4, "error"] == pytest.approx(0.1, rel=1e-12)
+    fr = table.loc["property_bins.friction"]
+    # tightest: 5 bins (Z 4.4); 3 bins (the default run) and 1 bin are 0.4/4.4 and 2 % / 0.4/4.4 off
+    assert fr.loc[5, "error"] == 0.0
+    assert fr.loc[3, "error"] == pytest.approx(0.4 / 4.4, rel=1e-12) and fr.loc[3, "cpu_s"] == 2.0
+    assert fr.loc[1, "err_mean_stress_Pa"] == pytest.approx(0.02, rel=1e-12)
+    defaults = pd.read_csv(out["defaults"]).set_index("knob")
+    # within 5 % of the tightest: dt 0.2 (2.4 %, 2 s) is cheaper than 0.1; 0.4 (10 %) is out
+    assert defaults.loc["numerics.dt_safety", "knee"] == 0.2
+    assert defaults.loc["property_bins.friction", "knee"] == 5  # 1 and 3 bins are 9 % off
+    assert sorted(p.name for p in (tmp_path / "f").iterdir()) == ["pareto_numerics_dt_safety.png",
+                                                                 "pareto_property_bins_friction.png"]
+    with pytest.raises(ValueError, match="numerics.dt_safety=0.4"):
+        gather_study(settings, scenes, {k: v for k, v in measurements.items() if k[1] != "numerics.dt_safety=0.4"},
+                     [], tmp_path / "b.csv", tmp_path / "e.csv", tmp_path / "g")
 
 
 def test_realization_spread_is_the_largest_relative_std_of_the_largest_ensemble():
