@@ -68,6 +68,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -309,11 +310,24 @@ def _ctc_groups(curves: pd.DataFrame):
     return out
 
 
+def ctc_responses(params: hep.HEPParams, groups) -> list[dict]:
+    """Single-element CTC response of ``params`` at each (confinement_Pa, axial strains, ...)
+    of ``groups``.  A batch at confinements of one curve length is driven as one batch of
+    n * len(groups) members (the driver's cost is per step, not per member, at GA sizes);
+    each member's response is the one it gets alone."""
+    n = params.batch_size
+    paths = [hep.ctc_path(params, c, ea) for c, ea, *_ in groups]
+    if n is None or len(groups) < 2 or len({p.stretch.shape[0] for p in paths}) > 1:
+        return [hep.single_element(params, p) for p in paths]
+    out = hep.single_element(hep.repeat_batch(params, len(groups)), hep.stack_paths(paths, n))
+    return [{k: v[..., j * n:(j + 1) * n] for k, v in out.items()} for j in range(len(groups))]
+
+
 def ctc_loss(params: hep.HEPParams, curves: pd.DataFrame) -> np.ndarray:
     """Relative L2 error of q per confinement; shape (n_confinements,) or (n_confinements, n)."""
     res = []
-    for c, ea, q in _ctc_groups(curves):
-        out = hep.single_element(params, hep.ctc_path(params, c, ea))
+    groups = _ctc_groups(curves)
+    for (c, ea, q), out in zip(groups, ctc_responses(params, groups)):
         qh = out["q"][-ea.size:]
         L = _rel_l2(qh, q)
         conv = out["converged"][-ea.size:].all(axis=0)
@@ -402,15 +416,26 @@ class _BatchProblem(Problem):
 
 
 class _History(Callback):
-    def __init__(self):
+    """Per-generation record (generation, n_eval, best_loss, mean_loss) and one progress line
+    per generation on stdout (the rule's log): generation, evaluations so far, best loss (per
+    objective for NSGA-II) and the seconds the generation took."""
+
+    def __init__(self, label: str = "GA"):
         super().__init__()
         self.rows = []
+        self.label = label
+        self._last = time.perf_counter()
 
     def notify(self, algorithm):
         F = algorithm.pop.get("F")
         self.rows.append({"generation": algorithm.n_gen, "n_eval": algorithm.evaluator.n_eval,
                           "best_loss": float(np.min(F[:, 0])) if F.shape[1] == 1 else float("nan"),
                           "mean_loss": float(np.mean(F[:, 0])) if F.shape[1] == 1 else float("nan")})
+        now = time.perf_counter()
+        best = " / ".join(f"{v:.4e}" for v in np.min(F, axis=0))
+        print(f"[hep {self.label}] generation {algorithm.n_gen}: {algorithm.evaluator.n_eval} evaluations, "
+              f"best loss {best}, {now - self._last:.2f} s/generation", flush=True)
+        self._last = now
 
 
 def _n_workers(settings):
@@ -458,7 +483,7 @@ def _initial_population(pop_size, n_var, seed, x0=None):
 
 
 def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", gen_key="n_gen", seed=None,
-              pool=None, n_workers=1):
+              pool=None, n_workers=1, label="SOGA"):
     pop_size, n_gen = int(_setting(settings, pop_key)), int(_setting(settings, gen_key))
     if n_gen < 1:
         raise ValueError(f"settings[{gen_key!r}] must be >= 1, got {n_gen}")
@@ -468,7 +493,7 @@ def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", g
               eliminate_duplicates=True)
     term = DefaultSingleObjectiveTermination(ftol=float(_setting(settings, "ftol")),
                                              period=int(_setting(settings, "period")), n_max_gen=n_gen)
-    hist = _History()
+    hist = _History(label)
     res = minimize(problem, algo, term, seed=seed, callback=hist, verbose=False)
     x = np.atleast_2d(res.X)[0]
     f = float(np.atleast_1d(res.F)[0])
@@ -525,7 +550,7 @@ def _params_from(objective: _Objective, x) -> hep.HEPParams:
 
 
 def calibrate_bulk(curves: pd.DataFrame, start: hep.HEPParams, settings: Mapping[str, Any] | None = None,
-                   pool=None) -> dict[str, Any]:
+                   pool=None, label: str = "bulk") -> dict[str, Any]:
     """SOGA on the bulk constants (default all nine, Table 6.2) against one isotropic curve.
 
     The library/start values seed the first individual.  Returns ``params`` (HEPParams),
@@ -543,7 +568,7 @@ def calibrate_bulk(curves: pd.DataFrame, start: hep.HEPParams, settings: Mapping
     x0 = obj.normalized([float(getattr(start, hep.SOURCE_NAMES[n])) for n in names])
     f_start = float(obj(x0[None])[0, 0])
     nw = _n_workers(settings)
-    x, f, hist, nnf, finalists = _run_soga(obj, settings, x0=x0, pool=pool, n_workers=nw)
+    x, f, hist, nnf, finalists = _run_soga(obj, settings, x0=x0, pool=pool, n_workers=nw, label=label)
     if bool(_setting(settings, "polish")):
         # multi-start: refine the best few distinct members of the final population
         for xs in finalists[:max(1, int(_setting(settings, "polish_starts")))]:
@@ -579,7 +604,8 @@ def parameter_sweep(curves: pd.DataFrame, start: hep.HEPParams, pair: Sequence[s
     out: dict[str, Any] = {"grid": grid}
     if bool(_setting(settings, "sweep_ga")):
         x0 = obj.normalized([float(getattr(start, hep.SOURCE_NAMES[nm])) for nm in (a, b)])
-        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, pop_key="sweep_pop_size", gen_key="sweep_n_gen", seed=seed)
+        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, pop_key="sweep_pop_size", gen_key="sweep_n_gen", seed=seed,
+                                  label=f"bulk sweep {a}/{b}")
         v = obj.values(x)[0]
         out["best"] = {"x_name": a, "y_name": b, "x": float(v[0]), "y": float(v[1]), "loss": f}
     return out
@@ -606,7 +632,8 @@ def calibrate_deviatoric(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Ma
         sub = curves[curves["confinement_Pa"] == c].reset_index(drop=True)
         obj = _Objective(bulk, names, lo, hi, "ctc", sub, 1, log_scale=bool(_setting(settings, "log_scale")))
         x0 = obj.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names])
-        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings))
+        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings),
+                                  label=f"deviatoric {c / 1e6:g} MPa")
         v = obj.values(x)[0]
         rows.append({"confinement_Pa": c, **{nm: float(v[i]) for i, nm in enumerate(names)}, "loss": f})
     return pd.DataFrame(rows)
@@ -655,7 +682,7 @@ def calibrate_moga(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Mapping[
     algo = NSGA2(pop_size=pop, sampling=_initial_population(pop, len(names), seed, x0), eliminate_duplicates=True)
     term = DefaultMultiObjectiveTermination(ftol=float(_setting(settings, "ftol")),
                                             period=int(_setting(settings, "period")), n_max_gen=n_gen)
-    res = minimize(problem, algo, term, seed=seed, verbose=False)
+    res = minimize(problem, algo, term, seed=seed, callback=_History("MOGA"), verbose=False)
     X, F = np.atleast_2d(res.X), np.atleast_2d(res.F)
     keep = is_non_dominated(F)
     X, F = X[keep], F[keep]
@@ -679,7 +706,7 @@ def _calibrate_one(args):
     s["n_gen"] = int(_setting(settings, "realization_n_gen"))
     s["seed"] = int(_setting(settings, "seed")) + int(r)
     s["n_workers"] = 1
-    res = calibrate_bulk(df, start, s)
+    res = calibrate_bulk(df, start, s, label=f"realization {r}")
     p = res["params"]
     return {"realization": r, **{nm: float(getattr(p, hep.SOURCE_NAMES[nm])) for nm in res["names"]},
             "loss": res["loss"]}

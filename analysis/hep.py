@@ -102,6 +102,8 @@ __all__ = [
     "LoadPath",
     "isotropic_path",
     "ctc_path",
+    "repeat_batch",
+    "stack_paths",
     "single_element",
     "isotropic_response",
     "compression_from_reference",
@@ -205,9 +207,15 @@ class HEPParams:
     @property
     def mu_1(self):
         """Compression at the end of Region 1, ``P_1/K_0`` (0 when Region 1 is off) [-]."""
+        cached = self.__dict__.get("_mu_1_cache")
+        if cached is not None:
+            return cached
         if self.region1:
-            return np.asarray(self.P_1, float) / np.asarray(self.K_0, float)
-        return np.zeros_like(np.asarray(self.P_1, float))
+            value = np.asarray(self.P_1, float) / np.asarray(self.K_0, float)
+        else:
+            value = np.zeros_like(np.asarray(self.P_1, float))
+        object.__setattr__(self, "_mu_1_cache", value)
+        return value
 
     @property
     def C(self):
@@ -371,7 +379,16 @@ def stack_params(base: HEPParams, values: Mapping[str, np.ndarray]) -> HEPParams
 
 
 def _f(params: HEPParams, name: str) -> np.ndarray:
-    return np.asarray(getattr(params, name), dtype=float)
+    """Field ``name`` as a float array, cached on the (frozen) parameter object: the driver
+    reads each constant many times per step, and the conversion is the cost of a small batch."""
+    cache = params.__dict__.get("_float_cache")
+    if cache is None:
+        cache = {}
+        object.__setattr__(params, "_float_cache", cache)
+    value = cache.get(name)
+    if value is None:
+        value = cache[name] = np.asarray(getattr(params, name), dtype=float)
+    return value
 
 
 def region_boundaries(params: HEPParams) -> dict[str, np.ndarray]:
@@ -412,7 +429,9 @@ def power_segments(params: HEPParams) -> list[dict[str, np.ndarray]]:
         with np.errstate(over="ignore", under="ignore", divide="ignore"):
             K_alpha = np.where(pos, Ds / ws ** alpha, 0.0)
         segs.append(dict(mu_a=ma, P_a=Pa, K_a=Ka, mu_b=mb, P_b=Pb, K_b=Kb, w=w, D=D,
-                         alpha=alpha, K_alpha=K_alpha, active=pos))
+                         alpha=alpha, K_alpha=K_alpha, active=pos,
+                         # what the evaluation divides by and adds (inactive: x = r = 0 there)
+                         w_eval=np.where(pos, w, 1.0), D_eval=np.where(pos, D, 0.0)))
     object.__setattr__(params, "_segments_cache", segs)
     return segs
 
@@ -505,19 +524,23 @@ def check_params(params: HEPParams) -> None:
 # ----------------------------------------------------------------------------- volumetric law
 
 
+#: floating-point conditions the model's kernels meet by design (powers of a clipped base,
+#: divisions guarded by np.where); entered once per public entry point
+_QUIET = dict(divide="ignore", over="ignore", under="ignore", invalid="ignore")
+
+
 def _segment_eval(seg, mu):
-    """Pressure and slope on one power segment, x clipped to [0, w]."""
-    w = np.where(seg["active"], seg["w"], 1.0)
-    x = np.clip(mu - seg["mu_a"], 0.0, w)
+    """Pressure and slope on one power segment, x clipped to [0, w] (run under ``_QUIET``)."""
+    w = seg["w_eval"]
+    x = np.minimum(np.maximum(mu - seg["mu_a"], 0.0), w)
     r = x / w
     alpha = seg["alpha"]
-    D = np.where(seg["active"], seg["D"], 0.0)
-    with np.errstate(divide="ignore", over="ignore", under="ignore", invalid="ignore"):
-        P = seg["P_a"] + seg["K_a"] * x + D * r ** alpha
-        # slope floor: for alpha < 1 the slope is unbounded at x = 0; evaluating at
-        # r >= 1e-12 keeps it finite (it only enters G, capped by G_max, and K_t)
-        rs = np.maximum(r, 1e-12)
-        dP = seg["K_a"] + alpha * D / w * rs ** (alpha - 1.0)
+    D = seg["D_eval"]
+    P = seg["P_a"] + seg["K_a"] * x + D * r ** alpha
+    # slope floor: for alpha < 1 the slope is unbounded at x = 0; evaluating at
+    # r >= 1e-12 keeps it finite (it only enters G, capped by G_max, and K_t)
+    rs = np.maximum(r, 1e-12)
+    dP = seg["K_a"] + alpha * D / w * rs ** (alpha - 1.0)
     dP = np.where(seg["active"], dP, seg["K_a"])
     return P, dP
 
@@ -528,7 +551,11 @@ def loading_pressure(params: HEPParams, mu) -> tuple[np.ndarray, np.ndarray]:
     ``mu`` broadcasts against the parameter batch.  For mu < 0 the Region 1 line continues
     into tension down to ``-tension_cutoff``.
     """
-    mu = np.asarray(mu, float)
+    with np.errstate(**_QUIET):
+        return _loading_pressure(params, np.asarray(mu, float))
+
+
+def _loading_pressure(params: HEPParams, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     K0 = _f(params, "K_0")
     mu1 = params.mu_1
     muc, Pc, Kc, B3 = _f(params, "mu_c"), _f(params, "P_c"), _f(params, "K_c"), _f(params, "B_3")
@@ -560,12 +587,16 @@ def unloading_curve(params: HEPParams, mu_max) -> dict[str, np.ndarray]:
     zero pressure), ``beta`` (1 for fans), ``d = mu_ref - mu_s`` and ``mu_s`` (zero-pressure
     intercept), ``K_beta = (P_ref - K_s d)/d^beta``.
     """
-    mu_max = np.asarray(mu_max, float)
+    with np.errstate(**_QUIET):
+        return _unloading_curve(params, np.asarray(mu_max, float))
+
+
+def _unloading_curve(params: HEPParams, mu_max: np.ndarray) -> dict[str, np.ndarray]:
     muc, Kc = _f(params, "mu_c"), _f(params, "K_c")
     mu_ref = np.minimum(mu_max, muc)
-    P_ref, K_v = loading_pressure(params, mu_ref)
+    P_ref, K_v = _loading_pressure(params, mu_ref)
     Ku0 = _f(params, "K_unload_0")
-    K_t = np.maximum(Ku0 + (Kc - Ku0) * np.clip(mu_ref / muc, 0.0, 1.0), K_v)
+    K_t = np.maximum(Ku0 + (Kc - Ku0) * np.minimum(np.maximum(mu_ref / muc, 0.0), 1.0), K_v)
     if params.unload_option == "fan":
         K_s = K_t
         beta = np.ones_like(K_t)
@@ -574,23 +605,22 @@ def unloading_curve(params: HEPParams, mu_max) -> dict[str, np.ndarray]:
         beta = _f(params, "beta") * np.ones_like(K_t)
     Pp = np.maximum(P_ref, 0.0)
     d = beta * Pp / (K_t + (beta - 1.0) * K_s)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        K_beta = np.where(d > 0, (Pp - K_s * d) / d ** beta, 0.0)
+    K_beta = np.where(d > 0, (Pp - K_s * d) / d ** beta, 0.0)
     return dict(mu_ref=mu_ref, P_ref=P_ref, K_virgin=K_v, K_t=K_t, K_s=K_s, beta=beta, d=d,
                 mu_s=mu_ref - d, K_beta=K_beta)
 
 
 def _unload_eval(params, u, mu):
-    """Pressure and slope on the unloading curve ``u`` at ``mu`` (with tension cutoff)."""
+    """Pressure and slope on the unloading curve ``u`` at ``mu`` (with tension cutoff; run
+    under ``_QUIET``)."""
     d = u["d"]
     ds = np.where(d > 0, d, 1.0)
     x = mu - u["mu_s"]
-    xc = np.clip(x, 0.0, d)
+    xc = np.minimum(np.maximum(x, 0.0), d)
     r = xc / ds
     c = np.maximum(u["P_ref"], 0.0) - u["K_s"] * d  # = K_beta d^beta, >= 0
-    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        P = u["K_s"] * xc + c * r ** u["beta"]
-        dP = u["K_s"] + u["beta"] * c / ds * r ** (u["beta"] - 1.0)
+    P = u["K_s"] * xc + c * r ** u["beta"]
+    dP = u["K_s"] + u["beta"] * c / ds * r ** (u["beta"] - 1.0)
     P = np.where(d > 0, P, 0.0)
     # below the intercept: toe slope into tension, then the cutoff
     T = _f(params, "tension_cutoff")
@@ -608,14 +638,22 @@ def hydrostatic_pressure(params: HEPParams, mu, mu_max, mu_min) -> tuple[np.ndar
     (including the current one), ``mu_min`` the smallest compression reached since ``mu_max``
     was set (including the current one); all broadcast against each other and the batch.
     """
-    mu = np.asarray(mu, float)
-    mu_max = np.asarray(mu_max, float)
-    mu_min = np.asarray(mu_min, float)
-    Pl, dPl = loading_pressure(params, mu)
+    with np.errstate(**_QUIET):
+        return _hydrostatic_pressure(params, np.asarray(mu, float), np.asarray(mu_max, float),
+                                     np.asarray(mu_min, float))
+
+
+def _hydrostatic_pressure(params, mu, mu_max, mu_min, u=None):
+    """:func:`hydrostatic_pressure` (run under ``_QUIET``); ``u``: the unloading curve of
+    ``mu_max`` when the caller has it already (:func:`unloading_curve`).  Where mu >= mu_max
+    (virgin) the result is the loading curve whatever ``u`` holds, so a caller may pass the
+    curve of an older mu_max for members that have become virgin since."""
+    Pl, dPl = _loading_pressure(params, mu)
     virgin = mu >= mu_max
     region1_state = mu_max <= params.mu_1
     compacted = mu_max >= _f(params, "mu_c")
-    u = unloading_curve(params, mu_max)
+    if u is None:
+        u = _unloading_curve(params, mu_max)
     Pu, dPu = _unload_eval(params, u, mu)
     P, dP = Pu, dPu
     if params.reload_option == 2:
@@ -692,28 +730,32 @@ def invert_loading(params: HEPParams, pressure, n_iter: int = 200) -> np.ndarray
     lo = np.zeros(np.broadcast_shapes(p.shape, muc.shape))
     # on Region 3, P_l >= Pc + Kc (mu - mu_c), so this bracket contains the root
     hi = muc + np.maximum(p - Pc, 0.0) / Kc + 1e-9 + lo
-    for _ in range(n_iter):
-        mid = 0.5 * (lo + hi)
-        Pm, _ = loading_pressure(params, mid)
-        below = Pm < p
-        lo = np.where(below, mid, lo)
-        hi = np.where(below, hi, mid)
-        if np.all(hi - lo <= 4 * np.finfo(float).eps * np.maximum(hi, 1e-300)):
-            break
+    eps4 = 4 * np.finfo(float).eps
+    with np.errstate(**_QUIET):
+        for _ in range(n_iter):
+            mid = 0.5 * (lo + hi)
+            Pm, _ = _loading_pressure(params, mid)
+            below = Pm < p
+            lo = np.where(below, mid, lo)
+            hi = np.where(below, hi, mid)
+            if np.all(hi - lo <= eps4 * np.maximum(hi, 1e-300)):
+                break
     return 0.5 * (lo + hi)
 
 
 def _invert_unloading(params, mu_max, pressure, n_iter=200):
     """Compression on the unloading curve from mu_max where P_u = pressure (bisection)."""
-    u = unloading_curve(params, mu_max)
-    lo = u["mu_s"] + 0.0
-    hi = np.asarray(mu_max, float) + 0.0 * lo
-    for _ in range(n_iter):
-        mid = 0.5 * (lo + hi)
-        Pm, _ = hydrostatic_pressure(params, mid, mu_max, mid)
-        below = Pm < pressure
-        lo = np.where(below, mid, lo)
-        hi = np.where(below, hi, mid)
+    mu_max = np.asarray(mu_max, float)
+    with np.errstate(**_QUIET):
+        u = _unloading_curve(params, mu_max)
+        lo = u["mu_s"] + 0.0
+        hi = mu_max + 0.0 * lo
+        for _ in range(n_iter):
+            mid = 0.5 * (lo + hi)
+            Pm, _ = _hydrostatic_pressure(params, mid, mu_max, mid, u)
+            below = Pm < pressure
+            lo = np.where(below, mid, lo)
+            hi = np.where(below, hi, mid)
     return 0.5 * (lo + hi)
 
 
@@ -724,7 +766,7 @@ def yield_stress(params: HEPParams, p) -> np.ndarray:
     """Failure surface Y(p) = max(A - C exp(B0 p), 0) [Pa] (eq. 3.59), C = A - Y_0."""
     p = np.asarray(p, float)
     # Y = 0 long before exp(80); the clip keeps C exp() finite for any pressure
-    arg = np.clip(_f(params, "B_0") * p, -745.0, 80.0)
+    arg = np.minimum(np.maximum(_f(params, "B_0") * p, -745.0), 80.0)
     return np.maximum(_f(params, "A") - params.C * np.exp(arg), 0.0)
 
 
@@ -859,6 +901,34 @@ def ctc_path(params: HEPParams, confinement_Pa: float, axial_strain, confine_poi
     return LoadPath(ctrl, stretch, stress, reference_index=Tc - 1, label=f"ctc_{confinement_Pa:g}Pa")
 
 
+def repeat_batch(params: HEPParams, reps: int) -> HEPParams:
+    """The batch ``params`` (n members) repeated ``reps`` times: n * reps members, member
+    i * n + j equal to member j (scalar fields stay scalar)."""
+    if params.batch_size is None:
+        raise ValueError("repeat_batch needs batched params")
+    changes = {f: np.tile(np.asarray(getattr(params, f), float), reps) for f in _NUMERIC_FIELDS
+               if np.ndim(getattr(params, f)) > 0}
+    return params.replace(**changes)
+
+
+def stack_paths(paths: list[LoadPath], batch_size: int) -> LoadPath:
+    """Paths of one length and control pattern, each for a batch of ``batch_size`` members
+    (stretch (T, 3) or (T, 3, batch_size)), as one path for the batch of len(paths) *
+    batch_size (:func:`repeat_batch` of the parameters): stretches and stress targets side by
+    side along the batch axis, (T, 3, batch_size * len(paths))."""
+    first = paths[0]
+    T, n = first.strain_controlled.shape[0], int(batch_size)
+    if any(not np.array_equal(p.strain_controlled, first.strain_controlled)
+           or p.reference_index != first.reference_index for p in paths):
+        raise ValueError("stack_paths: the paths need one length, control pattern and reference index")
+
+    def wide(a):
+        return np.broadcast_to(a if a.ndim == 3 else a[:, :, None], (T, 3, n))
+    return LoadPath(first.strain_controlled, np.concatenate([wide(p.stretch) for p in paths], axis=2),
+                    np.concatenate([wide(p.stress) for p in paths], axis=2),
+                    reference_index=first.reference_index, label="+".join(p.label for p in paths))
+
+
 def compression_from_reference(params: HEPParams, mu, reference_pressure_Pa: float) -> np.ndarray:
     """Compressions relative to rho0 from compressions relative to a confined reference state.
 
@@ -873,7 +943,11 @@ def compression_from_reference(params: HEPParams, mu, reference_pressure_Pa: flo
     p_ref = float(reference_pressure_Pa)
     if not np.isfinite(p_ref) or p_ref < 0:
         raise ValueError(f"reference_pressure_Pa must be finite and >= 0, got {reference_pressure_Pa!r}")
-    mu_ref = invert_loading(params, p_ref)
+    return _compose_compression(params, invert_loading(params, p_ref), mu)
+
+
+def _compose_compression(params: HEPParams, mu_ref, mu: np.ndarray) -> np.ndarray:
+    """(1 + mu_ref)(1 + mu) - 1: (T,) or (T, n) (see :func:`compression_from_reference`)."""
     if params.batch_size is not None:
         return (1.0 + mu_ref[None, :]) * (1.0 + mu[:, None]) - 1.0
     return (1.0 + float(mu_ref)) * (1.0 + mu) - 1.0
@@ -897,7 +971,12 @@ def isotropic_response(params: HEPParams, mu, mu_max0: float = 0.0,
     if reference_pressure_Pa:
         # the map from the reference measure to rho0's is increasing, so running maxima and
         # minima map onto running maxima and minima
-        mu_, mmax, mmin = (compression_from_reference(params, m, reference_pressure_Pa) for m in (mu, rel_max, rel_min))
+        # (one inversion of the loading curve serves the three)
+        p_ref = float(reference_pressure_Pa)
+        if not np.isfinite(p_ref) or p_ref < 0:
+            raise ValueError(f"reference_pressure_Pa must be finite and >= 0, got {reference_pressure_Pa!r}")
+        mu_ref = invert_loading(params, p_ref)
+        mu_, mmax, mmin = (_compose_compression(params, mu_ref, m) for m in (mu, rel_max, rel_min))
     elif b is not None:
         mu_, mmax, mmin = mu[:, None], rel_max[:, None], rel_min[:, None]
     else:
@@ -907,7 +986,6 @@ def isotropic_response(params: HEPParams, mu, mu_max0: float = 0.0,
         e = np.zeros(np.shape(P)[1:])
         if reference_pressure_Pa:
             # internal energy gathered on the virgin loading from rho0 to the reference state
-            mu_ref = invert_loading(params, float(reference_pressure_Pa))
             prefix = np.linspace(0.0, 1.0, 201).reshape((-1,) + (1,) * np.ndim(mu_ref)) * mu_ref
             P_pre, _ = hydrostatic_pressure(params, prefix, prefix, prefix)
             e = _integrate_energy(params, prefix, P_pre.copy(), e)[1]
@@ -930,12 +1008,16 @@ def _integrate_energy(params: HEPParams, mu, P, e, first: bool = False):
     return P, e
 
 
-def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e_old, G_l, G_u):
-    """One hypoelastic-plastic step in principal axes; arrays (3, n) and (n,).
+def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e_old, G_l, G_u, unload=None):
+    """One hypoelastic-plastic step in principal axes; arrays (3, n) and (n,) (run under
+    ``_QUIET``).
 
     ``G_l``/``G_u``: loading/unloading shear moduli of the state at the start of the step
     (explicit in G, as hydrocodes update it), which keeps the stress continuous in the
-    strain increment where dP/dmu jumps (mu1, virgin/unloading switch).
+    strain increment where dP/dmu jumps (mu1, virgin/unloading switch).  ``unload``: the
+    unloading curve of ``mu_max_old`` (:func:`unloading_curve`); a member that is not virgin
+    in this step unloads on it, so the stress solve of a step computes it once for all its
+    trial stretches instead of once per trial.
     """
     J = lam_new[0] * lam_new[1] * lam_new[2]
     mu = 1.0 / J - 1.0
@@ -947,7 +1029,10 @@ def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e
     mu_max_eval = np.where(virgin, mu, mu_max_old)
     mu_max = np.maximum(mu_max_old, mu)
     mu_min = np.where(virgin, mu, np.minimum(mu_min_old, mu))
-    P, dP = hydrostatic_pressure(params, mu, mu_max_eval, mu_min)
+    # mu_max_eval is mu_max_old where the member is not virgin and the loading curve wins
+    # where it is, so the curve of mu_max_old serves every member
+    P, dP = _hydrostatic_pressure(params, mu, mu_max_eval, mu_min,
+                                  _unloading_curve(params, mu_max_old) if unload is None else unload)
     e = e_old
     if params.energy:
         # sigma_i deps_i per unit current volume, with the energy pressure of e_old
@@ -972,6 +1057,10 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
                    max_iter: int = 30) -> dict[str, np.ndarray]:
     """Drive one homogeneous stress point (element) along ``path``.
 
+    ``path.stress`` may be (T, 3, n): a stress target per member (e.g. several CTC
+    confinements driven as one batch, :func:`stack_paths`); each member's result is the one
+    it gets alone (the stress solve iterates every member on its own values).
+
     Strain-controlled axes follow the prescribed stretch; stress-controlled axes are solved
     by Newton iterations (finite-difference slope on ln lambda) so that their principal
     stress matches the target within ``tol_Pa`` [Pa]; stress-controlled axes with equal
@@ -984,6 +1073,11 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
     ``axial_strain`` (1 - lambda_1/lambda_1,ref), ``yield_stress`` [Pa], ``mu_max``,
     ``converged`` (bool per step; False where the stress target was not met).
     """
+    with np.errstate(**_QUIET):
+        return _single_element(params, path, tol_Pa, max_iter)
+
+
+def _single_element(params: HEPParams, path: LoadPath, tol_Pa: float, max_iter: int) -> dict[str, np.ndarray]:
     n = params.batch_size
     nb = 1 if n is None else n
     T = path.strain_controlled.shape[0]
@@ -1016,12 +1110,14 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
     mm_out = np.empty((T, nb))
     conv = np.ones((T, nb), bool)
     prev_dln = np.zeros((3, nb))
-    _, dP0 = loading_pressure(params, np.zeros(nb))
+    _, dP0 = _loading_pressure(params, np.zeros(nb))
     G_l = shear_modulus(params, dP0, 0.0, True)
     G_u = shear_modulus(params, dP0, 0.0, False)
     for k in range(T):
         ctrl = path.strain_controlled[k]
         lam_new = target_lam[k].copy()
+        # the unloading curve of the state at the start of the step, shared by its trials
+        unload = _unloading_curve(params, mu_max)
         free = np.flatnonzero(~ctrl)
         if free.size:
             # group stress-controlled axes with equal targets and equal current state
@@ -1029,19 +1125,20 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
             for i in free:
                 for g in groups:
                     j = g[0]
-                    if (path.stress[k, i] == path.stress[k, j] and np.array_equal(lam[i], lam[j])
+                    if (np.array_equal(path.stress[k, i], path.stress[k, j]) and np.array_equal(lam[i], lam[j])
                             and np.array_equal(s[i], s[j])):
                         g.append(i)
                         break
                 else:
                     groups.append([i])
-            tol = tol_Pa + 1e-10 * np.abs(path.stress[k, [g[0] for g in groups]])[:, None]
+            target = np.abs(path.stress[k, [g[0] for g in groups]])       # (m,) or (m, n)
+            tol = tol_Pa + 1e-10 * (target[:, None] if target.ndim == 1 else target)
 
             def residual(xv):
                 ln = lam_new.copy()
                 for gi, g in enumerate(groups):
                     ln[g] = np.exp(xv[gi])
-                st = _principal_update(params, lam, ln, s, mu_max, mu_min, e, G_l, G_u)
+                st = _principal_update(params, lam, ln, s, mu_max, mu_min, e, G_l, G_u, unload)
                 sig = st[1] + st[0]
                 r = np.stack([sig[g[0]] - path.stress[k, g[0]] for g in groups])
                 return r, ln, st
@@ -1056,7 +1153,7 @@ def single_element(params: HEPParams, path: LoadPath, *, tol_Pa: float = 1e-3,
             conv[k] = ok & np.all(np.abs(r) <= tol, axis=0)
             lam_new = ln
         else:
-            st = _principal_update(params, lam, lam_new, s, mu_max, mu_min, e, G_l, G_u)
+            st = _principal_update(params, lam, lam_new, s, mu_max, mu_min, e, G_l, G_u, unload)
         s, P, mu, mu_max, mu_min, e, dP = st
         G_l = shear_modulus(params, dP, mu, True)
         G_u = shear_modulus(params, dP, mu, False)

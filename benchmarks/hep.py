@@ -1,6 +1,7 @@
 """Benchmark of the HEP single-element driver and the bulk GA calibration.
 
 Usage: python benchmarks/hep.py [OUT_CSV] [--library inputs/hep/dsoil3.yaml] [--workers N]
+       python benchmarks/hep.py --steps [OUT_CSV] [--study inputs/studies/demo.yaml] [--curves DIR]
 
 Rows (one per case): case, wall time [s] (median over repeats for the single-element paths),
 repeats, target [s], and a detail column (path length, loss, evaluations).  Targets: one
@@ -10,6 +11,14 @@ results/demo/curves/isotropic_crushing_n500.csv when the demo study has been run
 the library fit, as the workflow's bulk step) and on a demo-like curve made from known
 constants (which also reports the parameter error).  No assertion is made on the times; the
 table records them.
+
+``--steps``: wall and CPU time of each HEP workflow step (analysis.hep_stage: bulk, deviatoric,
+MOGA, per-realization) on one core with a study's ``hep.settings`` (default the demo's).  The
+steps read the study's DEM ensemble curves from ``--curves`` (a folder holding
+``isotropic.csv``, ``ctc.csv``, ``realizations.csv`` in the curve-table format) when given;
+otherwise from demo-shaped stand-ins made by the HEP model itself (:func:`demo_like_curves`:
+the demo's curve sizes and strain ranges, a known parameter set, 1 % noise), which cost the GA
+the same per evaluation as DEM curves of the same size.
 """
 
 from __future__ import annotations
@@ -45,6 +54,72 @@ def demo_truth(lib: hep.HEPParams) -> hep.HEPParams:
                        mu_c=0.3, P_c=600e6, K_c=15000e6)
 
 
+def demo_like_curves(lib: hep.HEPParams, *, reference_Pa=5e6, final_Pa=100e6, confinements_Pa=(5e6, 20e6),
+                     max_axial_strain=0.08, n_points=101, n_realizations=3, noise=0.01, seed=0) -> dict:
+    """Curve tables shaped like the demo's DEM ensemble curves (finite_strain: start 5 MPa,
+    isotropic to 100 MPa, CTC at 5 and 20 MPa to 8 % axial strain, 101-point grids, 3
+    realizations), made from :func:`demo_truth`: {'isotropic', 'ctc', 'realizations'}."""
+    rng = np.random.default_rng(seed)
+    truth = demo_truth(lib)
+
+    def iso(p):
+        mu_ref = float(hep.invert_loading(p, reference_Pa))
+        mu_end = float(hep.invert_loading(p, final_Pa))
+        mu_rel = np.linspace(0.0, (1.0 + mu_end) / (1.0 + mu_ref) - 1.0, n_points)
+        P, _ = hep.isotropic_response(p, mu_rel, reference_pressure_Pa=reference_Pa)
+        ev = mu_rel / (1.0 + mu_rel)
+        return pd.DataFrame({"volumetric_strain": ev, "mean_stress_Pa": P * (1.0 + noise * rng.standard_normal(P.size)),
+                             "reference_mean_stress_Pa": reference_Pa})
+    ctc = cal.synthetic_curves(truth, "ctc", confinements_Pa=confinements_Pa, max_axial_strain=max_axial_strain,
+                               n_axial=n_points, noise=noise, seed=seed)
+    reals = []
+    for r in range(n_realizations):
+        f = np.exp(0.05 * rng.standard_normal(3))
+        df = iso(truth.replace(K_0=truth.K_0 * f[0], K_1=truth.K_1 * f[1], P_2=truth.P_2 * f[2]))
+        df.insert(0, "realization", r)
+        reals.append(df)
+    return {"isotropic": iso(truth), "ctc": ctc, "realizations": pd.concat(reals, ignore_index=True)}
+
+
+def step_times(study_yaml, curves_dir=None, out_dir=None, steps=("bulk", "deviatoric", "moga", "realizations"),
+               library=None) -> pd.DataFrame:
+    """Wall and CPU seconds of each HEP step (analysis.hep_stage) with the study's hep.settings
+    on one worker; rows: step, wall_s, cpu_s, curves (where they came from)."""
+    import tempfile
+
+    import yaml
+
+    from analysis import hep_stage
+    study = yaml.safe_load(Path(study_yaml).read_text())
+    settings = dict(study["hep"].get("settings") or {})
+    settings["n_workers"] = 1
+    library = library or str(ROOT / study["hep"]["library"])
+    out_dir = Path(out_dir or tempfile.mkdtemp(prefix="hep_steps_"))
+    if curves_dir is not None:
+        names = {k: Path(curves_dir) / f"{k}.csv" for k in ("isotropic", "ctc", "realizations")}
+        origin = f"DEM curves of {curves_dir}"
+    else:
+        made = demo_like_curves(hep.load_params(library))
+        names = {}
+        for k, df in made.items():
+            names[k] = out_dir / f"curves_{k}.csv"
+            df.to_csv(names[k], index=False)
+        origin = "demo-shaped stand-ins (benchmarks/hep.py demo_like_curves)"
+    calls = {"bulk": lambda d: hep_stage.bulk_step(names["isotropic"], library, settings, d),
+             "deviatoric": lambda d: hep_stage.deviatoric_step(names["ctc"], out_dir / "bulk", settings, d),
+             "moga": lambda d: hep_stage.moga_step(names["ctc"], out_dir / "bulk", settings, d),
+             "realizations": lambda d: hep_stage.realization_step(names["realizations"], out_dir / "bulk", settings, d)}
+    rows = []
+    for step in steps:
+        d = out_dir / step
+        d.mkdir(parents=True, exist_ok=True)
+        w0, c0 = time.perf_counter(), time.process_time()
+        calls[step](d)
+        rows.append(dict(step=step, wall_s=time.perf_counter() - w0, cpu_s=time.process_time() - c0, curves=origin))
+        print(f"[hep steps] {step}: {rows[-1]['wall_s']:.1f} s wall, {rows[-1]['cpu_s']:.1f} s CPU", flush=True)
+    return pd.DataFrame(rows)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", nargs="?", default=str(ROOT / "results" / "benchmarks" / "hep.csv"))
@@ -55,7 +130,20 @@ def main(argv=None):
     ap.add_argument("--n-gen", type=int, default=100)
     ap.add_argument("--dem-curve", default=str(ROOT / "results" / "demo" / "curves" / "isotropic_crushing_n500.csv"),
                     help="DEM ensemble isotropic curve (skipped when the file does not exist)")
+    ap.add_argument("--steps", action="store_true", help="time the HEP workflow steps instead (see module docstring)")
+    ap.add_argument("--study", default=str(ROOT / "inputs" / "studies" / "demo.yaml"))
+    ap.add_argument("--curves", default=None, help="folder with isotropic.csv, ctc.csv, realizations.csv")
+    ap.add_argument("--only", nargs="*", default=["bulk", "deviatoric", "moga", "realizations"])
     args = ap.parse_args(argv)
+
+    if args.steps:
+        df = step_times(args.study, args.curves, steps=["bulk"] + [s for s in args.only if s != "bulk"])
+        df["machine"] = f"{platform.machine()} {os.cpu_count()} cores, python {platform.python_version()}"
+        out = Path(args.out if args.out != ap.get_default("out") else ROOT / "results" / "benchmarks" / "hep_steps.csv")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        df.to_csv(out, index=False)
+        print(df.to_string(index=False))
+        return df
 
     lib = hep.load_params(args.library)
     rows = []
