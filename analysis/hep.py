@@ -387,8 +387,18 @@ def _f(params: HEPParams, name: str) -> np.ndarray:
         object.__setattr__(params, "_float_cache", cache)
     value = cache.get(name)
     if value is None:
-        value = cache[name] = np.asarray(getattr(params, name), dtype=float)
+        if name in _DERIVED:   # a constant of the kernels, from the fields
+            value = cache[name] = _DERIVED[name](params)
+        else:
+            value = cache[name] = np.asarray(getattr(params, name), dtype=float)
     return value
+
+
+#: constants the kernels use in this exact form (the same operations as written out inline)
+_DERIVED = {
+    "-tension_cutoff": lambda p: -_f(p, "tension_cutoff"),
+    "2*B_3": lambda p: 2.0 * _f(p, "B_3"),
+}
 
 
 def region_boundaries(params: HEPParams) -> dict[str, np.ndarray]:
@@ -432,6 +442,13 @@ def power_segments(params: HEPParams) -> list[dict[str, np.ndarray]]:
                          alpha=alpha, K_alpha=K_alpha, active=pos,
                          # what the evaluation divides by and adds (inactive: x = r = 0 there)
                          w_eval=np.where(pos, w, 1.0), D_eval=np.where(pos, D, 0.0)))
+        seg = segs[-1]
+        seg["slope_factor"] = seg["alpha"] * seg["D_eval"] / seg["w_eval"]   # alpha D / w of the slope
+        seg["alpha_minus_1"] = seg["alpha"] - 1.0
+    lo = mu1
+    for seg in segs:   # a segment owns lo < mu <= mu_b (lo: the largest end before it)
+        seg["lo"] = lo
+        lo = np.maximum(lo, seg["mu_b"])
     object.__setattr__(params, "_segments_cache", segs)
     return segs
 
@@ -540,7 +557,7 @@ def _segment_eval(seg, mu):
     # slope floor: for alpha < 1 the slope is unbounded at x = 0; evaluating at
     # r >= 1e-12 keeps it finite (it only enters G, capped by G_max, and K_t)
     rs = np.maximum(r, 1e-12)
-    dP = seg["K_a"] + alpha * D / w * rs ** (alpha - 1.0)
+    dP = seg["K_a"] + seg["slope_factor"] * rs ** seg["alpha_minus_1"]
     dP = np.where(seg["active"], dP, seg["K_a"])
     return P, dP
 
@@ -557,25 +574,22 @@ def loading_pressure(params: HEPParams, mu) -> tuple[np.ndarray, np.ndarray]:
 
 def _loading_pressure(params: HEPParams, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     K0 = _f(params, "K_0")
-    mu1 = params.mu_1
     muc, Pc, Kc, B3 = _f(params, "mu_c"), _f(params, "P_c"), _f(params, "K_c"), _f(params, "B_3")
-    T = _f(params, "tension_cutoff")
+    minus_T = _f(params, "-tension_cutoff")
     segs = power_segments(params)
     # Region 1 (and tension)
-    P = np.maximum(K0 * mu, -T) + 0.0
-    dP = np.where((K0 * mu > -T) | (mu >= 0), K0 * np.ones_like(mu), 0.0)
-    lo = mu1
+    K0_mu = K0 * mu
+    P = np.maximum(K0_mu, minus_T) + 0.0
+    dP = np.where((K0_mu > minus_T) | (mu >= 0), K0 * np.ones_like(mu), 0.0)
     for seg in segs:
-        hi = seg["mu_b"]
-        inside = (mu > lo) & (mu <= hi)
+        inside = (mu > seg["lo"]) & (mu <= seg["mu_b"])
         Ps, dPs = _segment_eval(seg, mu)
         P = np.where(inside, Ps, P)
         dP = np.where(inside, dPs, dP)
-        lo = np.maximum(lo, hi)
     x3 = np.maximum(mu - muc, 0.0)
     r3 = mu > muc
     P = np.where(r3, Pc + Kc * x3 + B3 * x3 * x3, P)
-    dP = np.where(r3, Kc + 2.0 * B3 * x3, dP)
+    dP = np.where(r3, Kc + _f(params, "2*B_3") * x3, dP)
     return P, dP
 
 
@@ -606,28 +620,32 @@ def _unloading_curve(params: HEPParams, mu_max: np.ndarray) -> dict[str, np.ndar
     Pp = np.maximum(P_ref, 0.0)
     d = beta * Pp / (K_t + (beta - 1.0) * K_s)
     K_beta = np.where(d > 0, (Pp - K_s * d) / d ** beta, 0.0)
-    return dict(mu_ref=mu_ref, P_ref=P_ref, K_virgin=K_v, K_t=K_t, K_s=K_s, beta=beta, d=d,
-                mu_s=mu_ref - d, K_beta=K_beta)
+    u = dict(mu_ref=mu_ref, P_ref=P_ref, K_virgin=K_v, K_t=K_t, K_s=K_s, beta=beta, d=d,
+             mu_s=mu_ref - d, K_beta=K_beta)
+    # what every evaluation on this curve needs (_unload_eval), and the state flags of mu_max
+    # (_hydrostatic_pressure)
+    ds = np.where(d > 0, d, 1.0)
+    c = Pp - K_s * d   # = K_beta d^beta, >= 0
+    u.update(_ds=ds, _c=c, _slope_factor=beta * c / ds, _beta_minus_1=beta - 1.0, _positive=d > 0,
+             _region1_state=mu_max <= params.mu_1, _compacted=mu_max >= muc)
+    return u
 
 
 def _unload_eval(params, u, mu):
     """Pressure and slope on the unloading curve ``u`` at ``mu`` (with tension cutoff; run
     under ``_QUIET``)."""
-    d = u["d"]
-    ds = np.where(d > 0, d, 1.0)
     x = mu - u["mu_s"]
-    xc = np.minimum(np.maximum(x, 0.0), d)
-    r = xc / ds
-    c = np.maximum(u["P_ref"], 0.0) - u["K_s"] * d  # = K_beta d^beta, >= 0
-    P = u["K_s"] * xc + c * r ** u["beta"]
-    dP = u["K_s"] + u["beta"] * c / ds * r ** (u["beta"] - 1.0)
-    P = np.where(d > 0, P, 0.0)
+    xc = np.minimum(np.maximum(x, 0.0), u["d"])
+    r = xc / u["_ds"]
+    P = u["K_s"] * xc + u["_c"] * r ** u["beta"]
+    dP = u["K_s"] + u["_slope_factor"] * r ** u["_beta_minus_1"]
+    P = np.where(u["_positive"], P, 0.0)
     # below the intercept: toe slope into tension, then the cutoff
-    T = _f(params, "tension_cutoff")
+    minus_T = _f(params, "-tension_cutoff")
     below = x < 0
     Pt = u["K_s"] * x
-    P = np.where(below, np.maximum(Pt, -T), P)
-    dP = np.where(below, np.where(Pt > -T, u["K_s"], 0.0), dP)
+    P = np.where(below, np.maximum(Pt, minus_T), P)
+    dP = np.where(below, np.where(Pt > minus_T, u["K_s"], 0.0), dP)
     return P, dP
 
 
@@ -650,10 +668,11 @@ def _hydrostatic_pressure(params, mu, mu_max, mu_min, u=None):
     curve of an older mu_max for members that have become virgin since."""
     Pl, dPl = _loading_pressure(params, mu)
     virgin = mu >= mu_max
-    region1_state = mu_max <= params.mu_1
-    compacted = mu_max >= _f(params, "mu_c")
     if u is None:
         u = _unloading_curve(params, mu_max)
+    # the flags of u's mu_max: they differ from those of mu_max only where the member is
+    # virgin, and there the loading curve is the answer
+    region1_state, compacted = u["_region1_state"], u["_compacted"]
     Pu, dPu = _unload_eval(params, u, mu)
     P, dP = Pu, dPu
     if params.reload_option == 2:
@@ -665,12 +684,13 @@ def _hydrostatic_pressure(params, mu, mu_max, mu_min, u=None):
         P = np.where(on_chord, Pmin + Kr * (mu - mu_min), P)
         dP = np.where(on_chord, Kr, dP)
     K0 = _f(params, "K_0")
-    T = _f(params, "tension_cutoff")
-    P = np.where(region1_state, np.maximum(K0 * mu, -T), P)
-    dP = np.where(region1_state, np.where(K0 * mu > -T, K0, 0.0), dP)
-    above_c = compacted & (mu >= _f(params, "mu_c"))
-    P = np.where(virgin | above_c, Pl, P)
-    dP = np.where(virgin | above_c, dPl, dP)
+    minus_T = _f(params, "-tension_cutoff")
+    K0_mu = K0 * mu
+    P = np.where(region1_state, np.maximum(K0_mu, minus_T), P)
+    dP = np.where(region1_state, np.where(K0_mu > minus_T, K0, 0.0), dP)
+    loading_curve = virgin | (compacted & (mu >= _f(params, "mu_c")))
+    P = np.where(loading_curve, Pl, P)
+    dP = np.where(loading_curve, dPl, dP)
     return P, dP
 
 
@@ -1008,31 +1028,40 @@ def _integrate_energy(params: HEPParams, mu, P, e, first: bool = False):
     return P, e
 
 
-def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e_old, G_l, G_u, unload=None):
+def _step_constants(params, s_old, mu_max_old, G_l, G_u) -> dict:
+    """What :func:`_principal_update` computes from the state at the start of a step alone:
+    the unloading curve of mu_max_old, the virgin threshold, |s_old|^2, 2 G_l and 2 G_u.  The
+    stress solve of a step tries many stretches from one start state; these are made once."""
+    return {"unload": _unloading_curve(params, mu_max_old),
+            "virgin_from": mu_max_old - 1e-12 * np.maximum(np.abs(mu_max_old), 1e-3),
+            "s_old_squared": (s_old * s_old).sum(axis=0), "2G_l": 2.0 * G_l, "2G_u": 2.0 * G_u}
+
+
+def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e_old, G_l, G_u, step=None):
     """One hypoelastic-plastic step in principal axes; arrays (3, n) and (n,) (run under
     ``_QUIET``).
 
     ``G_l``/``G_u``: loading/unloading shear moduli of the state at the start of the step
     (explicit in G, as hydrocodes update it), which keeps the stress continuous in the
-    strain increment where dP/dmu jumps (mu1, virgin/unloading switch).  ``unload``: the
-    unloading curve of ``mu_max_old`` (:func:`unloading_curve`); a member that is not virgin
-    in this step unloads on it, so the stress solve of a step computes it once for all its
-    trial stretches instead of once per trial.
+    strain increment where dP/dmu jumps (mu1, virgin/unloading switch).  ``step``: the
+    :func:`_step_constants` of (s_old, mu_max_old, G_l, G_u) when the caller has them (the
+    same numbers either way).
     """
+    if step is None:
+        step = _step_constants(params, s_old, mu_max_old, G_l, G_u)
     J = lam_new[0] * lam_new[1] * lam_new[2]
     mu = 1.0 / J - 1.0
     deps = -np.log(lam_new / lam_old)                 # compressive log-strain increments
     dev = deps - deps.sum(axis=0) / 3.0
     # a compression equal to mu_max up to round-off (isochoric steps) stays on the virgin
     # branch, so the branch slope, and with it G, does not flip on rounding noise
-    virgin = mu >= mu_max_old - 1e-12 * np.maximum(np.abs(mu_max_old), 1e-3)
+    virgin = mu >= step["virgin_from"]
     mu_max_eval = np.where(virgin, mu, mu_max_old)
     mu_max = np.maximum(mu_max_old, mu)
     mu_min = np.where(virgin, mu, np.minimum(mu_min_old, mu))
     # mu_max_eval is mu_max_old where the member is not virgin and the loading curve wins
     # where it is, so the curve of mu_max_old serves every member
-    P, dP = _hydrostatic_pressure(params, mu, mu_max_eval, mu_min,
-                                  _unloading_curve(params, mu_max_old) if unload is None else unload)
+    P, dP = _hydrostatic_pressure(params, mu, mu_max_eval, mu_min, step["unload"])
     e = e_old
     if params.energy:
         # sigma_i deps_i per unit current volume, with the energy pressure of e_old
@@ -1041,15 +1070,14 @@ def _principal_update(params, lam_old, lam_new, s_old, mu_max_old, mu_min_old, e
         P = P + energy_pressure(params, e, mu)
     # loading when the loading-modulus trial deviator is not smaller than the current one
     # (q grows); round-off deviators of isotropic states thus stay on the loading branch
-    s_l = s_old + 2.0 * G_l * dev
-    loading = (s_l * s_l).sum(axis=0) >= (s_old * s_old).sum(axis=0)
-    G = np.where(loading, G_l, G_u)
-    s_tr = s_old + 2.0 * G * dev
+    s_l = s_old + step["2G_l"] * dev
+    loading = (s_l * s_l).sum(axis=0) >= step["s_old_squared"]
+    s_tr = s_old + np.where(loading, step["2G_l"], step["2G_u"]) * dev
     q_tr = np.sqrt(1.5 * (s_tr * s_tr).sum(axis=0))
     Y = yield_stress(params, P)
     scale = np.where(q_tr > Y, Y / np.where(q_tr > 0, q_tr, 1.0), 1.0)
     s = s_tr * scale
-    s = s - s.mean(axis=0)                            # keep the deviator traceless
+    s = s - s.sum(axis=0) / 3.0                       # keep the deviator traceless
     return s, P, mu, mu_max, mu_min, e, dP
 
 
@@ -1116,8 +1144,8 @@ def _single_element(params: HEPParams, path: LoadPath, tol_Pa: float, max_iter: 
     for k in range(T):
         ctrl = path.strain_controlled[k]
         lam_new = target_lam[k].copy()
-        # the unloading curve of the state at the start of the step, shared by its trials
-        unload = _unloading_curve(params, mu_max)
+        # what the start state of the step fixes, shared by the trial stretches of its solve
+        step = _step_constants(params, s, mu_max, G_l, G_u)
         free = np.flatnonzero(~ctrl)
         if free.size:
             # group stress-controlled axes with equal targets and equal current state
@@ -1138,7 +1166,7 @@ def _single_element(params: HEPParams, path: LoadPath, tol_Pa: float, max_iter: 
                 ln = lam_new.copy()
                 for gi, g in enumerate(groups):
                     ln[g] = np.exp(xv[gi])
-                st = _principal_update(params, lam, ln, s, mu_max, mu_min, e, G_l, G_u, unload)
+                st = _principal_update(params, lam, ln, s, mu_max, mu_min, e, G_l, G_u, step)
                 sig = st[1] + st[0]
                 r = np.stack([sig[g[0]] - path.stress[k, g[0]] for g in groups])
                 return r, ln, st
@@ -1153,7 +1181,7 @@ def _single_element(params: HEPParams, path: LoadPath, tol_Pa: float, max_iter: 
             conv[k] = ok & np.all(np.abs(r) <= tol, axis=0)
             lam_new = ln
         else:
-            st = _principal_update(params, lam, lam_new, s, mu_max, mu_min, e, G_l, G_u, unload)
+            st = _principal_update(params, lam, lam_new, s, mu_max, mu_min, e, G_l, G_u, step)
         s, P, mu, mu_max, mu_min, e, dP = st
         G_l = shear_modulus(params, dP, mu, True)
         G_u = shear_modulus(params, dP, mu, False)
