@@ -320,7 +320,8 @@ def ctc_responses(params: hep.HEPParams, groups) -> list[dict]:
     if n is None or len(groups) < 2 or len({p.stretch.shape[0] for p in paths}) > 1:
         return [hep.single_element(params, p) for p in paths]
     out = hep.single_element(hep.repeat_batch(params, len(groups)), hep.stack_paths(paths, n))
-    return [{k: v[..., j * n:(j + 1) * n] for k, v in out.items()} for j in range(len(groups))]
+    # contiguous copies: each block then sums in the order of its own call
+    return [{k: np.ascontiguousarray(v[..., j * n:(j + 1) * n]) for k, v in out.items()} for j in range(len(groups))]
 
 
 def ctc_loss(params: hep.HEPParams, curves: pd.DataFrame) -> np.ndarray:
@@ -375,15 +376,24 @@ class _Objective:
             L = ctc_loss(sub, self.curves)              # (m, n)
             return L.T if self.n_obj > 1 else np.sqrt(np.mean(L.T ** 2, axis=1, keepdims=True))
 
-    def __call__(self, X):
+    def admissible(self, X):
+        """(V, violation, indices of admissible rows) of normalized X (n, k)."""
         V = self.values(X)
         n = V.shape[0]
         batch = hep.stack_params(self.base, {nm: V[:, i] for i, nm in enumerate(self.names)})
         viol = hep.constraint_violation(batch) + _deviatoric_violation(batch)
         viol = np.broadcast_to(viol, (n,)).copy()
+        return V, viol, np.flatnonzero(viol == 0)
+
+    def __call__(self, X, losses=None):
+        """F (n, n_obj); ``losses``: the losses of the admissible rows when the caller has
+        them already (:func:`_ctc_losses_together`)."""
+        V, viol, good = self.admissible(X)
+        n = V.shape[0]
         F = np.full((n, self.n_obj), np.nan)
-        good = np.flatnonzero(viol == 0)
-        if good.size:
+        if good.size and losses is not None:
+            F[good] = losses
+        elif good.size:
             try:
                 F[good] = self._losses(V[good])
             except FloatingPointError:
@@ -400,13 +410,58 @@ class _Objective:
         return F
 
 
+def _ctc_losses_together(objectives: list[_Objective], Xs: list[np.ndarray]) -> list[np.ndarray] | None:
+    """Losses of the admissible rows of each X for its single-confinement CTC objective, all
+    members driven as one batch (each member's loss is the one it gets alone); None where the
+    objectives do not allow it (other kinds, curve lengths, or a member that goes non-finite:
+    the caller then evaluates each objective on its own)."""
+    if any(o.kind != "ctc" or o.n_obj != 1 for o in objectives):
+        return None
+    groups = [_ctc_groups(o.curves) for o in objectives]
+    if any(len(g) != 1 for g in groups) or len({g[0][1].size for g in groups}) != 1:
+        return None
+    blocks = []
+    for o, X in zip(objectives, Xs):
+        V, _, good = o.admissible(X)
+        blocks.append(V[good])
+    sizes = [b.shape[0] for b in blocks]
+    if min(sizes) == 0:
+        return None
+    base, names = objectives[0].base, objectives[0].names
+    if any(o.base is not base or o.names != names for o in objectives):
+        return None
+    subs = [hep.stack_params(base, {nm: b[:, i] for i, nm in enumerate(names)}) for b in blocks]
+    paths = [hep.ctc_path(sub, g[0][0], g[0][1]) for sub, g in zip(subs, groups)]
+    if len({p.stretch.shape[0] for p in paths}) != 1:
+        return None
+    V_all = np.concatenate(blocks)
+    batch = hep.stack_params(base, {nm: V_all[:, i] for i, nm in enumerate(names)})
+    try:
+        with np.errstate(all="ignore"):
+            out = hep.single_element(batch, hep.stack_blocks(paths, sizes))
+    except FloatingPointError:
+        return None
+    losses, start = [], 0
+    for (c, ea, q), n in zip((g[0] for g in groups), sizes):
+        block = {k: np.ascontiguousarray(out[k][..., start:start + n]) for k in ("q", "converged")}
+        start += n
+        with np.errstate(all="ignore"):
+            L = np.stack([np.where(block["converged"][-ea.size:].all(axis=0), _rel_l2(block["q"][-ea.size:], q), np.inf)])
+            losses.append(np.sqrt(np.mean(L.T ** 2, axis=1, keepdims=True)))
+    return losses
+
+
 class _BatchProblem(Problem):
     def __init__(self, objective: _Objective, pool=None, n_workers=1):
         super().__init__(n_var=len(objective.names), n_obj=objective.n_obj, xl=0.0, xu=1.0)
         self.objective, self.pool, self.n_workers = objective, pool, n_workers
         self.n_nonfinite = 0
+        self.ready = None   # {row bytes: F row} evaluated beforehand (_run_soga_together)
 
     def _evaluate(self, X, out, *args, **kwargs):
+        if self.ready is not None and all(x.tobytes() in self.ready for x in X):
+            out["F"] = np.array([self.ready[x.tobytes()] for x in X])
+            return
         if self.pool is not None and X.shape[0] >= 2 * self.n_workers:
             F = np.vstack(self.pool.map(self.objective, np.array_split(X, self.n_workers)))
         else:
@@ -501,6 +556,56 @@ def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", g
     order = np.argsort(pop.get("F")[:, 0])
     finalists = pop.get("X")[order]
     return x, f, pd.DataFrame(hist.rows), problem.n_nonfinite, finalists
+
+
+def _run_soga_together(objectives: list[_Objective], settings, *, x0s, seeds, labels):
+    """Several SOGA runs (one per objective, each its own GA, seed and termination) advanced
+    generation by generation side by side, the new members of all of them evaluated as one
+    batch (:func:`_ctc_losses_together`).  Each run is the one :func:`_run_soga` makes alone
+    (a pymoo algorithm draws from its own generator; a member's loss does not depend on the
+    batch it is evaluated in).  Returns the list of :func:`_run_soga` results."""
+    pop_size, n_gen = int(_setting(settings, "pop_size")), int(_setting(settings, "n_gen"))
+    if n_gen < 1:
+        raise ValueError(f"settings['n_gen'] must be >= 1, got {n_gen}")
+    runs = []
+    for obj, x0, seed, label in zip(objectives, x0s, seeds, labels):
+        problem = _BatchProblem(obj)
+        algo = GA(pop_size=pop_size, sampling=_initial_population(pop_size, problem.n_var, seed, x0),
+                  eliminate_duplicates=True)
+        term = DefaultSingleObjectiveTermination(ftol=float(_setting(settings, "ftol")),
+                                                 period=int(_setting(settings, "period")), n_max_gen=n_gen)
+        hist = _History(label)
+        algo.setup(problem, termination=term, seed=int(seed), callback=hist, verbose=False)
+        runs.append((problem, algo, hist))
+    while True:
+        active = [r for r in runs if r[1].has_next()]
+        if not active:
+            break
+        # the steps of pymoo's Algorithm.next, interleaved: infill, evaluate, advance
+        infills = [algo.infill() for _, algo, _ in active]
+        todo = [(r, pop) for r, pop in zip(active, infills) if pop is not None]
+        losses = _ctc_losses_together([r[0].objective for r, _ in todo], [pop.get("X") for _, pop in todo]) \
+            if len(todo) > 1 else None
+        for k, ((problem, algo, _), pop) in enumerate(todo):
+            if losses is not None:
+                X = pop.get("X")
+                F = problem.objective(X, losses=losses[k])
+                problem.n_nonfinite += problem.objective.n_nonfinite
+                problem.ready = {x.tobytes(): f for x, f in zip(X, F)}
+            algo.evaluator.eval(problem, pop, algorithm=algo)
+            problem.ready = None
+            algo.advance(infills=pop)
+        for (problem, algo, _), pop in zip(active, infills):
+            if pop is None:
+                algo.advance()
+    results = []
+    for problem, algo, hist in runs:
+        res = algo.result()
+        x = np.atleast_2d(res.X)[0]
+        f = float(np.atleast_1d(res.F)[0])
+        order = np.argsort(res.pop.get("F")[:, 0])
+        results.append((x, f, pd.DataFrame(hist.rows), problem.n_nonfinite, res.pop.get("X")[order]))
+    return results
 
 
 def _polish_iso(objective: _Objective, x, f, max_nfev_per_var: int = 30):
@@ -627,13 +732,19 @@ def calibrate_deviatoric(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Ma
     lo, hi = _bounds(bulk, names, settings)
     groups = _ctc_groups(curves)
     seed0 = int(_setting(settings, "seed"))
+    objs = [_Objective(bulk, names, lo, hi, "ctc", curves[curves["confinement_Pa"] == c].reset_index(drop=True), 1,
+                       log_scale=bool(_setting(settings, "log_scale"))) for c, _ea, _q in groups]
+    x0s = [o.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names]) for o in objs]
+    labels = [f"deviatoric {c / 1e6:g} MPa" for c, _ea, _q in groups]
+    if pool is None and len(objs) > 1:
+        # one core: the confinements' GAs advance side by side, their members driven as one batch
+        found = _run_soga_together(objs, settings, x0s=x0s, seeds=[seed0 + j for j in range(len(objs))],
+                                   labels=labels)
+    else:
+        found = [_run_soga(o, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings),
+                           label=label) for j, (o, x0, label) in enumerate(zip(objs, x0s, labels))]
     rows = []
-    for j, (c, _ea, _q) in enumerate(groups):
-        sub = curves[curves["confinement_Pa"] == c].reset_index(drop=True)
-        obj = _Objective(bulk, names, lo, hi, "ctc", sub, 1, log_scale=bool(_setting(settings, "log_scale")))
-        x0 = obj.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names])
-        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings),
-                                  label=f"deviatoric {c / 1e6:g} MPa")
+    for (c, _ea, _q), obj, (x, f, _, _, _) in zip(groups, objs, found):
         v = obj.values(x)[0]
         rows.append({"confinement_Pa": c, **{nm: float(v[i]) for i, nm in enumerate(names)}, "loss": f})
     return pd.DataFrame(rows)

@@ -104,6 +104,7 @@ __all__ = [
     "ctc_path",
     "repeat_batch",
     "stack_paths",
+    "stack_blocks",
     "single_element",
     "isotropic_response",
     "compression_from_reference",
@@ -934,18 +935,26 @@ def repeat_batch(params: HEPParams, reps: int) -> HEPParams:
 def stack_paths(paths: list[LoadPath], batch_size: int) -> LoadPath:
     """Paths of one length and control pattern, each for a batch of ``batch_size`` members
     (stretch (T, 3) or (T, 3, batch_size)), as one path for the batch of len(paths) *
-    batch_size (:func:`repeat_batch` of the parameters): stretches and stress targets side by
-    side along the batch axis, (T, 3, batch_size * len(paths))."""
-    first = paths[0]
-    T, n = first.strain_controlled.shape[0], int(batch_size)
-    if any(not np.array_equal(p.strain_controlled, first.strain_controlled)
-           or p.reference_index != first.reference_index for p in paths):
-        raise ValueError("stack_paths: the paths need one length, control pattern and reference index")
+    batch_size (:func:`repeat_batch` of the parameters)."""
+    return stack_blocks(paths, [int(batch_size)] * len(paths))
 
-    def wide(a):
+
+def stack_blocks(paths: list[LoadPath], sizes: list[int]) -> LoadPath:
+    """Paths of one length and control pattern, path j for a batch of sizes[j] members
+    (stretch (T, 3) or (T, 3, sizes[j])), as one path for the batch of sum(sizes) members
+    (the parameter batches concatenated in the same order): stretches and stress targets side
+    by side along the batch axis, (T, 3, sum(sizes))."""
+    first = paths[0]
+    T = first.strain_controlled.shape[0]
+    if len(sizes) != len(paths) or any(not np.array_equal(p.strain_controlled, first.strain_controlled)
+                                       or p.reference_index != first.reference_index for p in paths):
+        raise ValueError("stack_blocks: the paths need one length, control pattern and reference index, "
+                         "and one size each")
+
+    def wide(a, n):
         return np.broadcast_to(a if a.ndim == 3 else a[:, :, None], (T, 3, n))
-    return LoadPath(first.strain_controlled, np.concatenate([wide(p.stretch) for p in paths], axis=2),
-                    np.concatenate([wide(p.stress) for p in paths], axis=2),
+    return LoadPath(first.strain_controlled, np.concatenate([wide(p.stretch, n) for p, n in zip(paths, sizes)], axis=2),
+                    np.concatenate([wide(p.stress, n) for p, n in zip(paths, sizes)], axis=2),
                     reference_index=first.reference_index, label="+".join(p.label for p in paths))
 
 
