@@ -44,7 +44,15 @@ Parallel evaluation: the isotropic loss of a whole population is one vectorized 
 (parameters batched along the last axis), which beats a process pool on this workload, so
 ``n_workers`` = 1 is the default; with ``n_workers`` > 1 each generation is split into that
 many chunks evaluated by a multiprocessing pool (worth it for the CTC losses), and the
-per-realization step runs realizations in parallel.
+per-realization step runs realizations in parallel.  On one worker the CTC driver's cost is
+per path step rather than per member, so members are batched further: the confinements of
+one MOGA evaluation run as one batch (:func:`ctc_responses`), and the per-confinement
+deviatoric GAs advance side by side with all their new members in one batch
+(:func:`_run_soga_together`); a member's loss is the same whatever batch it is in.
+
+Progress: every GA generation prints one line (generation, evaluations, best loss per
+objective, seconds since the previous line) to stdout, which the workflow sends to the
+rule's log.
 
 Termination: SOGA/GA stops after ``n_gen`` generations or earlier when the best objective
 changes by less than ``ftol`` over ``period`` generations (pymoo

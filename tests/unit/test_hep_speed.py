@@ -131,32 +131,35 @@ def test_confinements_as_one_batch_equal_one_call_each(sets):
     np.testing.assert_allclose(np.ravel(cal.ctc_loss(batch, curves)), REFERENCE_CTC_LOSS, rtol=1e-12)
 
 
-def test_side_by_side_soga_runs_are_the_runs_made_alone(sets, capsys):
-    """The deviatoric SOGA of two confinements advanced together (one batch per generation)
-    finds what each finds alone: the same best member and loss, the same history."""
-    lib = sets["dsoil3"]
-    names = list(hep.DEVIATORIC_NAMES)
-    bounds = cal.default_bounds(lib, names)
-    lo, hi = np.array([bounds[n][0] for n in names]), np.array([bounds[n][1] for n in names])
-    truth = sets["soft_yield"]
+def test_side_by_side_deviatoric_gas_find_what_each_finds_alone(sets, tmp_path):
+    """On one worker the deviatoric GAs of the confinements advance side by side (one batch per
+    generation); with a pool of two each runs on its own.  Same best members, same losses."""
+    lib, truth = sets["dsoil3"], sets["soft_yield"]
     ea = EA[::4]   # 11 points: the equality does not depend on the curve length
-    objs = []
-    for c in (5e6, 20e6):
-        q = hep.single_element(truth, hep.ctc_path(truth, c, ea))["q"][-ea.size:]
-        curve = pd.DataFrame({"confinement_Pa": c, "axial_strain": ea, "q_Pa": q})
-        objs.append(cal._Objective(lib, names, lo, hi, "ctc", curve, 1))
-    settings = {"pop_size": 6, "n_gen": 3, "ftol": 1e-8, "period": 30}
-    x0s = [o.normalized([float(getattr(lib, hep.SOURCE_NAMES[n])) for n in names]) for o in objs]
-    together = cal._run_soga_together(objs, settings, x0s=x0s, seeds=[4, 5], labels=["a", "b"])
-    for obj, x0, seed, (x, f, hist, _, finalists) in zip(objs, x0s, [4, 5], together):
-        xa, fa, hista, _, fina = cal._run_soga(obj, settings, x0=x0, seed=seed)
-        np.testing.assert_array_equal(x, xa)
-        assert f == fa
-        pd.testing.assert_frame_equal(hist, hista)
-        np.testing.assert_array_equal(finalists, fina)
-    # one progress line per generation and run, with the history's evaluations and best loss
-    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("[hep a]")]
-    assert len(lines) == len(together[0][2])
-    for line, (_, row) in zip(lines, together[0][2].iterrows()):
+    curves = pd.concat([pd.DataFrame({"confinement_Pa": c, "axial_strain": ea,
+                                      "q_Pa": hep.single_element(truth, hep.ctc_path(truth, c, ea))["q"][-ea.size:]})
+                        for c in (5e6, 20e6)], ignore_index=True)
+    settings = {"pop_size": 6, "n_gen": 3, "seed": 4}
+    hep.save_params(lib, tmp_path / "bulk.yaml")
+    tables = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        cal.run_deviatoric_calibration(curves, tmp_path / "bulk.yaml", {**settings, "n_workers": workers}, out)
+        tables.append(pd.read_csv(out / "deviatoric_soga.csv"))
+    pd.testing.assert_frame_equal(tables[0], tables[1], check_exact=True)
+
+
+def test_one_progress_line_per_generation(sets, capsys):
+    """Each GA generation prints generation, evaluations, best loss and seconds per generation;
+    the numbers are those of the run's history."""
+    truth = sets["demo_truth"]
+    mu = np.linspace(0.0, 0.2, 21)
+    curve = pd.DataFrame({"volumetric_strain": mu / (1.0 + mu),
+                          "mean_stress_Pa": hep.isotropic_response(truth, mu)[0]})
+    res = cal.calibrate_bulk(curve, sets["dsoil3"], {"pop_size": 6, "n_gen": 4, "seed": 2, "polish": False},
+                             label="bulk test")
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("[hep bulk test]")]
+    assert len(lines) == len(res["history"]) == 4
+    for line, (_, row) in zip(lines, res["history"].iterrows()):
         assert f"generation {int(row.generation)}: {int(row.n_eval)} evaluations, best loss {row.best_loss:.4e}," in line
-        assert line.endswith("s/generation")
+        assert float(line.split(", ")[-1].split()[0]) >= 0.0 and line.endswith("s/generation")
