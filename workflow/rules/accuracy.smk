@@ -59,7 +59,7 @@ rule accuracy_run:
         f"{ACC_DIR}/runs/{{scene}}/{{run}}.json",
     wildcard_constraints:
         scene="periodic|subc|crushing|box",
-        run=r"default|[a-z_]+\.[a-z_]+=[-+.0-9e]+",
+        run=r"default|[a-z_][a-z_0-9.]*=[-+.0-9e]+",
     params:
         settings=ACC_RUN_SETTINGS,
         material_path=STUDY["material"],
