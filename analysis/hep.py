@@ -582,15 +582,18 @@ def _loading_pressure(params: HEPParams, mu: np.ndarray) -> tuple[np.ndarray, np
     K0_mu = K0 * mu
     P = np.maximum(K0_mu, minus_T) + 0.0
     dP = np.where((K0_mu > minus_T) | (mu >= 0), K0 * np.ones_like(mu), 0.0)
+    # a branch no member is on is skipped (np.where would keep P and dP as they are)
     for seg in segs:
         inside = (mu > seg["lo"]) & (mu <= seg["mu_b"])
-        Ps, dPs = _segment_eval(seg, mu)
-        P = np.where(inside, Ps, P)
-        dP = np.where(inside, dPs, dP)
-    x3 = np.maximum(mu - muc, 0.0)
+        if inside.any():
+            Ps, dPs = _segment_eval(seg, mu)
+            P = np.where(inside, Ps, P)
+            dP = np.where(inside, dPs, dP)
     r3 = mu > muc
-    P = np.where(r3, Pc + Kc * x3 + B3 * x3 * x3, P)
-    dP = np.where(r3, Kc + _f(params, "2*B_3") * x3, dP)
+    if r3.any():
+        x3 = np.maximum(mu - muc, 0.0)
+        P = np.where(r3, Pc + Kc * x3 + B3 * x3 * x3, P)
+        dP = np.where(r3, Kc + _f(params, "2*B_3") * x3, dP)
     return P, dP
 
 
@@ -642,11 +645,12 @@ def _unload_eval(params, u, mu):
     dP = u["K_s"] + u["_slope_factor"] * r ** u["_beta_minus_1"]
     P = np.where(u["_positive"], P, 0.0)
     # below the intercept: toe slope into tension, then the cutoff
-    minus_T = _f(params, "-tension_cutoff")
     below = x < 0
-    Pt = u["K_s"] * x
-    P = np.where(below, np.maximum(Pt, minus_T), P)
-    dP = np.where(below, np.where(Pt > minus_T, u["K_s"], 0.0), dP)
+    if below.any():
+        minus_T = _f(params, "-tension_cutoff")
+        Pt = u["K_s"] * x
+        P = np.where(below, np.maximum(Pt, minus_T), P)
+        dP = np.where(below, np.where(Pt > minus_T, u["K_s"], 0.0), dP)
     return P, dP
 
 
@@ -669,6 +673,8 @@ def _hydrostatic_pressure(params, mu, mu_max, mu_min, u=None):
     curve of an older mu_max for members that have become virgin since."""
     Pl, dPl = _loading_pressure(params, mu)
     virgin = mu >= mu_max
+    if virgin.all() and virgin.shape == np.shape(Pl):
+        return Pl, dPl   # every member on its loading curve (what the final np.where gives)
     if u is None:
         u = _unloading_curve(params, mu_max)
     # the flags of u's mu_max: they differ from those of mu_max only where the member is
@@ -684,11 +690,12 @@ def _hydrostatic_pressure(params, mu, mu_max, mu_min, u=None):
         on_chord = (mu > mu_min) & (span > 0) & ~compacted
         P = np.where(on_chord, Pmin + Kr * (mu - mu_min), P)
         dP = np.where(on_chord, Kr, dP)
-    K0 = _f(params, "K_0")
-    minus_T = _f(params, "-tension_cutoff")
-    K0_mu = K0 * mu
-    P = np.where(region1_state, np.maximum(K0_mu, minus_T), P)
-    dP = np.where(region1_state, np.where(K0_mu > minus_T, K0, 0.0), dP)
+    if region1_state.any():
+        K0 = _f(params, "K_0")
+        minus_T = _f(params, "-tension_cutoff")
+        K0_mu = K0 * mu
+        P = np.where(region1_state, np.maximum(K0_mu, minus_T), P)
+        dP = np.where(region1_state, np.where(K0_mu > minus_T, K0, 0.0), dP)
     loading_curve = virgin | (compacted & (mu >= _f(params, "mu_c")))
     P = np.where(loading_curve, Pl, P)
     dP = np.where(loading_curve, dPl, dP)
