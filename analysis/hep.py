@@ -396,9 +396,15 @@ def _f(params: HEPParams, name: str) -> np.ndarray:
 
 
 #: constants the kernels use in this exact form (the same operations as written out inline)
+_LOADING_FIELDS = ("K_0", "P_1", "K_1", "mu_2", "P_2", "K_2", "mu_c", "P_c", "K_c", "B_3", "tension_cutoff")
 _DERIVED = {
     "-tension_cutoff": lambda p: -_f(p, "tension_cutoff"),
     "2*B_3": lambda p: 2.0 * _f(p, "B_3"),
+    # batch shapes of the constants the loading curve and the hydrostatic law read: the
+    # shape of their results, whichever branches a call evaluates
+    "loading_shape": lambda p: np.broadcast_shapes(*(np.shape(getattr(p, f)) for f in _LOADING_FIELDS)),
+    "unloading_shape": lambda p: np.broadcast_shapes(_f(p, "loading_shape"), *(
+        np.shape(getattr(p, f)) for f in ("K_unload_0", "K_toe", "beta"))),
 }
 
 
@@ -594,6 +600,9 @@ def _loading_pressure(params: HEPParams, mu: np.ndarray) -> tuple[np.ndarray, np
         x3 = np.maximum(mu - muc, 0.0)
         P = np.where(r3, Pc + Kc * x3 + B3 * x3 * x3, P)
         dP = np.where(r3, Kc + _f(params, "2*B_3") * x3, dP)
+    shape = np.broadcast_shapes(mu.shape, _f(params, "loading_shape"))
+    if P.shape != shape or dP.shape != shape:   # a skipped branch held the batch axis
+        P, dP = np.broadcast_to(P, shape).copy(), np.broadcast_to(dP, shape).copy()
     return P, dP
 
 
@@ -673,7 +682,7 @@ def _hydrostatic_pressure(params, mu, mu_max, mu_min, u=None):
     curve of an older mu_max for members that have become virgin since."""
     Pl, dPl = _loading_pressure(params, mu)
     virgin = mu >= mu_max
-    if virgin.all() and virgin.shape == np.shape(Pl):
+    if virgin.all() and Pl.shape == np.broadcast_shapes(virgin.shape, np.shape(mu_min), _f(params, "unloading_shape")):
         return Pl, dPl   # every member on its loading curve (what the final np.where gives)
     if u is None:
         u = _unloading_curve(params, mu_max)
