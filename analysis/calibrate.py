@@ -44,7 +44,15 @@ Parallel evaluation: the isotropic loss of a whole population is one vectorized 
 (parameters batched along the last axis), which beats a process pool on this workload, so
 ``n_workers`` = 1 is the default; with ``n_workers`` > 1 each generation is split into that
 many chunks evaluated by a multiprocessing pool (worth it for the CTC losses), and the
-per-realization step runs realizations in parallel.
+per-realization step runs realizations in parallel.  On one worker the CTC driver's cost is
+per path step rather than per member, so members are batched further: the confinements of
+one MOGA evaluation run as one batch (:func:`ctc_responses`), and the per-confinement
+deviatoric GAs advance side by side with all their new members in one batch
+(:func:`_run_soga_together`); a member's loss is the same whatever batch it is in.
+
+Progress: every GA generation prints one line (generation, evaluations, best loss per
+objective, seconds since the previous line) to stdout, which the workflow sends to the
+rule's log.
 
 Termination: SOGA/GA stops after ``n_gen`` generations or earlier when the best objective
 changes by less than ``ftol`` over ``period`` generations (pymoo
@@ -68,6 +76,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -309,11 +318,25 @@ def _ctc_groups(curves: pd.DataFrame):
     return out
 
 
+def ctc_responses(params: hep.HEPParams, groups) -> list[dict]:
+    """Single-element CTC response of ``params`` at each (confinement_Pa, axial strains, ...)
+    of ``groups``.  A batch at confinements of one curve length is driven as one batch of
+    n * len(groups) members (the driver's cost is per step, not per member, at GA sizes);
+    each member's response is the one it gets alone."""
+    n = params.batch_size
+    paths = [hep.ctc_path(params, c, ea) for c, ea, *_ in groups]
+    if n is None or len(groups) < 2 or len({p.stretch.shape[0] for p in paths}) > 1:
+        return [hep.single_element(params, p) for p in paths]
+    out = hep.single_element(hep.repeat_batch(params, len(groups)), hep.stack_paths(paths, n))
+    # contiguous copies: each block then sums in the order of its own call
+    return [{k: np.ascontiguousarray(v[..., j * n:(j + 1) * n]) for k, v in out.items()} for j in range(len(groups))]
+
+
 def ctc_loss(params: hep.HEPParams, curves: pd.DataFrame) -> np.ndarray:
     """Relative L2 error of q per confinement; shape (n_confinements,) or (n_confinements, n)."""
     res = []
-    for c, ea, q in _ctc_groups(curves):
-        out = hep.single_element(params, hep.ctc_path(params, c, ea))
+    groups = _ctc_groups(curves)
+    for (c, ea, q), out in zip(groups, ctc_responses(params, groups)):
         qh = out["q"][-ea.size:]
         L = _rel_l2(qh, q)
         conv = out["converged"][-ea.size:].all(axis=0)
@@ -361,15 +384,24 @@ class _Objective:
             L = ctc_loss(sub, self.curves)              # (m, n)
             return L.T if self.n_obj > 1 else np.sqrt(np.mean(L.T ** 2, axis=1, keepdims=True))
 
-    def __call__(self, X):
+    def admissible(self, X):
+        """(V, violation, indices of admissible rows) of normalized X (n, k)."""
         V = self.values(X)
         n = V.shape[0]
         batch = hep.stack_params(self.base, {nm: V[:, i] for i, nm in enumerate(self.names)})
         viol = hep.constraint_violation(batch) + _deviatoric_violation(batch)
         viol = np.broadcast_to(viol, (n,)).copy()
+        return V, viol, np.flatnonzero(viol == 0)
+
+    def __call__(self, X, losses=None):
+        """F (n, n_obj); ``losses``: the losses of the admissible rows when the caller has
+        them already (:func:`_ctc_losses_together`)."""
+        V, viol, good = self.admissible(X)
+        n = V.shape[0]
         F = np.full((n, self.n_obj), np.nan)
-        good = np.flatnonzero(viol == 0)
-        if good.size:
+        if good.size and losses is not None:
+            F[good] = losses
+        elif good.size:
             try:
                 F[good] = self._losses(V[good])
             except FloatingPointError:
@@ -386,13 +418,58 @@ class _Objective:
         return F
 
 
+def _ctc_losses_together(objectives: list[_Objective], Xs: list[np.ndarray]) -> list[np.ndarray] | None:
+    """Losses of the admissible rows of each X for its single-confinement CTC objective, all
+    members driven as one batch (each member's loss is the one it gets alone); None where the
+    objectives do not allow it (other kinds, curve lengths, or a member that goes non-finite:
+    the caller then evaluates each objective on its own)."""
+    if any(o.kind != "ctc" or o.n_obj != 1 for o in objectives):
+        return None
+    groups = [_ctc_groups(o.curves) for o in objectives]
+    if any(len(g) != 1 for g in groups) or len({g[0][1].size for g in groups}) != 1:
+        return None
+    blocks = []
+    for o, X in zip(objectives, Xs):
+        V, _, good = o.admissible(X)
+        blocks.append(V[good])
+    sizes = [b.shape[0] for b in blocks]
+    if min(sizes) == 0:
+        return None
+    base, names = objectives[0].base, objectives[0].names
+    if any(o.base is not base or o.names != names for o in objectives):
+        return None
+    subs = [hep.stack_params(base, {nm: b[:, i] for i, nm in enumerate(names)}) for b in blocks]
+    paths = [hep.ctc_path(sub, g[0][0], g[0][1]) for sub, g in zip(subs, groups)]
+    if len({p.stretch.shape[0] for p in paths}) != 1:
+        return None
+    V_all = np.concatenate(blocks)
+    batch = hep.stack_params(base, {nm: V_all[:, i] for i, nm in enumerate(names)})
+    try:
+        with np.errstate(all="ignore"):
+            out = hep.single_element(batch, hep.stack_blocks(paths, sizes))
+    except FloatingPointError:
+        return None
+    losses, start = [], 0
+    for (c, ea, q), n in zip((g[0] for g in groups), sizes):
+        block = {k: np.ascontiguousarray(out[k][..., start:start + n]) for k in ("q", "converged")}
+        start += n
+        with np.errstate(all="ignore"):
+            L = np.stack([np.where(block["converged"][-ea.size:].all(axis=0), _rel_l2(block["q"][-ea.size:], q), np.inf)])
+            losses.append(np.sqrt(np.mean(L.T ** 2, axis=1, keepdims=True)))
+    return losses
+
+
 class _BatchProblem(Problem):
     def __init__(self, objective: _Objective, pool=None, n_workers=1):
         super().__init__(n_var=len(objective.names), n_obj=objective.n_obj, xl=0.0, xu=1.0)
         self.objective, self.pool, self.n_workers = objective, pool, n_workers
         self.n_nonfinite = 0
+        self.ready = None   # {row bytes: F row} evaluated beforehand (_run_soga_together)
 
     def _evaluate(self, X, out, *args, **kwargs):
+        if self.ready is not None and all(x.tobytes() in self.ready for x in X):
+            out["F"] = np.array([self.ready[x.tobytes()] for x in X])
+            return
         if self.pool is not None and X.shape[0] >= 2 * self.n_workers:
             F = np.vstack(self.pool.map(self.objective, np.array_split(X, self.n_workers)))
         else:
@@ -402,15 +479,26 @@ class _BatchProblem(Problem):
 
 
 class _History(Callback):
-    def __init__(self):
+    """Per-generation record (generation, n_eval, best_loss, mean_loss) and one progress line
+    per generation on stdout (the rule's log): generation, evaluations so far, best loss (per
+    objective for NSGA-II) and the seconds the generation took."""
+
+    def __init__(self, label: str = "GA"):
         super().__init__()
         self.rows = []
+        self.label = label
+        self._last = time.perf_counter()
 
     def notify(self, algorithm):
         F = algorithm.pop.get("F")
         self.rows.append({"generation": algorithm.n_gen, "n_eval": algorithm.evaluator.n_eval,
                           "best_loss": float(np.min(F[:, 0])) if F.shape[1] == 1 else float("nan"),
                           "mean_loss": float(np.mean(F[:, 0])) if F.shape[1] == 1 else float("nan")})
+        now = time.perf_counter()
+        best = " / ".join(f"{v:.4e}" for v in np.min(F, axis=0))
+        print(f"[hep {self.label}] generation {algorithm.n_gen}: {algorithm.evaluator.n_eval} evaluations, "
+              f"best loss {best}, {now - self._last:.2f} s/generation", flush=True)
+        self._last = now
 
 
 def _n_workers(settings):
@@ -458,7 +546,7 @@ def _initial_population(pop_size, n_var, seed, x0=None):
 
 
 def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", gen_key="n_gen", seed=None,
-              pool=None, n_workers=1):
+              pool=None, n_workers=1, label="SOGA"):
     pop_size, n_gen = int(_setting(settings, pop_key)), int(_setting(settings, gen_key))
     if n_gen < 1:
         raise ValueError(f"settings[{gen_key!r}] must be >= 1, got {n_gen}")
@@ -468,7 +556,7 @@ def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", g
               eliminate_duplicates=True)
     term = DefaultSingleObjectiveTermination(ftol=float(_setting(settings, "ftol")),
                                              period=int(_setting(settings, "period")), n_max_gen=n_gen)
-    hist = _History()
+    hist = _History(label)
     res = minimize(problem, algo, term, seed=seed, callback=hist, verbose=False)
     x = np.atleast_2d(res.X)[0]
     f = float(np.atleast_1d(res.F)[0])
@@ -476,6 +564,56 @@ def _run_soga(objective: _Objective, settings, *, x0=None, pop_key="pop_size", g
     order = np.argsort(pop.get("F")[:, 0])
     finalists = pop.get("X")[order]
     return x, f, pd.DataFrame(hist.rows), problem.n_nonfinite, finalists
+
+
+def _run_soga_together(objectives: list[_Objective], settings, *, x0s, seeds, labels):
+    """Several SOGA runs (one per objective, each its own GA, seed and termination) advanced
+    generation by generation side by side, the new members of all of them evaluated as one
+    batch (:func:`_ctc_losses_together`).  Each run is the one :func:`_run_soga` makes alone
+    (a pymoo algorithm draws from its own generator; a member's loss does not depend on the
+    batch it is evaluated in).  Returns the list of :func:`_run_soga` results."""
+    pop_size, n_gen = int(_setting(settings, "pop_size")), int(_setting(settings, "n_gen"))
+    if n_gen < 1:
+        raise ValueError(f"settings['n_gen'] must be >= 1, got {n_gen}")
+    runs = []
+    for obj, x0, seed, label in zip(objectives, x0s, seeds, labels):
+        problem = _BatchProblem(obj)
+        algo = GA(pop_size=pop_size, sampling=_initial_population(pop_size, problem.n_var, seed, x0),
+                  eliminate_duplicates=True)
+        term = DefaultSingleObjectiveTermination(ftol=float(_setting(settings, "ftol")),
+                                                 period=int(_setting(settings, "period")), n_max_gen=n_gen)
+        hist = _History(label)
+        algo.setup(problem, termination=term, seed=int(seed), callback=hist, verbose=False)
+        runs.append((problem, algo, hist))
+    while True:
+        active = [r for r in runs if r[1].has_next()]
+        if not active:
+            break
+        # the steps of pymoo's Algorithm.next, interleaved: infill, evaluate, advance
+        infills = [algo.infill() for _, algo, _ in active]
+        todo = [(r, pop) for r, pop in zip(active, infills) if pop is not None]
+        losses = _ctc_losses_together([r[0].objective for r, _ in todo], [pop.get("X") for _, pop in todo]) \
+            if len(todo) > 1 else None
+        for k, ((problem, algo, _), pop) in enumerate(todo):
+            if losses is not None:
+                X = pop.get("X")
+                F = problem.objective(X, losses=losses[k])
+                problem.n_nonfinite += problem.objective.n_nonfinite
+                problem.ready = {x.tobytes(): f for x, f in zip(X, F)}
+            algo.evaluator.eval(problem, pop, algorithm=algo)
+            problem.ready = None
+            algo.advance(infills=pop)
+        for (problem, algo, _), pop in zip(active, infills):
+            if pop is None:
+                algo.advance()
+    results = []
+    for problem, algo, hist in runs:
+        res = algo.result()
+        x = np.atleast_2d(res.X)[0]
+        f = float(np.atleast_1d(res.F)[0])
+        order = np.argsort(res.pop.get("F")[:, 0])
+        results.append((x, f, pd.DataFrame(hist.rows), problem.n_nonfinite, res.pop.get("X")[order]))
+    return results
 
 
 def _polish_iso(objective: _Objective, x, f, max_nfev_per_var: int = 30):
@@ -525,7 +663,7 @@ def _params_from(objective: _Objective, x) -> hep.HEPParams:
 
 
 def calibrate_bulk(curves: pd.DataFrame, start: hep.HEPParams, settings: Mapping[str, Any] | None = None,
-                   pool=None) -> dict[str, Any]:
+                   pool=None, label: str = "bulk") -> dict[str, Any]:
     """SOGA on the bulk constants (default all nine, Table 6.2) against one isotropic curve.
 
     The library/start values seed the first individual.  Returns ``params`` (HEPParams),
@@ -543,7 +681,7 @@ def calibrate_bulk(curves: pd.DataFrame, start: hep.HEPParams, settings: Mapping
     x0 = obj.normalized([float(getattr(start, hep.SOURCE_NAMES[n])) for n in names])
     f_start = float(obj(x0[None])[0, 0])
     nw = _n_workers(settings)
-    x, f, hist, nnf, finalists = _run_soga(obj, settings, x0=x0, pool=pool, n_workers=nw)
+    x, f, hist, nnf, finalists = _run_soga(obj, settings, x0=x0, pool=pool, n_workers=nw, label=label)
     if bool(_setting(settings, "polish")):
         # multi-start: refine the best few distinct members of the final population
         for xs in finalists[:max(1, int(_setting(settings, "polish_starts")))]:
@@ -579,7 +717,8 @@ def parameter_sweep(curves: pd.DataFrame, start: hep.HEPParams, pair: Sequence[s
     out: dict[str, Any] = {"grid": grid}
     if bool(_setting(settings, "sweep_ga")):
         x0 = obj.normalized([float(getattr(start, hep.SOURCE_NAMES[nm])) for nm in (a, b)])
-        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, pop_key="sweep_pop_size", gen_key="sweep_n_gen", seed=seed)
+        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, pop_key="sweep_pop_size", gen_key="sweep_n_gen", seed=seed,
+                                  label=f"bulk sweep {a}/{b}")
         v = obj.values(x)[0]
         out["best"] = {"x_name": a, "y_name": b, "x": float(v[0]), "y": float(v[1]), "loss": f}
     return out
@@ -601,12 +740,19 @@ def calibrate_deviatoric(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Ma
     lo, hi = _bounds(bulk, names, settings)
     groups = _ctc_groups(curves)
     seed0 = int(_setting(settings, "seed"))
+    objs = [_Objective(bulk, names, lo, hi, "ctc", curves[curves["confinement_Pa"] == c].reset_index(drop=True), 1,
+                       log_scale=bool(_setting(settings, "log_scale"))) for c, _ea, _q in groups]
+    x0s = [o.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names]) for o in objs]
+    labels = [f"deviatoric {c / 1e6:g} MPa" for c, _ea, _q in groups]
+    if pool is None and len(objs) > 1:
+        # one core: the confinements' GAs advance side by side, their members driven as one batch
+        found = _run_soga_together(objs, settings, x0s=x0s, seeds=[seed0 + j for j in range(len(objs))],
+                                   labels=labels)
+    else:
+        found = [_run_soga(o, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings),
+                           label=label) for j, (o, x0, label) in enumerate(zip(objs, x0s, labels))]
     rows = []
-    for j, (c, _ea, _q) in enumerate(groups):
-        sub = curves[curves["confinement_Pa"] == c].reset_index(drop=True)
-        obj = _Objective(bulk, names, lo, hi, "ctc", sub, 1, log_scale=bool(_setting(settings, "log_scale")))
-        x0 = obj.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names])
-        x, f, _, _, _ = _run_soga(obj, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings))
+    for (c, _ea, _q), obj, (x, f, _, _, _) in zip(groups, objs, found):
         v = obj.values(x)[0]
         rows.append({"confinement_Pa": c, **{nm: float(v[i]) for i, nm in enumerate(names)}, "loss": f})
     return pd.DataFrame(rows)
@@ -655,7 +801,7 @@ def calibrate_moga(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Mapping[
     algo = NSGA2(pop_size=pop, sampling=_initial_population(pop, len(names), seed, x0), eliminate_duplicates=True)
     term = DefaultMultiObjectiveTermination(ftol=float(_setting(settings, "ftol")),
                                             period=int(_setting(settings, "period")), n_max_gen=n_gen)
-    res = minimize(problem, algo, term, seed=seed, verbose=False)
+    res = minimize(problem, algo, term, seed=seed, callback=_History("MOGA"), verbose=False)
     X, F = np.atleast_2d(res.X), np.atleast_2d(res.F)
     keep = is_non_dominated(F)
     X, F = X[keep], F[keep]
@@ -679,7 +825,7 @@ def _calibrate_one(args):
     s["n_gen"] = int(_setting(settings, "realization_n_gen"))
     s["seed"] = int(_setting(settings, "seed")) + int(r)
     s["n_workers"] = 1
-    res = calibrate_bulk(df, start, s)
+    res = calibrate_bulk(df, start, s, label=f"realization {r}")
     p = res["params"]
     return {"realization": r, **{nm: float(getattr(p, hep.SOURCE_NAMES[nm])) for nm in res["names"]},
             "loss": res["loss"]}

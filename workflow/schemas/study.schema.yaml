@@ -133,7 +133,7 @@ properties:
     type: object
     required: [n_grains, sigma_c_Pa, seed, property_bins, knobs]
     additionalProperties: false
-    description: settings of dem.accuracy.run_accuracy_study (dem.accuracy.STUDY_KEYS)
+    description: settings of the accuracy sweep, dem.accuracy.STUDY_KEYS (knobs maps a scene or bins field to its values)
     properties:
       n_grains: {type: integer, minimum: 2, description: "grains in the reference realization"}
       sigma_c_Pa: {type: number, exclusiveMinimum: 0, description: "confinement (Pa)"}
