@@ -19,10 +19,6 @@ PACKAGES = {"dem": ROOT / "workflow" / "dem", "analysis": ROOT / "analysis"}
 #: must not import them
 STAGE_LAYER = {"dem.stages", "dem.cli", "analysis.hep_stage"}
 
-#: Temporary exemption from the dem -> analysis rule, one file only: dem/accuracy.py imports
-#: analysis.accuracy; that pair is being reworked on its own (delete the entry once the import
-#: is gone).  Every other module is checked, and the exempt one still is by every other rule.
-DEM_TO_ANALYSIS_EXEMPT = {"dem.accuracy"}
 
 
 def module_files() -> dict[str, Path]:
@@ -118,7 +114,6 @@ def test_the_walk_sees_function_local_imports():
 
 def test_dem_does_not_import_analysis():
     offending = [f"{m} line {line}: {target}" for m in MODULES if m.startswith("dem")
-                 and m not in DEM_TO_ANALYSIS_EXEMPT
                  for target, _, line in imports_of(m) if target.split(".")[0] == "analysis"]
     assert not offending, "dem imports analysis: " + "; ".join(offending)
 
