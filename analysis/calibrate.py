@@ -115,7 +115,6 @@ __all__ = [
     "calibrate_realizations",
     "write_realization_csv",
     "run_library_curves",
-    "run_synthetic_curves",
     "run_bulk_calibration",
     "run_deviatoric_calibration",
     "run_moga_calibration",
@@ -915,37 +914,6 @@ def _curve_kwargs(s):
                 final_pressure_Pa=s.get("final_pressure_Pa"), points_per_leg=int(s.get("points_per_leg", 30)),
                 confinements_Pa=tuple(s.get("confinements_Pa", (5e6, 20e6, 50e6, 100e6, 200e6, 400e6))),
                 max_axial_strain=float(s.get("max_axial_strain", 0.1)), n_axial=int(s.get("n_axial", 41)))
-
-
-def run_synthetic_curves(library_yaml, settings: Mapping[str, Any] | None, out_dir) -> dict[str, Path]:
-    """Stand-in ensemble curves from a known parameter set (until DEM curves exist).
-
-    The truth is the library fit with constants multiplied by ``truth_factors``
-    ({name: factor}, default none).  Writes ``synthetic_isotropic.csv``, ``synthetic_ctc.csv``,
-    ``synthetic_realizations.csv`` (``n_realizations`` [8] curves with lognormal ``scatter``
-    [0.1] on the bulk constants) and ``synthetic_truth.yaml``; returns their paths.
-    """
-    out_dir = Path(out_dir)
-    s = dict(settings or {})
-    lib = hep.load_params(library_yaml)
-    factors = s.get("truth_factors") or {}
-    truth = lib.replace(**{hep.SOURCE_NAMES[k]: float(getattr(lib, hep.SOURCE_NAMES[k])) * float(v)
-                           for k, v in factors.items()})
-    hep.check_params(truth)
-    kw = _curve_kwargs(s)
-    seed = int(_setting(s, "seed"))
-    iso = synthetic_curves(truth, "isotropic", **{k: kw[k] for k in ("cycle_pressures_Pa", "final_pressure_Pa", "points_per_leg")})
-    ctc = synthetic_curves(truth, "ctc", **{k: kw[k] for k in ("confinements_Pa", "max_axial_strain", "n_axial")})
-    real = synthetic_curves(truth, "isotropic", n_realizations=int(s.get("n_realizations", 8)),
-                            scatter=float(s.get("scatter", 0.1)), seed=seed,
-                            **{k: kw[k] for k in ("cycle_pressures_Pa", "final_pressure_Pa", "points_per_leg")})
-    paths = {"isotropic": out_dir / "synthetic_isotropic.csv", "ctc": out_dir / "synthetic_ctc.csv",
-             "realizations": out_dir / "synthetic_realizations.csv", "truth": out_dir / "synthetic_truth.yaml"}
-    _atomic_csv(iso, paths["isotropic"])
-    _atomic_csv(ctc, paths["ctc"])
-    _atomic_csv(real, paths["realizations"])
-    hep.save_params(truth, paths["truth"], name="synthetic truth", extra={"truth_factors": factors})
-    return paths
 
 
 def run_bulk_calibration(curves, library_yaml, settings: Mapping[str, Any] | None, out_dir) -> dict[str, Path]:

@@ -210,19 +210,6 @@ def config_hash(config: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def load_study(path) -> dict:
-    """Load a study, then its material card and every scene it names, validating all.
-
-    Returns the study dict with ``_material`` (validated card) and ``_scenes`` (name -> scene).
-    """
-    study = load_config(path, "study")
-    root = Path(path).resolve().parents[2] if Path(path).resolve().parent.name == "studies" else Path.cwd()
-    study["_root"] = str(root)
-    study["_material"] = load_config(root / study["material"], "material")
-    study["_scenes"] = {name: load_config(root / rel, "scene") for name, rel in study["scenes"].items()}
-    return study
-
-
 def schema_defaults(block: dict, kind: str, field: str) -> dict:
     """``block`` (the top-level field ``field`` of a ``kind`` input, e.g. a scene's ``health``)
     with the schema's defaults filled in, for blocks built in code without validation."""
