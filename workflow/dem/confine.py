@@ -173,7 +173,7 @@ class _Confinement:
         self._define_measures()
         self._last_checkpoint = time.time()
         self.health = RunHealth(self.engine, scene, f"confine {self.boundary}", material.density, self.d_mean,
-                                self.types, last_good_path=workdir / "last_good.h5", start_step=self.step)
+                                self.contact, last_good_path=workdir / "last_good.h5", start_step=self.step)
         if saved is not None:
             self.health.restore(saved["health"])
 

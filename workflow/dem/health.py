@@ -197,6 +197,16 @@ def time_step_ratio(time_step: float, radii: np.ndarray, masses: np.ndarray, you
     return float(time_step) / rayleigh_time_step(float(r[k]), float(rho[k]), float(e[k]), poisson, 1.0)
 
 
+def contact_time_step_ratio(time_step: float, radii: np.ndarray, masses: np.ndarray, contact) -> float:
+    """dt over the critical time of a contact law other than Hertz's (e.g. the contact time
+    pi sqrt(m*/k_n) of linear springs), at the grain that sets it: contact is a
+    dem.contact.ContactModel; radii (N,) m, masses (N,) kg."""
+    r = np.asarray(radii, dtype=float)
+    rho = np.asarray(masses, dtype=float) / (4.0 / 3.0 * math.pi * r ** 3)
+    k = contact.critical_grain(r, rho)
+    return float(time_step) / contact.time_step(float(r[k]), float(rho[k]), 1.0)
+
+
 # --------------------------------------------------------------------------------------
 # The monitor
 # --------------------------------------------------------------------------------------
@@ -206,8 +216,9 @@ class RunHealth:
 
     scene: the run's scene (its ``health`` block, name); label: the run, for messages;
     density: grain material density (kg/m^3, for the inertial number); d_mean: mean grain
-    diameter (m); types: the model's dem.engine.AtomTypes, or None (then the time step is not
-    checked: the type moduli are unknown); last_good_path: where a failure writes the last good
+    diameter (m); types: the model's dem.engine.AtomTypes or its dem.contact.ContactModel (needed
+    for a law other than Hertz's), or None (then the time step is not checked: the type moduli
+    are unknown); last_good_path: where a failure writes the last good
     state (default: a new file in the system's temporary folder); expected_atoms: grain count
     the model must keep (default: the count at the start; set it after a deliberate change,
     e.g. crushing); start_step: the run's step counter at the start (the start state is the
@@ -303,10 +314,16 @@ class RunHealth:
                                                                   mean_stress, reference_stress, volume)
         self._inertial_pending = math.nan
         if self.types is not None:
-            youngs = np.asarray(self.types.youngs_modulus, dtype=float)[grains["type"] - 1]
-            values["time_step_ratio"] = time_step_ratio(float(self.engine.lmp.extract_global("dt")),
-                                                        grains["radius"], grains["mass"], youngs,
-                                                        self.types.poisson_ratio)
+            dt = float(self.engine.lmp.extract_global("dt"))
+            law = getattr(self.types, "law", "hertz")
+            if law == "hertz":
+                types = getattr(self.types, "types", self.types)  # a ContactModel's AtomTypes
+                youngs = np.asarray(types.youngs_modulus, dtype=float)[grains["type"] - 1]
+                values["time_step_ratio"] = time_step_ratio(dt, grains["radius"], grains["mass"], youngs,
+                                                            types.poisson_ratio)
+            else:
+                values["time_step_ratio"] = contact_time_step_ratio(dt, grains["radius"], grains["mass"],
+                                                                    self.types)
         return values
 
     def check(self, step: int, mean_stress: float, reference_stress: float, volume: float, cell=None,

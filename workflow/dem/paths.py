@@ -381,7 +381,7 @@ class PeriodicPath:
         # run health (dem.health); a failure writes the last good state to health_path
         # (default: beside the LAMMPS log)
         self.health = RunHealth(self.engine, scene, f"{scene.get('name')} path", material.density, self.d_mean,
-                                self.types, last_good_path=health_path or RunHealth.path_beside(log_path))
+                                self.contact, last_good_path=health_path or RunHealth.path_beside(log_path))
         self._health_atoms = self.engine.natoms
         self._health_reference = None  # the stress the current stage drives to (Pa)
         self._align()
