@@ -217,15 +217,18 @@ class _Confinement:
             # and reading it again would change a few forces in their last bit)
             return False
         self._check_health(self.stress(), force=True)  # a checkpoint holds a state that passed
-        self.checkpoint.save(self.engine, {"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
-                                           "bounds": self.bounds.tolist(), "history": self.history,
-                                           "health": self.health.books()})
+        # the state as a resumed job reads it back (JSON round-trips floats exactly); taken from
+        # memory, not from the file, which under MPI only rank 0 writes
+        state = json.loads(json.dumps({"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
+                                       "bounds": self.bounds.tolist(), "history": self.history,
+                                       "health": self.health.books()}))
+        self.checkpoint.save(self.engine, state)
         self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
         commands = self.engine.commands
         self.engine.close()
         self.engine = Engine(self.log_path, commands=commands, append_log=True)
         self.health.engine = self.engine
-        self._continue_from(self.checkpoint.load())
+        self._continue_from(state)
         self._define_measures()
         self._last_checkpoint = time.time()
         return True
