@@ -69,7 +69,7 @@ def main(argv=None) -> int:
         print("| stage | jobs | job wall time (s) | CPU (s) | peak memory (MiB) |")
         print("|---|---|---|---|---|")
         for stage, row in by_stage.head(10).iterrows():
-            print(f"| {stage} | {row.jobs} | {row.wall_s:.0f} | {row.cpu_s:.0f} | {row.max_rss_MiB:.0f} |")
+            print(f"| {stage} | {int(row.jobs)} | {row.wall_s:.0f} | {row.cpu_s:.0f} | {row.max_rss_MiB:.0f} |")
     else:
         print(f"study {args.study}: {len(jobs)} jobs, run wall {wall:.0f} s, job wall {jobs.wall_s.sum():.0f} s, "
               f"CPU {jobs.cpu_s.sum():.0f} s")
