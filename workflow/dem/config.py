@@ -146,16 +146,21 @@ def validate(instance: dict, kind: str, source: str) -> dict:
     return _fill_defaults(instance, schema)
 
 
-def load_config(path, kind: str) -> dict:
-    """Read a YAML file and validate it as ``kind`` ('study', 'scene' or 'material')."""
+def read_input(path, kind: str):
+    """The parsed content of the ``kind`` YAML file ``path``; ConfigError naming the file when it
+    is missing or not valid YAML."""
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"{path}: file not found (expected a {kind} YAML file)")
     try:
-        data = read_yaml(path)
+        return read_yaml(path)
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML: {err}") from err
-    return validate(data, kind, str(path))
+
+
+def load_config(path, kind: str) -> dict:
+    """Read a YAML file and validate it as ``kind`` ('study', 'scene' or 'material')."""
+    return validate(read_input(path, kind), kind, str(path))
 
 
 def _merge(base: dict, update: dict) -> dict:
@@ -188,12 +193,7 @@ def load_study_files(paths, overrides: dict | None = None) -> dict:
     paths = [Path(p) for p in paths]
     study: dict = {}
     for path in paths:
-        if not path.exists():
-            raise ConfigError(f"{path}: file not found (expected a study YAML file)")
-        try:
-            data = read_yaml(path)
-        except yaml.YAMLError as err:
-            raise ConfigError(f"{path}: not valid YAML: {err}") from err
+        data = read_input(path, "study")
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: expected a mapping at top level, got {type(data).__name__}")
         _merge(study, data)
