@@ -34,6 +34,5 @@ else:
     from dem.probes import restart_start
     model = restart_start(restart, dict(scene, boundary=kind), 1.0e6, material.density, progress=lambda m: None,
                           types=types)()
-virial = model.engine.contact_virial() if kind == "periodic" else model.start_virial
-print(json.dumps({"kind": kind, "virial_J": np.asarray(virial).tolist()}))
+print(json.dumps({"kind": kind, "virial_J": np.asarray(model.start_virial).tolist()}))
 model.close()

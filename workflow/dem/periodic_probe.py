@@ -34,11 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from dem.contact import contact_model
-from dem.engine import (AtomTypes, Engine, RestartMismatch, check_effects, check_restart_read, ghost_cutoff_command,
-                        restart_commands)
+from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, restart_commands
 from dem.health import RunHealth
-from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, probe_rows, ramp_steps, solid_volume,
-                        strain_direction)
+from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_rows, ramp_steps,
+                        solid_volume, strain_direction)
 
 
 def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
@@ -94,6 +93,7 @@ class PeriodicCell:
         self.gamma = n["damping"] if "cundall_damping" in self.effects else None
         self.step = 0
         self.engine.run(0)
+        self.start_virial = self.engine.contact_virial()  # the state as read (dem.probes.checked_start)
         self._needs_setup = False
         self.h_ref = self.cell()
         self.sigma_ref = float(reference_stress) if reference_stress else max(self.mean_stress(), 0.0)
@@ -235,14 +235,8 @@ def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_vir
     the same contact forces and stops with dem.engine.RestartMismatch when it does not."""
 
     def start():
-        cell = PeriodicCell(restart_file, scene, types, radius, log_path, density, reference_stress)
-        if expected_virial is not None:
-            try:
-                check_restart_read(cell.engine.contact_virial(), expected_virial, restart_file, written_by)
-            except RestartMismatch:
-                cell.close()
-                raise
-        return cell
+        return checked_start(PeriodicCell(restart_file, scene, types, radius, log_path, density, reference_stress),
+                             expected_virial, restart_file, written_by)
     return start
 
 

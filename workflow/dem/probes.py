@@ -355,16 +355,22 @@ def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log
     stress = isotropic(sigma_c) if scene["boundary"] == "subc" else np.zeros((3, 3))
 
     def start():
-        run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress, progress=progress,
-                       types=types)
-        if expected_virial is not None:
-            try:
-                check_restart_read(run.start_virial, expected_virial, restart_file, written_by)
-            except RestartMismatch:
-                run.close()
-                raise
-        return run
+        return checked_start(MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress,
+                                      progress=progress, types=types), expected_virial, restart_file, written_by)
     return start
+
+
+def checked_start(model, expected_virial, restart_file, written_by: str):
+    """``model`` (a run just read from ``restart_file``, with its ``start_virial``) when its contact
+    virial matches ``expected_virial`` ((6,) J; None: not checked); otherwise the model is closed
+    and dem.engine.RestartMismatch names the file and ``written_by``."""
+    if expected_virial is not None:
+        try:
+            check_restart_read(model.start_virial, expected_virial, restart_file, written_by)
+        except RestartMismatch:
+            model.close()
+            raise
+    return model
 
 
 def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, out_restart, log_path=None,
