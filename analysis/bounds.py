@@ -4,9 +4,8 @@ Dissertation ch. 2 (Hill condition eq. 2.14, hierarchy of bounds eqs. 2.20-2.26)
 (ratios <upper>/<lower> of KUBC to SUBC apparent moduli against window size, Figs 5.2-5.7;
 secant moduli give the Voigt/Reuss-type pair, tangent moduli the Taylor/Sachs-type pair).
 
-The Voigt notation, the isotropic projections and the probe fits are those of
-:mod:`dem.elasticity` (the probes need them during the run); their names are available here
-too, so post-processing code finds every modulus tool in one place.
+The Voigt notation, the isotropic projections and the probe fits live in
+:mod:`dem.elasticity` (the probes need them during the run); import them from there.
 """
 
 from __future__ import annotations
@@ -18,25 +17,10 @@ import numpy as np
 import pandas as pd
 
 from analysis.stats import bootstrap_ratio_ci
-from dem.elasticity import (IsotropicModuli, compliance_from_stress_probes, isotropic_compliance,
-                            isotropic_from_compliance, isotropic_from_stiffness, isotropic_stiffness,
-                            strain_from_voigt, stiffness_from_strain_probes, stress_from_voigt, tensor_array,
-                            voigt_strain, voigt_stress, young_modulus)
+from dem.elasticity import tensor_array
 from dem.measure import vector_rows
 
 __all__ = [
-    "voigt_strain",
-    "voigt_stress",
-    "strain_from_voigt",
-    "stress_from_voigt",
-    "isotropic_stiffness",
-    "isotropic_compliance",
-    "IsotropicModuli",
-    "isotropic_from_stiffness",
-    "isotropic_from_compliance",
-    "young_modulus",
-    "stiffness_from_strain_probes",
-    "compliance_from_stress_probes",
     "bound_ratios",
     "RVESize",
     "rve_size",

@@ -10,7 +10,7 @@ A periodic cell has no edges, so the probes measure exactly that response.
 import numpy as np
 import pytest
 
-from analysis.bounds import isotropic_from_stiffness, stiffness_from_strain_probes
+from dem.elasticity import isotropic_from_stiffness, stiffness_from_strain_probes
 from analysis.energy import effective_radius, hertz_effective_modulus, hertz_force
 from dem.config import validate
 from dem.engine import AtomTypes, Engine, pair_youngs_modulus, setup_commands, write_data_file

@@ -199,7 +199,7 @@ def test_fcc_bulk_modulus_subc(tmp_path, root):
 
 def _synthetic(boundary, K, G, size=1e-4, sigma_c=5e6):
     """Probe results of a linear isotropic solid (K, G in Pa), built from its exact response."""
-    from analysis.bounds import isotropic_compliance, isotropic_stiffness, strain_from_voigt, stress_from_voigt, \
+    from dem.elasticity import isotropic_compliance, isotropic_stiffness, strain_from_voigt, stress_from_voigt, \
         voigt_strain, voigt_stress
     from dem.probes import PROBES, ProbeResult, ProbeState, stress_direction
     C, S = isotropic_stiffness(K, G), isotropic_compliance(K, G)
@@ -233,7 +233,7 @@ def test_assembly_recovers_isotropic_moduli(boundary, kind):
     the SUBC sizing (strain of about the probe size) and the secant/tangent spans.
     Tolerance 1e-3: the small-strain increments differ from the exact ones by O(eps) = 1e-4."""
     from dem.probes import compliance, stiffness
-    from analysis.bounds import isotropic_from_compliance, isotropic_from_stiffness
+    from dem.elasticity import isotropic_from_compliance, isotropic_from_stiffness
     K, G = 8.0e8, 4.5e8
     results = _synthetic(boundary, K, G)
     if boundary == "kubc":

@@ -5,15 +5,13 @@ import pandas as pd
 import pytest
 from scipy.spatial import ConvexHull
 
-from analysis.bounds import (
-    bound_ratios,
+from analysis.bounds import bound_ratios, hill_mandel_residual, rve_size
+from dem.elasticity import (
     compliance_from_stress_probes,
-    hill_mandel_residual,
     isotropic_compliance,
     isotropic_from_compliance,
     isotropic_from_stiffness,
     isotropic_stiffness,
-    rve_size,
     stiffness_from_strain_probes,
     strain_from_voigt,
     stress_from_voigt,
