@@ -112,7 +112,7 @@ def plot_energy_books(history: pd.DataFrame, strain: str = "volumetric_strain", 
         ax.plot(x, y * scale, lw=2.2 if c == "work_J" else 1.2, label=_LABELS[c])
     ax.plot(x, total * scale, "k--", lw=1.0, label="stored + kinetic + dissipated")
     ax.set_xlabel(strain)
-    ax.set_ylabel("energy" + ("" if scale == 1.0 else f" (x{scale:g} J)") + (" [J]" if scale == 1.0 else ""))
+    ax.set_ylabel("energy (J)" if scale == 1.0 else f"energy (x{scale:g} J)")
     ax.legend(fontsize="x-small")
     return ax.figure
 
@@ -136,7 +136,7 @@ def plot_recovered_energy(history: pd.DataFrame, strain: str = "volumetric_strai
     ax.plot(np.where(unload, x, np.nan), np.where(unload, work, np.nan), color="C3", lw=2.4,
             label="unloading (recovered)")
     ax.set_xlabel(strain)
-    ax.set_ylabel("energy [J]" if scale == 1.0 else f"energy (x{scale:g} J)")
+    ax.set_ylabel("energy (J)" if scale == 1.0 else f"energy (x{scale:g} J)")
     ax.legend(fontsize="x-small")
     return ax.figure
 

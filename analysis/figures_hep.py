@@ -67,10 +67,10 @@ def _display(name: str, values):
     """Values of a Table 6.1 constant in display units and the axis label."""
     v = np.asarray(values, float)
     if name in _DIMENSIONLESS:
-        return v, f"{name} [-]"
+        return v, f"{name} (-)"
     if name == "BSUB0":
-        return v * 1e11, f"{name} [1/Mbar]"
-    return v * 1e-6, f"{name} [MPa]"
+        return v * 1e11, f"{name} (1/Mbar)"
+    return v * 1e-6, f"{name} (MPa)"
 
 
 # ----------------------------------------------------------------------------- curves
@@ -98,9 +98,9 @@ def plot_isotropic(table, title: str = "Isotropic compression") -> Figure:
         ax.set_ylim(1e-6 * min(0.0, 1.3 * bottom), 1.3e-6 * top)
     ref = float(df["reference_mean_stress_Pa"].iloc[0]) if "reference_mean_stress_Pa" in df.columns else 0.0
     # DEM curves count V0 at the confined state; say so on the axis
-    ax.set_xlabel("volumetric strain 1 - V/V0 [%]" if ref == 0.0
-                  else f"volumetric strain 1 - V/V0 [%], V0 at p = {ref / 1e6:.3g} MPa")
-    ax.set_ylabel("mean stress p [MPa]")
+    ax.set_xlabel("volumetric strain 1 - V/V0 (%)" if ref == 0.0
+                  else f"volumetric strain 1 - V/V0, V0 at p = {ref / 1e6:.3g} MPa (%)")
+    ax.set_ylabel("mean stress p (MPa)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend()
@@ -130,16 +130,16 @@ def plot_ctc(table, confinement_Pa: float, title: str | None = None) -> Figure:
     ax.plot(ea, 1e-6 * g["q_Pa"], "k-", lw=1.5, label="curve")
     if "q_fit_Pa" in g.columns:
         ax.plot(ea, 1e-6 * g["q_fit_Pa"], "C3--", lw=1.2, label="HEP fit")
-    ax.set_xlabel("axial strain 1 - L/L_conf [%]")
-    ax.set_ylabel("stress difference q [MPa]")
+    ax.set_xlabel("axial strain 1 - L/L_conf (%)")
+    ax.set_ylabel("stress difference q (MPa)")
     ax.set_title(title or f"Axial loading at {confinement_Pa / 1e6:g} MPa confinement")
     ax.grid(alpha=0.3)
     ax.legend()
     if has_ev:
         ax2 = fig.add_subplot(212)
         ax2.plot(ea, 100 * g["volumetric_strain"], "k-", lw=1.2)
-        ax2.set_xlabel("axial strain 1 - L/L_conf [%]")
-        ax2.set_ylabel("volumetric strain 1 - V/V_conf [%]")
+        ax2.set_xlabel("axial strain 1 - L/L_conf (%)")
+        ax2.set_ylabel("volumetric strain 1 - V/V_conf (%)")
         ax2.grid(alpha=0.3)
     fig.subplots_adjust(hspace=0.35)
     return fig
@@ -178,7 +178,7 @@ def plot_sweep(sweeps, x_name: str, y_name: str, optima=None) -> Figure:
     ax = fig.add_subplot()
     if np.ptp(Zl) > 0:
         cs = ax.contourf(X, Y, Zl, levels=20, cmap="viridis")
-        fig.colorbar(cs, ax=ax, label="log10 relative L2 error [-]")
+        fig.colorbar(cs, ax=ax, label="log10 relative L2 error (-)")
     else:
         ax.text(0.5, 0.5, f"flat objective: {Z.flat[0]:.3g}", transform=ax.transAxes, ha="center")
     if optima is not None:
@@ -219,8 +219,8 @@ def plot_pareto_front(front) -> Figure:
     ax.scatter(F[:, 0], F[:, -1], c="C0", s=18, label="front")
     if comp.any():
         ax.scatter(F[comp, 0], F[comp, -1], c="C3", marker="*", s=160, label="compromise")
-    ax.set_xlabel(f"relative L2 error of q at {confs[0]:g} MPa [-]")
-    ax.set_ylabel(f"relative L2 error of q at {confs[-1]:g} MPa [-]")
+    ax.set_xlabel(f"relative L2 error of q at {confs[0]:g} MPa (-)")
+    ax.set_ylabel(f"relative L2 error of q at {confs[-1]:g} MPa (-)")
     ax.set_title("Pareto front (extreme confinements)")
     ax.grid(alpha=0.3)
     ax.legend()
@@ -230,8 +230,8 @@ def plot_pareto_front(front) -> Figure:
         ax2.plot(xs, F[i], color="C3" if comp[i] else "0.6", lw=2.0 if comp[i] else 0.8, zorder=3 if comp[i] else 1)
     ax2.set_xticks(xs)
     ax2.set_xticklabels([f"{c:g}" for c in confs])
-    ax2.set_xlabel("confinement [MPa]")
-    ax2.set_ylabel("relative L2 error of q [-]")
+    ax2.set_xlabel("confinement (MPa)")
+    ax2.set_ylabel("relative L2 error of q (-)")
     ax2.set_title("All objectives (compromise in red)")
     ax2.grid(alpha=0.3)
     return fig
@@ -269,9 +269,9 @@ def plot_parameter_histogram(table, name: str, bins: int | str = "auto") -> Figu
         ax.plot(grid, pdf, "C3-", lw=1.5, label=f"Weibull k = {k:.3g}, lambda = {lam:.3g}")
     else:
         note = " (no Weibull fit: values not all positive or all equal)"
-    unit = label[label.index("[") + 1:-1]
+    unit = label[label.rindex("(") + 1:-1]
     ax.set_xlabel(label)
-    ax.set_ylabel(f"probability density [1/{unit}]" if unit != "-" else "probability density [-]")
+    ax.set_ylabel(f"probability density (1/{unit})" if unit != "-" else "probability density (-)")
     ax.set_title(f"{name} optimized to each realization{note}")
     ax.legend()
     return fig
@@ -293,8 +293,8 @@ def plot_ga_history(history) -> Figure:
     ax.semilogy(df["generation"], np.maximum(df["best_loss"], 1e-16), "C3-", label="best")
     if "mean_loss" in df.columns:
         ax.semilogy(df["generation"], np.maximum(df["mean_loss"], 1e-16), "C0--", label="population mean")
-    ax.set_xlabel("generation [-]")
-    ax.set_ylabel("relative L2 error [-]")
+    ax.set_xlabel("generation (-)")
+    ax.set_ylabel("relative L2 error (-)")
     ax.set_title("SOGA convergence")
     ax.grid(alpha=0.3, which="both")
     ax.legend()

@@ -208,8 +208,9 @@ def test_figures_label_axes_with_units(truth, iso_curve, tmp_path):
         for ax in fig.axes:
             if ax.get_label() == "<colorbar>":
                 continue
-            assert "[" in ax.get_xlabel() and "]" in ax.get_xlabel(), ax.get_xlabel()
-            assert "[" in ax.get_ylabel() and "]" in ax.get_ylabel(), ax.get_ylabel()
+            # one unit style across the report: "quantity (unit)", as the other figure modules
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                assert label.endswith(")") and "(" in label and "[" not in label, label
     # the isotropic figure draws the curve it was given: strain in %, stress in MPa
     (curve_line,) = [ln for ln in figs[0].axes[0].get_lines() if ln.get_label() == "curve"]
     x, y = curve_line.get_data()
