@@ -29,7 +29,7 @@ counted (``n_nonfinite`` in the outputs), never passed on as NaN.
 
 GA settings (the ``settings`` dict of the run_* functions; defaults in brackets):
 ``pop_size`` [60], ``n_gen`` [100], ``seed`` [0], ``ftol`` [1e-8], ``period`` [30],
-``n_workers`` [1; 0 = all cores], ``polish`` [True], ``polish_starts`` [5],
+``n_workers`` [1; 0 = every core this process may run on], ``polish`` [True], ``polish_starts`` [5],
 ``log_scale`` [True: geometric scaling of variables whose bounds share one sign],
 ``parameters`` [the step's names], ``bounds`` [{name: [lo, hi]} in SI, default from
 :func:`default_bounds`]; bulk only:
@@ -500,11 +500,15 @@ class _History(Callback):
         self._last = now
 
 
-def _n_workers(settings):
+def worker_count(settings) -> int:
+    """Processes a GA step evaluates its population with: ``settings['n_workers']``, or with 0
+    every core this process may run on (its CPU affinity: what SLURM or taskset gave the job)."""
     n = int(_setting(settings, "n_workers"))
     if n < 0:
         raise ValueError(f"settings['n_workers'] must be >= 0, got {n}")
-    return (os.cpu_count() or 1) if n == 0 else n
+    if n == 0:  # the cores this process may run on (a SLURM or taskset binding), not the node's
+        return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return n
 
 
 @contextmanager
@@ -679,7 +683,7 @@ def calibrate_bulk(curves: pd.DataFrame, start: hep.HEPParams, settings: Mapping
                      log_scale=bool(_setting(settings, "log_scale")))
     x0 = obj.normalized([float(getattr(start, hep.SOURCE_NAMES[n])) for n in names])
     f_start = float(obj(x0[None])[0, 0])
-    nw = _n_workers(settings)
+    nw = worker_count(settings)
     x, f, hist, nnf, finalists = _run_soga(obj, settings, x0=x0, pool=pool, n_workers=nw, label=label)
     if bool(_setting(settings, "polish")):
         # multi-start: refine the best few distinct members of the final population
@@ -748,7 +752,7 @@ def calibrate_deviatoric(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Ma
         found = _run_soga_together(objs, settings, x0s=x0s, seeds=[seed0 + j for j in range(len(objs))],
                                    labels=labels)
     else:
-        found = [_run_soga(o, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=_n_workers(settings),
+        found = [_run_soga(o, settings, x0=x0, seed=seed0 + j, pool=pool, n_workers=worker_count(settings),
                            label=label) for j, (o, x0, label) in enumerate(zip(objs, x0s, labels))]
     rows = []
     for (c, _ea, _q), obj, (x, f, _, _, _) in zip(groups, objs, found):
@@ -794,7 +798,7 @@ def calibrate_moga(curves: pd.DataFrame, bulk: hep.HEPParams, settings: Mapping[
                      log_scale=bool(_setting(settings, "log_scale")))
     pop, n_gen = int(_setting(settings, "moga_pop_size")), int(_setting(settings, "moga_n_gen"))
     seed = int(_setting(settings, "seed"))
-    nw = _n_workers(settings)
+    nw = worker_count(settings)
     problem = _BatchProblem(obj, pool, nw)
     x0 = obj.normalized([float(getattr(bulk, hep.SOURCE_NAMES[nm])) for nm in names])
     algo = NSGA2(pop_size=pop, sampling=_initial_population(pop, len(names), seed, x0), eliminate_duplicates=True)
@@ -841,7 +845,7 @@ def calibrate_realizations(curves: pd.DataFrame, start: hep.HEPParams, settings:
     _check_columns(curves, ISO_COLUMNS + ("realization",))
     jobs = [(int(r), g.reset_index(drop=True), start, dict(settings or {}))
             for r, g in curves.groupby("realization", sort=True)]
-    with _worker_pool(min(_n_workers(settings), len(jobs))) as pool:
+    with _worker_pool(min(worker_count(settings), len(jobs))) as pool:
         rows = pool.map(_calibrate_one, jobs) if pool is not None else [_calibrate_one(j) for j in jobs]
     return pd.DataFrame(rows)
 
@@ -943,7 +947,7 @@ def run_bulk_calibration(curves, library_yaml, settings: Mapping[str, Any] | Non
         grids.append(sw["grid"])
         if "best" in sw:
             optima.append(sw["best"])
-    with _worker_pool(_n_workers(s)) as pool:
+    with _worker_pool(worker_count(s)) as pool:
         res = calibrate_bulk(curves, lib, s, pool=pool)
     p = res["params"]
     paths = {k: out_dir / v for k, v in dict(params="bulk_params.yaml", table="bulk_table.csv",
@@ -984,7 +988,7 @@ def run_deviatoric_calibration(curves, bulk_params_yaml, settings: Mapping[str, 
     curves = _read_curves(curves)
     bulk = hep.load_params(bulk_params_yaml)
     s = dict(settings or {})
-    with _worker_pool(_n_workers(s)) as pool:
+    with _worker_pool(worker_count(s)) as pool:
         table = calibrate_deviatoric(curves, bulk, s, pool=pool)
     names = [c for c in table.columns if c in hep.DEVIATORIC_NAMES]
     optimum = {float(row["confinement_Pa"]): bulk.replace(**{hep.SOURCE_NAMES[nm]: float(row[nm]) for nm in names})
@@ -1004,7 +1008,7 @@ def run_moga_calibration(curves, bulk_params_yaml, settings: Mapping[str, Any] |
     curves = _read_curves(curves)
     bulk = hep.load_params(bulk_params_yaml)
     s = dict(settings or {})
-    with _worker_pool(_n_workers(s)) as pool:
+    with _worker_pool(worker_count(s)) as pool:
         res = calibrate_moga(curves, bulk, s, pool=pool)
     paths = {"front": out_dir / "moga_front.csv", "params": out_dir / "moga_params.yaml", "fit": out_dir / "moga_fit.csv"}
     _atomic_csv(res["front"], paths["front"])

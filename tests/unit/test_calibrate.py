@@ -1,5 +1,6 @@
 """Unit tests of analysis.calibrate: loss definition, recovery of known constants, NSGA-II."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -308,3 +309,16 @@ def test_reference_state_with_the_energy_term(truth):
     np.testing.assert_allclose(P_rel[1:], P_tot[201:], rtol=1e-10)
     # and the energy pressure is switched on: it differs from the energy-free response
     assert np.max(np.abs(P_rel - hep.isotropic_response(truth, mu_rel, reference_pressure_Pa=p_ref)[0])) > 0
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs CPU affinity (Linux)")
+def test_worker_count_follows_the_cores_the_job_was_given():
+    """n_workers 0 means the cores this process may use (a SLURM job's CPUs), not the node's."""
+    assert cal.worker_count({"n_workers": 3}) == 3
+    allowed = os.sched_getaffinity(0)
+    try:
+        os.sched_setaffinity(0, {min(allowed)})  # as srun --cpus-per-task=1 binds a job
+        assert cal.worker_count({"n_workers": 0}) == 1
+    finally:
+        os.sched_setaffinity(0, allowed)
+    assert cal.worker_count({"n_workers": 0}) == len(allowed)

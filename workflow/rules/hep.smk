@@ -13,6 +13,9 @@ if HEP_N not in FS["sizes"]:
     sys.exit(1)
 HEP_ISOTROPIC = f"{CURVES}/{HEP_CURVES.get('isotropic', 'isotropic_crushing')}_n{HEP_N}"
 HEP_CTC = f"{CURVES}/{HEP_CURVES.get('ctc', 'ctc_crushing')}_n{HEP_N}.csv"
+# Worker processes of a GA step: the study's hep.settings.n_workers, or with 0 every core the job
+# is given (--cores locally, which caps it; the profile's set-threads on a cluster).
+HEP_THREADS = HEP["settings"].get("n_workers", 1) or (workflow.cores if isinstance(workflow.cores, int) else 1)
 
 
 rule hep_library_curves:
@@ -42,6 +45,7 @@ rule hep_bulk_calibration:
         f"{LOGS}/hep/bulk.log",
     benchmark:
         f"{BENCH}/hep/bulk.tsv"
+    threads: HEP_THREADS
     script:
         "../scripts/hep_step.py"
 

@@ -204,7 +204,7 @@ properties:
           seed: {type: integer, minimum: 0}
           ftol: {type: number, exclusiveMinimum: 0, description: "GA termination: change of the best loss over `period` generations"}
           period: {type: integer, minimum: 1}
-          n_workers: {type: integer, minimum: 0, description: "processes evaluating a generation (0: all cores)"}
+          n_workers: {type: integer, minimum: 0, description: "processes evaluating a generation (0: every core the job is given)"}
           polish: {type: boolean, description: "local optimization of the GA finalists"}
           polish_starts: {type: integer, minimum: 1}
           log_scale: {type: boolean, description: "geometric scaling of variables whose bounds share one sign"}

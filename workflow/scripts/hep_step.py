@@ -4,6 +4,8 @@ from dem.provenance import logging_to
 
 sm = snakemake  # noqa: F821
 out, settings = sm.output[0], dict(sm.params.settings)
+if settings.get("n_workers", 1) == 0:
+    settings["n_workers"] = sm.threads  # 0: the cores Snakemake gave this job, not the node's
 with logging_to(sm.log[0]):
     step = sm.rule.removeprefix("hep_")
     if step == "library_curves":

@@ -13,7 +13,7 @@ default-resources:
   slurm_partition: "compute"
   mem_mb: 4000
   runtime: 60
-  cpus_per_task: 1
+  # no cpus_per_task here: the plugin then asks for a job's threads as --cpus-per-task
 set-resources:
   source_model:
     mem_mb: 16000
@@ -46,11 +46,16 @@ set-resources:
     mem_mb_per_cpu: 2000
     runtime: 720
   hep_bulk_calibration:
-    cpus_per_task: 16
     runtime: 120
   hep_realization_calibration:
-    cpus_per_task: 16
     runtime: 240
+# The GA steps run hep.settings.n_workers processes, with 0 as many as the job's threads: the
+# plugin asks SLURM for that many CPUs (cpus_per_task follows threads).
+set-threads:
+  hep_bulk_calibration: 16
+  hep_deviatoric_calibration: 16
+  hep_moga_calibration: 16
+  hep_realization_calibration: 16
 # Many small realization jobs: drawing a realization takes seconds, so they are grouped
 # and submitted 200 to a SLURM job.
 groups:
