@@ -53,6 +53,7 @@ __all__ = [
     "weibull_fit_table",
     "bound_ratio_table",
     "rve_table",
+    "window_size_law",
     "kubc_subc_violations",
 ]
 
@@ -287,8 +288,32 @@ def bound_ratio_table(table: TableLike, moduli: Sequence[str] = ("E", "G", "K"),
                         keep_col="kept", window_col="window", n_boot=n_boot, seed=seed, level=level)
 
 
+def window_size_law(n, window_m) -> dict:
+    """The window-size law w(n) of one confinement's ensembles, fitted to their mean windows.
+
+    At a fixed PSD and porosity a window holds n grains of mean solid volume v in the volume
+    w^3 = n v / (1 - porosity), so w = c n^(1/3); the prefactor c is fitted with that exponent
+    (geometric mean of w / n^(1/3)). The exponent fitted freely (log-log least squares, two or
+    more sizes) shows how far porosity drifts with n (1/3 when it does not).
+
+    n: (k,) grain counts; window_m: (k,) mean window edges, m.
+    Returns ``window_law_c_mm`` (c in mm, w = c n^(1/3)) and ``window_law_exponent`` (free fit;
+    NaN with fewer than two sizes).
+    """
+    n = np.asarray(n, dtype=float)
+    w = np.asarray(window_m, dtype=float)
+    ok = np.isfinite(n) & np.isfinite(w) & (n > 0) & (w > 0)
+    n, w = n[ok], w[ok]
+    if n.size == 0:
+        return {"window_law_c_mm": np.nan, "window_law_exponent": np.nan}
+    c = float(np.exp(np.mean(np.log(w) - np.log(n) / 3.0)))
+    exponent = float(np.polyfit(np.log(n), np.log(w), 1)[0]) if np.unique(n).size >= 2 else np.nan
+    return {"window_law_c_mm": 1e3 * c, "window_law_exponent": exponent}
+
+
 def rve_table(table: TableLike, delta: float = 0.05, moduli: Sequence[str] = ("E", "G", "K"),
-              n_boot: int = 2000, seed: int = 0, level: float = 0.95) -> pd.DataFrame:
+              n_boot: int = 2000, seed: int = 0, level: float = 0.95,
+              reference: dict | None = None) -> pd.DataFrame:
     """RVE size per confinement: smallest n at which every bound ratio is within 1 +/- delta.
 
     Parameters
@@ -309,7 +334,11 @@ def rve_table(table: TableLike, delta: float = 0.05, moduli: Sequence[str] = ("E
     size at those n, mm; nullable Float64, <NA> where not reached or unknown), ``n_max``
     (largest n studied at that confinement), ``window_max_mm`` (mean window size at
     n_max, mm; <NA> if unknown) and ``status`` (text: "n = ... (interval ...)"
-    or "not reached").
+    or "not reached").  With a ``window`` column, the window-size law of `window_size_law`
+    (``window_law_c_mm``, ``window_law_exponent``), and with ``reference`` (the study's
+    ``rve_reference``: ``n_grains`` and ``window_m`` of the dissertation's RVE) what that RVE is
+    in this study's packings: ``reference_n_window_mm`` (window of reference n grains, mm) and
+    ``reference_window_n`` (grains in the reference window), both from the law.
     """
     t = as_frame(table)
     if "ratio" in t.columns:
@@ -328,12 +357,21 @@ def rve_table(table: TableLike, delta: float = 0.05, moduli: Sequence[str] = ("E
     for conf, g in ratios.groupby("confinement_Pa", sort=True):
         r = rve_size(g.drop(columns=["confinement_Pa"]), delta)
         window_max = float(g.loc[g["n"] == g["n"].max(), "window"].mean()) if "window" in g.columns else None
-        rows.append({
+        row = {
             "confinement_Pa": float(conf), "delta": r.delta, "reached": r.reached,
             "rve_n": opt(r.n), "rve_n_low": opt(r.n_low), "rve_n_high": opt(r.n_high),
             "window_mm": mm(r.window), "window_low_mm": mm(r.window_low), "window_high_mm": mm(r.window_high),
             "n_max": int(g["n"].max()), "window_max_mm": mm(window_max), "status": str(r),
-        })
+        }
+        if "window" in g.columns:
+            sizes = g.groupby("n")["window"].mean()
+            law = window_size_law(sizes.index.to_numpy(), sizes.to_numpy())
+            row.update(law)
+            if reference:
+                c = law["window_law_c_mm"]
+                row["reference_n_window_mm"] = c * float(reference["n_grains"]) ** (1.0 / 3.0)
+                row["reference_window_n"] = (1e3 * float(reference["window_m"]) / c) ** 3
+        rows.append(row)
     out = pd.DataFrame(rows)
     for c in ("rve_n", "rve_n_low", "rve_n_high"):
         out[c] = out[c].astype("Int64")

@@ -431,6 +431,17 @@ def plot_rve(rve_table: TableLike, figsize=None) -> Figure:
                   linestyle="none", label="not reached (RVE > largest window studied)")
     if not (reached.any() and np.isfinite(num["window_mm"][reached]).any()):
         ax_w.plot([], [], color="C2", label="RVE window size: not reached or unknown")
+    if {"reference_n_window_mm", "reference_window_n"} <= set(t.columns):
+        # the dissertation's RVE (5e6 grains, ~3.3 cm at 5 MPa) read through this study's
+        # window-size law: its grain count and its window are not the same RVE for this PSD
+        ref_w = pd.to_numeric(t["reference_n_window_mm"], errors="coerce").to_numpy(float)
+        ref_n = pd.to_numeric(t["reference_window_n"], errors="coerce").to_numpy(float)
+        if np.isfinite(ref_n).any():
+            ax_n.plot(conf, ref_n, ":", color="0.4", marker="x",
+                      label="grains in the dissertation's RVE window (window-size law)")
+        if np.isfinite(ref_w).any():
+            ax_w.plot(conf, ref_w, ":", color="0.4", marker="x",
+                      label="window of the dissertation's RVE grain count (window-size law)")
     ax_w.set_ylabel("RVE window size (mm)")
     for ax in (ax_n, ax_w):
         ax.set_xlabel("Confinement σ_c (MPa)")

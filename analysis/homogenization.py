@@ -28,12 +28,13 @@ def moduli_table(probe_rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def homogenization_outputs(probe_csvs, delta: float, seed: int, tables: dict, figure_paths: dict,
-                           histogram_dir) -> dict:
+                           histogram_dir, reference: dict | None = None) -> dict:
     """Every table and figure of the stage.
 
     tables: output CSV paths 'moduli', 'removed', 'ratios', 'rve', 'weibull', 'violations';
     figure_paths: 'ratios', 'rve', 'effective', 'weibull_secant', 'weibull_tangent';
     histogram_dir: folder for the per-n, per-confinement modulus histograms.
+    reference: the study's ``rve_reference`` (the dissertation's RVE; see `ensemble.rve_table`).
     Returns the DataFrames by the same names.
     """
     from dem.tables import write_table
@@ -42,7 +43,7 @@ def homogenization_outputs(probe_csvs, delta: float, seed: int, tables: dict, fi
     marked, removed = ensemble.mark_outliers(moduli_table(rows))
     ratios = ensemble.bound_ratio_table(marked, seed=seed)
     out = {"moduli": marked, "removed": removed, "ratios": ratios,
-           "rve": ensemble.rve_table(ratios, delta=delta), "weibull": ensemble.weibull_fit_table(marked),
+           "rve": ensemble.rve_table(ratios, delta=delta, reference=reference), "weibull": ensemble.weibull_fit_table(marked),
            "violations": ensemble.kubc_subc_violations(marked)}
     for name, table in out.items():
         write_table(tables[name], table)

@@ -317,3 +317,21 @@ def test_violations_listed_exactly_for_planted_rows(table):
     assert got == expect
     assert np.allclose(v["ratio"], v["KUBC"] / v["SUBC"], rtol=1e-15)
     assert (v["ratio"] < 1).all()
+
+
+def test_rve_table_reads_the_dissertation_rve_through_the_window_law(ratios):
+    """The fixture's windows are w = 0.6 mm n^(1/3) with 1 % log-normal scatter per realization:
+    the law recovers c and the exponent, and the reference RVE maps through it both ways."""
+    rv = rve_table(ratios, delta=0.05, reference={"n_grains": 5e6, "window_m": 0.033})
+    for row in rv.itertuples():
+        # group means of 20 realizations at 1 % scatter: c within 0.3 % (about 3 standard errors
+        # of the mean of log w over the sizes); the free exponent over two decades of n within
+        # 0.003 (the same error spread over ln(100) = 4.6)
+        assert row.window_law_c_mm == pytest.approx(0.6, rel=3e-3)
+        assert row.window_law_exponent == pytest.approx(1 / 3, abs=3e-3)
+        assert row.reference_n_window_mm == pytest.approx(0.6 * 5e6 ** (1 / 3), rel=3e-3)
+        # the grain count of a 33 mm window goes with the cube of c: three times its error
+        assert row.reference_window_n == pytest.approx((33.0 / 0.6) ** 3, rel=1e-2)
+    # without a reference the law is still reported, the reference columns are not
+    plain = rve_table(ratios, delta=0.05)
+    assert "window_law_c_mm" in plain.columns and "reference_window_n" not in plain.columns

@@ -56,6 +56,7 @@ rule homogenization:
     params:
         delta=STUDY["rve_delta"],
         seed=STUDY["seed"],
+        reference=STUDY["rve_reference"],
     log:
         f"{LOGS}/homogenization.log",
     benchmark:

@@ -68,6 +68,17 @@ properties:
       tasks: {type: integer, minimum: 1, default: 1}
       min_grains: {type: integer, minimum: 1, default: 100000}
   rve_delta: {type: number, exclusiveMinimum: 0, default: 0.05, description: "RVE reached when all bound ratios are within 1 + delta"}
+  rve_reference:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: >
+      The dissertation's RVE (Pekmezi 2020, sec. 5 conclusions: reached at 5 MPa with 5e6
+      grains, "a physical window size of approximately 3.3 cm"). The RVE table gives, from this
+      study's window-size law, the window of n_grains grains and the grains in window_m.
+    properties:
+      n_grains: {type: number, exclusiveMinimum: 0, default: 5.0e+6}
+      window_m: {type: number, exclusiveMinimum: 0, default: 0.033}
   comminuted:
     type: object
     required: [levels_Pa, sizes, realizations, confinements_Pa]

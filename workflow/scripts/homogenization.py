@@ -9,7 +9,8 @@ with logging_to(sm.log[0]):
         list(sm.input), sm.params.delta, sm.params.seed,
         {k: getattr(o, k) for k in ("moduli", "removed", "ratios", "rve", "weibull", "violations")},
         {"ratios": o.ratio_figure, "rve": o.rve_figure, "effective": o.effective_figure,
-         "weibull_secant": o.weibull_secant, "weibull_tangent": o.weibull_tangent}, o.histograms)
+         "weibull_secant": o.weibull_secant, "weibull_tangent": o.weibull_tangent}, o.histograms,
+        reference=dict(sm.params.reference))
     print(out["ratios"].to_string(index=False))
     print(out["rve"].to_string(index=False))
     print(f"{len(out['removed'])} Grubbs outliers; {len(out['violations'])} KUBC < SUBC violations")
