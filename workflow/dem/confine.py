@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.contact import contact_model
+from dem.dump_series import install_dump_series, series_dir
 from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, ghost_cutoff_command, mass_scaling,
                         restart_commands, setup_commands, wall_commands, write_data_file)
 from dem.health import RunHealth
@@ -74,7 +75,8 @@ def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: d
         h.update(key.encode())
         h.update(np.ascontiguousarray(realization[key]).tobytes())
     # the health limits watch the run without changing it: a checkpoint survives raising one
-    physics = {k: v for k, v in scene.items() if k != "health"}
+    # (nor does its dump series)
+    physics = {k: v for k, v in scene.items() if k not in ("health", "output")}
     h.update(json.dumps([physics, float(sigma_c), property_bins, int(seed)], sort_keys=True, default=str).encode())
     return h.hexdigest()[:20]
 
@@ -120,8 +122,8 @@ class _Confinement:
     """One confinement run; holds the engine and the measurement commands it defined."""
 
     def __init__(self, realization: dict, material: Material, scene: dict, sigma_c: float,
-                 property_bins: dict, seed: int, workdir: Path, log_path, progress):
-        self.scene, self.sigma_c, self.material = scene, float(sigma_c), material
+                 property_bins: dict, seed: int, workdir: Path, log_path, progress, dump_dir=None):
+        self.scene, self.sigma_c, self.material, self.dump_dir = scene, float(sigma_c), material, dump_dir
         self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
         self.boundary = scene["boundary"]
         if self.boundary not in ("walls", "periodic"):
@@ -239,6 +241,7 @@ class _Confinement:
                                       self.numerics["dt_safety"])
 
     def _define_measures(self):
+        self.dumps = install_dump_series(self.engine, self.scene, self.dump_dir)  # again on every engine
         if self.boundary == "walls":
             cmds = []
             for name in "xyz":
@@ -409,18 +412,19 @@ class _Confinement:
 
 
 def confine(realization: dict, material: Material, scene: dict, sigma_c: float, property_bins: dict,
-            seed: int, workdir, log_path=None, restart_path=None, progress=None) -> ConfinementResult:
+            seed: int, workdir, log_path=None, restart_path=None, progress=None, dump_dir=None) -> ConfinementResult:
     """Confine one realization to sigma_c (Pa) as the scene says ('walls' or 'periodic').
 
     realization: dict of (N,) arrays ``diameter`` (m), ``youngs_modulus`` (Pa),
     ``friction_angle_deg`` and anything else per grain (carried through to the state).
     property_bins: {'youngs_modulus': k_E, 'friction': k_mu} atom-type bin counts.
-    seed: placement seed.  Returns the final state, its summary row and the servo history.
+    seed: placement seed.  dump_dir: folder of the scene's dump series (dem.dump_series; None:
+    none).  Returns the final state, its summary row and the servo history.
     """
     progress = progress or (lambda msg: print(msg, file=sys.stdout, flush=True))
     wall0 = time.time()
     run = _Confinement(realization, material, scene, sigma_c, property_bins, seed, Path(workdir),
-                       log_path, progress)
+                       log_path, progress, dump_dir)
     try:
         with run.health.guard():
             run.run()
@@ -474,7 +478,8 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
         workdir = Path(outputs["state"]).with_suffix(".work")
         with atomic_path(outputs["restart"]) as restart_tmp:
             result = confine(grains, material, scene, sigma_c, study["property_bins"], seed, workdir,
-                             log_path=f"{log_path}.lammps", restart_path=restart_tmp)
+                             log_path=f"{log_path}.lammps", restart_path=restart_tmp,
+                             dump_dir=series_dir(outputs["state"]))
         write_text(f"{log_path}.in", "\n".join(result.commands) + "\n")
         meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization, sigma_c_Pa=sigma_c,
                           lammps_version=result.summary["lammps_version"])

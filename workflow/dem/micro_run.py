@@ -31,6 +31,7 @@ import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling
 from dem.contact import contact_model
+from dem.dump_series import install_dump_series
 from dem.engine import Engine, cundall_command, ghost_cutoff_command, restart_commands, setup_commands
 from dem.health import RunHealth
 from dem.measure import AncillaryGrid, love_weber_stress
@@ -59,6 +60,7 @@ class MicroRun:
     setup: list | None = None
     types: object = None
     health_path: object = None  # where a run-health failure writes the last good state
+    dump_dir: object = None  # folder of the scene's dump series (dem.dump_series); None: none
 
     def __post_init__(self):
         s, n = self.scene, self.scene["numerics"]
@@ -94,6 +96,7 @@ class MicroRun:
         self.start_virial = self.engine.contact_virial()
         x, r = self.coupling.positions()
         self.coupling.update(0, x, r)
+        self.dumps = install_dump_series(self.engine, s, self.dump_dir)
         # a fresh force evaluation with the boundary group in place, so that the stored
         # reactions (KUBC, MUBC) and every measure are current from the start
         self.engine.run(0)
@@ -109,7 +112,7 @@ class MicroRun:
     @classmethod
     def from_data_file(cls, data_file, bounds, types, scene: dict, density: float, sigma_ref: float,
                        time_step: float, log_path=None, stress=None, velocity_gradient=None,
-                       kinematic_axes=(False, False, False), progress=print) -> "MicroRun":
+                       kinematic_axes=(False, False, False), progress=print, dump_dir=None) -> "MicroRun":
         """A fresh model from a LAMMPS data file (dem.engine.write_data_file) under the scene's
         micro-boundary, with no contact history (e.g. a constructed lattice).
 
@@ -125,7 +128,7 @@ class MicroRun:
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,
                    velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
-                   kinematic_axes=kinematic_axes, progress=progress, setup=cmds, types=types)
+                   kinematic_axes=kinematic_axes, progress=progress, setup=cmds, types=types, dump_dir=dump_dir)
 
     @property
     def time_step(self) -> float:
@@ -228,6 +231,7 @@ class MicroRun:
             chunk = min(interval, steps - done)
             self.remove_rigid_motion()
             updated = self.coupling.maybe_update(self.step)
+            self.dumps.surface(self.coupling.caps)
             self._adapt_damping()
             with self.health.guard():  # LAMMPS' lost-atom stop becomes a HealthError
                 self.engine.run(chunk, setup=(updated and self.coupling.needs_setup_after_update)
@@ -314,16 +318,16 @@ def isotropic(sigma_c: float) -> np.ndarray:
 
 
 def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print, *,
-                 types):
+                 types, dump_dir=None):
     """Replace the walls of a box-confined state by SUBC at sigma_c I and equilibrate.
 
     types: the model's dem.engine.AtomTypes, required: the pair model is issued again after
     the restart is read, without which a restart can come back with wrong contact forces
-    (dem.engine.restart_commands).
+    (dem.engine.restart_commands).  dump_dir: folder of the scene's dump series (None: none).
     Returns (MicroRun still open, final history row).  The caller writes outputs and closes.
     """
     run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=isotropic(sigma_c),
-                   progress=progress, types=types)
+                   progress=progress, types=types, dump_dir=dump_dir)
     run.record(unbalanced_force_ratio=math.nan, phase="start")
     final = run.equilibrate(label="SUBC confinement")
     return run, final

@@ -57,6 +57,7 @@ import pandas as pd
 
 from dem.contact import contact_model, effective_radius, tangential_elastic_energy
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
+from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, Engine, restart_commands
 from dem.health import RunHealth
 
@@ -322,10 +323,11 @@ class PeriodicPath:
         every ``energy_every`` steps and integrated (trapezoidal), and every history row gets
         the columns of :data:`dem.energy_books.BOOK_COLUMNS` and ``dissipated_crushing_J``
         (see :class:`EnergyAudit`; with crushing it books each replacement).
+    dump_dir : folder of the scene's dump series (:mod:`dem.dump_series`); None: none.
     """
 
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
-                 log_path=None, progress=None, energy_every: int | None = None, health_path=None):
+                 log_path=None, progress=None, energy_every: int | None = None, health_path=None, dump_dir=None):
         if scene["boundary"] != "periodic":
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
                              f"'periodic', got '{scene['boundary']}'")
@@ -357,6 +359,7 @@ class PeriodicPath:
         # the scene's contact law over the state's types
         self.engine.run_commands(restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
                                                   self.numerics["neighbor_skin"] * self.d_mean, types=self.contact))
+        self.dumps = install_dump_series(self.engine, scene, dump_dir)  # dem.dump_series; None: none
         self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
                             + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
         self.dt = float(self.engine.lmp.extract_global("dt"))
@@ -717,7 +720,7 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
         settings = path_settings(scene)
         wall0 = time.time()
         with PeriodicPath(restart_path, scene, material, state, seed=seed, log_path=f"{log_path}.lammps",
-                          energy_every=energy_every) as run:
+                          energy_every=energy_every, dump_dir=series_dir(outputs["history"])) as run:
             if scene["path"] == "isotropic":
                 result = run.isotropic(settings["pressure_levels_Pa"] if levels_Pa is None else levels_Pa,
                                        settings["unload_levels_Pa"] if unload_levels_Pa is None else unload_levels_Pa)

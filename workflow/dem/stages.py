@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.boundary.alpha import write_surface_vtk
+from dem.dump_series import series_dir
 from dem.engine import AtomTypes
 from dem.material import Material
 from dem.provenance import logging_to, provenance
@@ -47,7 +48,7 @@ def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path
         material = Material.from_yaml(material_path)
         types = AtomTypes.from_state(grains, material.poisson_ratio, material.restitution)
         run, final = subc_confine(box_restart, scene, sigma_c, material.density, log_path=f"{log_path}.lammps",
-                                  types=types)
+                                  types=types, dump_dir=series_dir(outputs["state"]))
         try:
             stress = run.contact_stress()
             love_weber = run.love_weber_stress()

@@ -91,6 +91,22 @@ properties:
       max_inertial_number: {type: number, exclusiveMinimum: 0, default: 1.0e-2, description: "strain rate x d_mean x sqrt(rho / p) of the cell between two checks"}
       max_time_step_ratio: {type: number, exclusiveMinimum: 0, default: 0.5, description: "time step / Rayleigh time of the grain with the smallest Rayleigh time present"}
       gas_stress_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.01, description: "below this fraction of the reference stress the packing is a gas: inertial number not checked"}
+  output:
+    description: >
+      what a run writes besides its rule's outputs (dem.dump_series); read by confinement, SUBC
+      confinement and the periodic paths (the probe runs write no series)
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      dump_every:
+        type: integer
+        minimum: 0
+        default: 0
+        description: >
+          steps between two files of the dump series (grains with per-grain stress, contact
+          forces, and the micro-boundary surface) in <output stem>.dump/ beside the rule's
+          outputs, for OVITO or ParaView; 0: none
   path_settings:
     description: loading-path knobs of the periodic isotropic and CTC paths (dem.paths)
     type: object

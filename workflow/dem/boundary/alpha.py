@@ -1089,11 +1089,12 @@ def _spheres_empty_of(x, w, grains, z, rho2):
 # export
 
 
-def write_surface_vtk(caps: AlphaCaps, path) -> None:
+def write_surface_vtk(caps: AlphaCaps, path, timestep: int | None = None) -> None:
     """Write the cap surface as legacy ASCII VTK POLYDATA (ParaView opens it).
 
     Cell data: `grain_id` (owning grain index) and `area` (triangle area, m^2).
-    Coordinates in m.
+    Coordinates in m.  timestep: the LAMMPS step of the surface, written as field data
+    `TIMESTEP` (a file of a dump series, dem.dump_series); None: no field data.
     """
     verts, faces, owner = caps.triangles
     e1 = verts[faces[:, 1]] - verts[faces[:, 0]]
@@ -1107,6 +1108,8 @@ def write_surface_vtk(caps: AlphaCaps, path) -> None:
         fh.write("# vtk DataFile Version 3.0\n")
         fh.write("alpha-shape Laguerre cap surface (m)\n")
         fh.write("ASCII\nDATASET POLYDATA\n")
+        if timestep is not None:
+            fh.write(f"FIELD FieldData 1\nTIMESTEP 1 1 int\n{int(timestep)}\n")
         fh.write(f"POINTS {len(verts)} double\n")
         np.savetxt(fh, verts, fmt="%.17g")
         fh.write(f"POLYGONS {len(faces)} {4 * len(faces)}\n")
