@@ -10,7 +10,7 @@ import pytest
 from conftest import scene_copy
 from dem.config import ConfigError, validate
 from dem.contact import contact_model, effective_radius
-from dem.dump_series import (CONTACT_COLUMNS, GRAIN_COLUMNS, install_dump_series, read_dump_frame,
+from dem.dump_series import (CONTACT_COLUMNS, GRAIN_COLUMNS, dump_commands, install_dump_series, read_dump_frame,
                              series_dir)
 from dem.engine import AtomTypes, Engine, rayleigh_time_step, setup_commands, write_data_file
 from dem.micro_run import MicroRun, isotropic
@@ -26,16 +26,18 @@ def _types():
 
 
 def _periodic_lattice(work, cells=3):
-    """(data file, bounds) of cells^3 FCC unit cells of grains of radius RADIUS in a periodic
-    cell, the lattice 0.5 % tighter than touching and jittered by 1 % of its spacing: every
-    grain starts with overlapping neighbours, at rest."""
+    """(data file, bounds) of cells^3 FCC unit cells of grains of radii 0.99 to 1 RADIUS in a
+    periodic cell, the lattice 0.5 % tighter than touching grains of RADIUS and jittered by 1 %
+    of its spacing: the grains start at rest, most of them overlapping most of their 12
+    neighbours (unequal radii: a pair within the largest contact distance need not touch)."""
     a = 4.0 * RADIUS / np.sqrt(2.0) * 0.995
     g = np.stack(np.meshgrid(*[np.arange(2 * cells)] * 3, indexing="ij"), -1).reshape(-1, 3)
     g = g[g.sum(1) % 2 == 0]
     x = g * (a / 2.0) + 0.01 * a * np.random.default_rng(0).standard_normal(g.shape)
     bounds = np.array([[0.0, cells * a]] * 3)
     data = work / "lattice.data"
-    write_data_file(data, x, np.full(len(x), RADIUS), np.ones(len(x), dtype=int), DENSITY, bounds, 1)
+    radii = RADIUS * np.random.default_rng(1).uniform(0.99, 1.0, len(x))
+    write_data_file(data, x, radii, np.ones(len(x), dtype=int), DENSITY, bounds, 1)
     return data, bounds
 
 
@@ -140,7 +142,7 @@ def test_contact_rows_are_the_contacts_of_the_step(periodic_run):
     _, grains = _grains(periodic_run, STEPS)
     _, rows = _contacts(periodic_run, STEPS)
     n_contacts = len(rows["id1"])
-    assert n_contacts > 5 * len(grains["id"])  # a dense lattice: about 12 contacts per grain
+    assert n_contacts > 3 * len(grains["id"])  # a dense lattice: more than 6 contacts per grain
     assert 2 * n_contacts == int(round(end["contacts"].sum()))
     x = np.column_stack([grains[a] for a in "xyz"])
     assert np.array_equal(grains["id"], np.arange(1, len(x) + 1))  # row k of the file is id k + 1
@@ -186,15 +188,29 @@ def test_contact_rows_at_rest_are_the_elastic_law_and_sum_to_the_contact_virial(
     np.testing.assert_allclose(w[VOIGT], virial, rtol=0, atol=1e-12 * np.abs(virial).max())
 
 
-def test_watching_does_not_change_the_run(tmp_path, periodic_run):
-    """The same lattice run without the series ends in the same state, bit for bit."""
-    engine, _ = _periodic_engine(tmp_path, scene_copy("periodic_confine"))
-    engine.run(0)
-    engine.run(STEPS)
-    state = engine.state_arrays()
-    engine.close()
-    assert np.array_equal(state["position"], periodic_run["end"]["position"])
-    assert np.array_equal(state["velocity"], periodic_run["end"]["velocity"])
+def test_the_grain_dump_does_not_change_the_run(tmp_path, periodic_run):
+    """The lattice run with the grain dump (per-grain stress included) and without the contact
+    dump ends in the state of the watched run's start without any series, bit for bit.  (The
+    contact dump does change it, at the level of pair granular's single(), which compute
+    pair/local calls: 5e-11 m on 0.5 mm grains after these 300 steps; see dem.dump_series.)"""
+    def end_state(commands):
+        work = tmp_path / f"run{len(commands)}"
+        work.mkdir()
+        engine, _ = _periodic_engine(work, scene_copy("periodic_confine"))
+        engine.run_commands(commands)
+        engine.run(0)
+        engine.run(STEPS)
+        state = engine.state_arrays()
+        engine.close()
+        return state
+
+    (tmp_path / "series").mkdir()
+    grain_part = [c for c in dump_commands(EVERY, tmp_path / "series") if "contact" not in c]
+    assert any(c.startswith("dump grain_series") for c in grain_part)
+    plain, watched = end_state([]), end_state(grain_part)
+    assert np.array_equal(watched["position"], plain["position"])
+    assert np.array_equal(watched["velocity"], plain["velocity"])
+    assert (tmp_path / "series" / f"grains.{STEPS:010d}.dump").is_file()
 
 
 def _fcc_block(work, scene, cells=2):
@@ -294,3 +310,35 @@ def test_a_bad_output_block_is_refused_naming_the_field(output, message):
     scene["output"] = output
     with pytest.raises(ConfigError, match=message):
         validate(scene, "scene", "inputs/scenes/periodic_confine.yaml")
+
+
+@pytest.mark.parametrize("scene_name, checkpoint_seconds", [("box_confine", 0.0), ("periodic_confine", 0.0),
+                                                            ("periodic_confine", 1.0e-9)])
+def test_confinement_writes_the_series_and_again_after_each_checkpoint(tmp_path, eglin, scene_name,
+                                                                      checkpoint_seconds):
+    """A confinement stopped after 1000 steps (equilibrium.max_steps) has written the series at
+    its start and every 400 steps; one that continues from a checkpoint at every check (a new
+    LAMMPS instance each time) installs the series again and writes one more file at each
+    continuation, of its check steps."""
+    from dem.confine import confine
+    from dem.material import sample_grains
+
+    scene = _watched_scene(scene_name, every=400)
+    scene["equilibrium"]["max_steps"] = 1000
+    scene["numerics"]["checkpoint_seconds"] = checkpoint_seconds
+    interval = scene["numerics"]["check_interval"]
+    grains = sample_grains(eglin, np.random.default_rng(3), 60)
+    directory = series_dir(tmp_path / "r0.h5")
+    with pytest.raises(RuntimeError, match="did not reach equilibrium in 1000 steps"):
+        confine(grains, eglin, scene, 1.0e6, {"youngs_modulus": 2, "friction": 2}, seed=1, workdir=tmp_path / "w",
+                progress=lambda m: None, dump_dir=directory)
+    steps = sorted(int(p.name.split(".")[1]) for p in directory.glob("grains.*.dump"))
+    contact_steps = sorted(int(p.name.split(".")[1]) for p in directory.glob("contacts.*.dump"))
+    assert steps == contact_steps
+    if checkpoint_seconds == 0:
+        assert steps == [0, 400, 800]
+    else:
+        assert {0, 400, 800} < set(steps) and all(s % interval == 0 for s in steps)
+    header, columns = read_dump_frame(directory / "grains.0000000800.dump")
+    assert header["timestep"] == 800 and len(columns["id"]) == 60
+    assert np.all(columns["radius"] > 0)

@@ -35,7 +35,12 @@ of the box confinement it starts from), so every tool lists the files in order; 
 ``grains.*.dump`` as one animation (radius column as the particle radius) and
 ``contacts.*.dump`` as bonds, ParaView groups ``surface.*.vtk`` into a time series.  Numbers
 are printed with 17 significant digits (``%.17g``): a double read back is the double written.
-The text files are not compressed (the wheel has ``custom/gz``): a plain file opens in every
+Watching is free for the grain dump: a run with it ends bit for bit where it ends without.
+The contact dump is not: compute pair/local calls pair granular's ``single()`` on every
+contact, and a run with it drifts from the unwatched one at the rounding level (5e-11 m on
+0.5 mm grains after 300 steps of a 108-grain lattice dumped 4 times; tests/physics/
+test_dump_series.py), so a watched run is one more realization of the same physics, not a
+copy of the unwatched one.  The text files are not compressed (the wheel has ``custom/gz``): a plain file opens in every
 reader and in a text editor.
 
 When a series is installed, files of the same folder from a later step than the run's start
