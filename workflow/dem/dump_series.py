@@ -38,7 +38,7 @@ are printed with 17 significant digits (``%.17g``): a double read back is the do
 Watching is free for the grain dump: a run with it ends bit for bit where it ends without.
 The contact dump is not: compute pair/local calls pair granular's ``single()`` on every
 contact, and a run with it drifts from the unwatched one at the rounding level (5e-11 m on
-0.5 mm grains after 300 steps of a 108-grain lattice dumped 4 times; tests/physics/
+0.5 mm grains after 300 steps of a 108-grain lattice with contacts dumped at 3 of them; tests/physics/
 test_dump_series.py), so a watched run is one more realization of the same physics, not a
 copy of the unwatched one.  The text files are not compressed (the wheel has ``custom/gz``): a plain file opens in every
 reader and in a text editor.
