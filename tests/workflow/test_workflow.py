@@ -85,6 +85,28 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     tangent = moduli[moduli.kind == "tangent"]
     assert (tangent[tangent.boundary == "KUBC"][["E", "G", "K"]] > 0).all().all()
     assert (tangent[["E", "G"]] > 0).all().all()
+    # Hill's order on the ensemble means (kinematic boundaries above static ones, for every
+    # modulus and both kinds); per-realization violations are the table's to count, not asserted
+    means = moduli.groupby(["kind", "n", "boundary"])[["E", "G", "K"]].mean()
+    for kind in ("secant", "tangent"):
+        for n in (150, 300):
+            assert (means.loc[(kind, n, "KUBC")] > means.loc[(kind, n, "SUBC")]).all(), means
+    violations = pd.read_csv(project_copy / "results/ci/homogenization/kubc_below_subc.csv")
+    assert {"n", "kind", "realization", "modulus", "KUBC", "SUBC"} <= set(violations.columns)
+    # the bounds close with n: the secant E and G ratios of the 300-grain ensemble lie below the
+    # 150-grain ones with non-overlapping 95 % bootstrap intervals (a one-sided test at 2.5 % or
+    # stricter); K, whose SUBC estimate is the noisiest, by its point estimate
+    ratios = pd.read_csv(project_copy / "results/ci/homogenization/bound_ratios.csv")
+    secant_ratios = ratios[ratios.kind == "secant"].set_index(["modulus", "n"])
+    for m in ("E", "G"):
+        assert secant_ratios.loc[(m, 300), "ci_high"] < secant_ratios.loc[(m, 150), "ci_low"], secant_ratios
+    assert secant_ratios.loc[("K", 300), "ratio"] < secant_ratios.loc[("K", 150), "ratio"]
+    # the window-size law of the boxes (w = c n^(1/3)) and the dissertation's RVE read through it
+    rve = pd.read_csv(project_copy / "results/ci/homogenization/rve_size.csv")
+    # w^3 = n v / (1 - porosity): 1/3, moved by porosity drifting with n (a drift of 0.05 over the
+    # doubling 150 -> 300 moves it by about 0.04); the band allows twice that
+    assert rve.window_law_exponent.between(0.25, 0.42).all()
+    assert (rve.reference_window_n > 0).all() and (rve.reference_n_window_mm > 0).all()
     # partition against periodic cells: 2^3 subdomains and 2 periodic cells (ci.yaml, k = [2]),
     # every statistic finite
     comparison = pd.read_csv(project_copy / "results/ci/partition/partition_versus_periodic.csv")

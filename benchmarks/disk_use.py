@@ -1,0 +1,148 @@
+"""Disk use of a study, estimated from the files a smaller study's run left on disk.
+
+usage: python benchmarks/disk_use.py MEASURED TARGET [--root DIR] [--markdown]
+
+MEASURED is a study that has run in ``--root`` (its ``results/<study>/`` and ``logs/<study>/``
+are on disk); TARGET is the study to estimate (e.g. ``paper``), whose output files are listed
+by Snakemake's ``--summary`` (the DAG is built, nothing runs).
+
+Every file is put into a class by its path with the study name, the sizes (``n<grains>``), the
+realizations (``r<i>``), the pressures (``<x>MPa``) and other numbers taken out
+(``results/*/confined/box/#MPa/n#/r#.h5``).  Per-grain files (HDF5 states, LAMMPS restarts,
+VTK surfaces, dumps) whose paths name a grain count grow with it: their bytes per grain are
+measured (mean over the measured files of the class) and multiplied by each target file's grain
+count; every other class (tables, histories, logs, figures) keeps its measured mean size.  Target classes the measured run has no file of are counted and reported, not
+guessed.  Snapshots are what the estimate is made of, so it holds for the same scenes and
+output settings (a dump series, ``output.dump_every``, multiplies the dumped files' size by the
+number of frames and is not included unless the measured run had it on).
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+PER_GRAIN = (".h5", ".restart", ".vtk", ".dump", ".data")  # files that hold one record per grain
+GRAINS = re.compile(r"(?:^|/|_)n(\d+)(?=/|\.|_|$)")
+
+
+def file_class(path: str, study: str) -> str:
+    """The class of an output path: study name, grain counts, indices and numbers replaced."""
+    p = path.replace(f"/{study}/", "/*/", 1)
+    p = re.sub(r"\d+(?:\.\d+)?(?:e[+-]?\d+)?MPa", "#MPa", p)
+    p = re.sub(r"\d+", "#", p)
+    return p
+
+
+def grains_of(path: str) -> int | None:
+    """The grain count a path names (``n<digits>`` as a path part), or None."""
+    m = GRAINS.search(path)
+    return int(m.group(1)) if m else None
+
+
+def size_of(path: Path) -> int:
+    """Bytes of a file, or of every file under a directory."""
+    if path.is_dir():
+        return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    return path.stat().st_size
+
+
+def measured_classes(root: Path, study: str) -> pd.DataFrame:
+    """Per class of the measured run's files: files, bytes per grain (or per file), grain-scaled."""
+    rows = []
+    for top in ("results", "logs"):
+        base = root / top / study
+        for f in base.rglob("*") if base.exists() else []:
+            if not f.is_file():
+                continue
+            rel = str(f.relative_to(root))
+            n = grains_of(rel) if rel.endswith(PER_GRAIN) else None
+            rows.append({"class": file_class(rel, study), "bytes": f.stat().st_size, "grains": n})
+    if not rows:
+        raise SystemExit(f"no files under {root}/results/{study}: run the study there first")
+    t = pd.DataFrame(rows)
+    out = []
+    for cls, g in t.groupby("class"):
+        scaled = bool(g["grains"].notna().all())
+        per = (g["bytes"] / g["grains"]).mean() if scaled else g["bytes"].mean()
+        out.append({"class": cls, "files": len(g), "scaled": bool(scaled), "bytes_per_unit": float(per)})
+    return pd.DataFrame(out).set_index("class")
+
+
+def target_files(root: Path, study_file: str) -> list[str]:
+    """Output files (and log files) of every job of the target study, from ``snakemake --summary``."""
+    cmd = [sys.executable, "-m", "snakemake", "--summary", "--cores", "1", "--configfile", study_file]
+    out = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
+    if out.returncode:
+        raise SystemExit(f"snakemake --summary failed:\n{out.stderr[-3000:]}")
+    files = []
+    for line in out.stdout.splitlines()[1:]:
+        cols = line.split("\t")
+        if cols and cols[0].strip():
+            files.append(cols[0].strip())
+            if len(cols) > 4 and cols[4].strip() and cols[4].strip() != "-":
+                files.extend(s.strip() for s in cols[4].split(",") if s.strip())  # log files
+    return files
+
+
+def estimate(measured: pd.DataFrame, files: list[str], study: str) -> tuple[pd.DataFrame, list[str]]:
+    """Estimated bytes per class of the target's files; the classes with no measured file."""
+    rows, missing = [], set()
+    for path in files:
+        cls = file_class(path, study)
+        if cls not in measured.index:
+            missing.add(cls)
+            continue
+        m = measured.loc[cls]
+        n = grains_of(path)
+        bytes_ = m.bytes_per_unit * (n if (m.scaled and n) else 1)
+        rows.append({"class": cls, "bytes": bytes_})
+    t = pd.DataFrame(rows, columns=["class", "bytes"])
+    per_class = t.groupby("class").agg(files=("bytes", "size"), bytes=("bytes", "sum")).sort_values(
+        "bytes", ascending=False)
+    return per_class, sorted(missing)
+
+
+def human(nbytes: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(nbytes) < 1024 or unit == "TiB":
+            return f"{nbytes:.3g} {unit}"
+        nbytes /= 1024.0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("measured", help="study that has run in --root")
+    parser.add_argument("target", help="study to estimate, e.g. paper")
+    parser.add_argument("--root", default=".", help="project directory (default: here)")
+    parser.add_argument("--markdown", action="store_true")
+    args = parser.parse_args(argv)
+    root = Path(args.root)
+    measured = measured_classes(root, args.measured)
+    files = target_files(root, f"inputs/studies/{args.target}.yaml")
+    per_class, missing = estimate(measured, files, args.target)
+    total = per_class["bytes"].sum()
+    top = per_class.head(8)
+    if args.markdown:
+        print(f"| {args.target} study, estimated from the {args.measured} run | {human(total)} "
+              f"({len(files)} files; {len(missing)} file classes not measured) |")
+        print("\n| file class | files | estimated size |\n|---|---:|---:|")
+        for cls, r in top.iterrows():
+            print(f"| `{cls}` | {int(r.files)} | {human(r.bytes)} |")
+    else:
+        print(f"{args.target}: {len(files)} files, estimated {human(total)} from the {args.measured} run")
+        for cls, r in top.iterrows():
+            print(f"  {human(r.bytes):>10}  {int(r.files):6d}  {cls}")
+        if missing:
+            print(f"not measured ({len(missing)} classes, not in the estimate):")
+            for cls in missing[:20]:
+                print(f"  {cls}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
