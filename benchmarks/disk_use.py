@@ -11,7 +11,11 @@ realizations (``r<i>``), the pressures (``<x>MPa``) and other numbers taken out
 (``results/*/confined/box/#MPa/n#/r#.h5``).  Per-grain files (HDF5 states, LAMMPS restarts,
 VTK surfaces, dumps) whose paths name a grain count grow with it: their bytes per grain are
 measured (mean over the measured files of the class) and multiplied by each target file's grain
-count; every other class (tables, histories, logs, figures) keeps its measured mean size.  Target classes the measured run has no file of are counted and reported, not
+count; every other class (tables, histories, logs, figures) keeps its measured mean size.  A
+rule log brings the files written beside it (LAMMPS's log, per-probe and per-rank logs), counted
+with it at their measured bytes per rule log.  Logs and histories grow with the steps a run
+takes, which grow with the window at larger n (not with the grain count): that part of the
+estimate is a lower bound.  Target classes the measured run has no file of are counted and reported, not
 guessed.  Snapshots are what the estimate is made of, so it holds for the same scenes and
 output settings (a dump series, ``output.dump_every``, multiplies the dumped files' size by the
 number of frames and is not included unless the measured run had it on).
@@ -33,9 +37,10 @@ GRAINS = re.compile(r"(?:^|/|_)n(\d+)(?=/|\.|_|$)")
 def file_class(path: str, study: str) -> str:
     """The class of an output path: study name, grain counts, indices and numbers replaced."""
     p = path.replace(f"/{study}/", "/*/", 1)
-    p = re.sub(r"\d+(?:\.\d+)?(?:e[+-]?\d+)?MPa", "#MPa", p)
-    p = re.sub(r"\d+", "#", p)
-    return p
+    suffix = "".join(Path(p).suffixes[-2:]) if p.endswith(".psd.h5") else Path(p).suffix  # kept: .h5
+    stem = p[: len(p) - len(suffix)] if suffix else p
+    stem = re.sub(r"\d+(?:\.\d+)?(?:e[+-]?\d+)?MPa", "#MPa", stem)
+    return re.sub(r"\d+", "#", stem) + suffix
 
 
 def grains_of(path: str) -> int | None:
@@ -57,11 +62,10 @@ def measured_classes(root: Path, study: str) -> pd.DataFrame:
     for top in ("results", "logs"):
         base = root / top / study
         for f in base.rglob("*") if base.exists() else []:
-            if not f.is_file():
-                continue
             rel = str(f.relative_to(root))
-            n = grains_of(rel) if rel.endswith(PER_GRAIN) else None
-            rows.append({"class": file_class(rel, study), "bytes": f.stat().st_size, "grains": n})
+            n = grains_of(rel) if f.is_file() and rel.endswith(PER_GRAIN) else None
+            # directories too: some rules write a folder (figures) as their one output
+            rows.append({"class": file_class(rel, study), "bytes": size_of(f), "grains": n})
     if not rows:
         raise SystemExit(f"no files under {root}/results/{study}: run the study there first")
     t = pd.DataFrame(rows)
@@ -69,8 +73,17 @@ def measured_classes(root: Path, study: str) -> pd.DataFrame:
     for cls, g in t.groupby("class"):
         scaled = bool(g["grains"].notna().all())
         per = (g["bytes"] / g["grains"]).mean() if scaled else g["bytes"].mean()
-        out.append({"class": cls, "files": len(g), "scaled": bool(scaled), "bytes_per_unit": float(per)})
-    return pd.DataFrame(out).set_index("class")
+        out.append({"class": cls, "files": len(g), "scaled": bool(scaled), "bytes_per_unit": float(per),
+                    "bytes": int(g["bytes"].sum())})
+    out = pd.DataFrame(out).set_index("class")
+    # files a rule log brings along (LAMMPS's own log <log>.lammps, per-probe logs <log>.s<i>.kubc_12,
+    # per-rank logs): their bytes per rule log of that class, counted with each target log
+    logs = out.index[out.index.str.endswith(".log")]
+    out["companion_bytes"] = 0.0
+    for cls in logs:
+        along = out.index.str.startswith(cls + ".")
+        out.loc[cls, "companion_bytes"] = out.loc[along, "bytes"].sum() / out.loc[cls, "files"]
+    return out
 
 
 def target_files(root: Path, study_file: str) -> list[str]:
@@ -79,14 +92,14 @@ def target_files(root: Path, study_file: str) -> list[str]:
     out = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
     if out.returncode:
         raise SystemExit(f"snakemake --summary failed:\n{out.stderr[-3000:]}")
-    files = []
-    for line in out.stdout.splitlines()[1:]:
+    files = {}  # path -> None, in order, each once (a job's log is named on each of its outputs)
+    for line in out.stdout.splitlines()[1:]:  # output_file, date, rule, log-file(s), status, plan
         cols = line.split("\t")
         if cols and cols[0].strip():
-            files.append(cols[0].strip())
-            if len(cols) > 4 and cols[4].strip() and cols[4].strip() != "-":
-                files.extend(s.strip() for s in cols[4].split(",") if s.strip())  # log files
-    return files
+            files[cols[0].strip()] = None
+            if len(cols) > 3 and cols[3].strip() not in ("", "-"):
+                files.update((s.strip(), None) for s in cols[3].split(",") if s.strip())
+    return list(files)
 
 
 def estimate(measured: pd.DataFrame, files: list[str], study: str) -> tuple[pd.DataFrame, list[str]]:
@@ -99,7 +112,7 @@ def estimate(measured: pd.DataFrame, files: list[str], study: str) -> tuple[pd.D
             continue
         m = measured.loc[cls]
         n = grains_of(path)
-        bytes_ = m.bytes_per_unit * (n if (m.scaled and n) else 1)
+        bytes_ = m.bytes_per_unit * (n if (m.scaled and n) else 1) + m.companion_bytes
         rows.append({"class": cls, "bytes": bytes_})
     t = pd.DataFrame(rows, columns=["class", "bytes"])
     per_class = t.groupby("class").agg(files=("bytes", "size"), bytes=("bytes", "sum")).sort_values(
