@@ -15,6 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.provenance import figure_metadata
+from dem.tables import write_table as dem_write_table
+
 TABLE_FIRST = ["knob", "value", "scene", "cpu_s", "wall_s", "steps", "is_default", "is_tightest", "error"]
 
 KNOB_UNITS = {
@@ -86,10 +89,7 @@ def write_table(rows: list[dict], path) -> Path:
         raise ValueError("rows must be non-empty")
     df = pd.DataFrame(rows)
     cols = [c for c in TABLE_FIRST if c in df] + [c for c in df if c not in TABLE_FIRST]
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    df[cols].to_csv(path, index=False)
-    return path
+    return dem_write_table(path, df[cols])
 
 
 def draw_pareto(ax, rows: list[dict], knob: str, error_key: str = "error", error_label: str | None = None,
@@ -143,7 +143,7 @@ def pareto_figure(rows: list[dict], knob: str, path, error_key: str = "error", e
         fig.tight_layout()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, metadata=figure_metadata())
     finally:
         plt.close(fig)
     return path
@@ -199,9 +199,7 @@ def gather_study(settings: dict, scenes: dict, measurements: dict, ensemble: lis
             d["realization_spread"] = spread
             d["knee_at_spread"] = choose_knee(krows, max(tolerance, spread))["value"] \
                 if knob != "ensemble.n_realizations" else d["knee"]
-    defaults = Path(defaults_path)
-    defaults.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(drows).to_csv(defaults, index=False)
+    defaults = dem_write_table(defaults_path, drows)
     figures = {}
     for knob, krows, _ in knees:
         ensemble_knob = knob == "ensemble.n_realizations"

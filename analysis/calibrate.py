@@ -93,6 +93,7 @@ from pymoo.termination.default import DefaultMultiObjectiveTermination, DefaultS
 from scipy.optimize import least_squares
 
 from analysis import hep
+from dem.tables import write_table
 
 __all__ = [
     "PENALTY",
@@ -866,10 +867,7 @@ def write_realization_csv(table: pd.DataFrame, path: str | Path) -> Path:
 
 
 def _atomic_csv(df: pd.DataFrame, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    df.to_csv(tmp, index=False)
-    tmp.replace(path)
+    write_table(path, df)  # the project's table writer: atomic, with its provenance sidecar
 
 
 def _atomic_yaml(doc, path: Path) -> None:

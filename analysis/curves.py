@@ -174,18 +174,10 @@ def ctc_ensemble(histories, confinement_Pa: float, n_points: int = 101) -> tuple
 
 
 def write_ensemble_tables(mean: pd.DataFrame, per_realization: pd.DataFrame, mean_path, per_path) -> tuple[Path, Path]:
-    """Write the two tables as CSV (parents created); returns the paths."""
-    import os
-
-    out = []
-    for table, path in ((mean, mean_path), (per_realization, per_path)):
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")  # renamed only once complete
-        table.to_csv(tmp, index=False)
-        os.replace(tmp, path)
-        out.append(path)
-    return out[0], out[1]
+    """Write the two tables as CSV (dem.tables.write_table: parents created, atomic, with
+    provenance sidecars); returns the paths."""
+    from dem.tables import write_table
+    return write_table(mean_path, mean), write_table(per_path, per_realization)
 
 
 def plot_ensemble_curve(table: pd.DataFrame, x: str, y: str, per_realization: pd.DataFrame | None = None,

@@ -43,6 +43,7 @@ from analysis.ensemble import (
     ensemble_statistics,
     weibull_fit_table,
 )
+from dem.provenance import figure_metadata
 
 __all__ = [
     "save_figure",
@@ -96,7 +97,8 @@ def _grid_size(rows: int, cols: int) -> tuple[float, float]:
 def save_figure(fig: Figure, path: str | PathLike, dpi: float = DPI) -> Path:
     """Write `fig` as PNG to `path` (parents created) at `dpi`; returns the Path.
 
-    The image is exactly figsize x dpi pixels (no tight bounding box)."""
+    The image is exactly figsize x dpi pixels (no tight bounding box); its provenance is in
+    the PNG text chunk ``dem_provenance`` (``dem.provenance.read_provenance``)."""
     dpi = float(dpi)
     if not (np.isfinite(dpi) and dpi > 0):
         raise ValueError(f"dpi must be positive, got {dpi}")
@@ -106,7 +108,7 @@ def save_figure(fig: Figure, path: str | PathLike, dpi: float = DPI) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        fig.savefig(tmp, format="png", dpi=dpi)
+        fig.savefig(tmp, format="png", dpi=dpi, metadata=figure_metadata())
         os.replace(tmp, path)
     finally:
         if tmp.exists():

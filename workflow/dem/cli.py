@@ -12,6 +12,12 @@ only rank 0 writes files.
 ``subc-confine`` and ``moduli-probes`` take the inputs and outputs of their rules the same way
 (``--help`` lists them).  ``--tasks N`` makes the run stop unless LAMMPS runs on N ranks: a
 launcher that does not reach the mpich wheel's MPI starts N serial copies instead.
+
+The study reaches a command as the few values the run uses (``--study`` name, ``--seed``,
+``--bins``); the provenance of its outputs (study files, resolved study hash) comes from the
+record the workflow exports to its jobs (``dem.provenance.STUDY_RECORD_ENV``).  Run by hand,
+``--study-file PATH`` (repeatable, in ``--configfile`` order) gives that record instead;
+without either, the outputs say that the study is not known.
 """
 from __future__ import annotations
 
@@ -19,9 +25,22 @@ import argparse
 import sys
 
 
+def _export_study_files(args) -> None:
+    """With ``--study-file``, make those files the study record of this run (and check that
+    they are the study named by ``--study``)."""
+    from dem.config import load_study_files
+    from dem.provenance import export_study_record, study_record
+    study = load_study_files(args.study_file)
+    if study["study"] != args.study:
+        raise SystemExit(f"error: --study-file {' '.join(args.study_file)}: field 'study' is "
+                         f"'{study['study']}', not --study '{args.study}'")
+    export_study_record(study_record(args.study_file, study))
+
+
 def _confine(args) -> None:
     from dem.config import load_config
     from dem.confine import run_confinement_rule
+    # the values the run uses; the study's provenance is the process's record (module doc)
     study = {"study": args.study, "seed": args.seed,
              "property_bins": {"youngs_modulus": args.bins[0], "friction": args.bins[1]}}
     scene = load_config(args.scene_file, "scene")
@@ -94,7 +113,12 @@ def main(argv=None) -> int:
     for command in (c, s, m):
         command.add_argument("--tasks", type=int, default=None,
                              help="MPI ranks the job was given; the run stops unless LAMMPS runs on that many")
+        command.add_argument("--study-file", action="append", default=None, metavar="PATH",
+                             help="study YAML file(s) recorded as the outputs' provenance (repeat in "
+                                  "--configfile order); the workflow passes its record in the environment")
     args = parser.parse_args(argv)
+    if getattr(args, "study_file", None):
+        _export_study_files(args)
     if getattr(args, "tasks", None) is not None:
         from dem.engine import check_world_size
         try:

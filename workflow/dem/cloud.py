@@ -25,7 +25,7 @@ import numpy as np
 import h5py
 
 from dem.material import GRAIN_FIELDS, EmpiricalPSD, Material, sample_grains
-from dem.state import atomic_path
+from dem.state import atomic_path, hdf5_attribute
 
 SOURCE_STREAM = 1
 REALIZATION_STREAM = 2
@@ -59,7 +59,7 @@ def write_source_model(path, material: Material, n_grains: int, seed: int, chunk
                 if progress:
                     progress(f"[source] {stop}/{n_grains} grains")
             for key, value in (attrs or {}).items():
-                h5.attrs[key] = value
+                h5.attrs[key] = hdf5_attribute(value)
             h5.attrs["n_grains"] = n_grains
 
 

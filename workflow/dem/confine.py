@@ -461,10 +461,9 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
     """
     import os
 
-    import pandas as pd
-
     from dem.provenance import logging_to, provenance
     from dem.state import atomic_path, mpi_rank, read_state, write_state, write_text
+    from dem.tables import write_table
 
     with logging_to(log_path):
         grains, attrs = read_state(realization_path)
@@ -481,10 +480,8 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
         write_state(outputs["state"], result.arrays, {**meta, "summary": result.summary,
                                                       "contact_virial_J": json.dumps(result.contact_virial.tolist())})
         row = {"study": study["study"], "realization": realization, **result.summary}
-        with atomic_path(outputs["summary"]) as tmp:
-            pd.DataFrame([row]).to_csv(tmp, index=False)
-        with atomic_path(outputs["history"]) as tmp:
-            pd.DataFrame(result.history).to_csv(tmp, index=False)
+        write_table(outputs["summary"], [row])
+        write_table(outputs["history"], result.history)
         if mpi_rank() == 0:
             for leftover in workdir.glob("*"):
                 os.remove(leftover)

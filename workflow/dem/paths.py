@@ -707,7 +707,8 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
     """
     from dem.material import Material
     from dem.provenance import logging_to, provenance
-    from dem.state import atomic_path, read_state
+    from dem.state import read_state
+    from dem.tables import write_table
 
     with logging_to(log_path):
         state, attrs = read_state(state_path)
@@ -732,10 +733,8 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
         meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization,
                           sigma_c_Pa=sigma_c if sigma_c is not None else "none")
         row = {"study": study["study"], "realization": realization, "scene": scene["name"], **result.summary}
-        with atomic_path(outputs["summary"]) as tmp:
-            pd.DataFrame([row]).to_csv(tmp, index=False)
-        with atomic_path(outputs["history"]) as tmp:
-            result.history.assign(realization=realization).to_csv(tmp, index=False)
+        write_table(outputs["summary"], [row])
+        write_table(outputs["history"], result.history.assign(realization=realization))
         if outputs.get("psd"):
             write_psd_snapshots(outputs["psd"], result.psd_snapshots, meta)
         print(f"[{scene['name']}] done: {result.summary}")

@@ -5,13 +5,12 @@ A state file holds per-grain arrays (N rows, ordered by grain id):
 ``radius`` (N,) m, ``type`` (N,) LAMMPS atom type, ``youngs_modulus`` (N,) Pa,
 ``friction_angle_deg`` (N,), ``survival_draw`` (N,), ``source_index`` (N,);
 per-type tables ``type_youngs_modulus`` (T,) Pa and ``type_friction`` (T,);
-``box`` (3,2) m; and attributes (provenance and run summary).
+``box`` (3,2) m; and attributes (provenance, :mod:`dem.provenance`, and run summary).
 """
 from __future__ import annotations
 
 import json
 import os
-import subprocess
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -75,16 +74,6 @@ def atomic_path(path):
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
-
-
-def git_revision() -> str:
-    """Current git commit of the project checkout, or 'unknown' outside a repository."""
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=10)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def write_text(path, text: str) -> None:

@@ -2,6 +2,7 @@
 import os
 
 from dem.config import ConfigError, config_hash, load_config, load_study_files
+from dem.provenance import export_study_record, study_record
 
 # The study is read here, not from Snakemake's `config`: Snakemake reads --configfile with
 # PyYAML's YAML 1.1 rules (1e6 is a string there), the project's loader reads it as a number,
@@ -18,6 +19,9 @@ except ConfigError as err:
     sys.exit(1)
 config.clear()
 config.update(STUDY)  # `config` is the validated study the DAG is built from
+# every job inherits the study files' hashes and the resolved study's hash through the
+# environment (dem.provenance), not through params: a study edit reruns only what it changes
+export_study_record(study_record(STUDY_FILES, STUDY))
 
 NAME = STUDY["study"]
 RESULTS = f"results/{NAME}"

@@ -6,7 +6,7 @@ import pandas as pd
 from dem.benchmark import confinement_timing_rows, throughput_rows
 from dem.material import Material
 from dem.provenance import logging_to
-from dem.state import atomic_path
+from dem.tables import write_table
 
 sm = snakemake  # noqa: F821
 with logging_to(sm.log[0]):
@@ -19,5 +19,4 @@ with logging_to(sm.log[0]):
                                 bench["confinement_Pa"], study["property_bins"], study["seed"], work)
     table = pd.DataFrame(rows)
     print(table.to_string(index=False))
-    with atomic_path(sm.output[0]) as tmp:
-        table.to_csv(tmp, index=False)
+    write_table(sm.output[0], table)

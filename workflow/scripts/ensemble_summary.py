@@ -2,10 +2,11 @@
 from analysis.ensemble import ensemble_statistics, summary_table
 from analysis.figures import window_and_porosity_figure
 from dem.provenance import logging_to
+from dem.tables import write_table
 
 sm = snakemake  # noqa: F821
 with logging_to(sm.log[0]):
     table = summary_table(list(sm.input))
-    table.to_csv(sm.output.table, index=False)
-    ensemble_statistics(table).to_csv(sm.output.statistics, index=False)
+    write_table(sm.output.table, table)
+    write_table(sm.output.statistics, ensemble_statistics(table))
     window_and_porosity_figure(table, sm.output.figure)
