@@ -139,3 +139,30 @@ def test_package_versions_are_those_installed():
     assert versions["numpy"] == np.__version__ and versions["scipy"] == scipy.__version__
     assert versions["h5py"] == h5py.__version__
     assert "lammps" in versions and "python" in versions
+
+
+def cli_confine_args(tmp_path, study: str, *study_files) -> list[str]:
+    """``python -m dem.cli confine`` of a realization that does not exist (the run stops at
+    reading it, after the study record is set)."""
+    out = tmp_path / "out"
+    args = ["confine", "--realization", str(tmp_path / "missing.h5"), "--scene-file", "inputs/scenes/box_confine.yaml",
+            "--material-file", "inputs/materials/eglin_sand.yaml", "--study", study, "--state", str(out / "s.h5"),
+            "--restart", str(out / "s.restart"), "--summary", str(out / "s.csv"), "--history", str(out / "h.csv"),
+            "--log", str(out / "s.log"), "--sigma-c", "1e6", "--seed", "7", "--bins", "2", "2",
+            "--realization-index", "0"]
+    for path in study_files:
+        args += ["--study-file", str(path)]
+    return args
+
+
+def test_cli_study_file_becomes_the_record_of_the_run(monkeypatch, tmp_path):
+    from dem.cli import main
+    from dem.provenance import process_study_record
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setenv(STUDY_RECORD_ENV, "")  # restored after the test: main() exports into os.environ
+    with pytest.raises(SystemExit, match="field 'study' is 'ci', not --study 'demo'"):
+        main(cli_confine_args(tmp_path, "demo", CI_STUDY))
+    assert process_study_record() is None
+    with pytest.raises(SystemExit):  # the missing realization
+        main(cli_confine_args(tmp_path, "ci", CI_STUDY))
+    assert process_study_record() == study_record([CI_STUDY], load_study_files([CI_STUDY]))

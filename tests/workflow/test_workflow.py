@@ -1,4 +1,5 @@
 """The workflow: every study dry-runs; the ci study runs end to end with real LAMMPS runs."""
+import hashlib
 import shutil
 import subprocess
 import sys
@@ -8,6 +9,8 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT
+from dem.config import config_hash, load_study_files
+from dem.provenance import read_provenance
 
 
 def snakemake(*args, cwd=ROOT, timeout=3600):
@@ -73,6 +76,14 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert ((table.mean_stress_Pa - table.sigma_c_Pa).abs() / table.sigma_c_Pa < 0.01).all()
     assert (table.lost_atoms == 0).all()
     assert (project_copy / "results/ci/figures/window_size_and_porosity.png").stat().st_size > 10_000
+    # a state, a table and a figure name the study file they were made from, byte for byte
+    study_file = {"path": "inputs/studies/ci.yaml",
+                  "sha256": hashlib.sha256((project_copy / "inputs/studies/ci.yaml").read_bytes()).hexdigest()}
+    study_hash = config_hash(load_study_files([project_copy / "inputs/studies/ci.yaml"]))
+    for output in ("confined/box/1MPa/n150/r0.h5", "tables/confinement_summary.csv",
+                   "figures/window_size_and_porosity.png"):
+        record = read_provenance(project_copy / "results/ci" / output)
+        assert record["study_files"] == [study_file] and record["study_hash"] == study_hash, (output, record)
     # homogenization: every realization has KUBC and SUBC moduli; positive, finite
     moduli = pd.read_csv(project_copy / "results/ci/homogenization/moduli.csv")
     assert len(moduli) == 2 * 2 * 2 * 2  # sizes x realizations x boundaries x kinds
