@@ -139,6 +139,9 @@ def validate(instance: dict, kind: str, source: str) -> dict:
             allowed = f" (allowed: {rule['type']})"
         elif "items" in rule and isinstance(rule.get("items"), dict) and "enum" in rule["items"]:
             allowed = f" (allowed: {rule['items']['enum']})"
+        elif {"then", "else"} & set(err.schema_path) and "description" in rule:
+            # a rule between fields (if/then in the schema): its description says why
+            allowed = f" ({rule['description']})"
         raise ConfigError(f"{source}: field '{field}': {message}{allowed}")
     knob_error = next(_knob_errors(instance, source), None) if kind == "study" else None
     if knob_error:

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.boundary.micro import BoundaryCoupling
+from dem.boundary.micro import BoundaryCoupling, boundary_settings
 from dem.contact import contact_model
 from dem.engine import Engine, cundall_command, ghost_cutoff_command, restart_commands, setup_commands
 from dem.health import RunHealth
@@ -41,7 +41,9 @@ class MicroRun:
     """A restarted model under a micro-boundary; see the module docstring.
 
     restart_file: LAMMPS restart of a confined state.  scene: validated scene with boundary
-    'subc' | 'kubc' | 'mubc'.  density: grain material density (kg/m^3, for the inertial number).
+    'subc' | 'kubc' | 'mubc' (MUBC's kinematic axes and the alpha shape's probe radius from
+    its ``boundary_settings``, dem.boundary.micro.boundary_settings).  density: grain material
+    density (kg/m^3, for the inertial number).
     sigma_ref: reference confinement (Pa, > 0) setting the target boundary speed.
     setup: instead of a restart, the full list of LAMMPS set-up commands of a fresh model
     (see :meth:`from_data_file`); restart_file is then only a label and may be None.
@@ -54,7 +56,6 @@ class MicroRun:
     log_path: str | None = None
     stress: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     velocity_gradient: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-    kinematic_axes: tuple = (False, False, False)
     progress: object = print
     setup: list | None = None
     types: object = None
@@ -62,10 +63,8 @@ class MicroRun:
 
     def __post_init__(self):
         s, n = self.scene, self.scene["numerics"]
-        self.kind = s["boundary"]
-        if self.kind not in ("subc", "kubc", "mubc"):
-            raise ValueError(f"scene '{s.get('name')}' field 'boundary': a micro-boundary run needs "
-                             f"'subc', 'kubc' or 'mubc', got '{self.kind}'")
+        self.boundary_settings = boundary_settings(s)  # kind, kinematic axes, alpha: the scene only
+        self.kind, self.kinematic_axes = self.boundary_settings.kind, self.boundary_settings.kinematic_axes
         if not self.sigma_ref > 0:
             raise ValueError(f"sigma_ref must be a positive stress (Pa), got {self.sigma_ref}")
         self.effects = tuple(s["effects"])
@@ -87,6 +86,7 @@ class MicroRun:
         self.coupling = BoundaryCoupling(self.engine, self.kind, stress=self.stress,
                                          velocity_gradient=self.velocity_gradient,
                                          kinematic_axes=self.kinematic_axes,
+                                         alpha_radius_factor=self.boundary_settings.alpha_radius_factor,
                                          skin=n["boundary_skin"], every=n["boundary_every"])
         self.engine.run(0)
         # the contact virial of the state as read, before the boundary sets any velocity (KUBC
@@ -109,7 +109,7 @@ class MicroRun:
     @classmethod
     def from_data_file(cls, data_file, bounds, types, scene: dict, density: float, sigma_ref: float,
                        time_step: float, log_path=None, stress=None, velocity_gradient=None,
-                       kinematic_axes=(False, False, False), progress=print) -> "MicroRun":
+                       progress=print) -> "MicroRun":
         """A fresh model from a LAMMPS data file (dem.engine.write_data_file) under the scene's
         micro-boundary, with no contact history (e.g. a constructed lattice).
 
@@ -120,12 +120,13 @@ class MicroRun:
         skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
         cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
                               scene["effects"], scene["numerics"], time_step, skin,
-                              scene.get("cohesion"), scene.get("rolling"), kinematic_axes=kinematic_axes,
+                              scene.get("cohesion"), scene.get("rolling"),
+                              kinematic_axes=boundary_settings(scene).kinematic_axes,
                               contact=contact_model(scene, types))
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,
                    velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
-                   kinematic_axes=kinematic_axes, progress=progress, setup=cmds, types=types)
+                   progress=progress, setup=cmds, types=types)
 
     @property
     def time_step(self) -> float:

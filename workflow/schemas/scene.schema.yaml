@@ -3,16 +3,65 @@ title: scene (what is simulated, and nothing more)
 type: object
 required: [name, boundary, path, effects]
 additionalProperties: false
+allOf:
+  # the kinematic directions of a mixed boundary: one or two (dem.boundary.micro refuses the
+  # rest for scenes built in code); a description here is the reason the error message gives
+  - if: {properties: {boundary: {const: mubc}}}
+    then:
+      required: [boundary_settings]
+      description: "boundary mubc needs boundary_settings.kinematic_axes, one or two of x, y, z"
+      properties:
+        boundary_settings:
+          required: [kinematic_axes]
+          description: "boundary mubc needs boundary_settings.kinematic_axes, one or two of x, y, z"
+          properties:
+            kinematic_axes:
+              minItems: 1
+              maxItems: 2
+              description: "boundary mubc needs one or two kinematic directions: none is boundary subc, all three are kubc"
+    else:
+      properties:
+        boundary_settings:
+          properties:
+            kinematic_axes:
+              maxItems: 0
+              description: "kinematic directions are a field of boundary mubc only: subc has none, kubc all three"
 properties:
   name: {type: string}
   description: {type: string}
   boundary: {enum: [walls, periodic, subc, kubc, mubc]}
-  path: {enum: [confine, moduli-probe, isotropic, ctc]}
+  path: {enum: [confine, moduli-probe, isotropic, ctc, oedometric]}
   effects:
     type: array
     items: {enum: [friction, rolling, cohesion, cundall_damping, crushing]}
     uniqueItems: true
   wall_friction: {type: number, minimum: 0, default: 0.0}
+  boundary_settings:
+    description: >
+      the micro-boundary (boundary subc, kubc or mubc; dem.boundary.micro): which directions
+      are kinematic and the alpha-shape probe that finds the boundary grains
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      kinematic_axes:
+        description: >
+          MUBC only: the directions whose velocity the boundary prescribes (v_i = L_ij (x_j - c_j)
+          on the boundary grains); the others carry the traction sigma . A_q.  One or two of
+          x, y, z: none is SUBC, all three are KUBC
+        type: array
+        items: {enum: [x, y, z]}
+        uniqueItems: true
+        default: []
+      alpha_radius_factor:
+        description: >
+          probe radius of the alpha shape in mean grain radii: alpha = (alpha_radius_factor rbar)^2
+          (m^2, rbar the mean radius of the grains present at each surface update).  Yade's alpha
+          for the same surface is about 4x this project's alpha for probes large against the
+          grains, about 3.1x at the default (4 rbar)^2 (Yade 2023.02a getAlphaCaps)
+        type: number
+        exclusiveMinimum: 0
+        default: 4.0
   contact:
     type: object
     description: "contact law (dem.contact); a scene without this block is Hertz-Mindlin"
@@ -60,6 +109,7 @@ properties:
       probe_ramp_steps: {type: integer, minimum: 1, default: 200}
       probe_substeps: {type: integer, minimum: 1, default: 4}
       probe_hold_steps: {type: integer, minimum: 0, default: 1000}
+      mubc_stress_increment: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.1, description: "an MUBC increment (dem.oedometric): compression added on the traction directions, as a fraction of the confinement sigma_c (sigma_ii = -(1 + this) sigma_c), applied in probe_substeps over probe_ramp_steps"}
   equilibrium:
     type: object
     default: {}

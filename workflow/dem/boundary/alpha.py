@@ -59,6 +59,11 @@ fills every pore with a wide margin, while surface dimples narrower than about 4
 bridged, which is the outer surface a probe of a few grain sizes sees.  The mean radius
 rather than the minimum (the dissertation's Yade examples use (22 r_min)^2) keeps the rule
 stable when crushing adds tiny fragments.  Pass `alpha` explicitly for other choices.
+The factor 4 is the default of the scene field ``boundary_settings.alpha_radius_factor``
+(workflow/schemas/scene.schema.yaml), read from there; a micro-boundary run takes the scene's
+value (dem.boundary.micro).  Yade's alpha (``TesselationWrapper.getAlphaCaps``) for the same
+surface is about 4x this project's for probes large against the grains and about 3.1x at
+(4 rbar)^2 (measured against Yade 2023.02a).
 
 Library choice
 --------------
@@ -142,10 +147,14 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-__all__ = ["AlphaCaps", "PHASES", "alpha_caps", "default_alpha", "write_surface_vtk"]
+from dem.config import schema_defaults
 
-#: multiple of the mean radius giving the default probe radius sqrt(alpha) (see module doc)
-DEFAULT_ALPHA_RADIUS_FACTOR = 4.0
+__all__ = ["AlphaCaps", "PHASES", "alpha_caps", "alpha_from_radius_factor", "default_alpha",
+           "write_surface_vtk"]
+
+#: multiple of the mean radius giving the default probe radius sqrt(alpha) (see module doc):
+#: the default of the scene field boundary_settings.alpha_radius_factor, its one home
+DEFAULT_ALPHA_RADIUS_FACTOR = float(schema_defaults({}, "scene", "boundary_settings")["alpha_radius_factor"])
 #: default cap offset as a multiple of the facet's mean radius (see module doc)
 DEFAULT_CAP_OFFSET = 1.0 / np.sqrt(2.0)
 
@@ -205,10 +214,15 @@ class AlphaCaps:
         return int(self.ids.size)
 
 
+def alpha_from_radius_factor(radii, radius_factor: float) -> float:
+    """Squared probe radius alpha = (radius_factor rbar)^2, m^2 (radii (N,) m, rbar their mean)."""
+    r = np.asarray(radii, dtype=float)
+    return float((float(radius_factor) * r.mean()) ** 2)
+
+
 def default_alpha(radii) -> float:
     """Default squared probe radius alpha = (4 rbar)^2, m^2 (rbar = mean radius, m)."""
-    r = np.asarray(radii, dtype=float)
-    return float((DEFAULT_ALPHA_RADIUS_FACTOR * r.mean()) ** 2)
+    return alpha_from_radius_factor(radii, DEFAULT_ALPHA_RADIUS_FACTOR)
 
 
 # ----------------------------------------------------------------------------------------

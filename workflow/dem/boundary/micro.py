@@ -48,9 +48,61 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dem.boundary.alpha import alpha_caps
+from dem.boundary.alpha import DEFAULT_ALPHA_RADIUS_FACTOR, alpha_caps, alpha_from_radius_factor
 
 KINDS = ("subc", "kubc", "mubc")
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class BoundarySettings:
+    """The micro-boundary a scene asks for (scene fields ``boundary`` and ``boundary_settings``).
+
+    kind: 'subc' | 'kubc' | 'mubc'.  kinematic_axes: (3,) bools, directions x, y, z whose
+    velocity the boundary prescribes (SUBC none, KUBC all, MUBC one or two).
+    alpha_radius_factor: sqrt(alpha) / rbar of the alpha-shape probe (dimensionless).
+    """
+
+    kind: str
+    kinematic_axes: tuple
+    alpha_radius_factor: float
+
+
+def boundary_settings(scene: dict) -> BoundarySettings:
+    """The micro-boundary of ``scene`` (a validated scene, or one built in code: the schema's
+    defaults fill a missing ``boundary_settings``).  ValueError naming the scene and the field
+    for a boundary that is not a micro-boundary or kinematic axes that do not fit the kind (the
+    scene schema refuses the same when a scene file is loaded)."""
+    from dem.config import schema_defaults
+
+    name = scene.get("name")
+    kind = scene.get("boundary")
+    if kind not in KINDS:
+        raise ValueError(f"scene '{name}' field 'boundary': a micro-boundary run needs one of {KINDS}, got '{kind}'")
+    settings = schema_defaults(dict(scene.get("boundary_settings") or {}), "scene", "boundary_settings")
+    named = list(settings["kinematic_axes"])
+    unknown = [a for a in named if a not in AXES]
+    if unknown or len(set(named)) != len(named):
+        raise ValueError(f"scene '{name}' field 'boundary_settings.kinematic_axes': distinct names out of {AXES}, "
+                         f"got {named}")
+    if kind != "mubc" and named:
+        raise ValueError(f"scene '{name}' field 'boundary_settings.kinematic_axes': kinematic directions are a field "
+                         f"of boundary 'mubc' only (boundary '{kind}' has {'none' if kind == 'subc' else 'all'})")
+    axes = (True, True, True) if kind == "kubc" else tuple(a in named for a in AXES)
+    if kind == "mubc":
+        check_mubc_axes(axes, f"scene '{name}' field 'boundary_settings.kinematic_axes'")
+    factor = float(settings["alpha_radius_factor"])
+    if not (np.isfinite(factor) and factor > 0):
+        raise ValueError(f"scene '{name}' field 'boundary_settings.alpha_radius_factor': a positive number, got {factor}")
+    return BoundarySettings(kind, axes, factor)
+
+
+def check_mubc_axes(kinematic_axes, where: str = "MUBC") -> None:
+    """ValueError unless a mixed boundary has one or two kinematic directions ((3,) bools)."""
+    if not any(kinematic_axes):
+        raise ValueError(f"{where}: MUBC needs at least one kinematic direction; use boundary 'subc' for pure traction")
+    if all(kinematic_axes):
+        raise ValueError(f"{where}: MUBC with every direction kinematic is KUBC; use boundary 'kubc'")
 
 
 def coupling_commands(kind: str, kinematic_axes=(False, False, False)) -> list[str]:
@@ -71,10 +123,8 @@ def coupling_commands(kind: str, kinematic_axes=(False, False, False)) -> list[s
     ]
     traction = kind in ("subc", "mubc")
     kinematic = kind in ("kubc", "mubc")
-    if kind == "mubc" and not any(kinematic_axes):
-        raise ValueError("MUBC needs at least one kinematic direction; use SUBC for pure traction")
-    if kind == "mubc" and all(kinematic_axes):
-        raise ValueError("MUBC with every direction kinematic is KUBC; use boundary 'kubc'")
+    if kind == "mubc":
+        check_mubc_axes(kinematic_axes, "scene field 'boundary_settings.kinematic_axes'")
     if kinematic:
         cmds.append("fix boundary_reaction boundary_grains store/force")
     if traction:
@@ -102,9 +152,10 @@ class BoundaryCoupling:
     directions).  skin: displacement fraction of the radius that triggers a surface update;
     every: forced update interval in steps (0: skin only).  skin_mean_floor: radii below the
     mean count as the mean in the skin rule (see the module docstring); False: each grain's
-    own radius.  alpha: alpha-shape parameter (m^2) or None for the default rule of
-    alpha_caps.  closure: one dict per surface update (step, closure = |sum A_q| / sum |A_q|,
-    n_boundary, volume_m3).
+    own radius.  alpha_radius_factor: probe radius of the alpha shape in mean radii, alpha =
+    (factor rbar)^2 m^2 with rbar the mean radius at each update (scene field
+    ``boundary_settings.alpha_radius_factor``).  closure: one dict per surface update (step,
+    closure = |sum A_q| / sum |A_q|, n_boundary, volume_m3).
     """
 
     engine: object
@@ -115,7 +166,7 @@ class BoundaryCoupling:
     skin: float = 0.1
     every: int = 0
     skin_mean_floor: bool = True
-    alpha: float | None = None
+    alpha_radius_factor: float = DEFAULT_ALPHA_RADIUS_FACTOR
     centre: np.ndarray | None = None
     caps: object = None
     n_updates: int = 0
@@ -132,7 +183,14 @@ class BoundaryCoupling:
             self.kinematic_axes = (True, True, True)
         elif self.kind == "subc":
             self.kinematic_axes = (False, False, False)
+        else:
+            check_mubc_axes(self.kinematic_axes)
         self._kin = np.asarray(self.kinematic_axes, dtype=bool)
+
+    @property
+    def alpha(self) -> float | None:
+        """The alpha (m^2) of the last surface update (None before the first)."""
+        return None if self.caps is None else float(self.caps.alpha)
 
     # -- geometry ----------------------------------------------------------------------
     def positions(self) -> tuple[np.ndarray, np.ndarray]:
@@ -167,7 +225,7 @@ class BoundaryCoupling:
         # the previous boundary seeds the surface shell (same result, fewer grains triangulated)
         near = self.caps.ids if self.caps is not None and self._x_last is not None \
             and len(self._x_last) == len(x) else None
-        caps = alpha_caps(x, radii, alpha=self.alpha, near=near)
+        caps = alpha_caps(x, radii, alpha=alpha_from_radius_factor(radii, self.alpha_radius_factor), near=near)
         if self.centre is None:
             self.centre = x.mean(axis=0)
         self.caps, self._x_last, self._step_last = caps, x.copy(), step
