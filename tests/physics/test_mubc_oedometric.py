@@ -1,5 +1,7 @@
 """MUBC as a scene: the oedometric increment of inputs/scenes/mubc_oedometric.yaml on a confined
 random packing keeps the lateral strain at zero and the axial stress at the applied one."""
+import copy
+
 import numpy as np
 import pytest
 
@@ -18,11 +20,16 @@ def scene(root):
 
 
 @pytest.fixture(scope="module")
-def increment(tmp_path_factory, eglin, scene):
-    """The scene's increment from a packing of N_GRAINS Eglin grains SUBC-confined at SIGMA_C,
-    through the same start and driver as a workflow run (dem.oedometric)."""
-    restart, types = subc_confined_restart(tmp_path_factory.mktemp("mubc"), eglin, N_GRAINS, SIGMA_C, BINS, seed=3)
-    start = mubc_start(restart, scene, SIGMA_C, eglin.density, types=types, progress=lambda m: None)
+def confined(tmp_path_factory, eglin):
+    """(restart, AtomTypes) of N_GRAINS Eglin grains box-confined, then SUBC-confined at SIGMA_C."""
+    return subc_confined_restart(tmp_path_factory.mktemp("mubc"), eglin, N_GRAINS, SIGMA_C, BINS, seed=3)
+
+
+@pytest.fixture(scope="module")
+def increment(confined, eglin, scene):
+    """The scene's increment from the confined packing, through the same start and driver as a
+    workflow run (dem.oedometric)."""
+    start = mubc_start(confined[0], scene, SIGMA_C, eglin.density, types=confined[1], progress=lambda m: None)
     return mubc_increment(start, SIGMA_C)
 
 
@@ -78,3 +85,19 @@ def test_lateral_stress_is_the_k0_response(increment):
     for i in (0, 1):
         k0 = d[i, i] / d[2, 2]
         assert 0.0 < k0 < 1.0, (i, k0)
+
+
+def test_scene_alpha_sets_the_boundary(confined, eglin, scene):
+    """The scene's boundary_settings.alpha_radius_factor is the probe of the run's surface:
+    alpha = (factor rbar)^2 at every update, and a smaller probe finds more boundary grains
+    (it enters surface dimples the default (4 rbar)^2 bridges)."""
+    counts = {}
+    for factor in (scene["boundary_settings"]["alpha_radius_factor"], 2.0):
+        sc = copy.deepcopy(scene)
+        sc["boundary_settings"]["alpha_radius_factor"] = factor
+        with mubc_start(confined[0], sc, SIGMA_C, eglin.density, types=confined[1], progress=lambda m: None)() as run:
+            r = run.engine.gather("radius", 1)
+            assert run.coupling.alpha == pytest.approx((factor * r.mean()) ** 2, rel=1e-12, abs=0.0)
+            assert run.coupling.kinematic_axes == (True, True, False)
+            counts[factor] = run.coupling.caps.n_boundary
+    assert counts[2.0] > counts[scene["boundary_settings"]["alpha_radius_factor"]]
