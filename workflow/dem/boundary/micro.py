@@ -20,6 +20,13 @@ grains through re-neighbouring, sorting and migration between MPI ranks:
   ``fix store/force`` (defined before the freeze) keeps the contact force on each boundary
   grain, whose negative is the force the boundary applies (Love–Weber stress under KUBC).
 
+Scene fields (workflow/schemas/scene.schema.yaml, read by :func:`boundary_settings`):
+``boundary`` (subc | kubc | mubc) and ``boundary_settings`` with ``kinematic_axes`` (MUBC
+only: one or two of x, y, z; e.g. [x, y] with L = 0 is the oedometric test of
+dem.oedometric) and ``alpha_radius_factor`` (alpha = (factor rbar)^2 at every update, default
+4; Yade's alpha for the same surface is about 4x this project's for large probes, about
+3.1x at (4 rbar)^2).
+
 Every MPI rank gathers all positions, computes the same boundary (the geometry is
 deterministic) and writes the values of its own local grains.
 
