@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem.boundary.alpha import DEFAULT_ALPHA_RADIUS_FACTOR, alpha_caps, alpha_from_radius_factor
+from dem.config import schema_defaults
 
 KINDS = ("subc", "kubc", "mubc")
 AXES = ("x", "y", "z")
@@ -80,8 +81,6 @@ def boundary_settings(scene: dict) -> BoundarySettings:
     defaults fill a missing ``boundary_settings``).  ValueError naming the scene and the field
     for a boundary that is not a micro-boundary or kinematic axes that do not fit the kind (the
     scene schema refuses the same when a scene file is loaded)."""
-    from dem.config import schema_defaults
-
     name = scene.get("name")
     kind = scene.get("boundary")
     if kind not in KINDS:
