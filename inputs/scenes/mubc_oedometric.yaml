@@ -27,6 +27,9 @@ numerics:
   mubc_stress_increment: 0.1   # sigma_zz = -1.1 sigma_c
 equilibrium:
   stress_tolerance: 0.005
+  # the contact-based stress differs from the applied one by at most ~6x this ratio on a
+  # few hundred grains (tests/physics/test_mubc_oedometric.py): 1e-3 keeps it under 1 %; the
+  # held lateral boundary settles fast (below 1e-4 after the 1000-step hold on 200 grains)
   unbalanced_force_tolerance: 1.0e-3
   max_steps: 200000
 health:                       # run-health limits (dem.health); a crossed one stops the run

@@ -60,14 +60,16 @@ def test_axial_stress_is_the_applied_one(increment, scene):
     The contact-based average (1/V) sum over grains of f (x) lever (dem.micro_run.contact_stress)
     is the measure that depends on equilibrium: the Love-Weber sum of the applied tractions
     gives sigma_zz exactly by construction (sum x_q (x) A_q = V I), whatever the grains do.  The
-    two differ by (1/V) sum_p r_p (x) x_p over the net forces r_p on the grains, at most
-    N mean|r_p| R / V against a stress of about N z f_c d / (6 V) (z ~ 5 contacts per grain,
-    f_c the mean contact force, d the mean diameter, R ~ 3 d the aggregate's half size), i.e.
-    at most ~4 times the unbalanced-force ratio: the scene's tolerance 1e-3 bounds the error
-    by ~0.4 %, inside the 1 %.
+    two differ by (1/V) sum_p r_p (x) x_p over the net forces r_p on the grains (the kinematic
+    components of boundary grains are zero: their reaction is minus their contact force), at
+    most N mean|r_p| R / V against a stress of about N z f_c d / (6 V) (f_c the mean contact
+    normal force, d the mean diameter, z contacts per grain, R the largest distance of a
+    grain from the centroid; z = 4.5 and R = 4.6 d on this packing), i.e. at most
+    6 R / (z d) ~ 6 times the unbalanced-force ratio mean|r_p| / f_c: the scene's tolerance
+    1e-3 bounds the error by ~0.6 %, inside the 1 %.
     """
     tol = scene["equilibrium"]["unbalanced_force_tolerance"]
-    assert tol <= 2.5e-3  # the bound above needs it
+    assert tol <= 1.5e-3  # 6 x tol must stay under the 1 % (see above)
     assert increment.unbalanced < tol
     target = -(1.0 + scene["numerics"]["mubc_stress_increment"]) * SIGMA_C
     assert increment.applied[2, 2] == pytest.approx(target, rel=1e-12)
