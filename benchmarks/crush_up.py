@@ -17,8 +17,20 @@ were decomposed in full, and the seconds spent in the crushing code (the breakag
 timed inside the run, so the fraction of the path's time they take does not depend on how
 busy the machine is).  A last row gives the ratios with/without.
 
+Comminution-limit rules (``--limit-rules dust unbreakable``): the same realization and seed,
+confined to 5 MPa, crushed up through --levels (with --unload-levels) once per rule of
+``crushing.limit_rule`` (dem.fragmentation, "Grains at the comminution limit"), with the
+scene's health limits.  Rows per rule at the top level: crushed mass fraction, dust mass
+fraction (grains at the limit booked as fines), mass-passing d10 / d50 / d90 (the dust counted
+at d_min, the upper end of its sizes), the W1 distance of the PSD to the first rule's (% of the
+initial mass median, analysis.psd.wasserstein_percent), final volumetric strain, largest
+overlap / smaller radius of all health checks, grains, steps and wall time.  A rule whose run
+crosses a health limit gets the failing check's values and the field that stopped it.
+
 usage: python benchmarks/crush_up.py [OUT.csv] [--n 1000] [--d-min 0.15e-3 0.10e-3] [--levels 20e6 50e6 100e6]
        python benchmarks/crush_up.py OUT.csv --overhead [--n 1000] [--overhead-level 1e6] [--repeats 7]
+       python benchmarks/crush_up.py OUT.csv --limit-rules dust unbreakable [--n 500] [--seed 1]
+                                     [--levels 20e6 50e6 100e6] [--unload-levels 20e6 50e6]
 """
 import argparse
 import copy
@@ -56,6 +68,73 @@ def crush_up(material, periodic, crushing, n, d_mins, levels, work) -> pd.DataFr
                 level = f"{snap['target_pressure_Pa'] / 1e6:g}MPa"
                 row[f"grains_{level}"] = len(snap["diameter"])
                 row[f"crushed_mass_fraction_{level}"] = snap["crushed_mass_fraction"]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def psd_with_dust(snapshot: dict, d_min: float):
+    """(diameters (k,) m, masses (k,) kg) of a PSD snapshot with its dust as one entry at d_min
+    (the dust's sizes are below d_min and not resolved; d_min is their upper end)."""
+    d, m = np.asarray(snapshot["diameter"], dtype=float), np.asarray(snapshot["mass"], dtype=float)
+    dust = float(snapshot.get("dust_mass_kg", 0.0))
+    if dust > 0.0:
+        d, m = np.append(d, d_min), np.append(m, dust)
+    return d, m
+
+
+def mass_passing_quantile(diameters, masses, q: float) -> float:
+    """Smallest diameter (m) with at least the fraction q of the mass at or below it."""
+    from analysis.psd import mass_cdf
+    ds, cum = mass_cdf(diameters, masses=masses)
+    return float(ds[np.searchsorted(cum, q, side="left")])
+
+
+def limit_rules(material, periodic, crushing, n, seed, rules, levels, unload_levels, work) -> pd.DataFrame:
+    """One crush-up per comminution-limit rule on the same confined realization (see the module
+    docstring); returns one row per rule."""
+    from analysis.psd import mass_median, wasserstein_percent
+    from dem.confine import confine
+    from dem.health import HealthError
+    from dem.material import sample_grains
+    from dem.paths import PeriodicPath
+    grains = sample_grains(material, np.random.default_rng(seed), n)
+    restart = str(Path(work) / "confined.restart")
+    confined = confine(grains, material, periodic, 5e6, BINS, seed, work, restart_path=restart,
+                       progress=lambda m: None)
+    d_min = float(crushing["crushing"]["d_min"])
+    reference = mass_median(2.0 * confined.arrays["radius"])
+    rows, first = [], None
+    for rule in rules:
+        scene = copy.deepcopy(crushing)
+        scene["crushing"]["limit_rule"] = rule
+        t0 = time.perf_counter()
+        row = {"limit_rule": rule, "n_grains": n, "seed": seed, "d_min_m": d_min,
+               "top_level_Pa": max(levels), "stopped_by": ""}
+        with PeriodicPath(restart, scene, material, confined.arrays, seed=seed, progress=lambda m: None) as run:
+            try:
+                result = run.isotropic(levels, unload_levels)
+                summary, history = result.summary, result.history
+                row["max_overlap_ratio"] = summary["health_max_overlap_ratio"]
+            except HealthError as err:
+                summary, history = {}, pd.DataFrame(run.history)
+                row["stopped_by"] = f"{err.field} = {err.value:.3g} at step {err.step}"
+                row["max_overlap_ratio"] = err.values["overlap_ratio"]
+            last = history.iloc[-1]  # the last record (the failing one when a limit stopped the run)
+            snap = run.crushing.psd_snapshot("end", max(levels), float(last["mean_stress_Pa"]))
+            books = run.crushing.books()
+            row.update({"wall_time_s": time.perf_counter() - t0, "steps": run.step,
+                        "n_grains_end": len(snap["diameter"]),
+                        "crushed_mass_fraction": books["crushed_mass_fraction"],
+                        "dust_mass_fraction": books["dust_mass_kg"] / run.crushing.initial_mass,
+                        "n_dust": books["n_dust"], "mass_closure": books["mass_closure"],
+                        "final_volumetric_strain": float(last["volumetric_strain"]),
+                        "final_mean_stress_Pa": float(last["mean_stress_Pa"])})
+        d, m = psd_with_dust(snap, d_min)
+        for q in (0.1, 0.5, 0.9):
+            row[f"d{int(round(100 * q))}_mm"] = 1e3 * mass_passing_quantile(d, m, q)
+        if first is None:
+            first = (d, m)
+        row["w1_to_first_percent"] = wasserstein_percent(d, first[0], reference, masses_a=m, masses_b=first[1])
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -184,6 +263,10 @@ def main():
     ap.add_argument("--overhead-level", type=float, default=1.0e6, help="Pa")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--hold-steps", type=int, default=20000, help="steps held at the level after the path")
+    ap.add_argument("--limit-rules", nargs="+", choices=["dust", "unbreakable"],
+                    help="compare crushing.limit_rule values on one realization")
+    ap.add_argument("--unload-levels", type=float, nargs="*", default=[], help="Pa, with --limit-rules")
+    ap.add_argument("--seed", type=int, default=1, help="realization and fragment seed, with --limit-rules")
     args = ap.parse_args()
 
     from dem.config import load_config
@@ -192,7 +275,10 @@ def main():
     periodic = load_config(ROOT / "inputs/scenes/periodic_confine.yaml", "scene")
     crushing = load_config(ROOT / "inputs/scenes/isotropic_crushing.yaml", "scene")
     with tempfile.TemporaryDirectory() as work:
-        if args.overhead:
+        if args.limit_rules:
+            table = limit_rules(material, periodic, crushing, args.n, args.seed, args.limit_rules, args.levels,
+                                args.unload_levels, work)
+        elif args.overhead:
             table = overhead_at_low_pressure(material, periodic, crushing, args.n, args.overhead_level,
                                              args.repeats, args.hold_steps, work)
         else:

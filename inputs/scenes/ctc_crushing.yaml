@@ -21,10 +21,7 @@ equilibrium:
 health:                       # run-health limits (dem.health); a crossed one stops the run
   check_every: 1000           # steps between checks (stage ends and checkpoints are checked too)
   max_lost_atoms: 0
-  # overlap / smaller radius: 0.24 at 400 MPa (300 grains), 2 in a blow-up; with crushing,
-  # unbreakable grains below d_min pressed into large ones reach 0.8 quasi-statically (see
-  # isotropic_crushing.yaml): 1.0 still stops a blow-up
-  max_overlap_ratio: 1.0
+  max_overlap_ratio: 0.5      # overlap / smaller radius: 0.24 at 400 MPa (300 grains), 2 in a blow-up
   max_kinetic_energy_ratio: 0.1   # KE / (p V): jamming transients reach 0.05 at I = 3e-3, a blow-up 2
   max_inertial_number: 1.0e-2     # the quasi-static bound; the servos hold numerics.inertial_number
   max_time_step_ratio: 0.5    # dt / Rayleigh time: dt_safety 0.8 does not settle, 1.0 blows up
@@ -40,3 +37,4 @@ crushing:
   check_interval: 1000        # steps between breakage checks
   strength_rule: tensile      # sigma_t vs (3/pi) sigma_q: the lab force F = sigma_q D^2 breaks a grain
   density_rule: scale_density # fines' mass given to the kept fragments (mass stays in the DEM)
+  limit_rule: dust            # grains with no fragment >= d_min break (own Weibull strength) into booked dust

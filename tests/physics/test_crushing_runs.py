@@ -323,3 +323,92 @@ def test_internal_porosity_settings():
     for bad in (-0.1, 1.0, "0.2"):
         with pytest.raises(ValueError, match="internal_porosity"):
             crushing_settings({"name": "x", "crushing": {"d_min": 1e-4, "internal_porosity": bad}})
+
+
+def _squeeze_small_grain(tmp_path, eglin, limit_rule):
+    """A 0.05 mm grain (at the comminution limit d_min = 0.1 mm: no Apollonian fragment of it
+    reaches d_min) squeezed between two 0.8 mm grains that approach at 1 m/s each (their forces
+    zeroed, so the load keeps rising as in a force chain that does not give).  Breakage checks
+    every 10 steps; returns (Fragmentation, overlap / small radius at each check while the
+    small grain exists, book mass of the small grain, initial book mass)."""
+    from dem.fragmentation import Fragmentation, crushing_settings
+    from dem.health import max_overlap_ratio
+    r_big, r_small, gap = 0.4e-3, 0.025e-3, 1.0e-6
+    bounds = np.array([[0.0, 3.0e-3]] * 3)
+    c = 1.5e-3
+    pos = np.array([[c - r_big - r_small - gap, c, c], [c, c, c], [c + r_big + r_small + gap, c, c]])
+    radii = np.array([r_big, r_small, r_big])
+    youngs = 95.9e9  # the material card's Weibull scale of Young's modulus
+    types = AtomTypes(np.array([youngs]), np.array([0.35]), eglin.poisson_ratio, eglin.restitution)
+    write_data_file(tmp_path / "three.data", pos, radii, np.array([1, 1, 1]), eglin.density, bounds, 1)
+    state = {"id": np.array([1, 2, 3]), "radius": radii,
+             # the large grains are made strong (P_q -> 0); the small one has the median draw
+             "survival_draw": np.array([1e-300, 0.5, 1e-300]),
+             "type_youngs_modulus": np.array([youngs]), "type_friction": np.array([0.35])}
+    scene = {"name": "squeeze", "crushing": {"d_min": 0.1e-3, "check_interval": 10, "limit_rule": limit_rule}}
+    engine = Engine()
+    try:
+        engine.run_commands(setup_commands("periodic", bounds, str(tmp_path / "three.data"), types, ["friction"],
+                                           {}, 1.0e-9, 2.0e-5))
+        frag = Fragmentation(engine, eglin, crushing_settings(scene), state,
+                             {"dt_safety": 0.2, "mass_scaling_quantile": 0.0})
+        m_small = float(frag.book_mass[2])
+        engine.run_commands(["group big id 1 3", "fix hold big setforce 0.0 0.0 0.0",
+                             "set atom 1 vx 1.0 vy 0.0 vz 0.0", "set atom 3 vx -1.0 vy 0.0 vz 0.0"])
+        ratios = []
+        for _ in range(2000):
+            engine.run(10)
+            if 2 not in set(frag._local("id").astype(int).tolist()):
+                break
+            ratios.append(max_overlap_ratio(frag._local("x"), frag._local("radius"), engine.box(),
+                                            (True, True, True)))
+            frag.check_and_replace(int(engine.lmp.extract_global("ntimestep")))
+            if ratios[-1] > 0.7:
+                break
+        books = frag.books()
+    finally:
+        engine.close()
+    return frag, np.array(ratios), m_small, books
+
+
+def test_grain_at_the_limit_breaks_into_booked_dust(tmp_path, eglin):
+    """limit_rule 'dust': the grain at the comminution limit breaks (its own Weibull strength)
+    before it is pressed 0.5 R deep, the health limit of every scene; it leaves the model and its
+    mass is booked as dust: initial mass = book mass in the model + dust, to round-off (1e-12
+    relative: a few sums of three doubles).
+
+    Where it breaks: two diametral Hertz contacts of overlap x R each carry
+    F = (4/3) E* sqrt(R*) (x R)^(3/2); the Love stress with the contact points at the middle of
+    the overlaps gives sigma_t = 3 F (1 - x/2) / (4 pi R^2), and the tensile rule breaks at
+    sigma_t = (3/pi) sigma_q.  The check that removes it is the first at or past that x, so
+    the largest overlap seen lies between it and it plus the overlap gained in one check
+    interval (plus 0.01 R for the small grain's inertia: the two forces on it are not exactly
+    equal while it is squeezed)."""
+    from scipy.optimize import brentq
+    from dem.crushing import weibull_strength
+    frag, ratios, m_small, books = _squeeze_small_grain(tmp_path, eglin, "dust")
+    assert frag.n_dust == 1 and frag.n_broken == 1 and frag.n_fragments == 0
+    cs = eglin.crush_strength
+    sigma_q = float(weibull_strength(0.05e-3, 0.5, cs.sigma0, cs.reference_diameter, cs.weibull_modulus))
+    e_star = 95.9e9 / (2.0 * (1.0 - eglin.poisson_ratio ** 2))
+    r, r_eff = 0.025e-3, 0.025e-3 * 0.4e-3 / 0.425e-3
+    x_break = brentq(lambda x: 4.0 / 3.0 * e_star * math.sqrt(r_eff) * (x * r) ** 1.5 * (1.0 - x / 2.0)
+                     - 4.0 * r ** 2 * sigma_q, 1e-6, 1.0)
+    per_check = ratios[-1] - ratios[-2]
+    assert x_break - 0.01 <= ratios.max() <= x_break + per_check + 0.01
+    assert ratios.max() < 0.5
+    m0 = frag.initial_mass
+    assert books["dust_mass_kg"] == pytest.approx(m_small, rel=1e-12)
+    assert abs(books["book_mass_kg"] + books["unresolved_mass_kg"] - m0) / m0 < 1e-12
+    assert books["unresolved_mass_kg"] == pytest.approx(books["dust_mass_kg"], rel=1e-12)
+    # the dust counts as crushed mass (an initial grain no longer present)
+    assert books["crushed_mass_fraction"] == pytest.approx(m_small / m0, rel=1e-12)
+
+
+def test_unbreakable_grain_at_the_limit_is_pressed_past_the_health_limit(tmp_path, eglin):
+    """The control of the test above: with limit_rule 'unbreakable' the same grain is pressed
+    past 0.5 R (what the crushing scenes once raised the health limit for), nothing is booked."""
+    frag, ratios, _, books = _squeeze_small_grain(tmp_path, eglin, "unbreakable")
+    assert frag.n_broken == 0 and np.isinf(frag.strength[2])
+    assert ratios.max() > 0.5
+    assert books["dust_mass_kg"] == 0.0 and books["unresolved_mass_kg"] == 0.0

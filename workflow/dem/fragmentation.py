@@ -19,8 +19,8 @@ its own two local computes).  Every ``crushing.check_interval`` steps:
    with; ``characteristic`` compares sigma_t with sigma_q itself, as eq. 3.34 is written.
    sigma_q = weibull_strength(D, P_q) (eq. 3.33) with the realization's ``survival_draw`` P_q
    per grain (passed keyed by atom id: the restart does not carry it).  A grain smaller than
-   d_min (1 + sqrt(3/2)) has no fragment of diameter >= d_min; it is at the comminution limit
-   and never breaks (strength +inf).
+   d_min (1 + sqrt(3/2)) has no fragment of diameter >= d_min: it is at the comminution limit,
+   treated by the scene's ``crushing.limit_rule`` (below, "Grains at the comminution limit").
 4. replacement of every broken grain: its Apollonian packing down to fragment diameter d_min
    (:func:`dem.apollonian.apollonian_packing`, radius >= d_min / 2), rotated so that the fracture
    axis lies along the grain's major principal stress (random azimuth), created with new atom
@@ -64,8 +64,42 @@ its own two local computes).  Every ``crushing.check_interval`` steps:
 7. fragment strengths: a new survival draw per fragment, from a generator seeded by
    (seed, CRUSH_STREAM, parent id), so a run is reproducible whatever the order of events.
 
+Grains at the comminution limit (scene ``crushing.limit_rule``).  ``dust`` (default): such a
+grain keeps the Weibull strength of its own diameter (eq. 3.33 with its own draw, the same
+size effect as every other grain) and, when the criterion is met, breaks into fragments that
+are all below d_min: the whole grain becomes unresolved fines.  It is deleted, and its book
+mass is added to ``unresolved_mass_kg`` and to ``dust_mass_kg`` (the part of the unresolved
+mass that left the DEM as whole grains at the limit); the books close as before (book mass +
+unresolved mass = initial mass, to round-off), the energy audit books the stored and kinetic
+energy that leaves with it as crushing dissipation (as for any replacement), and the grain
+counts as crushed in the crushed-mass fraction.  ``unbreakable``: such a grain never breaks
+(strength +inf), the earlier rule, kept for comparison (benchmarks/crush_up.py --limit-rules).
+
+Why.  Strength rising as size falls is the physics (Weibull size effect, McDowell & Bolton 1998;
+McDowell & Amon 2000; used in DEM by McDowell & de Bono 2013): the small grains carry stresses
+that break the large ones, and the strength of a grain below the limit is known as well as any
+other's.  A comminution limit is a numerical resolution, not a size below which grains stop
+breaking (Ciantia et al. 2015 introduce one for cost; fragments below it are not simulated).
+Making the grains at the limit unbreakable instead gives them an infinite strength, and what
+bounds their load is then only the Hertz contact: the force at an overlap delta = x R of a
+small grain on a large one is (4/3) E* R^2 x^(3/2), which falls as R^2, while the force the
+neighbours can pass on does not; with two or three contacts along a force chain the small
+grain is pressed deeper and deeper (0.3-0.36 R at 100 MPa in the demo-size crush-ups, 0.8 R in
+an earlier demo run), outside the validity of any elastic contact law (the Hertz pressure there
+is above the hardness of quartz).  With its own strength the same grain fails first: under two
+diametral loads eq. 3.34 with the tensile rule is met at x^(3/2) (1 - x/2) = 3 sigma_q / E*,
+about 0.25 for a 0.05 mm grain of median draw (sigma_q 1.6 GPa, E* 49 GPa).  Removing the
+fragments below the limit as booked fines is the usual treatment of unresolved sizes in DEM
+crushing (Ben-Nun & Einav 2010; the ``keep_density`` rule here does the same for the fines of
+a resolved replacement).  The dust is not in the DEM: its solid volume leaves the cell's solid
+(``solid_volume_m3``), so the cell compacts as if the fines filled pores; the volumetric strain
+is that of the cell, and ``dust_mass_kg`` says how much of the mass-passing curve sits below
+d_min.  Grains far below d_min (a few microns) can still, in principle, be confined by many
+contacts where sigma_t stays low; the run-health overlap limit stops such a run.
+
 Tracked: grain count, crushed mass fraction (initial grains no longer present, by book mass),
-unresolved mass, PSD snapshots (diameters and book masses) on request.
+unresolved mass (of which dust from grains at the limit), PSD snapshots (diameters and book
+masses) on request.
 
 Serial only: the arrays handled are the local atoms of one rank.
 """
@@ -82,10 +116,11 @@ from dem.contact import AtomTypes, ContactModel, HertzMindlin
 CRUSH_STREAM = 5  # random stream of the fragment draws (see dem.cloud.rng_for's convention)
 STRENGTH_RULES = ("tensile", "characteristic")
 DENSITY_RULES = ("scale_density", "keep_density")
+LIMIT_RULES = ("dust", "unbreakable")
 UNBREAKABLE = np.inf
 
 CRUSHING_DEFAULTS = {"d_min": None, "check_interval": 1000, "strength_rule": "tensile",
-                     "density_rule": "scale_density", "internal_porosity": 0.0}
+                     "density_rule": "scale_density", "internal_porosity": 0.0, "limit_rule": "dust"}
 
 
 def crushing_settings(scene: dict) -> dict:
@@ -104,6 +139,9 @@ def crushing_settings(scene: dict) -> dict:
     if out["density_rule"] not in DENSITY_RULES:
         raise ValueError(f"scene '{name}' field 'crushing.density_rule': allowed {list(DENSITY_RULES)}, "
                          f"got {out['density_rule']!r}")
+    if out["limit_rule"] not in LIMIT_RULES:
+        raise ValueError(f"scene '{name}' field 'crushing.limit_rule': allowed {list(LIMIT_RULES)}, "
+                         f"got {out['limit_rule']!r}")
     phi = out["internal_porosity"]
     if isinstance(phi, bool) or not isinstance(phi, (int, float)) or not 0.0 <= float(phi) < 1.0:
         raise ValueError(f"scene '{name}' field 'crushing.internal_porosity': the intra-granular pore fraction "
@@ -185,11 +223,15 @@ class Fragmentation:
         self.book_mass = np.zeros(size)              # kg, physical mass per id
         self.internal_porosity = np.zeros(size)      # intra-granular pore fraction per id
         self.internal_porosity[ids] = settings["internal_porosity"]
+        self.at_limit = np.zeros(size, dtype=bool)    # no fragment of diameter >= d_min, per id
+        self.at_limit[ids] = self._at_limit(2.0 * radius, self.internal_porosity[ids])
         self.strength[ids] = self._strength(2.0 * radius, draw, self.internal_porosity[ids])
         self.book_mass[ids] = material.density * 4.0 / 3.0 * math.pi * radius ** 3
         self.initial_ids, self.initial_diameters = ids.copy(), 2.0 * radius
         self.initial_mass = float(self.book_mass[ids].sum())
         self.unresolved_mass = 0.0
+        self.dust_mass = 0.0    # kg, the part of unresolved_mass from grains at the limit
+        self.n_dust = 0         # grains at the limit that broke into dust
         self.n_broken = 0
         self.n_fragments = 0
         self.events: list[dict] = []
@@ -214,18 +256,26 @@ class Fragmentation:
             self.strength = np.concatenate([self.strength, np.full(extra, np.nan)])
             self.book_mass = np.concatenate([self.book_mass, np.zeros(extra)])
             self.internal_porosity = np.concatenate([self.internal_porosity, np.zeros(extra)])
+            self.at_limit = np.concatenate([self.at_limit, np.zeros(extra, dtype=bool)])
+
+    def _at_limit(self, diameter, internal_porosity=0.0) -> np.ndarray:
+        """True where a grain of ``diameter`` (m, any shape) has no fragment of diameter >=
+        d_min: the limit is judged on the packing of its solid sphere, diameter
+        D (1 - internal porosity)^(1/3), whose largest fragment is D_s x (first-generation
+        radius of a unit sphere)."""
+        solid_diameter = np.asarray(diameter, dtype=float) * np.cbrt(1.0 - np.asarray(internal_porosity, dtype=float))
+        return solid_diameter * first_generation_radius(1.0) < self.d_min
 
     def _strength(self, diameter, draw, internal_porosity=0.0) -> np.ndarray:
-        """Strength compared with sigma_t (Pa); +inf for grains at the comminution limit.
-        The Weibull strength is that of the grain's diameter; the limit is judged on the
-        packing of its solid sphere, diameter D (1 - internal porosity)^(1/3)."""
+        """Strength compared with sigma_t (Pa): the Weibull strength of the grain's diameter;
+        for grains at the comminution limit that strength under ``limit_rule`` 'dust', +inf
+        under 'unbreakable'."""
         diameter = np.asarray(diameter, dtype=float)
         sigma_q = weibull_strength(diameter, draw, *self._weibull)
         out = characteristic_to_tensile(sigma_q) if self.settings["strength_rule"] == "tensile" else sigma_q
-        # largest fragment diameter = D_s x (first-generation radius of a unit sphere)
-        solid_diameter = diameter * np.cbrt(1.0 - np.asarray(internal_porosity, dtype=float))
-        breakable = solid_diameter * first_generation_radius(1.0) >= self.d_min
-        return np.where(breakable, out, UNBREAKABLE)
+        if self.settings["limit_rule"] == "dust":
+            return out
+        return np.where(self._at_limit(diameter, internal_porosity), UNBREAKABLE, out)
 
     # -- contacts -------------------------------------------------------------------------
     def contacts(self):
@@ -293,6 +343,16 @@ class Fragmentation:
             phi_int = float(self.internal_porosity[parent])
             r_solid = r_parent * math.cbrt(1.0 - phi_int)
             rho_solid = m_parent / (4.0 / 3.0 * math.pi * r_solid ** 3)
+            if self.at_limit[parent]:
+                # every fragment is below d_min: the whole grain is booked as dust, off the DEM
+                self.unresolved_mass += m_parent
+                self.dust_mass += m_parent
+                self.n_dust += 1
+                self.events.append({"step": step, "parent_id": int(parent), "parent_diameter_m": 2.0 * r_parent,
+                                    "n_fragments": 0, "solid_fraction": 0.0, "unresolved_mass_kg": m_parent,
+                                    "internal_porosity": phi_int, "dust": True,
+                                    "released_pore_volume_m3": 4.0 / 3.0 * math.pi * (r_parent ** 3 - r_solid ** 3)})
+                continue
             centres, radii = apollonian_packing(r_solid, 0.5 * self.d_min)
             budget = comminution_limit(radii, r_solid, rho_solid, self.d_min, rule=self.settings["density_rule"])
             rng = np.random.default_rng([self.seed, CRUSH_STREAM, int(parent)])
@@ -315,41 +375,15 @@ class Fragmentation:
             self.events.append({"step": step, "parent_id": int(parent), "parent_diameter_m": 2.0 * r_parent,
                                 "n_fragments": n, "solid_fraction": budget.solid_fraction,
                                 "unresolved_mass_kg": budget.unresolved_mass, "internal_porosity": phi_int,
+                                "dust": False,
                                 "released_pore_volume_m3": 4.0 / 3.0 * math.pi * (r_parent ** 3 - r_solid ** 3)})
-        ids = np.concatenate(new_ids)
-        self._grow(self.max_id)
-        self.book_mass[ids] = np.concatenate(new_mass)
-        r_new = np.concatenate(new_r)
-        self.internal_porosity[ids] = 0.0  # fragments are pore-free solid
-        self.strength[ids] = self._strength(2.0 * r_new, np.concatenate(new_draw))
-        n_new = ids.size
         natoms_before = self.engine.natoms
-        # The create_atoms command numbers new atoms from the largest id present; the parents
-        # are still present (deleted below), so that is the largest id ever used and ids run
-        # on as planned.  (The library call lammps_create_atoms with explicit ids leaves the
-        # atom map short of the new ids in this build and crashes.)
-        types_new = np.concatenate(new_types)
-        x_new = np.concatenate(new_x)
-        self.engine.run_commands([f"create_atoms {int(t)} single {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} units box remap yes"
-                                  for t, p in zip(types_new, x_new)])
-        # radius, mass, velocity and spin of the new atoms (create_atoms gives defaults)
-        ids_local = self._local("id").astype(np.int64)
-        if self.engine.natoms != natoms_before + n_new or ids_local.max() != self.max_id:
-            raise RuntimeError(f"LAMMPS did not create the {n_new} fragments with ids up to {self.max_id}")
-        pos_new = np.full(self.strength.size, -1, dtype=np.int64)
-        pos_new[ids_local] = np.arange(ids_local.size)
-        rows = pos_new[ids]
-        if np.any(rows < 0):
-            raise RuntimeError("a fragment id is missing after create_atoms")
-        gap = self._local("x")[rows] - x_new
-        gap -= length * np.round(gap / length)
-        if np.max(np.abs(gap)) > 1e-9 * float(length.min()):
-            raise RuntimeError("fragments were not numbered in the order they were created")
-        self._local("radius")[rows] = r_new
-        self._local("rmass")[rows] = self.book_mass[ids]
-        self._local("v")[rows] = np.concatenate(new_v)
-        self._local("omega")[rows] = np.concatenate(new_omega)
-        group = " ".join(str(int(p)) for p in parent_ids)
+        n_new = sum(len(a) for a in new_ids)
+        fillers = []
+        if n_new:
+            fillers = self._create_fragments(new_ids, new_types, new_x, new_v, new_omega, new_r, new_mass, new_draw,
+                                             lo, length)
+        group = " ".join(str(int(p)) for p in [*parent_ids, *fillers])
         self.engine.run_commands([f"group crush_parents id {group}",
                                   "delete_atoms group crush_parents compress no",
                                   "group crush_parents delete"])
@@ -367,6 +401,55 @@ class Fragmentation:
         self.apply_mass_scaling()
         self.progress(f"[crushing] {len(parent_ids)} grain(s) broke into {n_new} fragments; "
                       f"{self.engine.natoms} grains, dt = {self.time_step:.4g} s")
+
+    def _create_fragments(self, new_ids, new_types, new_x, new_v, new_omega, new_r, new_mass, new_draw,
+                          lo, length) -> list[int]:
+        """Create the planned fragments (lists of per-parent arrays) as LAMMPS atoms and set
+        their radius, book mass, velocity, spin and strength.  Returns the ids of the filler
+        atoms that took the numbers of deleted dust grains (to be deleted with the parents)."""
+        ids = np.concatenate(new_ids)
+        self._grow(self.max_id)
+        self.book_mass[ids] = np.concatenate(new_mass)
+        r_new = np.concatenate(new_r)
+        self.internal_porosity[ids] = 0.0  # fragments are pore-free solid
+        self.at_limit[ids] = self._at_limit(2.0 * r_new)
+        self.strength[ids] = self._strength(2.0 * r_new, np.concatenate(new_draw))
+        n_new = ids.size
+        natoms_before = self.engine.natoms
+        # The create_atoms command numbers new atoms from the largest id present; the parents
+        # are still present (deleted below), so that is the largest id ever used and ids run
+        # on as planned.  (The library call lammps_create_atoms with explicit ids leaves the
+        # atom map short of the new ids in this build and crashes.)
+        types_new = np.concatenate(new_types)
+        x_new = np.concatenate(new_x)
+        # A dust grain deleted with the largest id ever used leaves that number free, and
+        # create_atoms would hand it out again: filler atoms take the free numbers first (created
+        # and deleted before any force evaluation), so ids are still never reused.
+        first = int(ids[0])
+        present = int(self._local("id").max())
+        fillers = list(range(present + 1, first))
+        self.engine.run_commands([f"create_atoms 1 single {lo[0]:.17g} {lo[1]:.17g} {lo[2]:.17g} units box remap yes"
+                                  for _ in fillers])
+        self.engine.run_commands([f"create_atoms {int(t)} single {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} units box remap yes"
+                                  for t, p in zip(types_new, x_new)])
+        # radius, mass, velocity and spin of the new atoms (create_atoms gives defaults)
+        ids_local = self._local("id").astype(np.int64)
+        if self.engine.natoms != natoms_before + len(fillers) + n_new or ids_local.max() != self.max_id:
+            raise RuntimeError(f"LAMMPS did not create the {n_new} fragments with ids up to {self.max_id}")
+        pos_new = np.full(self.strength.size, -1, dtype=np.int64)
+        pos_new[ids_local] = np.arange(ids_local.size)
+        rows = pos_new[ids]
+        if np.any(rows < 0):
+            raise RuntimeError("a fragment id is missing after create_atoms")
+        gap = self._local("x")[rows] - x_new
+        gap -= length * np.round(gap / length)
+        if np.max(np.abs(gap)) > 1e-9 * float(length.min()):
+            raise RuntimeError("fragments were not numbered in the order they were created")
+        self._local("radius")[rows] = r_new
+        self._local("rmass")[rows] = self.book_mass[ids]
+        self._local("v")[rows] = np.concatenate(new_v)
+        self._local("omega")[rows] = np.concatenate(new_omega)
+        return fillers
 
     def apply_mass_scaling(self) -> None:
         """Inertial masses from book masses by the mass-scaling rule on the current radii; new time step."""
@@ -424,7 +507,8 @@ class Fragmentation:
             self._books = {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
                            "simulated_mass_kg": float(np.sum(self._local("rmass"))),
                            "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
-                           "unresolved_mass_kg": self.unresolved_mass, "solid_volume_m3": self.solid_volume(),
+                           "unresolved_mass_kg": self.unresolved_mass, "dust_mass_kg": self.dust_mass,
+                           "n_dust": self.n_dust, "solid_volume_m3": self.solid_volume(),
                            "mass_closure": (self.book_total() + self.unresolved_mass - self.initial_mass)
                            / self.initial_mass}
         return dict(self._books)
@@ -435,4 +519,5 @@ class Fragmentation:
         return {"stage": stage, "target_pressure_Pa": float(p_target), "mean_stress_Pa": float(p),
                 "id": ids.copy(), "diameter": 2.0 * np.array(self._local("radius"), dtype=float),
                 "mass": self.book_mass[ids].copy(), "unresolved_mass_kg": self.unresolved_mass,
+                "dust_mass_kg": self.dust_mass,
                 "crushed_mass_fraction": self.crushed_mass_fraction()}

@@ -115,6 +115,14 @@ properties:
       check_interval: {type: integer, minimum: 1, default: 1000}
       strength_rule: {enum: [tensile, characteristic], default: tensile}
       density_rule: {enum: [scale_density, keep_density], default: scale_density}
+      limit_rule:
+        enum: [dust, unbreakable]
+        default: dust
+        description: >
+          grains at the comminution limit (no fragment of diameter >= d_min): 'dust' gives them
+          the Weibull strength of their own diameter and, when they break, deletes them with their
+          mass booked as dust (unresolved_mass_kg, dust_mass_kg); 'unbreakable' never breaks them
+          (dem.fragmentation, "Grains at the comminution limit")
       internal_porosity:
         type: number
         minimum: 0
