@@ -115,6 +115,7 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
         before = lammps_view()
         tags, ov = overlaps()
         parent_overlap = ov[np.isin(tags, parent_ids).any(axis=1)]
+        dust_before = frag.dust_mass
         original(parent_ids, directions, step)
         after = lammps_view()
         path.engine.command("run 0 post no")  # contacts of the fragments
@@ -122,7 +123,9 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
         new = np.setdiff1d(after[0], before[0])
         fragment_overlap = ov[np.isin(tags, new).any(axis=1)]
         watch.append({"parents": np.array(parent_ids), "before": before, "after": after,
-                      "parent_overlap": parent_overlap, "fragment_overlap": fragment_overlap})
+                      "parent_overlap": parent_overlap, "fragment_overlap": fragment_overlap,
+                      "dust_before": dust_before, "dust_after": frag.dust_mass,
+                      "dust_parents": np.array([p for p in parent_ids if frag.at_limit[p]], dtype=np.int64)})
 
     frag.replace = watched
     first = lammps_view()
@@ -143,7 +146,9 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
 
 def test_grains_break_and_books_close(crush_run):
     """Total (book) mass conserved to 1e-9 relative through every replacement, recomputed from
-    LAMMPS' masses and radii; the count of grains is exact (no lost atoms); new ids are fresh.
+    LAMMPS' masses and radii, plus the booked dust of grains at the comminution limit (crushing.
+    limit_rule 'dust'; scale_density keeps every other parent's mass in the DEM); the count of
+    grains is exact (no lost atoms); new ids are fresh.
 
     1e-9: the mass is a sum of ~1e3 doubles, rounding is ~1e-15 relative; 1e-9 is the issue's
     bound and far above rounding."""
@@ -154,13 +159,20 @@ def test_grains_break_and_books_close(crush_run):
     for event in watch:
         ids_b, _, _, book_b, natoms_b, _ = event["before"]
         ids_a, r_a, _, book_a, natoms_a, _ = event["after"]
-        assert abs(book_a.sum() - m0) / m0 < 1e-9
-        assert abs(book_b.sum() - m0) / m0 < 1e-9
+        assert abs(book_a.sum() + event["dust_after"] - m0) / m0 < 1e-9
+        assert abs(book_b.sum() + event["dust_before"] - m0) / m0 < 1e-9
+        # the dust booked is the book mass of the parents at the limit (a sum of few doubles)
+        dust_parents = np.isin(ids_b, event["dust_parents"])
+        assert event["dust_after"] - event["dust_before"] == pytest.approx(book_b[dust_parents].sum(),
+                                                                          rel=1e-12, abs=1e-12 * m0)
         new = np.setdiff1d(ids_a, ids_b)
         gone = np.setdiff1d(ids_b, ids_a)
         np.testing.assert_array_equal(np.sort(gone), np.sort(event["parents"]))
         assert natoms_a == natoms_b - gone.size + new.size == ids_a.size
         assert np.unique(ids_a).size == ids_a.size
+        if new.size == 0:  # only grains at the limit broke: dust, no fragments
+            assert event["dust_parents"].size == event["parents"].size
+            continue
         assert new.min() > seen_max  # never reused
         seen_max = max(seen_max, int(new.max()))
         # fragments are smaller than their parents and at least d_min
@@ -168,7 +180,8 @@ def test_grains_break_and_books_close(crush_run):
     ids, r, m, book, natoms, dt = crush_run["final"]
     frag = crush_run["frag"]
     assert natoms == crush_run["n0"] - frag.n_broken + frag.n_fragments
-    assert abs(book.sum() - m0) / m0 < 1e-9
+    assert abs(book.sum() + frag.dust_mass - m0) / m0 < 1e-9
+    assert frag.unresolved_mass == pytest.approx(frag.dust_mass, rel=1e-12, abs=1e-12 * m0)  # scale_density
     hist = crush_run["result"].history
     assert hist["n_grains"].iloc[-1] > crush_run["n0"]
     cmf = hist["crushed_mass_fraction"].to_numpy()
@@ -176,7 +189,7 @@ def test_grains_break_and_books_close(crush_run):
     # the id-ordered state (ids have gaps now) holds the same grains and mass
     st = crush_run["final_state"]
     np.testing.assert_array_equal(st["id"], np.sort(ids))
-    assert abs(st["book_mass"].sum() - m0) / m0 < 1e-9
+    assert abs(st["book_mass"].sum() + frag.dust_mass - m0) / m0 < 1e-9
     np.testing.assert_allclose(np.sort(st["radius"]), np.sort(r), rtol=0, atol=0)
     # the PSD snapshot at each level carries all the mass
     for snap in crush_run["result"].psd_snapshots:
