@@ -77,8 +77,9 @@ counts as crushed in the crushed-mass fraction.  ``unbreakable``: such a grain n
 
 Why.  Strength rising as size falls is the physics (Weibull size effect, McDowell & Bolton 1998;
 McDowell & Amon 2000; used in DEM by McDowell & de Bono 2013): the small grains carry stresses
-that break the large ones, and the strength of a grain below the limit is known as well as any
-other's.  A comminution limit is a numerical resolution, not a size below which grains stop
+that break the large ones, and the strength of a grain below the limit follows from the same law
+(an extrapolation below the sizes of the single-grain tests, as it is for the small fragments
+above d_min).  A comminution limit is a numerical resolution, not a size below which grains stop
 breaking (Ciantia et al. 2015 introduce one for cost; fragments below it are not simulated).
 Making the grains at the limit unbreakable instead gives them an infinite strength, and what
 bounds their load is then only the Hertz contact: the force at an overlap delta = x R of a
@@ -88,14 +89,25 @@ grain is pressed deeper and deeper (0.3-0.36 R at 100 MPa in the demo-size crush
 an earlier demo run), outside the validity of any elastic contact law (the Hertz pressure there
 is above the hardness of quartz).  With its own strength the same grain fails first: under two
 diametral loads eq. 3.34 with the tensile rule is met at x^(3/2) (1 - x/2) = 3 sigma_q / E*,
-about 0.25 for a 0.05 mm grain of median draw (sigma_q 1.6 GPa, E* 49 GPa).  Removing the
-fragments below the limit as booked fines is the usual treatment of unresolved sizes in DEM
-crushing (Ben-Nun & Einav 2010; the ``keep_density`` rule here does the same for the fines of
-a resolved replacement).  The dust is not in the DEM: its solid volume leaves the cell's solid
+x = 0.24 for a 0.05 mm grain of median draw (sigma_q 1.6 GPa, E* 49 GPa; the squeeze test in
+tests/physics/test_crushing_runs.py sees 0.24).  Booking what falls below the resolved sizes
+as fines off the DEM is what the ``keep_density`` rule already does for the fines of a resolved
+replacement; the dust rule does it for the whole grain, so mass stays exact without giving a
+grain's mass to others.  The dust is not in the DEM: its solid volume leaves the cell's solid
 (``solid_volume_m3``), so the cell compacts as if the fines filled pores; the volumetric strain
 is that of the cell, and ``dust_mass_kg`` says how much of the mass-passing curve sits below
 d_min.  Grains far below d_min (a few microns) can still, in principle, be confined by many
 contacts where sigma_t stays low; the run-health overlap limit stops such a run.
+
+Measured, dust against unbreakable, same realization and seed, crush-up to 100 MPa (2-core
+machine shared with other runs): the demo's n250 r0 (20/50/100 MPa, unloading at 20 and 50)
+largest overlap of all checks 0.30 against 0.36 R (0.17 against 0.34 at the end), crushed mass
+0.42 against 0.45, dust 3.7 % of the mass (120 grains), volumetric strain 0.42 against 0.40;
+``benchmarks/crush_up.py --limit-rules dust unbreakable --n 250 --seed 53`` overlap 0.32
+against 0.35, crushed mass 0.45 against 0.46, dust 7.9 % (228 grains), volumetric strain 0.50
+against 0.41, d10/d50/d90 0.105/0.364/0.795 against 0.129/0.361/0.709 mm (dust at d_min), W1
+3.8 % of the initial mass median.  The dust's removed solid is part of the volumetric strain
+that a HEP calibration on these curves sees.
 
 Tracked: grain count, crushed mass fraction (initial grains no longer present, by book mass),
 unresolved mass (of which dust from grains at the limit), PSD snapshots (diameters and book
