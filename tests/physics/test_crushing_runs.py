@@ -115,6 +115,7 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
         before = lammps_view()
         tags, ov = overlaps()
         parent_overlap = ov[np.isin(tags, parent_ids).any(axis=1)]
+        dust_before = frag.dust_mass
         original(parent_ids, directions, step)
         after = lammps_view()
         path.engine.command("run 0 post no")  # contacts of the fragments
@@ -122,7 +123,9 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
         new = np.setdiff1d(after[0], before[0])
         fragment_overlap = ov[np.isin(tags, new).any(axis=1)]
         watch.append({"parents": np.array(parent_ids), "before": before, "after": after,
-                      "parent_overlap": parent_overlap, "fragment_overlap": fragment_overlap})
+                      "parent_overlap": parent_overlap, "fragment_overlap": fragment_overlap,
+                      "dust_before": dust_before, "dust_after": frag.dust_mass,
+                      "dust_parents": np.array([p for p in parent_ids if frag.at_limit[p]], dtype=np.int64)})
 
     frag.replace = watched
     first = lammps_view()
@@ -143,7 +146,9 @@ def crush_run(root, tmp_path_factory, eglin, periodic_scene):
 
 def test_grains_break_and_books_close(crush_run):
     """Total (book) mass conserved to 1e-9 relative through every replacement, recomputed from
-    LAMMPS' masses and radii; the count of grains is exact (no lost atoms); new ids are fresh.
+    LAMMPS' masses and radii, plus the booked dust of grains at the comminution limit (crushing.
+    limit_rule 'dust'; scale_density keeps every other parent's mass in the DEM); the count of
+    grains is exact (no lost atoms); new ids are fresh.
 
     1e-9: the mass is a sum of ~1e3 doubles, rounding is ~1e-15 relative; 1e-9 is the issue's
     bound and far above rounding."""
@@ -154,13 +159,20 @@ def test_grains_break_and_books_close(crush_run):
     for event in watch:
         ids_b, _, _, book_b, natoms_b, _ = event["before"]
         ids_a, r_a, _, book_a, natoms_a, _ = event["after"]
-        assert abs(book_a.sum() - m0) / m0 < 1e-9
-        assert abs(book_b.sum() - m0) / m0 < 1e-9
+        assert abs(book_a.sum() + event["dust_after"] - m0) / m0 < 1e-9
+        assert abs(book_b.sum() + event["dust_before"] - m0) / m0 < 1e-9
+        # the dust booked is the book mass of the parents at the limit (a sum of few doubles)
+        dust_parents = np.isin(ids_b, event["dust_parents"])
+        assert event["dust_after"] - event["dust_before"] == pytest.approx(book_b[dust_parents].sum(),
+                                                                          rel=1e-12, abs=1e-12 * m0)
         new = np.setdiff1d(ids_a, ids_b)
         gone = np.setdiff1d(ids_b, ids_a)
         np.testing.assert_array_equal(np.sort(gone), np.sort(event["parents"]))
         assert natoms_a == natoms_b - gone.size + new.size == ids_a.size
         assert np.unique(ids_a).size == ids_a.size
+        if new.size == 0:  # only grains at the limit broke: dust, no fragments
+            assert event["dust_parents"].size == event["parents"].size
+            continue
         assert new.min() > seen_max  # never reused
         seen_max = max(seen_max, int(new.max()))
         # fragments are smaller than their parents and at least d_min
@@ -168,7 +180,8 @@ def test_grains_break_and_books_close(crush_run):
     ids, r, m, book, natoms, dt = crush_run["final"]
     frag = crush_run["frag"]
     assert natoms == crush_run["n0"] - frag.n_broken + frag.n_fragments
-    assert abs(book.sum() - m0) / m0 < 1e-9
+    assert abs(book.sum() + frag.dust_mass - m0) / m0 < 1e-9
+    assert frag.unresolved_mass == pytest.approx(frag.dust_mass, rel=1e-12, abs=1e-12 * m0)  # scale_density
     hist = crush_run["result"].history
     assert hist["n_grains"].iloc[-1] > crush_run["n0"]
     cmf = hist["crushed_mass_fraction"].to_numpy()
@@ -176,7 +189,7 @@ def test_grains_break_and_books_close(crush_run):
     # the id-ordered state (ids have gaps now) holds the same grains and mass
     st = crush_run["final_state"]
     np.testing.assert_array_equal(st["id"], np.sort(ids))
-    assert abs(st["book_mass"].sum() - m0) / m0 < 1e-9
+    assert abs(st["book_mass"].sum() + frag.dust_mass - m0) / m0 < 1e-9
     np.testing.assert_allclose(np.sort(st["radius"]), np.sort(r), rtol=0, atol=0)
     # the PSD snapshot at each level carries all the mass
     for snap in crush_run["result"].psd_snapshots:
@@ -323,3 +336,92 @@ def test_internal_porosity_settings():
     for bad in (-0.1, 1.0, "0.2"):
         with pytest.raises(ValueError, match="internal_porosity"):
             crushing_settings({"name": "x", "crushing": {"d_min": 1e-4, "internal_porosity": bad}})
+
+
+def _squeeze_small_grain(tmp_path, eglin, limit_rule):
+    """A 0.05 mm grain (at the comminution limit d_min = 0.1 mm: no Apollonian fragment of it
+    reaches d_min) squeezed between two 0.8 mm grains that approach at 1 m/s each (their forces
+    zeroed, so the load keeps rising as in a force chain that does not give).  Breakage checks
+    every 10 steps; returns (Fragmentation, overlap / small radius at each check while the
+    small grain exists, book mass of the small grain, initial book mass)."""
+    from dem.fragmentation import Fragmentation, crushing_settings
+    from dem.health import max_overlap_ratio
+    r_big, r_small, gap = 0.4e-3, 0.025e-3, 1.0e-6
+    bounds = np.array([[0.0, 3.0e-3]] * 3)
+    c = 1.5e-3
+    pos = np.array([[c - r_big - r_small - gap, c, c], [c, c, c], [c + r_big + r_small + gap, c, c]])
+    radii = np.array([r_big, r_small, r_big])
+    youngs = 95.9e9  # the material card's Weibull scale of Young's modulus
+    types = AtomTypes(np.array([youngs]), np.array([0.35]), eglin.poisson_ratio, eglin.restitution)
+    write_data_file(tmp_path / "three.data", pos, radii, np.array([1, 1, 1]), eglin.density, bounds, 1)
+    state = {"id": np.array([1, 2, 3]), "radius": radii,
+             # the large grains are made strong (P_q -> 0); the small one has the median draw
+             "survival_draw": np.array([1e-300, 0.5, 1e-300]),
+             "type_youngs_modulus": np.array([youngs]), "type_friction": np.array([0.35])}
+    scene = {"name": "squeeze", "crushing": {"d_min": 0.1e-3, "check_interval": 10, "limit_rule": limit_rule}}
+    engine = Engine()
+    try:
+        engine.run_commands(setup_commands("periodic", bounds, str(tmp_path / "three.data"), types, ["friction"],
+                                           {}, 1.0e-9, 2.0e-5))
+        frag = Fragmentation(engine, eglin, crushing_settings(scene), state,
+                             {"dt_safety": 0.2, "mass_scaling_quantile": 0.0})
+        m_small = float(frag.book_mass[2])
+        engine.run_commands(["group big id 1 3", "fix hold big setforce 0.0 0.0 0.0",
+                             "set atom 1 vx 1.0 vy 0.0 vz 0.0", "set atom 3 vx -1.0 vy 0.0 vz 0.0"])
+        ratios = []
+        for _ in range(2000):
+            engine.run(10)
+            if 2 not in set(frag._local("id").astype(int).tolist()):
+                break
+            ratios.append(max_overlap_ratio(frag._local("x"), frag._local("radius"), engine.box(),
+                                            (True, True, True)))
+            frag.check_and_replace(int(engine.lmp.extract_global("ntimestep")))
+            if ratios[-1] > 0.7:
+                break
+        books = frag.books()
+    finally:
+        engine.close()
+    return frag, np.array(ratios), m_small, books
+
+
+def test_grain_at_the_limit_breaks_into_booked_dust(tmp_path, eglin):
+    """limit_rule 'dust': the grain at the comminution limit breaks (its own Weibull strength)
+    before it is pressed 0.5 R deep, the health limit of every scene; it leaves the model and its
+    mass is booked as dust: initial mass = book mass in the model + dust, to round-off (1e-12
+    relative: a few sums of three doubles).
+
+    Where it breaks: two diametral Hertz contacts of overlap x R each carry
+    F = (4/3) E* sqrt(R*) (x R)^(3/2); the Love stress with the contact points at the middle of
+    the overlaps gives sigma_t = 3 F (1 - x/2) / (4 pi R^2), and the tensile rule breaks at
+    sigma_t = (3/pi) sigma_q.  The check that removes it is the first at or past that x, so
+    the largest overlap seen lies between it and it plus the overlap gained in one check
+    interval (plus 0.01 R for the small grain's inertia: the two forces on it are not exactly
+    equal while it is squeezed)."""
+    from scipy.optimize import brentq
+    from dem.crushing import weibull_strength
+    frag, ratios, m_small, books = _squeeze_small_grain(tmp_path, eglin, "dust")
+    assert frag.n_dust == 1 and frag.n_broken == 1 and frag.n_fragments == 0
+    cs = eglin.crush_strength
+    sigma_q = float(weibull_strength(0.05e-3, 0.5, cs.sigma0, cs.reference_diameter, cs.weibull_modulus))
+    e_star = 95.9e9 / (2.0 * (1.0 - eglin.poisson_ratio ** 2))
+    r, r_eff = 0.025e-3, 0.025e-3 * 0.4e-3 / 0.425e-3
+    x_break = brentq(lambda x: 4.0 / 3.0 * e_star * math.sqrt(r_eff) * (x * r) ** 1.5 * (1.0 - x / 2.0)
+                     - 4.0 * r ** 2 * sigma_q, 1e-6, 1.0)
+    per_check = ratios[-1] - ratios[-2]
+    assert x_break - 0.01 <= ratios.max() <= x_break + per_check + 0.01
+    assert ratios.max() < 0.5
+    m0 = frag.initial_mass
+    assert books["dust_mass_kg"] == pytest.approx(m_small, rel=1e-12)
+    assert abs(books["book_mass_kg"] + books["unresolved_mass_kg"] - m0) / m0 < 1e-12
+    assert books["unresolved_mass_kg"] == pytest.approx(books["dust_mass_kg"], rel=1e-12)
+    # the dust counts as crushed mass (an initial grain no longer present)
+    assert books["crushed_mass_fraction"] == pytest.approx(m_small / m0, rel=1e-12)
+
+
+def test_unbreakable_grain_at_the_limit_is_pressed_past_the_health_limit(tmp_path, eglin):
+    """The control of the test above: with limit_rule 'unbreakable' the same grain is pressed
+    past 0.5 R (what the crushing scenes once raised the health limit for), nothing is booked."""
+    frag, ratios, _, books = _squeeze_small_grain(tmp_path, eglin, "unbreakable")
+    assert frag.n_broken == 0 and np.isinf(frag.strength[2])
+    assert ratios.max() > 0.5
+    assert books["dust_mass_kg"] == 0.0 and books["unresolved_mass_kg"] == 0.0
