@@ -9,7 +9,7 @@ by Snakemake's ``--summary`` (the DAG is built, nothing runs).
 Every file is put into a class by its path with the study name, the sizes (``n<grains>``), the
 realizations (``r<i>``), the pressures (``<x>MPa``) and other numbers taken out
 (``results/*/confined/box/#MPa/n#/r#.h5``).  Per-grain files (HDF5 states, LAMMPS restarts,
-VTK surfaces, dumps) whose paths name a grain count grow with it: their bytes per grain are
+dumps) whose paths name a grain count grow with it (VTK boundary surfaces with its 2/3 power): their bytes per grain are
 measured (mean over the measured files of the class) and multiplied by each target file's grain
 count; every other class (tables, histories, logs, figures) keeps its measured mean size.  A
 rule log brings the files written beside it (LAMMPS's log, per-probe and per-rank logs), counted
@@ -31,6 +31,7 @@ from pathlib import Path
 import pandas as pd
 
 PER_GRAIN = (".h5", ".restart", ".vtk", ".dump", ".data")  # files that hold one record per grain
+SURFACE = (".vtk",)  # boundary surfaces: records per boundary grain, which grow as n^(2/3)
 GRAINS = re.compile(r"(?:^|/|_)n(\d+)(?=/|\.|_|$)")
 
 
@@ -43,7 +44,7 @@ def file_class(path: str, study: str) -> str:
     return re.sub(r"\d+", "#", stem) + suffix
 
 
-def grains_of(path: str) -> int | None:
+def grains_of(path: str) -> float | None:
     """The grain count a path names (``n<digits>`` as a path part), or None."""
     m = GRAINS.search(path)
     return int(m.group(1)) if m else None
@@ -64,6 +65,8 @@ def measured_classes(root: Path, study: str) -> pd.DataFrame:
         for f in base.rglob("*") if base.exists() else []:
             rel = str(f.relative_to(root))
             n = grains_of(rel) if f.is_file() and rel.endswith(PER_GRAIN) else None
+            if n is not None and rel.endswith(SURFACE):
+                n = n ** (2.0 / 3.0)
             # directories too: some rules write a folder (figures) as their one output
             rows.append({"class": file_class(rel, study), "bytes": size_of(f), "grains": n})
     if not rows:
@@ -112,6 +115,8 @@ def estimate(measured: pd.DataFrame, files: list[str], study: str) -> tuple[pd.D
             continue
         m = measured.loc[cls]
         n = grains_of(path)
+        if n is not None and path.endswith(SURFACE):
+            n = n ** (2.0 / 3.0)
         bytes_ = m.bytes_per_unit * (n if (m.scaled and n) else 1) + m.companion_bytes
         rows.append({"class": cls, "bytes": bytes_})
     t = pd.DataFrame(rows, columns=["class", "bytes"])
