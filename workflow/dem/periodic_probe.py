@@ -34,10 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from dem.contact import contact_model
-from dem.engine import AtomTypes, Engine, check_effects, ghost_cutoff_command, restart_commands
-from dem.health import RunHealth
+from dem.engine import AtomTypes
 from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_rows, ramp_steps,
                         solid_volume, strain_direction)
+from dem.run import Run
 
 
 def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
@@ -60,7 +60,8 @@ def tilt_increment(strain: np.ndarray) -> np.ndarray:
 
 
 class PeriodicCell:
-    """A confined periodic state read from its restart, cell made triclinic, held or deformed.
+    """A confined periodic state read from its restart, cell made triclinic, held or deformed:
+    a driver of one :class:`dem.run.Run` (``run``).
 
     restart_file: LAMMPS restart of a periodic state; scene: validated scene with boundary
     'periodic' (numerics and equilibrium of the probes); types: the model's AtomTypes (the
@@ -77,28 +78,28 @@ class PeriodicCell:
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic-cell probe needs "
                              f"'periodic', got '{scene.get('boundary')}'")
         self.scene = scene
-        n = scene["numerics"]
-        self.effects = check_effects(scene["effects"], "periodic")
         radius = np.asarray(radius, dtype=float)
         self.d_mean = float(2.0 * radius.mean())
-        skin = n["neighbor_skin"] * self.d_mean
-        self.engine = Engine(log_path)
+        skin = scene["numerics"]["neighbor_skin"] * self.d_mean
+        self.run = Run(scene, log_path)
         # the pair model issued again after read_restart is the scene's contact law over the types
-        self.engine.run_commands(restart_commands(str(restart_file), "periodic", self.effects, n, skin,
-                                                  types=contact_model(scene, types)))
+        self.run.start_from_restart(restart_file, "periodic", contact_model(scene, types), skin)
         # shear probes tilt the cell; a restart of a probe state is triclinic already
-        if not int(self.engine.lmp.extract_global("triclinic")):
+        if not self.run.triclinic:
             self.engine.command("change_box all triclinic")
-        self.engine.command(ghost_cutoff_command(float(radius.max()), skin))
-        self.gamma = n["damping"] if "cundall_damping" in self.effects else None
-        self.step = 0
+        self.run.set_ghost_cutoff(float(radius.max()), skin)
         self.engine.run(0)
         self.start_virial = self.engine.contact_virial()  # the state as read (dem.probes.checked_start)
-        self._needs_setup = False
+        self.run.needs_setup = False
         self.h_ref = self.cell()
         self.sigma_ref = float(reference_stress) if reference_stress else max(self.mean_stress(), 0.0)
-        self.health = RunHealth(self.engine, scene, f"periodic probe ({scene.get('name')})", density, self.d_mean,
-                                types, last_good_path=RunHealth.path_beside(log_path))
+        self.run.watch(f"periodic probe ({scene.get('name')})", density, self.d_mean, types)
+
+    # the run's engine, step counter and health, as the probe drivers read them
+    engine = property(lambda self: self.run.engine)
+    step = property(lambda self: self.run.step)
+    health = property(lambda self: self.run.health)
+    time_step = property(lambda self: self.run.time_step)
 
     def mean_stress(self) -> float:
         """Contact mean stress, Pa, compression positive."""
@@ -108,10 +109,6 @@ class PeriodicCell:
         """Run health now (when due, or ``force``); the cell's F gives the strain rate."""
         self.health.check(self.step, self.mean_stress(), self.sigma_ref, self.volume(),
                           self.deformation_gradient(), force=force)
-
-    @property
-    def time_step(self) -> float:
-        return float(self.engine.lmp.extract_global("dt"))
 
     def cell(self) -> np.ndarray:
         """Current cell matrix h (3,3), m (:func:`cell_matrix`)."""
@@ -131,16 +128,10 @@ class PeriodicCell:
         return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
     def unbalanced_ratio(self) -> float:
-        self._needs_setup = True
-        return self.engine.unbalanced_force_ratio(self.gamma)
+        return self.run.unbalanced_ratio()
 
     def advance(self, steps: int) -> None:
-        if steps <= 0:
-            return
-        with self.health.guard():  # LAMMPS' lost-atom stop becomes a HealthError
-            self.engine.run(int(steps), setup=self._needs_setup)
-        self._needs_setup = False
-        self.step += int(steps)
+        self.run.advance(steps)
 
     def deform(self, displacement_gradient: np.ndarray, steps: int) -> None:
         """Take the cell from h to (I + D) h linearly over ``steps`` (D upper-triangular,
@@ -156,31 +147,19 @@ class PeriodicCell:
         spec += f" xy final {h_end[0, 1]:.17g} xz final {h_end[0, 2]:.17g} yz final {h_end[1, 2]:.17g}"
         # fix deform changes the cell linearly from the run's first to its last step
         self.engine.command(f"fix probe_deform all deform 1 {spec} remap x")
-        self._needs_setup = True
+        self.run.needs_setup = True
         self.advance(int(steps))
         self.engine.command("unfix probe_deform")
-        self._needs_setup = True
+        self.run.needs_setup = True
 
     def equilibrate(self, tolerance: float | None = None, label: str = "", progress=None) -> float:
         """Hold the cell until the unbalanced-force ratio is below ``tolerance`` (default the
         scene's); returns the ratio.  Raises RuntimeError after equilibrium.max_steps."""
-        eq = self.scene["equilibrium"]
-        tolerance = eq["unbalanced_force_tolerance"] if tolerance is None else tolerance
-        interval = self.scene["numerics"]["check_interval"]
-        start, last = self.step, time.time()
-        while True:
-            ratio = self.unbalanced_ratio()
-            self.check_health()
-            if ratio < tolerance:
-                return ratio
-            if self.step - start >= eq["max_steps"]:
-                raise RuntimeError(
-                    f"periodic {label}: no equilibrium after {eq['max_steps']} steps (unbalanced force ratio "
-                    f"{ratio:.3g} > {tolerance:g}); raise equilibrium.max_steps in scene '{self.scene['name']}'")
-            if progress is not None and time.time() - last > 5.0:
-                last = time.time()
-                progress(f"[periodic {label}] step {self.step:>8d}  unbalanced {ratio:.2e}")
-            self.advance(10 * interval)
+        report = None if progress is None else (
+            lambda ratio, _: progress(f"[periodic {label}] step {self.step:>8d}  unbalanced {ratio:.2e}"))
+        ratio, _ = self.run.equilibrate(lambda ratio: self.check_health(), tolerance=tolerance,
+                                        what=f"periodic {label}", report=report)
+        return ratio
 
     def snapshot(self, unbalanced: float) -> ProbeState:
         self.check_health(force=True)
@@ -189,7 +168,7 @@ class PeriodicCell:
                           self.step, float(unbalanced))
 
     def close(self) -> None:
-        self.engine.close()
+        self.run.close()
 
     def __enter__(self):
         return self
@@ -269,8 +248,7 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
                               density, sigma_c) as cell:
                 cell.equilibrate(label="settle before probes", progress=progress)
                 p_settled = cell.mean_stress()
-                expected = cell.engine.contact_virial()
-                cell.engine.command(f"write_restart {settled}")
+                expected = cell.run.write_restart(settled)
                 base.update(settle_steps=cell.step, settle_s=time.time() - t0, settled_mean_stress_Pa=p_settled)
             restart_file = settled
         else:

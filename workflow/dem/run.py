@@ -1,0 +1,200 @@
+"""The run loop every LAMMPS stage shares: one :class:`Run` owns the model and its health.
+
+A stage (confinement servo, micro-boundary run, periodic probe cell, finite-strain path) is a
+small driver that holds one Run and adds only what is its own (a servo law, a boundary
+coupling, a deform fix, crushing).  What the Run does for all of them:
+
+* start a model, fresh (:meth:`Run.start`, the set-up commands of
+  :func:`dem.engine.setup_commands`) or from a LAMMPS restart (:meth:`Run.start_from_restart`,
+  the pair model issued again, :func:`dem.engine.restart_commands` says why), then set the
+  neighbour skin (:meth:`Run.set_neighbor_skin`) and the ghost cutoff
+  (:meth:`Run.set_ghost_cutoff`), both in m;
+* watch itself (:meth:`Run.watch`: a :class:`dem.health.RunHealth` on its engine, whose
+  ``guard`` turns LAMMPS' lost-atom stop inside :meth:`Run.advance` into a HealthError);
+* advance (:meth:`Run.advance`), re-initialising LAMMPS only where the model changed
+  (``needs_setup``, set by every command that changes it, e.g. the unbalanced-force
+  measurement, which removes and restores the Cundall damping fix);
+* measure the unbalanced-force ratio (:meth:`Run.unbalanced_ratio`, one definition:
+  :meth:`dem.engine.Engine.unbalanced_force_ratio` with the run's current Cundall
+  coefficient) and hold the model until it falls below a tolerance (:meth:`Run.equilibrate`);
+* write a restart with the contact virial a read of it must reproduce
+  (:meth:`Run.write_restart`), and continue from a restart on a new engine that keeps the
+  command record and the log (:meth:`Run.reopen`, a checkpoint's continuation);
+* know its MPI rank and world size (:attr:`Run.rank`, :attr:`Run.size`).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from dem.engine import Engine, check_effects, ghost_cutoff_command, restart_commands
+from dem.health import RunHealth
+
+# a progress line at most this often (s of wall time): the log shows the run is alive
+PROGRESS_SECONDS = 5.0
+
+
+class Run:
+    """One LAMMPS model of a scene, its step counter, damping and run health.
+
+    scene: validated scene (``boundary``, ``effects``, ``numerics``, ``equilibrium``);
+    log_path: LAMMPS log, or None; append_log: continue that log (a resumed run);
+    commands: the command record to continue (see :class:`dem.engine.Engine`).
+    ``step`` counts the time steps this run advanced; ``gamma`` is the Cundall damping
+    coefficient in force (None: the scene has no ``cundall_damping``); ``needs_setup``: the
+    next run must re-initialise LAMMPS.  ``health`` is None until :meth:`watch`.
+    """
+
+    def __init__(self, scene: dict, log_path=None, *, append_log: bool = False, commands: list | None = None):
+        self.scene = scene
+        self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
+        self.effects = check_effects(scene["effects"], scene["boundary"])
+        self.log_path = log_path
+        self.engine = Engine(log_path, commands=[] if commands is None else commands, append_log=append_log)
+        self.gamma = self.numerics["damping"] if "cundall_damping" in self.effects else None
+        self.step = 0
+        self.needs_setup = True
+        self.health: RunHealth | None = None
+
+    # -- start-up ----------------------------------------------------------------------
+    def start(self, setup: list[str]) -> None:
+        """A fresh model from its set-up commands (:func:`dem.engine.setup_commands`)."""
+        self.engine.run_commands(setup)
+
+    def start_from_restart(self, restart_file, boundary: str, contact, neighbor_skin: float,
+                           kinematic_axes=(False, False, False), walls: list[str] | None = None) -> None:
+        """Continue the model of ``restart_file`` (contact history kept) under ``boundary``.
+
+        contact: the scene's dem.contact.ContactModel (or AtomTypes), whose pair model is issued
+        again after read_restart; neighbor_skin: m; kinematic_axes, walls: as
+        :func:`dem.engine.restart_commands`.  Set the ghost cutoff (:meth:`set_ghost_cutoff`)
+        before the first run.
+        """
+        self.engine.run_commands(restart_commands(str(restart_file), boundary, self.effects, self.numerics,
+                                                  neighbor_skin, kinematic_axes, walls=walls, types=contact))
+
+    def set_neighbor_skin(self, skin: float) -> None:
+        """Neighbour skin, m (binned neighbour lists)."""
+        self.engine.command(f"neighbor {skin:.10g} bin")
+
+    def set_ghost_cutoff(self, radius_max: float, skin: float) -> None:
+        """Ghost cutoff from the largest radius and the skin, m (:func:`dem.engine.ghost_cutoff_command`)."""
+        self.engine.command(ghost_cutoff_command(radius_max, skin))
+
+    def watch(self, label: str, density: float, d_mean: float, types=None, last_good_path=None,
+              start_step: int = 0) -> RunHealth:
+        """Start the run health (:class:`dem.health.RunHealth`) on this run's engine and return it.
+
+        label: the run, for messages; density: kg/m^3; d_mean: mean grain diameter, m; types:
+        AtomTypes or ContactModel (time-step check); last_good_path: where a failure writes the
+        last good state (default beside the log, :meth:`dem.health.RunHealth.path_beside`).
+        """
+        self.health = RunHealth(self.engine, self.scene, label, density, d_mean, types,
+                                last_good_path=last_good_path or RunHealth.path_beside(self.log_path),
+                                start_step=start_step)
+        return self.health
+
+    # -- what the run is on ------------------------------------------------------------
+    @property
+    def time_step(self) -> float:
+        """The model's time step, s."""
+        return float(self.engine.lmp.extract_global("dt"))
+
+    @property
+    def rank(self) -> int:
+        """This process's MPI rank in the LAMMPS world."""
+        return int(self.engine.lmp.extract_setting("world_rank"))
+
+    @property
+    def size(self) -> int:
+        """Number of MPI ranks LAMMPS runs on."""
+        return int(self.engine.lmp.extract_setting("world_size"))
+
+    @property
+    def triclinic(self) -> bool:
+        return bool(int(self.engine.lmp.extract_global("triclinic")))
+
+    # -- running -----------------------------------------------------------------------
+    def advance(self, steps: int, setup: bool = False) -> None:
+        """Advance ``steps`` time steps (none when ``steps`` <= 0); LAMMPS re-initialises when
+        ``setup`` or :attr:`needs_setup` asks for it.  LAMMPS' lost-atom stop becomes a
+        HealthError (:meth:`dem.health.RunHealth.guard`)."""
+        if steps <= 0:
+            return
+        with self.health.guard():
+            self.engine.run(int(steps), setup=setup or self.needs_setup)
+        self.needs_setup = False
+        self.step += int(steps)
+
+    def unbalanced_ratio(self) -> float:
+        """Mean resultant force on the grains in contact / mean contact normal force, on a fresh
+        force evaluation without the Cundall damping (:meth:`dem.engine.Engine.unbalanced_force_ratio`,
+        the damping restored at :attr:`gamma`).  The next run re-initialises."""
+        self.needs_setup = True
+        return self.engine.unbalanced_force_ratio(self.gamma)
+
+    def equilibrate(self, at_check, advance=None, tolerance: float | None = None, max_steps: int | None = None,
+                    what: str = "run", hint: str = "raise equilibrium.max_steps", report=None):
+        """Advance in chunks of 10 check intervals until the unbalanced-force ratio is below
+        ``tolerance`` (default the scene's ``equilibrium.unbalanced_force_tolerance``).
+
+        at_check(ratio): called at every check, before the test (a record, a health check);
+        its value is returned with the ratio.  advance(steps): the driver's advance (default
+        :meth:`advance`).  report(ratio, checked): a progress line, at most every
+        PROGRESS_SECONDS.  Returns (ratio, at_check's value).  Raises RuntimeError naming
+        ``what``, the ratio and ``hint`` when ``max_steps`` (default the scene's
+        ``equilibrium.max_steps``) pass first.
+        """
+        eq = self.equilibrium
+        tolerance = eq["unbalanced_force_tolerance"] if tolerance is None else tolerance
+        max_steps = eq["max_steps"] if max_steps is None else max_steps
+        advance = advance or self.advance
+        start, last = self.step, 0.0
+        while True:
+            ratio = self.unbalanced_ratio()
+            checked = at_check(ratio)
+            if report is not None and time.time() - last > PROGRESS_SECONDS:
+                last = time.time()
+                report(ratio, checked)
+            if ratio < tolerance:
+                return ratio, checked
+            if self.step - start >= max_steps:
+                raise RuntimeError(
+                    f"{what}: no equilibrium after {max_steps} steps (unbalanced force ratio {ratio:.3g} > "
+                    f"{tolerance:g}); {hint} in scene '{self.scene['name']}'")
+            advance(10 * self.numerics["check_interval"])
+
+    # -- restarts ----------------------------------------------------------------------
+    def write_restart(self, path) -> np.ndarray:
+        """Write a LAMMPS restart of the current state (atoms, contact history, time step) and
+        return its contact virial ((6,) J, :meth:`dem.engine.Engine.contact_virial`), which a
+        read of the restart must reproduce (:func:`dem.engine.check_restart_read`)."""
+        virial = self.engine.contact_virial()
+        self.engine.command(f"write_restart {path}")
+        return virial
+
+    def reopen(self) -> None:
+        """Close the engine and open a new one that continues the command record and the log
+        (start it again with :meth:`start_from_restart`); the health follows the new engine."""
+        commands = self.engine.commands
+        self.engine.close()
+        self.engine = Engine(self.log_path, commands=commands, append_log=True)
+        if self.health is not None:
+            self.health.engine = self.engine
+        self.needs_setup = True
+
+    def state_arrays(self) -> dict:
+        """The grains ordered by id (:meth:`dem.engine.Engine.state_arrays`) and ``box`` (3,2) m."""
+        arrays = self.engine.state_arrays()
+        arrays["box"] = self.engine.box()
+        return arrays
+
+    def close(self) -> None:
+        self.engine.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
