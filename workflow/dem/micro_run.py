@@ -31,9 +31,9 @@ import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling
 from dem.contact import contact_model
-from dem.engine import Engine, cundall_command, ghost_cutoff_command, restart_commands, setup_commands
-from dem.health import RunHealth
+from dem.engine import cundall_command, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
+from dem.run import Run
 
 
 @dataclass
@@ -68,22 +68,18 @@ class MicroRun:
                              f"'subc', 'kubc' or 'mubc', got '{self.kind}'")
         if not self.sigma_ref > 0:
             raise ValueError(f"sigma_ref must be a positive stress (Pa), got {self.sigma_ref}")
-        self.effects = tuple(s["effects"])
-        self.engine = Engine(self.log_path)
+        self.run = Run(s, self.log_path)
         if self.setup is not None:
-            self.engine.run_commands(self.setup)
+            self.run.start(self.setup)
         else:
             # neighbour skin is relative to the mean diameter; read it from the restart first
             # the pair model issued again after read_restart: the scene's contact law over the types
             contact = contact_model(s, self.types) if self.types is not None else None
-            self.engine.run_commands(restart_commands(self.restart_file, self.kind, self.effects, n, 1.0e-6,
-                                                      self.kinematic_axes, types=contact))
+            self.run.start_from_restart(self.restart_file, self.kind, contact, 1.0e-6, self.kinematic_axes)
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
-        self.engine.command(f"neighbor {n['neighbor_skin'] * self.d_mean:.10g} bin")
-        self.engine.command(ghost_cutoff_command(float(radii_probe.max()), n["neighbor_skin"] * self.d_mean))
-        self.gamma = n["damping"] if "cundall_damping" in self.effects else None
-        self.step = 0
+        self.run.set_neighbor_skin(n["neighbor_skin"] * self.d_mean)
+        self.run.set_ghost_cutoff(float(radii_probe.max()), n["neighbor_skin"] * self.d_mean)
         self.coupling = BoundaryCoupling(self.engine, self.kind, stress=self.stress,
                                          velocity_gradient=self.velocity_gradient,
                                          kinematic_axes=self.kinematic_axes,
@@ -101,10 +97,20 @@ class MicroRun:
         self.grid = AncillaryGrid.from_reference(x, self.coupling.caps.ids)
         self.volume0 = self.coupling.caps.volume
         self.history: list[dict] = []
-        self._needs_setup = True
         # run health (dem.health): checked at every record; default state path beside the log
-        self.health = RunHealth(self.engine, s, f"{self.kind} {s.get('name')}", self.density, self.d_mean,
-                                self.types, last_good_path=self.health_path or RunHealth.path_beside(self.log_path))
+        self.run.watch(f"{self.kind} {s.get('name')}", self.density, self.d_mean, self.types,
+                       last_good_path=self.health_path)
+
+    # the run's engine, step counter, damping and health (dem.run.Run), as the probe drivers read them
+    engine = property(lambda self: self.run.engine)
+    step = property(lambda self: self.run.step)
+    health = property(lambda self: self.run.health)
+    effects = property(lambda self: self.run.effects)
+
+    @property
+    def gamma(self) -> float | None:
+        """The Cundall damping coefficient in force (None: undamped scene)."""
+        return self.run.gamma
 
     @classmethod
     def from_data_file(cls, data_file, bounds, types, scene: dict, density: float, sigma_ref: float,
@@ -130,15 +136,11 @@ class MicroRun:
     @property
     def time_step(self) -> float:
         """The model's time step (s)."""
-        return float(self.engine.lmp.extract_global("dt"))
+        return self.run.time_step
 
     def write_restart(self, path) -> np.ndarray:
-        """Write a LAMMPS restart of the current state (atoms, contact history, time step) and
-        return its contact virial ((6,) J, dem.engine.Engine.contact_virial), which a read of
-        the restart must reproduce (dem.engine.check_restart_read)."""
-        virial = self.engine.contact_virial()
-        self.engine.command(f"write_restart {path}")
-        return virial
+        """Write a LAMMPS restart and return its contact virial, (6,) J (:meth:`dem.run.Run.write_restart`)."""
+        return self.run.write_restart(path)
 
     # -- loads --------------------------------------------------------------------------
     def set_load(self, stress=None, velocity_gradient=None) -> None:
@@ -186,8 +188,7 @@ class MicroRun:
         return self.grid.deformation_gradient(x)
 
     def unbalanced_ratio(self) -> float:
-        self._needs_setup = True
-        return self.engine.unbalanced_force_ratio(self.gamma)
+        return self.run.unbalanced_ratio()
 
     # -- running ------------------------------------------------------------------------
     def _adapt_damping(self) -> None:
@@ -202,8 +203,8 @@ class MicroRun:
         gamma = min(n["damping"], max(n["damping_min"], (v_b / v_t) ** 4))
         if abs(gamma - self.gamma) > 0.05 * self.gamma:
             self.engine.run_commands(["unfix cundall", cundall_command(gamma)])
-            self.gamma = gamma
-            self._needs_setup = True
+            self.run.gamma = gamma
+            self.run.needs_setup = True
 
     def remove_rigid_motion(self) -> None:
         """SUBC: remove the aggregate's rigid-body translation and rotation (velocities only).
@@ -229,11 +230,7 @@ class MicroRun:
             self.remove_rigid_motion()
             updated = self.coupling.maybe_update(self.step)
             self._adapt_damping()
-            with self.health.guard():  # LAMMPS' lost-atom stop becomes a HealthError
-                self.engine.run(chunk, setup=(updated and self.coupling.needs_setup_after_update)
-                                or self._needs_setup)
-            self._needs_setup = False
-            self.step += chunk
+            self.run.advance(chunk, setup=updated and self.coupling.needs_setup_after_update)
             done += chunk
         self.coupling.maybe_update(self.step)
 
@@ -258,39 +255,26 @@ class MicroRun:
         return row
 
     def equilibrate(self, max_steps: int | None = None, tolerance: float | None = None, label: str = "") -> dict:
-        """Advance until the unbalanced-force ratio is below the scene tolerance.
+        """Advance until the unbalanced-force ratio is below the scene tolerance; returns the
+        last history row.  Raises RuntimeError naming the limit when max_steps (scene default)
+        pass first."""
+        t0 = time.time()
 
-        Raises RuntimeError naming the limit when max_steps (scene default) pass first.
-        """
-        eq = self.scene["equilibrium"]
-        max_steps = eq["max_steps"] if max_steps is None else max_steps
-        tolerance = eq["unbalanced_force_tolerance"] if tolerance is None else tolerance
-        interval = self.scene["numerics"]["check_interval"]
-        start, t0, last = self.step, time.time(), 0.0
-        while True:
-            ratio = self.unbalanced_ratio()
-            row = self.record(unbalanced_force_ratio=ratio, phase=label)
-            if time.time() - last > 5.0:
-                last = time.time()
-                self.progress(f"[{self.kind} {label}] step {self.step:>8d}  p = {row['mean_stress_Pa'] / 1e6:8.4f} MPa  "
-                              f"unbalanced {ratio:.2e}  boundary {row['n_boundary']}  V {row['volume_m3']:.4e} m3  "
-                              f"damping {row['damping']:.2f}  wall {last - t0:6.1f} s")
-            if ratio < tolerance:
-                return row
-            if self.step - start >= max_steps:
-                raise RuntimeError(
-                    f"{self.kind} {label}: no equilibrium after {max_steps} steps (unbalanced force ratio "
-                    f"{ratio:.3g} > {tolerance:g}); raise equilibrium.max_steps or lower numerics.inertial_number "
-                    f"in scene '{self.scene['name']}'")
-            self.advance(10 * interval)
+        def report(ratio, row):
+            self.progress(f"[{self.kind} {label}] step {self.step:>8d}  p = {row['mean_stress_Pa'] / 1e6:8.4f} MPa  "
+                          f"unbalanced {ratio:.2e}  boundary {row['n_boundary']}  V {row['volume_m3']:.4e} m3  "
+                          f"damping {row['damping']:.2f}  wall {time.time() - t0:6.1f} s")
+        _, row = self.run.equilibrate(lambda ratio: self.record(unbalanced_force_ratio=ratio, phase=label),
+                                      self.advance, tolerance, max_steps, what=f"{self.kind} {label}",
+                                      hint="raise equilibrium.max_steps or lower numerics.inertial_number",
+                                      report=report)
+        return row
 
     def state_arrays(self) -> dict:
-        arrays = self.engine.state_arrays()
-        arrays["box"] = self.engine.box()
-        return arrays
+        return self.run.state_arrays()
 
     def close(self) -> None:
-        self.engine.close()
+        self.run.close()
 
     def __enter__(self):
         return self
