@@ -57,8 +57,8 @@ import pandas as pd
 
 from dem.contact import contact_model, effective_radius, tangential_elastic_energy
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
-from dem.engine import AtomTypes, Engine, restart_commands
-from dem.health import RunHealth
+from dem.engine import AtomTypes
+from dem.run import Run
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
@@ -330,9 +330,8 @@ class PeriodicPath:
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
                              f"'periodic', got '{scene['boundary']}'")
         self.scene, self.material = scene, material
-        self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
         self.settings = path_settings(scene)
-        self.effects = tuple(scene["effects"])
+        effects, numerics = tuple(scene["effects"]), scene["numerics"]
         self.progress = progress or (lambda msg: print(msg, file=sys.stdout, flush=True))
         for key in ("id", "radius", "type_youngs_modulus", "type_friction"):
             if key not in state:
@@ -347,16 +346,15 @@ class PeriodicPath:
         if self.record_every < 1:
             raise ValueError("path_settings.record_every must be a positive number of steps")
         if energy_every is not None:
-            if {"cohesion", "rolling"} & set(self.effects):
+            if {"cohesion", "rolling"} & set(effects):
                 raise ValueError("energy_every: the energy audit books the normal and tangential springs only; "
                                  "the scene's 'cohesion'/'rolling' energies are not measured")
             if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
                 raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
-        self.engine = Engine(log_path)
+        self.run = Run(scene, log_path)
         # the pair model is issued again after read_restart (dem.engine.restart_commands says why),
         # the scene's contact law over the state's types
-        self.engine.run_commands(restart_commands(str(restart_path), "periodic", self.effects, self.numerics,
-                                                  self.numerics["neighbor_skin"] * self.d_mean, types=self.contact))
+        self.run.start_from_restart(restart_path, "periodic", self.contact, numerics["neighbor_skin"] * self.d_mean)
         self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
                             + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
         self.dt = float(self.engine.lmp.extract_global("dt"))
@@ -364,13 +362,11 @@ class PeriodicPath:
         self.length0 = self.box0[:, 1] - self.box0[:, 0]
         self.shear_length0 = None
         self.time_s = 0.0
-        self.step = 0
         self.history: list[dict] = []
         self.psd_snapshots: list[dict] = []
         self._deform_spec = None
         self._deform_target = None
         self._deform_start = 0
-        self._needs_setup = True
         self.crushing = None
         if "crushing" in self.effects:
             from dem.fragmentation import Fragmentation, crushing_settings
@@ -380,13 +376,21 @@ class PeriodicPath:
         self.audit = EnergyAudit(self, int(energy_every)) if energy_every is not None else None
         # run health (dem.health); a failure writes the last good state to health_path
         # (default: beside the LAMMPS log)
-        self.health = RunHealth(self.engine, scene, f"{scene.get('name')} path", material.density, self.d_mean,
-                                self.contact, last_good_path=health_path or RunHealth.path_beside(log_path))
+        self.run.watch(f"{scene.get('name')} path", material.density, self.d_mean, self.contact,
+                       last_good_path=health_path)
         self._health_atoms = self.engine.natoms
         self._health_reference = None  # the stress the current stage drives to (Pa)
         self._align()
         if self.audit is not None:
             self.audit.sample(first=True)
+
+    # the run's engine, step counter, health and scene parts (dem.run.Run)
+    engine = property(lambda self: self.run.engine)
+    step = property(lambda self: self.run.step)
+    health = property(lambda self: self.run.health)
+    effects = property(lambda self: self.run.effects)
+    numerics = property(lambda self: self.run.numerics)
+    equilibrium = property(lambda self: self.run.equilibrium)
 
     # -- running ------------------------------------------------------------------------
     def _ntimestep(self) -> int:
@@ -399,10 +403,10 @@ class PeriodicPath:
         rest = (-self._ntimestep()) % self.record_every or self.record_every
         self.engine.run(rest)
         self._advance(rest)
-        self._needs_setup = False
+        self.run.needs_setup = False
 
     def _advance(self, steps: int):
-        self.step += steps
+        self.run.step += steps
         self.time_s += steps * self.dt
 
     def _set_deform(self, spec: str, rate_cap: float):
@@ -413,7 +417,7 @@ class PeriodicPath:
                             f"max/rate {rate_cap:.10g} remap x")
         self._deform_spec = (spec, rate_cap)
         self._deform_start = self._ntimestep()
-        self._needs_setup = True
+        self.run.needs_setup = True
 
     def _run(self, steps: int):
         """Advance ``steps``; a re-initialised run re-issues the deform fix first, because
@@ -423,13 +427,13 @@ class PeriodicPath:
             self._run_steps(steps)
 
     def _run_steps(self, steps: int):
-        if self._needs_setup and self._deform_spec is not None:
+        if self.run.needs_setup and self._deform_spec is not None:
             self._set_deform(*self._deform_spec)
         start = self._deform_start
         if self.audit is None:
             self.engine.command(f"run {int(steps)} start {start} stop {start + RUN_HORIZON} post no"
-                                + ("" if self._needs_setup else " pre no"))
-            self._needs_setup = False
+                                + ("" if self.run.needs_setup else " pre no"))
+            self.run.needs_setup = False
             self._advance(steps)
             return
         left = int(steps)
@@ -437,8 +441,8 @@ class PeriodicPath:
             n = min(left, self.audit.every)
             # the commands of a sampled run are not kept in Engine.commands (one per sample)
             self.engine.lmp.command(f"run {n} start {start} stop {start + RUN_HORIZON} post no"
-                                    + ("" if self._needs_setup else " pre no"))
-            self._needs_setup = False
+                                    + ("" if self.run.needs_setup else " pre no"))
+            self.run.needs_setup = False
             self._advance(n)
             left -= n
             self.audit.sample()
@@ -451,7 +455,7 @@ class PeriodicPath:
         n = self.crushing.check_and_replace(self.step)
         if n:
             self.dt = self.crushing.time_step
-            self._needs_setup = True
+            self.run.needs_setup = True
             # the grain count the fragment books call for
             self.health.expected_atoms = self._health_atoms + self.crushing.n_fragments - self.crushing.n_broken
             if self.audit is not None:
@@ -459,10 +463,7 @@ class PeriodicPath:
         return n
 
     def unbalanced_ratio(self) -> float:
-        damped = "cundall_damping" in self.effects
-        value = self.engine.unbalanced_force_ratio(self.numerics["damping"] if damped else None)
-        self._needs_setup = True
-        return value
+        return self.run.unbalanced_ratio()
 
     # -- measurement --------------------------------------------------------------------
     def stress(self) -> np.ndarray:
@@ -656,7 +657,7 @@ class PeriodicPath:
         return PathResult(hist, list(self.psd_snapshots), summary, list(self.engine.commands))
 
     def close(self):
-        self.engine.close()
+        self.run.close()
 
     def __enter__(self):
         return self
