@@ -36,12 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from dem.contact import contact_model
-from dem.engine import (AtomTypes, Engine, check_effects, cundall_command, ghost_cutoff_command, mass_scaling,
-                        restart_commands, setup_commands, wall_commands, write_data_file)
-from dem.health import RunHealth
-from dem.state import atomic_path, mpi_rank
+from dem.engine import (AtomTypes, check_effects, mass_scaling, setup_commands, wall_commands,
+                        write_data_file)
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
+from dem.run import Checkpoint, Run
 
 GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts as a gas
 
@@ -79,45 +78,9 @@ def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: d
     return h.hexdigest()[:20]
 
 
-class Checkpoint:
-    """A LAMMPS restart plus the Python-side servo state, in a run's work folder.
-
-    Written every numerics.checkpoint_seconds of wall time.  The restart goes to a file named
-    after its step, the JSON (which names that restart) is renamed into place after it and is
-    the commit point, and older restarts are removed only then: a job killed at any moment,
-    even between the two renames, leaves a JSON and the restart of the same step.  A
-    checkpoint of other inputs (fingerprint) is ignored.
-    """
-
-    def __init__(self, workdir: Path, key: str):
-        self.workdir, self.state, self.key = workdir, workdir / "checkpoint.json", key
-        self.restart = None  # the restart of the last checkpoint written or loaded
-
-    def load(self) -> dict | None:
-        if not self.state.exists():
-            return None
-        saved = json.loads(self.state.read_text())
-        restart = self.workdir / saved.get("restart", "")
-        if saved.get("fingerprint") != self.key or not restart.is_file():
-            return None
-        self.restart = restart
-        return saved
-
-    def save(self, engine, state: dict) -> None:
-        restart = self.workdir / f"checkpoint.{state['step']}.restart"
-        with atomic_path(restart) as tmp:
-            engine.command(f"write_restart {tmp}")
-        with atomic_path(self.state) as tmp:
-            Path(tmp).write_text(json.dumps({**state, "restart": restart.name, "fingerprint": self.key}))
-        self.restart = restart
-        if mpi_rank() == 0:
-            for old in self.workdir.glob("checkpoint.*.restart"):
-                if old != restart:
-                    old.unlink()
-
-
 class _Confinement:
-    """One confinement run; holds the engine and the measurement commands it defined."""
+    """One confinement run: a servo driving one :class:`dem.run.Run` (``run``), with the
+    measurement commands it defined and its checkpoints."""
 
     def __init__(self, realization: dict, material: Material, scene: dict, sigma_c: float,
                  property_bins: dict, seed: int, workdir: Path, log_path, progress):
@@ -127,7 +90,7 @@ class _Confinement:
         if self.boundary not in ("walls", "periodic"):
             raise ValueError(f"scene '{scene['name']}' field 'boundary': confinement needs 'walls' or "
                              f"'periodic', got '{self.boundary}'")
-        self.effects = check_effects(scene["effects"], self.boundary)
+        check_effects(scene["effects"], self.boundary)  # before any file is touched; the Run keeps them
         self.progress = progress
         self.radii_true = 0.5 * np.asarray(realization["diameter"], dtype=float)
         if len(self.radii_true) < 2:
@@ -150,13 +113,12 @@ class _Confinement:
         radii0 = self.radii_true * self.multiplier
         self.densities, self.r_time_step = mass_scaling(self.radii_true, material.density,
                                                         n["mass_scaling_quantile"])
-        self.step = 0
         self.history: list[dict] = []
         workdir.mkdir(parents=True, exist_ok=True)
         self.checkpoint = Checkpoint(workdir, fingerprint(realization, scene, sigma_c, property_bins, seed))
         self.log_path = log_path
         saved = self.checkpoint.load()
-        self.engine = Engine(log_path, append_log=saved is not None)
+        self.run = Run(scene, log_path, append_log=saved is not None)
         if saved is not None:
             self._continue_from(saved)
             self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
@@ -166,16 +128,22 @@ class _Confinement:
             data_file = workdir / "initial.data"
             write_data_file(data_file, positions, radii0, types, self.densities, self.bounds, self.types.n_types)
             self.dt = self._time_step()
-            self.engine.run_commands(setup_commands(
+            self.run.start(setup_commands(
                 self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
                 self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
                 scene.get("wall_friction", 0.0), contact=self.contact))
         self._define_measures()
         self._last_checkpoint = time.time()
-        self.health = RunHealth(self.engine, scene, f"confine {self.boundary}", material.density, self.d_mean,
-                                self.contact, last_good_path=workdir / "last_good.h5", start_step=self.step)
+        self.run.watch(f"confine {self.boundary}", material.density, self.d_mean, self.contact,
+                       last_good_path=workdir / "last_good.h5", start_step=self.step)
         if saved is not None:
             self.health.restore(saved["health"])
+
+    # the run's engine, step counter, health and effects (dem.run.Run)
+    engine = property(lambda self: self.run.engine)
+    step = property(lambda self: self.run.step)
+    health = property(lambda self: self.run.health)
+    effects = property(lambda self: self.run.effects)
 
     # -- checkpoints ------------------------------------------------------------------------
     # A checkpoint is taken at the top of the servo loop, and the run then continues from the
@@ -189,23 +157,21 @@ class _Confinement:
 
     def _continue_from(self, saved: dict) -> None:
         """Continue from the checkpoint's LAMMPS restart and servo state (on a new engine)."""
-        self.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
+        self.run.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
         self.bounds = np.asarray(saved["bounds"])
         self.history = saved["history"]
         walls = (wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0), self.effects,
                                self.contact) if self.boundary == "walls" else None)
-        self.engine.run_commands(restart_commands(str(self.checkpoint.restart), self.boundary, self.effects,
-                                                  self.numerics, self.numerics["neighbor_skin"] * self.d_mean,
-                                                  walls=walls, types=self.contact))
-        self.engine.command(ghost_cutoff_command(float(self.radii_true.max() * self.multiplier),
-                                                 self.numerics["neighbor_skin"] * self.d_mean))
+        skin = self.numerics["neighbor_skin"] * self.d_mean
+        self.run.start_from_restart(self.checkpoint.restart, self.boundary, self.contact, skin, walls=walls)
+        self.run.set_ghost_cutoff(float(self.radii_true.max() * self.multiplier), skin)
         self.engine.command(f"timestep {self.dt:.10g}")
         # a restart carries the deform fix's own restart data; a fix of the same ID defined after
         # read_restart would take it up and reset its box reference, so each continuation names
         # its fix after its step
         self._deform_id = f"deform_pressure_{self.step}"
         self._deform_rate_max = None
-        self._needs_setup = True
+        self.run.needs_setup = True
         self._continued_at = self.step
 
     def _maybe_checkpoint(self) -> bool:
@@ -222,12 +188,8 @@ class _Confinement:
         state = json.loads(json.dumps({"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
                                        "bounds": self.bounds.tolist(), "history": self.history,
                                        "health": self.health.books()}))
-        self.checkpoint.save(self.engine, state)
-        self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
-        commands = self.engine.commands
-        self.engine.close()
-        self.engine = Engine(self.log_path, commands=commands, append_log=True)
-        self.health.engine = self.engine
+        self.run.save_checkpoint(self.checkpoint, state)
+        self.run.reopen()
         self._continue_from(state)
         self._define_measures()
         self._last_checkpoint = time.time()
@@ -265,9 +227,7 @@ class _Confinement:
         return float(np.prod(box[:, 1] - box[:, 0]))
 
     def unbalanced_ratio(self) -> float:
-        damped = "cundall_damping" in self.effects
-        self._needs_setup = True
-        return self.engine.unbalanced_force_ratio(self.numerics["damping"] if damped else None)
+        return self.run.unbalanced_ratio()
 
     # -- control --------------------------------------------------------------------------
     def _apply_rate(self, rate: float, rate_max: float, steps: int) -> bool:
@@ -295,7 +255,6 @@ class _Confinement:
     _deform_rate_max = None
     _deform_id = "deform_pressure"
     _continued_at = None  # the step of the checkpoint this run last continued from
-    _needs_setup = True
 
     def _rescale_to_sampled_radii(self):
         """Similarity transformation that restores the sampled radii (walls only)."""
@@ -310,7 +269,7 @@ class _Confinement:
         self.engine.run_commands(wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0),
                                                self.effects, self.contact))
         if "cundall_damping" in self.effects:  # keep the damping after the walls
-            self.engine.run_commands(["unfix cundall", cundall_command(self.numerics["damping"])])
+            self.run.set_damping(self.numerics["damping"])
         self.dt = self._time_step()
         self.engine.command(f"timestep {self.dt:.10g}")
 
@@ -337,14 +296,15 @@ class _Confinement:
         self.health.check(self.step, float(sigma[:3].mean()), self.sigma_c, float(np.prod(lengths)), cell,
                           force=force)
 
-    def run(self) -> None:
+    def servo(self) -> None:
+        """The servo loop to equilibrium at sigma_c (the module docstring gives the law)."""
         tol_s, tol_u = self.equilibrium["stress_tolerance"], self.equilibrium["unbalanced_force_tolerance"]
         interval, max_steps = self.numerics["check_interval"], self.equilibrium["max_steps"]
         self.engine.run(0)
         t0, last_report = time.time(), -1.0
         while True:
             if self._maybe_checkpoint():
-                self.engine.run(0)  # what run() of a resumed job starts with
+                self.engine.run(0)  # what servo() of a resumed job starts with
             sigma = self.stress()
             p = float(sigma[:3].mean())
             error = (self.sigma_c - p) / self.sigma_c
@@ -356,8 +316,7 @@ class _Confinement:
                     if self.boundary == "walls" and abs(self.multiplier - 1.0) > 1e-3:
                         self.record(sigma, error, 0.0, unbalanced)
                         self._rescale_to_sampled_radii()
-                        self.engine.run(interval)
-                        self.step += interval
+                        self.run.advance(interval, setup=True)
                         continue
                     self.record(sigma, error, 0.0, unbalanced)
                     break
@@ -375,9 +334,7 @@ class _Confinement:
                 self.progress(f"[confine {self.boundary}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  "
                               f"error {error:+.2e}  unbalanced {unbalanced:.2e}  wall {last_report - t0:6.1f} s")
             changed = self._apply_rate(rate, rate_max, interval)
-            self.engine.run(interval, setup=changed or self._needs_setup)
-            self._needs_setup = False
-            self.step += interval
+            self.run.advance(interval, setup=changed)
 
     def summary(self) -> dict:
         sigma = self.stress()
@@ -423,7 +380,7 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
                        log_path, progress)
     try:
         with run.health.guard():
-            run.run()
+            run.servo()
         summary = run.summary()  # its final health check also stops on lost grains
         summary["wall_time_s"] = time.time() - wall0
         state = run.engine.state_arrays()
@@ -445,7 +402,7 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
                  f"{summary['steps']} steps, {summary['wall_time_s']:.1f} s")
         return ConfinementResult(arrays, summary, run.history, list(run.engine.commands), contact_virial)
     finally:
-        run.engine.close()
+        run.run.close()
 
 
 PLACEMENT_STREAM = 3

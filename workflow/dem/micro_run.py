@@ -31,7 +31,7 @@ import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling
 from dem.contact import contact_model
-from dem.engine import cundall_command, setup_commands
+from dem.engine import setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
 from dem.run import Run
 
@@ -196,15 +196,11 @@ class MicroRun:
         if self.gamma is None or not n.get("adaptive_damping", False):
             return
         v = self.engine.gather("v", 3)[self.coupling.caps.ids]
-        v_b = float(np.linalg.norm(v, axis=1).mean())
         box = self.engine.box()
-        size = float(np.mean(box[:, 1] - box[:, 0]))
-        v_t = n["inertial_number"] * math.sqrt(self.sigma_ref / self.density) * size / (2.0 * self.d_mean)
-        gamma = min(n["damping"], max(n["damping_min"], (v_b / v_t) ** 4))
+        gamma = adaptive_damping(float(np.linalg.norm(v, axis=1).mean()), float(np.mean(box[:, 1] - box[:, 0])),
+                                 self.d_mean, self.sigma_ref, self.density, n)
         if abs(gamma - self.gamma) > 0.05 * self.gamma:
-            self.engine.run_commands(["unfix cundall", cundall_command(gamma)])
-            self.run.gamma = gamma
-            self.run.needs_setup = True
+            self.run.set_damping(gamma)
 
     def remove_rigid_motion(self) -> None:
         """SUBC: remove the aggregate's rigid-body translation and rotation (velocities only).
@@ -281,6 +277,17 @@ class MicroRun:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def adaptive_damping(boundary_speed: float, size: float, d_mean: float, sigma_ref: float, density: float,
+                     numerics: dict) -> float:
+    """Cundall coefficient clamp((v_b / v_t)^4, damping_min, damping) for a mean boundary-grain
+    speed v_b (m/s) against v_t = I sqrt(sigma_ref / rho) size / (2 d_mean), the boundary speed
+    at the scene's inertial number I over an aggregate of ``size`` (m); d_mean: m, sigma_ref: Pa,
+    density: kg/m^3 (module docstring)."""
+    n = numerics
+    v_t = n["inertial_number"] * math.sqrt(sigma_ref / density) * size / (2.0 * d_mean)
+    return min(n["damping"], max(n["damping_min"], (boundary_speed / v_t) ** 4))
 
 
 def _data_file_radii(path) -> np.ndarray:

@@ -20,16 +20,21 @@ coupling, a deform fix, crushing).  What the Run does for all of them:
 * write a restart with the contact virial a read of it must reproduce
   (:meth:`Run.write_restart`), and continue from a restart on a new engine that keeps the
   command record and the log (:meth:`Run.reopen`, a checkpoint's continuation);
+* keep checkpoints (:class:`Checkpoint`: a restart and the driver's state, committed
+  atomically; :meth:`Run.save_checkpoint`);
 * know its MPI rank and world size (:attr:`Run.rank`, :attr:`Run.size`).
 """
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 
-from dem.engine import Engine, check_effects, ghost_cutoff_command, restart_commands
+from dem.engine import Engine, check_effects, cundall_command, ghost_cutoff_command, restart_commands
 from dem.health import RunHealth
+from dem.state import atomic_path, mpi_rank
 
 # a progress line at most this often (s of wall time): the log shows the run is alive
 PROGRESS_SECONDS = 5.0
@@ -115,6 +120,13 @@ class Run:
     def triclinic(self) -> bool:
         return bool(int(self.engine.lmp.extract_global("triclinic")))
 
+    def set_damping(self, gamma: float) -> None:
+        """Cundall damping coefficient ``gamma`` (forces and torques) from now on, the fix
+        re-issued after every force fix defined since (it must see their forces)."""
+        self.engine.run_commands(["unfix cundall", cundall_command(gamma)])
+        self.gamma = gamma
+        self.needs_setup = True
+
     # -- running -----------------------------------------------------------------------
     def advance(self, steps: int, setup: bool = False) -> None:
         """Advance ``steps`` time steps (none when ``steps`` <= 0); LAMMPS re-initialises when
@@ -174,6 +186,13 @@ class Run:
         self.engine.command(f"write_restart {path}")
         return virial
 
+    def save_checkpoint(self, checkpoint: "Checkpoint", state: dict) -> None:
+        """Write ``checkpoint`` (a LAMMPS restart of this model and the driver's JSON-ready
+        ``state``, with its ``step``); a later health failure names it."""
+        checkpoint.save(self.engine, state)
+        if self.health is not None:
+            self.health.note("checkpoint", f"LAMMPS checkpoint of step {state['step']}: {checkpoint.restart}")
+
     def reopen(self) -> None:
         """Close the engine and open a new one that continues the command record and the log
         (start it again with :meth:`start_from_restart`); the health follows the new engine."""
@@ -198,3 +217,40 @@ class Run:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class Checkpoint:
+    """A LAMMPS restart plus the driver's Python-side state (e.g. a servo's), in a run's work folder.
+
+    Written every numerics.checkpoint_seconds of wall time.  The restart goes to a file named
+    after its step, the JSON (which names that restart) is renamed into place after it and is
+    the commit point, and older restarts are removed only then: a job killed at any moment,
+    even between the two renames, leaves a JSON and the restart of the same step.  A
+    checkpoint of other inputs (fingerprint) is ignored.
+    """
+
+    def __init__(self, workdir: Path, key: str):
+        self.workdir, self.state, self.key = workdir, workdir / "checkpoint.json", key
+        self.restart = None  # the restart of the last checkpoint written or loaded
+
+    def load(self) -> dict | None:
+        if not self.state.exists():
+            return None
+        saved = json.loads(self.state.read_text())
+        restart = self.workdir / saved.get("restart", "")
+        if saved.get("fingerprint") != self.key or not restart.is_file():
+            return None
+        self.restart = restart
+        return saved
+
+    def save(self, engine, state: dict) -> None:
+        restart = self.workdir / f"checkpoint.{state['step']}.restart"
+        with atomic_path(restart) as tmp:
+            engine.command(f"write_restart {tmp}")
+        with atomic_path(self.state) as tmp:
+            Path(tmp).write_text(json.dumps({**state, "restart": restart.name, "fingerprint": self.key}))
+        self.restart = restart
+        if mpi_rank() == 0:
+            for old in self.workdir.glob("checkpoint.*.restart"):
+                if old != restart:
+                    old.unlink()
