@@ -379,14 +379,23 @@ class Engine:
         for line in lines:
             self.command(line)
 
-    def run(self, steps: int, setup: bool = True) -> None:
+    def run(self, steps: int, setup: bool = True, bounds: tuple[int, int] | None = None,
+            record: bool = True) -> None:
         """Advance ``steps`` time steps.
 
         ``setup=False`` skips LAMMPS' re-initialisation (``pre no``), allowed only when no
         command changed the model and no radius changed since the last run.  The timing
         summary is never printed between chunks (``post no``): the log keeps its thermo lines.
+        bounds: (start, stop) steps of the run's ``start``/``stop`` keywords (fixes that ramp
+        over a run, e.g. fix deform's trate, count from ``start``).  record: False sends the
+        command without keeping it in :attr:`commands` (runs repeated every few steps).
         """
-        self.command(f"run {int(steps)} post no" + ("" if setup else " pre no"))
+        line = f"run {int(steps)}" + ("" if bounds is None else f" start {bounds[0]} stop {bounds[1]}")
+        line += " post no" + ("" if setup else " pre no")
+        if record:
+            self.command(line)
+        else:
+            self.lmp.command(line)
 
     def close(self) -> None:
         self.lmp.close()

@@ -401,13 +401,8 @@ class PeriodicPath:
         # at least one interval, so that the first record has a stress average (the cell is
         # held fixed meanwhile: the confined state is at equilibrium)
         rest = (-self._ntimestep()) % self.record_every or self.record_every
-        self.engine.run(rest)
-        self._advance(rest)
-        self.run.needs_setup = False
-
-    def _advance(self, steps: int):
-        self.run.step += steps
-        self.time_s += steps * self.dt
+        self.run.advance(rest, setup=True)
+        self.time_s += rest * self.dt
 
     def _set_deform(self, spec: str, rate_cap: float):
         """One fix deform/pressure (the only deform fix) with per-axis ``spec`` and rate cap."""
@@ -422,30 +417,19 @@ class PeriodicPath:
     def _run(self, steps: int):
         """Advance ``steps``; a re-initialised run re-issues the deform fix first, because
         fix deform takes its reference cell at initialisation and counts trate time from
-        the run's ``start`` step.  LAMMPS' lost-atom stop becomes a HealthError."""
-        with self.health.guard():
-            self._run_steps(steps)
-
-    def _run_steps(self, steps: int):
+        the run's ``start`` step.  With the energy audit, in runs of ``audit.every`` steps, each
+        followed by a sample (their commands are not kept in Engine.commands: one per sample)."""
         if self.run.needs_setup and self._deform_spec is not None:
             self._set_deform(*self._deform_spec)
-        start = self._deform_start
-        if self.audit is None:
-            self.engine.command(f"run {int(steps)} start {start} stop {start + RUN_HORIZON} post no"
-                                + ("" if self.run.needs_setup else " pre no"))
-            self.run.needs_setup = False
-            self._advance(steps)
-            return
+        bounds = (self._deform_start, self._deform_start + RUN_HORIZON)
         left = int(steps)
         while left > 0:
-            n = min(left, self.audit.every)
-            # the commands of a sampled run are not kept in Engine.commands (one per sample)
-            self.engine.lmp.command(f"run {n} start {start} stop {start + RUN_HORIZON} post no"
-                                    + ("" if self.run.needs_setup else " pre no"))
-            self.run.needs_setup = False
-            self._advance(n)
+            n = left if self.audit is None else min(left, self.audit.every)
+            self.run.advance(n, bounds=bounds, record=self.audit is None)
+            self.time_s += n * self.dt
             left -= n
-            self.audit.sample()
+            if self.audit is not None:
+                self.audit.sample()
 
     def _crushing_due(self) -> bool:
         return self.crushing is not None and self.crushing.due(self.step)
@@ -520,105 +504,18 @@ class PeriodicPath:
         self.health.check(self.step, row["mean_stress_Pa"], reference, row["volume_m3"], box[:, 1] - box[:, 0],
                           force=force)
 
-    # -- stages -------------------------------------------------------------------------
-    def _rate_cap(self, p: float, p_target: float) -> float:
-        p_eff = max(min(p, p_target), GAS_STRESS_FRACTION * p_target)
-        return self.numerics["inertial_number"] * math.sqrt(p_eff / self.material.density) / self.d_mean
-
+    # -- stages (drivers of the cell: isotropic_stage, isotropic_path, ctc_path) ---------
     def isotropic_stage(self, p_target: float, stage: str) -> dict:
-        """Drive the mean stress to ``p_target`` (Pa) and hold it to equilibrium; returns the last row."""
-        if not (p_target > 0 and math.isfinite(p_target)):
-            raise ValueError(f"target pressure must be a positive stress in Pa, got {p_target!r}")
-        tol_s = self.equilibrium["stress_tolerance"]
-        tol_u = self.equilibrium["unbalanced_force_tolerance"]
-        band = self.numerics["servo_band"]
-        start, t0, last_report = self.step, time.time(), time.time()
-        self._health_reference = p_target
-        while True:
-            row = self.record(stage)
-            p = row["mean_stress_Pa"]
-            error = (p_target - p) / p_target
-            # every normal component within tolerance, not only their mean: a CTC starts
-            # from this state with the lateral components held at p_target
-            worst = max(abs(p_target - row[f"stress_{a}_Pa"]) for a in ("xx", "yy", "zz")) / p_target
-            if worst < tol_s:
-                unbalanced = self.unbalanced_ratio()
-                if unbalanced < tol_u and not (self.crushing is not None and self._crush()):
-                    row = self.record(stage, unbalanced=unbalanced)
-                    self._check_health(row, force=True)
-                    row["stage_end"] = True
-                    if self.crushing is not None:
-                        self.psd_snapshots.append(self.crushing.psd_snapshot(stage, p_target, p))
-                    return row
-            if self.step - start > self.equilibrium["max_steps"]:
-                raise RuntimeError(
-                    f"isotropic stage '{stage}' to {p_target:.4g} Pa did not reach equilibrium in "
-                    f"{self.equilibrium['max_steps']} steps (p = {p:.4g} Pa); raise equilibrium.max_steps "
-                    f"in scene '{self.scene['name']}'")
-            cap = self._rate_cap(p, p_target)
-            spec = " ".join(f"{a} pressure {p_target:.10g} {cap / band:.10g}" for a in "xyz")
-            current = self._deform_spec
-            if current is None or self._deform_target != p_target or abs(cap / current[1] - 1.0) > RATE_REISSUE:
-                self._set_deform(spec, cap)
-                self._deform_target = p_target
-            self._run(self.record_every)
-            if self._crushing_due():
-                self._crush()
-            if time.time() - last_report > 5.0:
-                last_report = time.time()
-                self.progress(f"[{stage}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  error {error:+.2e}  "
-                              f"wall {last_report - t0:6.1f} s")
+        """:func:`isotropic_stage` of this cell."""
+        return isotropic_stage(self, p_target, stage)
 
     def isotropic(self, levels_Pa, unload_levels_Pa=(), unload_fraction: float | None = None) -> PathResult:
-        """Isotropic compression through ``levels_Pa`` (increasing, Pa); at each level also in
-        ``unload_levels_Pa`` the cell is unloaded to ``unload_fraction`` x level and reloaded."""
-        levels = [float(v) for v in levels_Pa]
-        if not levels or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] <= 0:
-            raise ValueError(f"levels_Pa must be a non-empty increasing list of positive stresses, got {levels_Pa!r}")
-        fraction = self.settings["unload_fraction"] if unload_fraction is None else float(unload_fraction)
-        if not 0.0 < fraction < 1.0:
-            raise ValueError(f"unload_fraction must lie in (0, 1), got {fraction!r}")
-        unload = {float(v) for v in unload_levels_Pa}
-        for level in levels:
-            self.isotropic_stage(level, f"load_{level:.4g}")
-            if any(math.isclose(level, u, rel_tol=1e-9) for u in unload):
-                self.isotropic_stage(fraction * level, f"unload_{level:.4g}")
-                self.isotropic_stage(level, f"reload_{level:.4g}")
-        return self.result()
+        """:func:`isotropic_path` of this cell."""
+        return isotropic_path(self, levels_Pa, unload_levels_Pa, unload_fraction)
 
     def ctc(self, sigma_c: float, axial_strain: float | None = None) -> PathResult:
-        """Isotropic to ``sigma_c`` (Pa), then axial compression at constant lateral stress to
-        ``axial_strain`` (log strain of the cell from the start of axial loading)."""
-        target = self.settings["axial_strain"] if axial_strain is None else float(axial_strain)
-        if not 0.0 < target < 1.0:
-            raise ValueError(f"axial_strain must lie in (0, 1), got {target!r}")
-        self.isotropic_stage(float(sigma_c), "isotropic")
-        box = self.engine.box()
-        self.shear_length0 = box[:, 1] - box[:, 0]
-        self._health_reference = float(sigma_c)
-        rate = self.numerics["inertial_number"] * math.sqrt(sigma_c / self.material.density) / self.d_mean
-        cap = self.settings["lateral_rate_factor"] * rate
-        gain = cap / self.settings["lateral_servo_band"]
-        spec = (f"x pressure {sigma_c:.10g} {gain:.10g} y pressure {sigma_c:.10g} {gain:.10g} "
-                f"z trate {-rate:.10g}")
-        self._set_deform(spec, cap)
-        self._deform_target = None
-        t0, last_report = time.time(), time.time()
-        self.record("shear", sigma_c)
-        while True:
-            self._run(self.record_every)
-            if self._crushing_due():
-                self._crush()
-            row = self.record("shear", sigma_c)
-            if row["shear_axial_strain"] >= target:
-                if self.crushing is not None:
-                    self.psd_snapshots.append(self.crushing.psd_snapshot("shear", sigma_c, row["mean_stress_Pa"]))
-                break
-            if time.time() - last_report > 5.0:
-                last_report = time.time()
-                self.progress(f"[ctc {sigma_c / 1e6:.4g} MPa] axial strain {row['shear_axial_strain']:.4f}  "
-                              f"q = {row['q_Pa'] / 1e6:8.4f} MPa  wall {last_report - t0:6.1f} s")
-        return self.result()
+        """:func:`ctc_path` of this cell."""
+        return ctc_path(self, sigma_c, axial_strain)
 
     def state_arrays(self) -> dict:
         """Current grains ordered by id (serial; works when ids have gaps after crushing):
@@ -664,6 +561,117 @@ class PeriodicPath:
 
     def __exit__(self, *exc):
         self.close()
+
+
+# --------------------------------------------------------------------------------------
+# Loading paths: drivers of a PeriodicPath
+# --------------------------------------------------------------------------------------
+
+
+def rate_cap(path: "PeriodicPath", p: float, p_target: float) -> float:
+    """Strain-rate cap (1/s) of an isotropic stage at mean stress ``p`` toward ``p_target`` (Pa): the
+    scene's inertial number at min(p, p_target), floored at GAS_STRESS_FRACTION p_target."""
+    p_eff = max(min(p, p_target), GAS_STRESS_FRACTION * p_target)
+    return path.numerics["inertial_number"] * math.sqrt(p_eff / path.material.density) / path.d_mean
+
+
+def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
+    """Drive the cell's mean stress to ``p_target`` (Pa) and hold it to equilibrium; returns the last row."""
+    if not (p_target > 0 and math.isfinite(p_target)):
+        raise ValueError(f"target pressure must be a positive stress in Pa, got {p_target!r}")
+    tol_s = path.equilibrium["stress_tolerance"]
+    tol_u = path.equilibrium["unbalanced_force_tolerance"]
+    band = path.numerics["servo_band"]
+    start, t0, last_report = path.step, time.time(), time.time()
+    path._health_reference = p_target
+    while True:
+        row = path.record(stage)
+        p = row["mean_stress_Pa"]
+        error = (p_target - p) / p_target
+        # every normal component within tolerance, not only their mean: a CTC starts
+        # from this state with the lateral components held at p_target
+        worst = max(abs(p_target - row[f"stress_{a}_Pa"]) for a in ("xx", "yy", "zz")) / p_target
+        if worst < tol_s:
+            unbalanced = path.unbalanced_ratio()
+            if unbalanced < tol_u and not (path.crushing is not None and path._crush()):
+                row = path.record(stage, unbalanced=unbalanced)
+                path._check_health(row, force=True)
+                row["stage_end"] = True
+                if path.crushing is not None:
+                    path.psd_snapshots.append(path.crushing.psd_snapshot(stage, p_target, p))
+                return row
+        if path.step - start > path.equilibrium["max_steps"]:
+            raise RuntimeError(
+                f"isotropic stage '{stage}' to {p_target:.4g} Pa did not reach equilibrium in "
+                f"{path.equilibrium['max_steps']} steps (p = {p:.4g} Pa); raise equilibrium.max_steps "
+                f"in scene '{path.scene['name']}'")
+        cap = rate_cap(path, p, p_target)
+        spec = " ".join(f"{a} pressure {p_target:.10g} {cap / band:.10g}" for a in "xyz")
+        current = path._deform_spec
+        if current is None or path._deform_target != p_target or abs(cap / current[1] - 1.0) > RATE_REISSUE:
+            path._set_deform(spec, cap)
+            path._deform_target = p_target
+        path._run(path.record_every)
+        if path._crushing_due():
+            path._crush()
+        if time.time() - last_report > 5.0:
+            last_report = time.time()
+            path.progress(f"[{stage}] step {path.step:>9d}  p = {p / 1e6:9.4f} MPa  error {error:+.2e}  "
+                          f"wall {last_report - t0:6.1f} s")
+
+
+def isotropic_path(path: "PeriodicPath", levels_Pa, unload_levels_Pa=(),
+                   unload_fraction: float | None = None) -> PathResult:
+    """Isotropic compression of the cell through ``levels_Pa`` (increasing, Pa); at each level also in
+    ``unload_levels_Pa`` the cell is unloaded to ``unload_fraction`` x level and reloaded."""
+    levels = [float(v) for v in levels_Pa]
+    if not levels or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] <= 0:
+        raise ValueError(f"levels_Pa must be a non-empty increasing list of positive stresses, got {levels_Pa!r}")
+    fraction = path.settings["unload_fraction"] if unload_fraction is None else float(unload_fraction)
+    if not 0.0 < fraction < 1.0:
+        raise ValueError(f"unload_fraction must lie in (0, 1), got {fraction!r}")
+    unload = {float(v) for v in unload_levels_Pa}
+    for level in levels:
+        isotropic_stage(path, level, f"load_{level:.4g}")
+        if any(math.isclose(level, u, rel_tol=1e-9) for u in unload):
+            isotropic_stage(path, fraction * level, f"unload_{level:.4g}")
+            isotropic_stage(path, level, f"reload_{level:.4g}")
+    return path.result()
+
+
+def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = None) -> PathResult:
+    """The cell isotropic to ``sigma_c`` (Pa), then axial compression at constant lateral stress to
+    ``axial_strain`` (log strain of the cell from the start of axial loading)."""
+    target = path.settings["axial_strain"] if axial_strain is None else float(axial_strain)
+    if not 0.0 < target < 1.0:
+        raise ValueError(f"axial_strain must lie in (0, 1), got {target!r}")
+    isotropic_stage(path, float(sigma_c), "isotropic")
+    box = path.engine.box()
+    path.shear_length0 = box[:, 1] - box[:, 0]
+    path._health_reference = float(sigma_c)
+    rate = path.numerics["inertial_number"] * math.sqrt(sigma_c / path.material.density) / path.d_mean
+    cap = path.settings["lateral_rate_factor"] * rate
+    gain = cap / path.settings["lateral_servo_band"]
+    spec = (f"x pressure {sigma_c:.10g} {gain:.10g} y pressure {sigma_c:.10g} {gain:.10g} "
+            f"z trate {-rate:.10g}")
+    path._set_deform(spec, cap)
+    path._deform_target = None
+    t0, last_report = time.time(), time.time()
+    path.record("shear", sigma_c)
+    while True:
+        path._run(path.record_every)
+        if path._crushing_due():
+            path._crush()
+        row = path.record("shear", sigma_c)
+        if row["shear_axial_strain"] >= target:
+            if path.crushing is not None:
+                path.psd_snapshots.append(path.crushing.psd_snapshot("shear", sigma_c, row["mean_stress_Pa"]))
+            break
+        if time.time() - last_report > 5.0:
+            last_report = time.time()
+            path.progress(f"[ctc {sigma_c / 1e6:.4g} MPa] axial strain {row['shear_axial_strain']:.4f}  "
+                          f"q = {row['q_Pa'] / 1e6:8.4f} MPa  wall {last_report - t0:6.1f} s")
+    return path.result()
 
 
 # --------------------------------------------------------------------------------------

@@ -128,14 +128,16 @@ class Run:
         self.needs_setup = True
 
     # -- running -----------------------------------------------------------------------
-    def advance(self, steps: int, setup: bool = False) -> None:
+    def advance(self, steps: int, setup: bool = False, bounds: tuple[int, int] | None = None,
+                record: bool = True) -> None:
         """Advance ``steps`` time steps (none when ``steps`` <= 0); LAMMPS re-initialises when
-        ``setup`` or :attr:`needs_setup` asks for it.  LAMMPS' lost-atom stop becomes a
-        HealthError (:meth:`dem.health.RunHealth.guard`)."""
+        ``setup`` or :attr:`needs_setup` asks for it.  bounds, record: as
+        :meth:`dem.engine.Engine.run`.  LAMMPS' lost-atom stop becomes a HealthError
+        (:meth:`dem.health.RunHealth.guard`)."""
         if steps <= 0:
             return
         with self.health.guard():
-            self.engine.run(int(steps), setup=setup or self.needs_setup)
+            self.engine.run(int(steps), setup=setup or self.needs_setup, bounds=bounds, record=record)
         self.needs_setup = False
         self.step += int(steps)
 
