@@ -78,6 +78,44 @@ def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: d
     return h.hexdigest()[:20]
 
 
+class WallBox:
+    """The six fixed plane walls of a box confinement (boundary 'walls') on a :class:`dem.run.Run`:
+    their fixes (:func:`dem.engine.wall_commands`), the stress they carry, their re-issue."""
+
+    def __init__(self, run: Run, types: AtomTypes, contact, wall_friction: float):
+        self.run, self.types, self.contact, self.wall_friction = run, types, contact, wall_friction
+
+    def commands(self, bounds: np.ndarray) -> list[str]:
+        """The wall fixes at ``bounds`` ((3,2) lo/hi, m)."""
+        return wall_commands(bounds, self.types, self.wall_friction, self.run.effects, self.contact)
+
+    def define_measures(self) -> None:
+        """Per-axis sums of the wall normal forces (``wall_sum_x`` ...), read by :meth:`stress`."""
+        cmds = []
+        for name in "xyz":
+            axis = "xyz".index(name) + 2
+            cmds += [f"variable wall_f{name} atom abs(f_wall_{name}[{axis}])",
+                     f"compute wall_sum_{name} all reduce sum v_wall_f{name}"]
+        self.run.engine.run_commands(cmds)
+
+    def stress(self, bounds: np.ndarray) -> np.ndarray:
+        """(6,) Pa, compression positive: the mean normal stress on each pair of walls at
+        ``bounds`` ((3,2) m); no shear (the walls are frictionless)."""
+        lengths = bounds[:, 1] - bounds[:, 0]
+        areas = np.array([lengths[1] * lengths[2], lengths[0] * lengths[2], lengths[0] * lengths[1]])
+        sums = np.array([self.run.engine.compute_scalar(f"wall_sum_{a}") for a in "xyz"])
+        return np.concatenate([sums / (2.0 * areas), np.zeros(3)])
+
+    def move_to(self, bounds: np.ndarray) -> None:
+        """Re-issue the walls at ``bounds`` ((3,2) m), and the Cundall damping after them (it
+        must see their forces)."""
+        for name in "xyz":
+            self.run.engine.command(f"unfix wall_{name}")
+        self.run.engine.run_commands(self.commands(bounds))
+        if "cundall_damping" in self.run.effects:
+            self.run.set_damping(self.run.numerics["damping"])
+
+
 class _Confinement:
     """One confinement run: a servo driving one :class:`dem.run.Run` (``run``), with the
     measurement commands it defined and its checkpoints."""
@@ -119,6 +157,8 @@ class _Confinement:
         self.log_path = log_path
         saved = self.checkpoint.load()
         self.run = Run(scene, log_path, append_log=saved is not None)
+        self.walls = (WallBox(self.run, self.types, self.contact, scene.get("wall_friction", 0.0))
+                      if self.boundary == "walls" else None)
         if saved is not None:
             self._continue_from(saved)
             self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
@@ -132,7 +172,8 @@ class _Confinement:
                 self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
                 self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
                 scene.get("wall_friction", 0.0), contact=self.contact))
-        self._define_measures()
+        if self.walls is not None:
+            self.walls.define_measures()
         self._last_checkpoint = time.time()
         self.run.watch(f"confine {self.boundary}", material.density, self.d_mean, self.contact,
                        last_good_path=workdir / "last_good.h5", start_step=self.step)
@@ -160,8 +201,7 @@ class _Confinement:
         self.run.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
         self.bounds = np.asarray(saved["bounds"])
         self.history = saved["history"]
-        walls = (wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0), self.effects,
-                               self.contact) if self.boundary == "walls" else None)
+        walls = self.walls.commands(self.bounds) if self.walls is not None else None
         skin = self.numerics["neighbor_skin"] * self.d_mean
         self.run.start_from_restart(self.checkpoint.restart, self.boundary, self.contact, skin, walls=walls)
         self.run.set_ghost_cutoff(float(self.radii_true.max() * self.multiplier), skin)
@@ -191,7 +231,8 @@ class _Confinement:
         self.run.save_checkpoint(self.checkpoint, state)
         self.run.reopen()
         self._continue_from(state)
-        self._define_measures()
+        if self.walls is not None:
+            self.walls.define_measures()
         self._last_checkpoint = time.time()
         return True
 
@@ -200,26 +241,11 @@ class _Confinement:
         return self.contact.time_step(self.r_time_step * self.multiplier, self.material.density,
                                       self.numerics["dt_safety"])
 
-    def _define_measures(self):
-        if self.boundary == "walls":
-            cmds = []
-            for name in "xyz":
-                axis = "xyz".index(name) + 2
-                cmds += [f"variable wall_f{name} atom abs(f_wall_{name}[{axis}])",
-                         f"compute wall_sum_{name} all reduce sum v_wall_f{name}"]
-            self.engine.run_commands(cmds)
-
     def stress(self) -> np.ndarray:
-        """Current stress (Pa, compression positive): (6,) xx yy zz xy xz yz.
-
-        walls: mean normal stress on each pair of walls (shear from walls is zero: frictionless);
-        periodic: the contact virial of the cell.
-        """
-        if self.boundary == "walls":
-            lengths = self.bounds[:, 1] - self.bounds[:, 0]
-            areas = np.array([lengths[1] * lengths[2], lengths[0] * lengths[2], lengths[0] * lengths[1]])
-            sums = np.array([self.engine.compute_scalar(f"wall_sum_{a}") for a in "xyz"])
-            return np.concatenate([sums / (2.0 * areas), np.zeros(3)])
+        """Current stress (Pa, compression positive): (6,) xx yy zz xy xz yz; walls: the walls'
+        (:meth:`WallBox.stress`), periodic: the contact virial of the cell."""
+        if self.walls is not None:
+            return self.walls.stress(self.bounds)
         return self.engine.compute_vector("pressure_virial", 6)
 
     def volume(self) -> float:
@@ -264,12 +290,7 @@ class _Confinement:
         self.engine.command(f"change_box all x scale {s:.15g} y scale {s:.15g} z scale {s:.15g} remap")
         self.engine.scale_radii(s)
         self.multiplier = 1.0
-        for name in "xyz":
-            self.engine.command(f"unfix wall_{name}")
-        self.engine.run_commands(wall_commands(self.bounds, self.types, self.scene.get("wall_friction", 0.0),
-                                               self.effects, self.contact))
-        if "cundall_damping" in self.effects:  # keep the damping after the walls
-            self.run.set_damping(self.numerics["damping"])
+        self.walls.move_to(self.bounds)
         self.dt = self._time_step()
         self.engine.command(f"timestep {self.dt:.10g}")
 
