@@ -9,6 +9,11 @@
 # Every input (study, its material card, its scenes) is validated against the schemas in
 # workflow/schemas before the DAG is built (workflow/rules/common.smk): a bad input, an
 # unknown key included, stops here with one message.
+#
+# Rules marked `localrule: True` gather tables and figures from many small files (seconds
+# each): on a cluster they run where the Snakemake main process runs, not as SLURM jobs, whose
+# queue wait costs more than they do.  The cost of building the DAG of a study is measured by
+# benchmarks/dag_build.py (benchmarks/out/dag_build.csv).
 import sys
 
 DEFAULT_STUDY = "inputs/studies/demo.yaml"  # the study when no --configfile is given

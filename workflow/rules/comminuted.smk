@@ -101,6 +101,7 @@ if COMM:
                     for level, label, sigma in _COMM_PAIRS for n in COMM["sizes"] for r in COMM_REALIZATIONS]
 
     rule comminuted_homogenization:
+        localrule: True  # a gathering rule (Snakefile)
         input:
             virgin=expand(f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv",
                           sigma=sorted({sigma for _, _, sigma in _COMM_PAIRS}), n=COMM["sizes"], r=REALIZATIONS),

@@ -35,6 +35,7 @@ rule confine:
 
 
 rule ensemble_summary:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         expand(f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
                boundary=["box", "periodic"], sigma=PRESSURES, n=SIZES, r=REALIZATIONS),

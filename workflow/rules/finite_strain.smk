@@ -64,6 +64,7 @@ rule ctc_path:
 
 
 rule finite_strain_curves:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         iso=expand(f"{RESULTS}/paths/{{s}}/n{{n}}/r{{r}}.history.csv", s=["isotropic", "isotropic_crushing"],
                    n=FS["sizes"], r=FS_REALIZATIONS),
@@ -82,6 +83,7 @@ rule finite_strain_curves:
 
 
 rule comminution:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         psd=expand(f"{RESULTS}/paths/isotropic_crushing/n{{n}}/r{{r}}.psd.h5", n=FS["sizes"], r=FS_REALIZATIONS),
         realizations=expand(f"{RESULTS}/realizations/n{{n}}/r{{r}}.h5", n=FS["sizes"], r=FS_REALIZATIONS),
@@ -108,6 +110,7 @@ CURVES = f"{RESULTS}/curves"
 
 
 rule isotropic_ensemble_curve:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         expand(f"{RESULTS}/paths/{{{{iso_scene}}}}/n{{{{n}}}}/r{{r}}.history.csv", r=FS_REALIZATIONS),
     output:
@@ -124,6 +127,7 @@ rule isotropic_ensemble_curve:
 
 
 rule ctc_ensemble_curves:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         expand(f"{RESULTS}/paths/{{{{ctc_scene}}}}/{{sigma}}/n{{{{n}}}}/r{{r}}.history.csv", sigma=CTC_PRESSURES,
                r=FS_REALIZATIONS),
@@ -144,6 +148,7 @@ rule ctc_ensemble_curves:
 
 
 rule energy_books:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         isotropic=f"{RESULTS}/paths/isotropic/n{FS['sizes'][0]}/r0.history.csv",
         ctc=f"{RESULTS}/paths/ctc/{CTC_PRESSURES[0]}/n{FS['sizes'][0]}/r0.history.csv",
@@ -198,6 +203,7 @@ INTERNAL_POROSITY_OUTPUTS = []
 if FS_PHI:
 
     rule internal_porosity_variants:
+        localrule: True  # a gathering rule (Snakefile)
         input:
             [phi_history(v, PHI_SIZE) for v in FS_PHI],
         output:

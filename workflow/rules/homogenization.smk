@@ -32,6 +32,7 @@ HOMOG = f"{RESULTS}/homogenization"
 
 
 rule homogenization:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         expand(f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv", sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
     output:

@@ -37,6 +37,7 @@ rule subc_confine:
 
 
 rule subc_summary:
+    localrule: True  # a gathering rule (Snakefile)
     input:
         summaries=expand(f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
                          sigma=PRESSURES, n=SIZES, r=REALIZATIONS),

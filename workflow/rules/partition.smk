@@ -39,8 +39,9 @@ if PART:
         input:
             f"{PART_PARENT}.h5",
         output:
-            states=[f"{PARTITION}/k{k}/subdomains/s{s}.h5" for k in PART_KS for s in range(k ** 3)],
+            # the tables first: the probe jobs' inputs, found by a scan of this list
             tables=[f"{PARTITION}/k{k}/subdomains.csv" for k in PART_KS],
+            states=[f"{PARTITION}/k{k}/subdomains/s{s}.h5" for k in PART_KS for s in range(k ** 3)],
         params:
             study=study_subset("seed"),
             material_path=STUDY["material"],
@@ -53,12 +54,17 @@ if PART:
         script:
             "../scripts/partition_parent.py"
 
+    # The batch's subdomain states are named in params, its input is the k's subdomain table
+    # (written by the same partition_parent job, so the dependency is the same): Snakemake finds
+    # the producer of an input file by scanning that rule's outputs one by one, and
+    # partition_parent has k^3 of them (5425 in the paper study; 15 M pattern matches per DAG).
     rule partition_subdomain_probes:
         input:
-            lambda wc: [f"{PARTITION}/k{wc.k}/subdomains/s{s}.h5" for s in PART_BATCHES[int(wc.k)][int(wc.b)]],
+            table=f"{PARTITION}/k{{k}}/subdomains.csv",
         output:
             f"{PARTITION}/k{{k}}/probes/b{{b}}.csv",
         params:
+            states=lambda wc: [f"{PARTITION}/k{wc.k}/subdomains/s{s}.h5" for s in PART_BATCHES[int(wc.k)][int(wc.b)]],
             study=study_subset("seed"),
             material_path=STUDY["material"],
             probe_scene=SCENES["kubc_probe"],
@@ -88,6 +94,7 @@ if PART:
             "../scripts/partition_periodic_probes.py"
 
     rule partition_comparison:
+        localrule: True  # a gathering rule (Snakefile)
         input:
             partition=[p for k in PART_KS for p in PART_SUBDOMAIN_PROBES[k]],
             periodic=[p for k in PART_KS for p in PART_PERIODIC[k]],

@@ -2,5 +2,5 @@
 from dem.partition import run_subdomain_probes_rule
 
 sm = snakemake  # noqa: F821
-run_subdomain_probes_rule(list(sm.input), sm.params.study, sm.params.material_path, sm.params.probe_scene,
+run_subdomain_probes_rule(list(sm.params.states), sm.params.study, sm.params.material_path, sm.params.probe_scene,
                           sm.output[0], sm.log[0])

@@ -12,6 +12,9 @@ printshellcmds: true
 default-resources:
   slurm_partition: "compute"
   mem_mb: 4000
+  # A constant: the SLURM plugin requests no disk, and Snakemake's default disk_mb
+  # (twice the input size) stats every input of every job at each DAG build.
+  disk_mb: 1000
   runtime: 60
   cpus_per_task: 1
 set-resources:
@@ -52,10 +55,14 @@ set-resources:
     cpus_per_task: 16
     runtime: 240
 # Many small realization jobs: drawing a realization takes seconds, so they are grouped
-# and submitted 200 to a SLURM job.
+# and submitted 200 to a SLURM job.  The comminuted draws are grouped 10 to a job: Snakemake
+# checks a group by walking every job's upstream once per member, so the check costs
+# (members)^2 x (upstream jobs); a comminuted draw has ~300 upstream jobs (the crush-up paths,
+# their confinements and draws), a virgin draw one (the source model).  At 200 a group the
+# paper DAG spent minutes in that check; at 10 a few seconds.
 groups:
   realization: draw
   comminuted_realization: comminuted_draw  # its own group: it depends on the crush-up of 'draw' jobs
 group-components:
   draw: 200
-  comminuted_draw: 200
+  comminuted_draw: 10
