@@ -10,7 +10,7 @@ show-failed-logs: true
 # Snakemake's scheduler, after each pass, arms a timer of one rate-limit timespan that starts
 # another pass, and every finished job starts one more such chain: under the default limit
 # (100/1s) a run of N jobs ends with ~N passes a second, which made the main process cost
-# about 12 % of the ci study's CPU time.  The same average rate over a minute: one timer a
-# minute per chain.  (A workflow-profile key: it applies to cluster runs as well, where it
-# bounds the submissions as the default did.)
+# about 12 % of the ci study's CPU time.  The same average rate (100 jobs a second) counted
+# over a minute: one timer a minute per chain.  (A workflow-profile key: it applies to cluster
+# runs as well, where it allows bursts of up to 6000 submissions a minute.)
 max-jobs-per-timespan: "6000/1m"

@@ -58,8 +58,8 @@ set-resources:
 # and submitted 200 to a SLURM job.  The comminuted draws are grouped 10 to a job: Snakemake
 # checks a group by walking every job's upstream once per member, so the check costs
 # (members)^2 x (upstream jobs); a comminuted draw has ~300 upstream jobs (the crush-up paths,
-# their confinements and draws), a virgin draw one (the source model).  At 200 a group the
-# paper DAG spent minutes in that check; at 10 a few seconds.
+# their confinements and draws), a virgin draw one (the source model).  At 200 a group that
+# check was most of the paper DAG's build time (profiled); at 10 it is ~5 % of it.
 groups:
   realization: draw
   comminuted_realization: comminuted_draw  # its own group: it depends on the crush-up of 'draw' jobs
