@@ -12,6 +12,9 @@ printshellcmds: true
 default-resources:
   slurm_partition: "compute"
   mem_mb: 4000
+  # A constant: the SLURM plugin requests no disk, and Snakemake's default disk_mb
+  # (twice the input size) stats every input of every job at each DAG build.
+  disk_mb: 1000
   runtime: 60
   # no cpus_per_task here: the plugin then asks for a job's threads as --cpus-per-task
 set-resources:
@@ -57,10 +60,14 @@ set-threads:
   hep_moga_calibration: 16
   hep_realization_calibration: 16
 # Many small realization jobs: drawing a realization takes seconds, so they are grouped
-# and submitted 200 to a SLURM job.
+# and submitted 200 to a SLURM job.  The comminuted draws are grouped 10 to a job: Snakemake
+# checks a group by walking every job's upstream once per member, so the check costs
+# (members)^2 x (upstream jobs); a comminuted draw has ~300 upstream jobs (the crush-up paths,
+# their confinements and draws), a virgin draw one (the source model).  At 200 a group that
+# check was most of the paper DAG's build time (profiled); at 10 it is ~5 % of it.
 groups:
   realization: draw
   comminuted_realization: comminuted_draw  # its own group: it depends on the crush-up of 'draw' jobs
 group-components:
   draw: 200
-  comminuted_draw: 200
+  comminuted_draw: 10
