@@ -1,9 +1,9 @@
 """Disk use of a study, estimated from the files a smaller study's run left on disk.
 
-usage: python benchmarks/disk_use.py MEASURED TARGET [--root DIR] [--markdown]
+usage: python benchmarks/disk_use.py MEASURED TARGET [--root DIR] [--measured-root DIR] [--markdown]
 
-MEASURED is a study that has run in ``--root`` (its ``results/<study>/`` and ``logs/<study>/``
-are on disk); TARGET is the study to estimate (e.g. ``paper``), whose output files are listed
+MEASURED is a study that has run in ``--measured-root`` (default ``--root``; its
+``results/<study>/`` and ``logs/<study>/`` are on disk); TARGET is the study to estimate (e.g. ``paper``), whose output files are listed
 by Snakemake's ``--summary`` (the DAG is built, nothing runs).
 
 Every file is put into a class by its path with the study name, the sizes (``n<grains>``), the
@@ -137,10 +137,11 @@ def main(argv=None) -> int:
     parser.add_argument("measured", help="study that has run in --root")
     parser.add_argument("target", help="study to estimate, e.g. paper")
     parser.add_argument("--root", default=".", help="project directory (default: here)")
+    parser.add_argument("--measured-root", default=None, help="project directory of the measured run")
     parser.add_argument("--markdown", action="store_true")
     args = parser.parse_args(argv)
     root = Path(args.root)
-    measured = measured_classes(root, args.measured)
+    measured = measured_classes(Path(args.measured_root or args.root), args.measured)
     files = target_files(root, f"inputs/studies/{args.target}.yaml")
     per_class, missing = estimate(measured, files, args.target)
     total = per_class["bytes"].sum()
