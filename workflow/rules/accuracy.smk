@@ -27,13 +27,6 @@ ACC_RUN_SETTINGS = {k: ACC[k] for k in ("n_grains", "sigma_c_Pa", "seed", "prope
 localrules: accuracy_study, accuracy
 
 
-def accuracy_base_inputs(wildcards):
-    """The shared start a run of the scene continues (none for a confinement)."""
-    from dem.accuracy import base_kind
-    kind = base_kind(ACC_SCENES[wildcards.scene])
-    return {} if kind is None else {"restart": f"{ACC_DIR}/base/{kind}.restart", "state": f"{ACC_DIR}/base/{kind}.h5"}
-
-
 rule accuracy_base:
     output:
         restart=f"{ACC_DIR}/base/{{kind}}.restart",

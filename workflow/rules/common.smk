@@ -58,6 +58,14 @@ def study_subset(*keys):
 # Helpers of the stage files (here, as the linter asks: rule files hold rules only).
 
 
+def accuracy_base_inputs(wildcards):
+    """accuracy.smk: the shared start a run of the scene continues (none for a confinement);
+    ACC_SCENES and ACC_DIR are defined there."""
+    from dem.accuracy import base_kind
+    kind = base_kind(ACC_SCENES[wildcards.scene])
+    return {} if kind is None else {"restart": f"{ACC_DIR}/base/{kind}.restart", "state": f"{ACC_DIR}/base/{kind}.h5"}
+
+
 def report_figures(folder, caption, category):
     """Output folder of figures <name>.png, shown in the report with caption and category."""
     return report(directory(folder), patterns=["{name}.png"], caption=caption, category=category)
