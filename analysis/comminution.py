@@ -131,17 +131,19 @@ def crushing_figure(table: pd.DataFrame, path) -> Path:
     return save_figure(fig, path)
 
 
-def comminution_outputs(psd_paths: list, sizes: list, realizations: list,
-                        initial_diameters: np.ndarray, figure_paths: dict) -> dict:
+def comminution_outputs(psd_paths: list, runs: list, initial_diameters: np.ndarray, figure_paths: dict) -> dict:
     """Rule entry point: draws the figures ('psd', 'crushing') and returns the tables
     ('crushing', 'wasserstein') for the caller to write.
 
-    psd_paths are ordered as the product of ``sizes`` x ``realizations``; initial_diameters
-    (m) are the virgin grains of those realizations (reference PSD and median).
+    psd_paths: one PSD snapshot file per crush-up; runs: its (n, realization), in the same
+    order; initial_diameters (m): the virgin grains of those realizations (reference PSD and
+    median).
     """
+    if len(runs) != len(psd_paths):
+        raise ValueError(f"{len(psd_paths)} PSD files for {len(runs)} (n, realization) runs")
     snapshots = []
-    for (n, r), p in zip([(n, r) for n in sizes for r in realizations], psd_paths):
-        snapshots += read_snapshots(p, n, r)
+    for (n, r), p in zip(runs, psd_paths):
+        snapshots += read_snapshots(p, int(n), int(r))
     table = crushing_table(snapshots)
     pooled = pool_by_level(snapshots)
     psd_figure(pooled, (np.asarray(initial_diameters),), figure_paths["psd"])

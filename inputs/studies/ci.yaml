@@ -34,6 +34,8 @@ finite_strain:
   ctc_confinements_Pa: [5.0e+6]
   axial_strain: 0.03
   internal_porosity: [0.0]   # the isotropic_crushing run itself: no extra cost
+  # Table 5.2's shape: one 300-grain crush-up to 5 MPa beside the 150-grain ones (one row)
+  comminution_sizes: [{n_grains: 300, top_level_Pa: 5.0e+6, realizations: 1}]
 # domain partitioning: 800 grains cut into 2^3 subdomains of ~100 grains (probed in one job),
 # against 2 periodic cells of 100 grains
 partition:

@@ -37,6 +37,11 @@ finite_strain:
   ctc_confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   axial_strain: 0.15
   internal_porosity: [0.0, 0.1, 0.2]   # Figs 5.37-5.38, first size, r0
+  # Table 5.2: comminuted PSDs of 1e3, 1e4 and 1e5 grains at 20 MPa, of 1e3 and 1e4 at 50-400 MPa
+  # (seven rows). 10 realizations of 1e5 pool 1e6 grains, as many as the 100 of 1e4.
+  comminution_sizes:
+    - {n_grains: 1000, top_level_Pa: 400.0e+6, realizations: 100}
+    - {n_grains: 100000, top_level_Pa: 20.0e+6, realizations: 10}
 # domain partitioning (Figs 3.8-3.9): the largest realization cut into 8^3 subdomains of
 # ~9800 grains and 17^3 of ~1000, against 100 periodic cells of the same grain count each
 partition:

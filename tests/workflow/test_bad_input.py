@@ -47,6 +47,14 @@ CASES = {
                             "ensembles.sizes", "non-empty"),
     "HEP curves of a size not simulated": (dict(edit_study=lambda s: s["hep"]["curves"].update(n_grains=777)),
                                            "hep.curves.n_grains", "finite_strain.sizes"),
+    "comminution size that is a finite-strain size": (
+        dict(edit_study=lambda s: s["finite_strain"].update(
+            comminution_sizes=[{"n_grains": 150, "top_level_Pa": 5.0e6, "realizations": 1}])),
+        "finite_strain.comminution_sizes", "finite_strain.sizes"),
+    "comminution top level not a crush-up level": (
+        dict(edit_study=lambda s: s["finite_strain"].update(
+            comminution_sizes=[{"n_grains": 300, "top_level_Pa": 7.0e6, "realizations": 1}])),
+        "finite_strain.comminution_sizes", "isotropic_levels_Pa"),
 }
 
 

@@ -29,7 +29,7 @@ def test_paper_dag_builds_every_job_and_is_timed_in_the_benchmark_table():
     study = load_study_files([ROOT / "inputs/studies/paper.yaml"], {})
     sizes, sigmas = study["ensembles"]["sizes"], study["confinements_Pa"]
     n_r = study["ensembles"]["realizations"]
-    part, comm = study["partition"], study["comminuted"]
+    part, comm, fs = study["partition"], study["comminuted"], study["finite_strain"]
     # periodic cells of the partition comparison: one grain count per k, drawn and confined
     # at partition.confinement_Pa (none of them is an ensemble size)
     cells = len(part["k"]) * part["realizations"]
@@ -46,10 +46,21 @@ def test_paper_dag_builds_every_job_and_is_timed_in_the_benchmark_table():
         "comminuted_realization": len(comm["levels_Pa"]) * len(comm["sizes"]) * comm["realizations"],
         "comminuted_confine": comm_pairs * len(comm["sizes"]) * comm["realizations"],
         "comminuted_moduli_probes": comm_pairs * len(comm["sizes"]) * comm["realizations"],
+        # isotropic and isotropic_crushing per finite-strain realization, plus the crush-ups of the
+        # comminution sizes (Table 5.2)
+        "isotropic_path": 2 * len(fs["sizes"]) * fs["realizations"]
+        + sum(c["realizations"] for c in fs["comminution_sizes"]),
         "all": 1,
     }
     assert {rule: row["rules"].get(rule) for rule in expected} == expected
     assert row["jobs"] == sum(row["rules"].values())
+    # Table 5.2: every pair of sizes crushed to a level gives a row; the paper's sizes and top
+    # levels give the dissertation's seven (1e3/1e4/1e5 at 20 MPa, 1e3/1e4 at 50-400 MPa)
+    tops = {n: max(fs["isotropic_levels_Pa"]) for n in fs["sizes"]}
+    tops.update({c["n_grains"]: c["top_level_Pa"] for c in fs["comminution_sizes"]})
+    rows = sum(1 for level in fs["isotropic_levels_Pa"] for a in tops for b in tops
+               if a < b and tops[a] >= level and tops[b] >= level)
+    assert rows == 7
 
     with (ROOT / bench.TABLE).open() as f:
         last = list(csv.DictReader(f))[-1]

@@ -132,6 +132,14 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert np.allclose(variants.total_porosity, variants.porosity, rtol=1e-12, atol=0)
     crushing = pd.read_csv(project_copy / "results/ci/tables/crushing_by_pressure.csv")
     assert set(crushing.level_Pa) == {5e6, 20e6}  # finite_strain.isotropic_levels_Pa of ci.yaml
+    # Table 5.2's shape: the 150-grain crush-ups against the 300-grain one (comminution_sizes, to
+    # 5 MPa only): one row. Both ensembles are drawn from the same source PSD and crushed at the
+    # same level, so their PSDs differ by sampling and by what little crushed: a few per cent of
+    # the median diameter (the dissertation's Table 5.2: 0.9-3.9 % between ensembles of 1e3-1e5
+    # grains; pools of 300 grains add sampling noise, hence the wider 10 %), not zero
+    wasserstein = pd.read_csv(project_copy / "results/ci/tables/psd_wasserstein.csv")
+    assert list(zip(wasserstein.level_Pa, wasserstein.n_a, wasserstein.n_b)) == [(5e6, 150, 300)]
+    assert 0 < wasserstein.wasserstein_percent.iloc[0] < 10
     # comminuted (20 MPa PSD) against virgin ensembles: both at 1 MPa, n = 150, kinds x moduli each
     comminuted = pd.read_csv(project_copy / "results/ci/comminuted/comminuted_vs_virgin.csv")
     assert len(comminuted) == 2 * 2 * 3

@@ -66,6 +66,16 @@ def accuracy_base_inputs(wildcards):
     return {} if kind is None else {"restart": f"{ACC_DIR}/base/{kind}.restart", "state": f"{ACC_DIR}/base/{kind}.h5"}
 
 
+def isotropic_levels(n):
+    """finite_strain.smk: the isotropic path's levels for n grains (Pa): all of
+    finite_strain.isotropic_levels_Pa, or up to the top level of a comminution size."""
+    levels = FS["isotropic_levels_Pa"]
+    if n in FS_COMMINUTION:
+        top = FS_COMMINUTION[n]["top_level_Pa"]
+        return [v for v in levels if v <= top * (1 + 1e-9)]
+    return levels
+
+
 def report_figures(folder, caption, category):
     """Output folder of figures <name>.png, shown in the report with caption and category."""
     return report(directory(folder), patterns=["{name}.png"], caption=caption, category=category)

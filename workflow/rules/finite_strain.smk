@@ -7,6 +7,20 @@ FS = STUDY["finite_strain"]
 FS_START = pressure_label(FS["start_confinement_Pa"])
 FS_REALIZATIONS = list(range(FS["realizations"]))
 CTC_PRESSURES = [pressure_label(p) for p in FS["ctc_confinements_Pa"]]
+# crush-ups of other sizes for the PSD comparison (Table 5.2), each to its own top level
+FS_COMMINUTION = {c["n_grains"]: c for c in FS["comminution_sizes"]}
+for _n, _c in FS_COMMINUTION.items():
+    if _n in FS["sizes"] or _n not in SIZES:
+        sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'finite_strain.comminution_sizes': n_grains {_n} "
+                         f"must be one of ensembles.sizes {SIZES} and not one of finite_strain.sizes {FS['sizes']}\n")
+        sys.exit(1)
+    if not any(abs(_c["top_level_Pa"] - v) <= 1e-9 * v for v in FS["isotropic_levels_Pa"]):
+        sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'finite_strain.comminution_sizes': top_level_Pa "
+                         f"{_c['top_level_Pa']:g} is not one of isotropic_levels_Pa {FS['isotropic_levels_Pa']}\n")
+        sys.exit(1)
+# (n, r) of every isotropic crush-up whose PSD the comminution rule reads
+FS_PSD_RUNS = ([(n, r) for n in FS["sizes"] for r in FS_REALIZATIONS]
+               + [(n, r) for n, c in FS_COMMINUTION.items() for r in range(c["realizations"])])
 
 
 wildcard_constraints:
@@ -26,8 +40,8 @@ rule isotropic_path:
         study=study_subset("seed"),
         material_path=STUDY["material"],
         scene=lambda wc: SCENES[wc.iso_scene],
-        levels=FS["isotropic_levels_Pa"],
-        unload=FS["unload_levels_Pa"],
+        levels=lambda wc: isotropic_levels(int(wc.n)),
+        unload=lambda wc: [] if int(wc.n) in FS_COMMINUTION else FS["unload_levels_Pa"],
         # the energy audit samples every energy_every steps; with crushing only on the run the
         # energy_books rule shows (first size, r0: the audit adds ~80 % to a path's run time)
         energy_every=lambda wc: FS["energy_every"] if ("crushing" not in wc.iso_scene or (
@@ -85,8 +99,8 @@ rule finite_strain_curves:
 rule comminution:
     localrule: True  # a gathering rule (Snakefile)
     input:
-        psd=expand(f"{RESULTS}/paths/isotropic_crushing/n{{n}}/r{{r}}.psd.h5", n=FS["sizes"], r=FS_REALIZATIONS),
-        realizations=expand(f"{RESULTS}/realizations/n{{n}}/r{{r}}.h5", n=FS["sizes"], r=FS_REALIZATIONS),
+        psd=[f"{RESULTS}/paths/isotropic_crushing/n{n}/r{r}.psd.h5" for n, r in FS_PSD_RUNS],
+        realizations=[f"{RESULTS}/realizations/n{n}/r{r}.h5" for n, r in FS_PSD_RUNS],
     output:
         crushing_table=f"{RESULTS}/tables/crushing_by_pressure.csv",
         wasserstein_table=report(f"{RESULTS}/tables/psd_wasserstein.csv", caption="../report/psd_wasserstein.rst",
@@ -96,8 +110,7 @@ rule comminution:
         crushing_figure=report(f"{RESULTS}/figures/crushed_mass.png", caption="../report/crushed_mass.rst",
                                category="Crushing"),
     params:
-        sizes=FS["sizes"],
-        realizations=FS_REALIZATIONS,
+        runs=FS_PSD_RUNS,
     log:
         f"{LOGS}/comminution.log",
     benchmark:
@@ -188,8 +201,8 @@ rule internal_porosity_path:
         study=study_subset("seed"),
         material_path=STUDY["material"],
         scene=lambda wc: scene_with_internal_porosity(wc.phi),
-        levels=FS["isotropic_levels_Pa"],
-        unload=FS["unload_levels_Pa"],
+        levels=lambda wc: isotropic_levels(int(wc.n)),
+        unload=lambda wc: [] if int(wc.n) in FS_COMMINUTION else FS["unload_levels_Pa"],
         energy_every=FS["energy_every"],
     log:
         f"{LOGS}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.log",

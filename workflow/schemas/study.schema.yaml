@@ -111,6 +111,22 @@ properties:
       ctc_confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
       axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       energy_every: {type: integer, minimum: 1, default: 20, description: "energy-audit sampling interval (steps)"}
+      comminution_sizes:
+        type: array
+        default: []
+        description: >
+          Table 5.2: crush-ups of other ensemble sizes for the comparison of comminuted PSDs only
+          (isotropic_crushing, no unloading, each to its own top level; every level of
+          isotropic_levels_Pa up to it gives a PSD); the Wasserstein table compares every pair of
+          sizes (these and finite_strain.sizes) at each level both reached
+        items:
+          type: object
+          required: [n_grains, top_level_Pa, realizations]
+          additionalProperties: false
+          properties:
+            n_grains: {type: integer, minimum: 2, description: "one of ensembles.sizes, not one of finite_strain.sizes"}
+            top_level_Pa: {type: number, exclusiveMinimum: 0, description: "one of isotropic_levels_Pa"}
+            realizations: {type: integer, minimum: 1}
       internal_porosity:
         type: array
         items: {type: number, minimum: 0, exclusiveMaximum: 1}
