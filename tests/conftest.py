@@ -72,6 +72,22 @@ def periodic_confined_restart(work, material, scene, n_grains, sigma_c, bins, se
     return restart, result.arrays
 
 
+def fcc_block_data(work, radius, density, cells):
+    """(LAMMPS data file, (3,2) bounds in m) of cells^3 FCC unit cells of touching equal spheres of
+    ``radius`` (m), one atom type, centred at the origin with four radii of clearance to the box."""
+    import numpy as np
+    from dem.engine import write_data_file
+    a = 4.0 * radius / np.sqrt(2.0)
+    m = 2 * cells + 1
+    g = np.stack(np.meshgrid(*[np.arange(m)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    x = (g[g.sum(1) % 2 == 0] - cells) * (a / 2.0)
+    half = cells * a / 2.0 + 4.0 * radius
+    bounds = np.array([[-half, half]] * 3)
+    data = Path(work) / "fcc.data"
+    write_data_file(data, x, np.full(len(x), radius), np.ones(len(x), dtype=int), density, bounds, 1)
+    return data, bounds
+
+
 def scene_copy(name):
     """A deep copy of the validated scene inputs/scenes/<name>.yaml, free to modify."""
     import copy

@@ -1,8 +1,9 @@
 """SUBC traction in LAMMPS: the per-atom force array follows the grains, a load change acts at once."""
 import numpy as np
 
+from conftest import fcc_block_data
 from dem.config import load_config
-from dem.engine import AtomTypes, rayleigh_time_step, write_data_file
+from dem.engine import AtomTypes, rayleigh_time_step
 from dem.micro_run import MicroRun, isotropic
 
 RADIUS, DENSITY, YOUNGS, POISSON = 0.5e-3, 2650.0, 70e9, 0.17
@@ -11,14 +12,7 @@ SIGMA_C = 1.0e6
 
 def _fcc_block(tmp_path, root, cells=3):
     """A block of cells^3 FCC unit cells of touching equal spheres under SUBC at SIGMA_C."""
-    a = 4.0 * RADIUS / np.sqrt(2.0)
-    m = 2 * cells + 1
-    g = np.stack(np.meshgrid(*[np.arange(m)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    x = (g[g.sum(1) % 2 == 0] - cells) * (a / 2.0)
-    half = cells * a / 2.0 + 4.0 * RADIUS
-    bounds = np.array([[-half, half]] * 3)
-    data = tmp_path / "fcc.data"
-    write_data_file(data, x, np.full(len(x), RADIUS), np.ones(len(x), dtype=int), DENSITY, bounds, 1)
+    data, bounds = fcc_block_data(tmp_path, RADIUS, DENSITY, cells)
     types = AtomTypes(np.array([YOUNGS]), np.array([0.0]), POISSON, 0.5)
     scene = load_config(root / "inputs/scenes/subc_probe.yaml", "scene")
     scene["effects"] = ["cundall_damping"]

@@ -7,7 +7,7 @@ import copy
 import numpy as np
 import pytest
 
-from conftest import scene_copy
+from conftest import fcc_block_data, scene_copy
 from dem.config import ConfigError, validate
 from dem.contact import contact_model, effective_radius
 from dem.dump_series import (CONTACT_COLUMNS, GRAIN_COLUMNS, dump_commands, install_dump_series, read_dump_frame,
@@ -215,14 +215,7 @@ def test_the_grain_dump_does_not_change_the_run(tmp_path, periodic_run):
 
 def _fcc_block(work, scene, cells=2):
     """cells^3 FCC unit cells of touching grains under SUBC at 1 MPa (dem.micro_run.MicroRun)."""
-    a = 4.0 * RADIUS / np.sqrt(2.0)
-    m = 2 * cells + 1
-    g = np.stack(np.meshgrid(*[np.arange(m)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    x = (g[g.sum(1) % 2 == 0] - cells) * (a / 2.0)
-    half = cells * a / 2.0 + 4.0 * RADIUS
-    bounds = np.array([[-half, half]] * 3)
-    data = work / "fcc.data"
-    write_data_file(data, x, np.full(len(x), RADIUS), np.ones(len(x), dtype=int), DENSITY, bounds, 1)
+    data, bounds = fcc_block_data(work, RADIUS, DENSITY, cells)
     scene["effects"] = ["friction", "cundall_damping"]
     scene["numerics"]["check_interval"] = EVERY // 2
     dt = rayleigh_time_step(RADIUS, DENSITY, YOUNGS, POISSON, scene["numerics"]["dt_safety"])
