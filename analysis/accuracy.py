@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.provenance import figure_metadata
+from dem.state import atomic_path
 from dem.tables import write_table as dem_write_table
 
 TABLE_FIRST = ["knob", "value", "scene", "cpu_s", "wall_s", "steps", "is_default", "is_tightest", "error"]
@@ -142,8 +143,8 @@ def pareto_figure(rows: list[dict], knob: str, path, error_key: str = "error", e
         draw_pareto(ax, rows, knob, error_key, error_label, tolerance, spread)
         fig.tight_layout()
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110, metadata=figure_metadata())
+        with atomic_path(path) as tmp:  # the one atomic writer (dem.state)
+            fig.savefig(tmp, format="png", dpi=110, metadata=figure_metadata())
     finally:
         plt.close(fig)
     return path
@@ -161,8 +162,6 @@ def gather_study(settings: dict, scenes: dict, measurements: dict, ensemble: lis
     tightest, their errors and CPU times) and ``pareto_<knob>.png`` into ``figures_dir``.
     Returns {'table': path, 'defaults': path, 'figures': {knob: path}}.
     """
-    import pandas as pd
-
     from dem.accuracy import (add_errors, ensemble_rows, ensemble_sizes, knob_row, metrics_of,
                               realization_spread, study_plan)
 

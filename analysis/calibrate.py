@@ -94,6 +94,7 @@ from scipy.optimize import least_squares
 
 from analysis import hep
 from dem.tables import write_table
+from dem.state import atomic_path
 
 __all__ = [
     "PENALTY",
@@ -875,11 +876,8 @@ def _atomic_csv(df: pd.DataFrame, path: Path) -> None:
 
 
 def _atomic_yaml(doc, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with tmp.open("w") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w") as fh:
         yaml.safe_dump(hep._plain(doc), fh, sort_keys=False)
-    tmp.replace(path)
 
 
 # ----------------------------------------------------------------------------- workflow steps

@@ -21,7 +21,6 @@ Axes show moduli and stresses in MPa and lengths in mm; the tables stay in SI un
 
 from __future__ import annotations
 
-import os
 from os import PathLike
 from pathlib import Path
 from typing import Sequence
@@ -44,6 +43,7 @@ from analysis.ensemble import (
     weibull_fit_table,
 )
 from dem.provenance import figure_metadata
+from dem.state import atomic_path
 
 __all__ = [
     "save_figure",
@@ -105,14 +105,8 @@ def save_figure(fig: Figure, path: str | PathLike, dpi: float = DPI) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ValueError(f"path must end in .png, got {path}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
+    with atomic_path(path) as tmp:  # the project's one atomic writer (dem.state)
         fig.savefig(tmp, format="png", dpi=dpi, metadata=figure_metadata())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

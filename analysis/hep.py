@@ -78,6 +78,8 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from dem.state import atomic_path
+
 __all__ = [
     "MBAR_TO_PA",
     "HEPParams",
@@ -334,11 +336,8 @@ def save_params(params: HEPParams, path: str | Path, *, name: str | None = None,
     if extra:
         doc["provenance"] = _plain(dict(extra))
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with tmp.open("w") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w") as fh:
         yaml.safe_dump(doc, fh, sort_keys=False)
-    tmp.replace(path)
     return path
 
 

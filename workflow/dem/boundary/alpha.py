@@ -148,6 +148,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from dem.config import schema_defaults
+from dem.state import atomic_path
 
 __all__ = ["AlphaCaps", "PHASES", "alpha_caps", "alpha_from_radius_factor", "default_alpha",
            "write_surface_vtk"]
@@ -1114,11 +1115,7 @@ def write_surface_vtk(caps: AlphaCaps, path, timestep: int | None = None) -> Non
     e1 = verts[faces[:, 1]] - verts[faces[:, 0]]
     e2 = verts[faces[:, 2]] - verts[faces[:, 0]]
     tarea = 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
-    path = os.fspath(path)
-    d = os.path.dirname(path)
-    if d:
-        os.makedirs(d, exist_ok=True)
-    with open(path, "w") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w") as fh:  # the one atomic writer (dem.state)
         fh.write("# vtk DataFile Version 3.0\n")
         fh.write("alpha-shape Laguerre cap surface (m)\n")
         fh.write("ASCII\nDATASET POLYDATA\n")
