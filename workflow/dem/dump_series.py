@@ -56,7 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.config import schema_defaults
-from dem.state import atomic_path, mpi_rank
+from dem.state import mpi_rank
 
 #: Suffix of the series folder beside a rule's output (``r0.h5`` -> ``r0.dump/``).
 SERIES_SUFFIX = ".dump"
@@ -106,8 +106,7 @@ class DumpSeries:
         from dem.boundary.alpha import write_surface_vtk
         self._surface_mark = step // self.every
         path = self.directory / f"surface.{step:0{STEP_DIGITS}d}.vtk"
-        with atomic_path(path) as tmp:
-            write_surface_vtk(caps, tmp, timestep=step)
+        write_surface_vtk(caps, path, timestep=step)  # atomic, rank 0 only (dem.state.atomic_path)
         return path
 
 
