@@ -342,8 +342,19 @@ def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, 
 # The engine
 # --------------------------------------------------------------------------------------
 
+class ClosedOnExit:
+    """``with x:`` closes ``x`` at the end (its ``close()``), error or not: the LAMMPS
+    instance of an engine, a run or a driver never outlives the block."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 @dataclass
-class Engine:
+class Engine(ClosedOnExit):
     """One LAMMPS instance with a record of every command sent to it.
 
     log_path: LAMMPS log file (the rule's log), or None for no log; append_log: continue that
@@ -400,11 +411,6 @@ class Engine:
     def close(self) -> None:
         self.lmp.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     # -- state ------------------------------------------------------------------------
     @property

@@ -25,20 +25,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from dem.boundary.micro import BoundaryCoupling, boundary_settings
 from dem.contact import contact_model
 from dem.dump_series import install_dump_series
-from dem.engine import setup_commands
+from dem.engine import ClosedOnExit, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
 from dem.run import Run
 
 
 @dataclass
-class MicroRun:
+class MicroRun(ClosedOnExit):
     """A restarted model under a micro-boundary; see the module docstring.
 
     restart_file: LAMMPS restart of a confined state.  scene: validated scene with boundary
@@ -277,11 +276,6 @@ class MicroRun:
     def close(self) -> None:
         self.run.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def adaptive_damping(boundary_speed: float, size: float, d_mean: float, sigma_ref: float, density: float,

@@ -58,7 +58,7 @@ import pandas as pd
 from dem.contact import contact_model, effective_radius, tangential_elastic_energy
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
-from dem.engine import AtomTypes
+from dem.engine import AtomTypes, ClosedOnExit
 from dem.run import Run
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
@@ -305,7 +305,7 @@ class EnergyAudit:
         return out
 
 
-class PeriodicPath:
+class PeriodicPath(ClosedOnExit):
     """A confined periodic state continued from its restart and driven along a loading path.
 
     Parameters
@@ -559,11 +559,6 @@ class PeriodicPath:
     def close(self):
         self.run.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 # --------------------------------------------------------------------------------------

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.contact import contact_model
-from dem.engine import AtomTypes
+from dem.engine import AtomTypes, ClosedOnExit
 from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_rows, ramp_steps,
                         solid_volume, strain_direction)
 from dem.run import Run
@@ -59,7 +59,7 @@ def tilt_increment(strain: np.ndarray) -> np.ndarray:
     return np.diag(np.diag(e)) + 2.0 * np.triu(e, 1)
 
 
-class PeriodicCell:
+class PeriodicCell(ClosedOnExit):
     """A confined periodic state read from its restart, cell made triclinic, held or deformed:
     a driver of one :class:`dem.run.Run` (``run``).
 
@@ -170,11 +170,6 @@ class PeriodicCell:
     def close(self) -> None:
         self.run.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def periodic_probe(start, name: str, sigma_c: float, density: float, size: float | None = None,

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.engine import Engine, check_effects, cundall_command, ghost_cutoff_command, restart_commands
+from dem.engine import ClosedOnExit, Engine, check_effects, cundall_command, ghost_cutoff_command, restart_commands
 from dem.health import RunHealth
 from dem.state import atomic_path, mpi_rank
 
@@ -40,7 +40,7 @@ from dem.state import atomic_path, mpi_rank
 PROGRESS_SECONDS = 5.0
 
 
-class Run:
+class Run(ClosedOnExit):
     """One LAMMPS model of a scene, its step counter, damping and run health.
 
     scene: validated scene (``boundary``, ``effects``, ``numerics``, ``equilibrium``);
@@ -214,11 +214,6 @@ class Run:
     def close(self) -> None:
         self.engine.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 class Checkpoint:
