@@ -21,8 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dem.boundary.micro import boundary_settings
 from dem.micro_run import MicroRun, isotropic
-from dem.probes import check_probe_scene, checked_start
+from dem.probes import check_probe_scene, checked_start, hold_and_equilibrate
 
 
 def mubc_target_stress(scene: dict, sigma_c: float) -> np.ndarray:
@@ -30,8 +31,6 @@ def mubc_target_stress(scene: dict, sigma_c: float) -> np.ndarray:
     directions compressed by the increment, -(1 + mubc_stress_increment) sigma_c.  The
     kinematic directions' entries are those of the confinement; the boundary carries no
     traction there (dem.boundary.micro.BoundaryCoupling.boundary_forces)."""
-    from dem.boundary.micro import boundary_settings
-
     traction = ~np.asarray(boundary_settings(scene).kinematic_axes, dtype=bool)
     stress = isotropic(sigma_c)
     stress[traction, traction] *= 1.0 + float(scene["numerics"]["mubc_stress_increment"])
@@ -89,9 +88,7 @@ def mubc_increment(start, sigma_c: float, tolerance: float | None = None) -> Mub
         for j in range(1, subs + 1):
             run.set_load(stress=base + (j / subs) * (target - base), velocity_gradient=np.zeros((3, 3)))
             run.advance(max(1, int(n["probe_ramp_steps"]) // subs))
-        # a minimum hold lets the increment's wave cross the aggregate before the first check
-        run.advance(int(n["probe_hold_steps"]))
-        row = run.equilibrate(tolerance=tolerance, label="MUBC increment")
+        row = hold_and_equilibrate(run, "MUBC increment", tolerance)
         return MubcIncrement(run.coupling.stress.copy(), run.contact_stress(), run.love_weber_stress(), contact0,
                              run.deformation_gradient() @ np.linalg.inv(F0), float(row["unbalanced_force_ratio"]),
                              run.step - step0, run.coupling.n_updates - updates0, int(run.engine.natoms))

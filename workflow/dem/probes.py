@@ -169,10 +169,16 @@ def ramp_steps(run: MicroRun, strain: float, sigma_c: float, density: float) -> 
     return max(int(n["probe_ramp_steps"]), int(math.ceil(abs(strain) / (rate_qs * run.time_step))))
 
 
-def _finish_half(run: MicroRun, label: str, tolerance) -> ProbeState:
+def hold_and_equilibrate(run: MicroRun, label: str, tolerance=None) -> dict:
+    """After a load increment: hold ``numerics.probe_hold_steps``, then equilibrate to
+    ``tolerance`` (default the scene's); the equilibrium record (:meth:`MicroRun.equilibrate`)."""
     # a minimum hold lets the increment's wave cross the aggregate before the first check
     run.advance(int(run.scene["numerics"]["probe_hold_steps"]))
-    row = run.equilibrate(tolerance=tolerance, label=label)
+    return run.equilibrate(tolerance=tolerance, label=label)
+
+
+def _finish_half(run: MicroRun, label: str, tolerance) -> ProbeState:
+    row = hold_and_equilibrate(run, label, tolerance)
     return _snapshot(run, row["unbalanced_force_ratio"])
 
 
