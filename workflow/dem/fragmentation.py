@@ -355,15 +355,16 @@ class Fragmentation:
             phi_int = float(self.internal_porosity[parent])
             r_solid = r_parent * math.cbrt(1.0 - phi_int)
             rho_solid = m_parent / (4.0 / 3.0 * math.pi * r_solid ** 3)
+            event = {"step": step, "parent_id": int(parent), "parent_diameter_m": 2.0 * r_parent,
+                     "internal_porosity": phi_int,
+                     "released_pore_volume_m3": 4.0 / 3.0 * math.pi * (r_parent ** 3 - r_solid ** 3)}
             if self.at_limit[parent]:
                 # every fragment is below d_min: the whole grain is booked as dust, off the DEM
                 self.unresolved_mass += m_parent
                 self.dust_mass += m_parent
                 self.n_dust += 1
-                self.events.append({"step": step, "parent_id": int(parent), "parent_diameter_m": 2.0 * r_parent,
-                                    "n_fragments": 0, "solid_fraction": 0.0, "unresolved_mass_kg": m_parent,
-                                    "internal_porosity": phi_int, "dust": True,
-                                    "released_pore_volume_m3": 4.0 / 3.0 * math.pi * (r_parent ** 3 - r_solid ** 3)})
+                self.events.append({**event, "n_fragments": 0, "solid_fraction": 0.0, "unresolved_mass_kg": m_parent,
+                                    "dust": True})
                 continue
             centres, radii = apollonian_packing(r_solid, 0.5 * self.d_min)
             budget = comminution_limit(radii, r_solid, rho_solid, self.d_min, rule=self.settings["density_rule"])
@@ -384,11 +385,8 @@ class Fragmentation:
             # open interval (0, 1]: -ln(P) finite in eq. 3.33
             new_draw.append(1.0 - rng.random(n))
             self.unresolved_mass += budget.unresolved_mass
-            self.events.append({"step": step, "parent_id": int(parent), "parent_diameter_m": 2.0 * r_parent,
-                                "n_fragments": n, "solid_fraction": budget.solid_fraction,
-                                "unresolved_mass_kg": budget.unresolved_mass, "internal_porosity": phi_int,
-                                "dust": False,
-                                "released_pore_volume_m3": 4.0 / 3.0 * math.pi * (r_parent ** 3 - r_solid ** 3)})
+            self.events.append({**event, "n_fragments": n, "solid_fraction": budget.solid_fraction,
+                                "unresolved_mass_kg": budget.unresolved_mass, "dust": False})
         natoms_before = self.engine.natoms
         n_new = sum(len(a) for a in new_ids)
         fillers = []
