@@ -41,7 +41,7 @@ from dem.engine import (AtomTypes, check_effects, mass_scaling, setup_commands, 
                         write_data_file)
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
-from dem.run import Checkpoint, Run
+from dem.run import Checkpoint, Run, clear_workdir
 
 GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts as a gas
 
@@ -444,10 +444,8 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
     'history' (servo time series CSV).  The LAMMPS log goes to ``<log>.lammps`` and the
     commands sent to LAMMPS to ``<log>.in``, beside the rule's log.
     """
-    import os
-
     from dem.provenance import logging_to, provenance
-    from dem.state import atomic_path, mpi_rank, read_state, write_state, write_text
+    from dem.state import atomic_path, read_state, write_state, write_text
     from dem.tables import write_table
 
     with logging_to(log_path):
@@ -468,8 +466,5 @@ def run_confinement_rule(realization_path, study: dict, material_path, scene: di
         row = {"study": study["study"], "realization": realization, **result.summary}
         write_table(outputs["summary"], [row])
         write_table(outputs["history"], result.history)
-        if mpi_rank() == 0:
-            for leftover in workdir.glob("*"):
-                os.remove(leftover)
-            workdir.rmdir()
+        clear_workdir(workdir)
     return result

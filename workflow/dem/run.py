@@ -251,3 +251,70 @@ class Checkpoint:
             for old in self.workdir.glob("checkpoint.*.restart"):
                 if old != restart:
                     old.unlink()
+
+
+class Ledger:
+    """The finished pieces of a job (one moduli probe, one subdomain, one path level), each
+    committed atomically to ``<workdir>/ledger.json`` the moment it ends.
+
+    A job killed at any point and run again takes every finished piece from the ledger and
+    computes only the rest; with pieces that each start from a file on disk (a probe from the
+    settled restart, a subdomain from its data file) the resumed job's output is the
+    uninterrupted one bit for bit.  ``key`` is the fingerprint of the job's inputs: a ledger
+    written for other inputs is ignored (and overwritten by the first new piece).  Values are
+    JSON-ready dicts (:func:`json_ready` turns numpy arrays and scalars into lists and floats).
+    Files a piece needs to survive a kill (e.g. the settled restart the probes start from) go
+    in :meth:`file`; :func:`clear_workdir` removes the folder once the job's outputs are written.
+    """
+
+    def __init__(self, workdir, key: str):
+        self.workdir, self.key = Path(workdir), str(key)
+        self.path = self.workdir / "ledger.json"
+        self.pieces: dict = {}
+        if self.path.is_file():
+            saved = json.loads(self.path.read_text())
+            if saved.get("fingerprint") == self.key:
+                self.pieces = saved["pieces"]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.pieces
+
+    def get(self, name: str):
+        """The value committed for ``name``, or None."""
+        return self.pieces.get(name)
+
+    def put(self, name: str, value) -> None:
+        """Commit ``value`` (JSON-ready) as the finished piece ``name`` (rank 0 writes)."""
+        self.pieces[name] = json_ready(value)
+        if mpi_rank() == 0:
+            self.workdir.mkdir(parents=True, exist_ok=True)
+            with atomic_path(self.path) as tmp:
+                Path(tmp).write_text(json.dumps({"fingerprint": self.key, "pieces": self.pieces}))
+
+    def file(self, name: str) -> Path:
+        """A path in the work folder for a file that must outlive a kill (the folder is made)."""
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        return self.workdir / name
+
+
+def json_ready(value):
+    """``value`` with numpy arrays as (nested) lists and numpy scalars as Python numbers."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def clear_workdir(workdir) -> None:
+    """Remove a job's work folder (checkpoints, ledger) once its outputs are written (rank 0)."""
+    workdir = Path(workdir)
+    if mpi_rank() != 0 or not workdir.is_dir():
+        return
+    for leftover in workdir.glob("*"):
+        leftover.unlink()
+    workdir.rmdir()
