@@ -87,29 +87,59 @@ def append_row(row: dict, table: Path) -> None:
         writer.writerow(row)
 
 
-def job_graph(study: str, root: Path) -> list[str]:
-    """Sorted lines of the study's DAG, independent of job ids and of the order of the
-    printout: ``job <rule> [<wildcards>] -> <output files, sorted>`` for every job and
-    ``edge <job> <- <job producing one of its inputs>`` for every dependency (from the job
-    list of ``snakemake -n -F``; a job is named by its rule and wildcards)."""
-    out = subprocess.run([sys.executable, "-m", "snakemake", "-n", "-F", "--cores", "1", "--configfile",
-                          f"inputs/studies/{study}.yaml"], cwd=root, env=project_env(root),
-                         capture_output=True, text=True)
+def dry_run_jobs(study: str, root: Path, profile: str | None = None) -> list[dict]:
+    """Every job of ``study``'s DAG, from the job list of ``snakemake -n -F`` (run in ``root``,
+    through ``profile`` if given, else the default one): dicts with ``rule``, ``wildcards``
+    (the printed text), ``wildcard`` (name -> value), ``input`` and ``output`` (lists of paths),
+    ``benchmark`` (path or None), ``threads`` (int) and ``resources`` (name -> text, as
+    Snakemake prints them).  Raises RuntimeError with the end of Snakemake's stderr if the dry
+    run fails."""
+    cmd = [sys.executable, "-m", "snakemake", "-n", "-F", "--cores", "1", "--configfile", f"inputs/studies/{study}.yaml"]
+    if profile:
+        cmd += ["--profile", profile]
+    out = subprocess.run(cmd, cwd=root, env=project_env(root), capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f"dry run of {study} failed:\n{out.stderr[-3000:]}")
-    jobs = []  # (name, inputs, outputs)
+    jobs = []
     for line in out.stdout.splitlines():
         head = re.match(r"(?:local)?rule (\w+):$", line)
         if head:
-            jobs.append({"rule": head.group(1), "wildcards": "", "input": [], "output": []})
+            jobs.append({"rule": head.group(1), "wildcards": "", "wildcard": {}, "input": [], "output": [],
+                         "benchmark": None, "threads": 1, "resources": {}})
             continue
-        field = re.match(r"    (input|output|wildcards): (.*)$", line)
-        if field and jobs:
-            key, value = field.groups()
-            jobs[-1][key] = value if key == "wildcards" else value.split(", ")
+        field = re.match(r"    (input|output|wildcards|benchmark|threads|resources): (.*)$", line)
+        if not (field and jobs):
+            continue
+        key, value = field.groups()
+        job = jobs[-1]
+        if key == "wildcards":
+            job["wildcards"] = value
+            job["wildcard"] = dict(item.split("=", 1) for item in value.split(", ") if "=" in item)
+        elif key in ("input", "output"):
+            job[key] = value.split(", ")
+        elif key == "benchmark":
+            job["benchmark"] = value
+        elif key == "threads":
+            job["threads"] = int(value)
+        else:
+            job["resources"] = dict(item.split("=", 1) for item in value.split(", ") if "=" in item)
     if not jobs:
         raise RuntimeError(f"dry run of {study}: no jobs in its output")
-    names = [f"{job['rule']} [{job['wildcards']}]" for job in jobs]
+    return jobs
+
+
+def job_name(job: dict) -> str:
+    """A job named by its rule and wildcards (independent of job ids)."""
+    return f"{job['rule']} [{job['wildcards']}]"
+
+
+def job_graph(study: str, root: Path) -> list[str]:
+    """Sorted lines of the study's DAG, independent of job ids and of the order of the
+    printout: ``job <rule> [<wildcards>] -> <output files, sorted>`` for every job and
+    ``edge <job> <- <job producing one of its inputs>`` for every dependency (from
+    :func:`dry_run_jobs`; a job is named by its rule and wildcards)."""
+    jobs = dry_run_jobs(study, root)
+    names = [job_name(job) for job in jobs]
     producer = {path: name for job, name in zip(jobs, names) for path in job["output"]}
     lines = {f"job {name} -> {' '.join(sorted(job['output']))}" for job, name in zip(jobs, names)}
     lines |= {f"edge {name} <- {producer[path]}" for job, name in zip(jobs, names) for path in job["input"]
