@@ -72,3 +72,32 @@ def test_resumed_confinement_is_the_uninterrupted_one_bit_for_bit(tmp_path, egli
             assert [c for c in row_b if not _same(row_a[c], row_b[c])] == [], (k, row_b["step"], [(c, row_a[c], row_b[c]) for c in row_b if not _same(row_a[c], row_b[c])])
         for name in ("position", "velocity", "angular_velocity", "radius"):
             assert np.array_equal(resumed.arrays[name], reference.arrays[name]), (k, name)
+
+
+def test_checkpoints_fall_on_steps_fixed_by_the_inputs_not_on_the_clock(tmp_path, eglin, monkeypatch):
+    """A run continues from every checkpoint through its restart, which changes a few contact
+    forces in their last bit; checkpoints taken off the wall clock would make a run's packing
+    depend on the machine's speed.  The same run on a clock that runs 1000 times faster
+    checkpoints at the same steps and ends at the same packing, bit for bit."""
+    import time
+
+    from dem.run import checkpoint_interval
+
+    scene = scene_copy("periodic_confine")
+    interval = scene["numerics"]["check_interval"]
+    n_grains = 100
+    # nominally three servo checks between checkpoints at the scene's throughput
+    scene["numerics"]["checkpoint_seconds"] = 3 * interval * n_grains / scene["numerics"]["checkpoint_throughput"]
+    assert checkpoint_interval(scene["numerics"], n_grains) == 3 * interval
+    grains = _grains(eglin, n_grains, seed=4)
+    reference, steps = _confine(grains, eglin, scene, tmp_path / "reference")
+    assert len(steps) >= 3 and all(b - a >= 3 * interval for a, b in zip(steps, steps[1:]))
+
+    real = time.time
+    start = real()
+    monkeypatch.setattr(time, "time", lambda: start + 1000.0 * (real() - start))
+    fast, fast_steps = _confine(grains, eglin, scene, tmp_path / "fast_clock")
+    monkeypatch.undo()
+    assert fast_steps == steps
+    for name in ("position", "velocity", "radius"):
+        assert np.array_equal(fast.arrays[name], reference.arrays[name]), name

@@ -41,7 +41,7 @@ from dem.engine import (AtomTypes, check_effects, mass_scaling, setup_commands, 
                         write_data_file)
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
-from dem.run import Checkpoint, Run, clear_workdir
+from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir
 
 GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts as a gas
 
@@ -175,7 +175,8 @@ class _Confinement:
                 self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
                 scene.get("wall_friction", 0.0), contact=self.contact))
         self._define_measures()
-        self._last_checkpoint = time.time()
+        self._checkpoint_every = checkpoint_interval(self.numerics, len(self.radii_true), self.run.size)
+        self._last_checkpoint_step = self.step
         self.run.watch(f"confine {self.boundary}", material.density, self.d_mean, self.contact,
                        last_good_path=workdir / "last_good.h5", start_step=self.step)
         if saved is not None:
@@ -216,10 +217,10 @@ class _Confinement:
         self._continued_at = self.step
 
     def _maybe_checkpoint(self) -> bool:
-        """Write a checkpoint when numerics.checkpoint_seconds have passed and continue from it;
-        True when it did (the caller then starts the model as a resumed run does)."""
-        every = self.numerics["checkpoint_seconds"]
-        if every <= 0 or time.time() - self._last_checkpoint < every or self.step == self._continued_at:
+        """Write a checkpoint when its step interval (dem.run.checkpoint_interval) has passed and
+        continue from it; True when it did (the caller then starts the model as a resumed run does)."""
+        every = self._checkpoint_every
+        if every <= 0 or self.step - self._last_checkpoint_step < every or self.step == self._continued_at:
             # (the state at the step a run continued from is that checkpoint already; writing
             # and reading it again would change a few forces in their last bit)
             return False
@@ -233,7 +234,7 @@ class _Confinement:
         self.run.reopen()
         self._continue_from(state)
         self._define_measures()
-        self._last_checkpoint = time.time()
+        self._last_checkpoint_step = self.step
         return True
 
     # -- measurement ----------------------------------------------------------------------

@@ -27,6 +27,7 @@ coupling, a deform fix, crushing).  What the Run does for all of them:
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -216,10 +217,28 @@ class Run(ClosedOnExit):
 
 
 
+def checkpoint_interval(numerics: dict, n_grains: int, ranks: int = 1) -> int:
+    """Time steps between checkpoints (0: none) of a run of ``n_grains`` on ``ranks`` MPI ranks.
+
+    numerics.checkpoint_seconds at the nominal speed numerics.checkpoint_throughput
+    (atom-steps per second per rank), at least one step: a step count fixed by the inputs, not
+    read off the clock.  A run continues from every checkpoint through its restart, and a read
+    restart sums a few contact forces in another order (1e-13 relative), which a chaotic
+    granular run carries to another final packing: with checkpoints on the wall clock a run's
+    result would depend on the machine's speed and load, and a resumed job would part from the
+    uninterrupted one.  On a step schedule both checkpoint at the same steps and agree bit for
+    bit, wherever they run.
+    """
+    seconds = float(numerics["checkpoint_seconds"])
+    if seconds <= 0:
+        return 0
+    return max(1, math.ceil(seconds * float(numerics["checkpoint_throughput"]) * max(1, ranks) / max(1, n_grains)))
+
+
 class Checkpoint:
     """A LAMMPS restart plus the driver's Python-side state (e.g. a servo's), in a run's work folder.
 
-    Written every numerics.checkpoint_seconds of wall time.  The restart goes to a file named
+    Written every :func:`checkpoint_interval` steps.  The restart goes to a file named
     after its step, the JSON (which names that restart) is renamed into place after it and is
     the commit point, and older restarts are removed only then: a job killed at any moment,
     even between the two renames, leaves a JSON and the restart of the same step.  A

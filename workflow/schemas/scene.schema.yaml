@@ -102,7 +102,8 @@ properties:
       initial_solid_fraction: {type: number, exclusiveMinimum: 0, maximum: 0.45, default: 0.30}
       target_solid_fraction: {type: number, exclusiveMinimum: 0, maximum: 0.74, default: 0.60}
       servo_band: {type: number, exclusiveMinimum: 0, default: 0.2}
-      checkpoint_seconds: {type: number, minimum: 0, default: 120, description: "wall time between checkpoints (0: none)"}
+      checkpoint_seconds: {type: number, minimum: 0, default: 120, description: "nominal wall time between checkpoints (0: none), turned into a step interval at checkpoint_throughput (dem.run.checkpoint_interval)"}
+      checkpoint_throughput: {type: number, exclusiveMinimum: 0, default: 1.0e+6, description: "atom-steps per second per MPI rank that turn checkpoint_seconds into a step interval fixed by the inputs, so that a run's trajectory does not depend on the machine's speed or on a kill (about what one core runs, FACTS: 1.2-1.8e6)"}
       boundary_skin: {type: number, exclusiveMinimum: 0, default: 0.1}
       boundary_every: {type: integer, minimum: 0, default: 0}
       probe_strain: {type: number, exclusiveMinimum: 0, maximum: 0.01, default: 1.0e-4}
