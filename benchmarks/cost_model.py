@@ -17,8 +17,9 @@ usage: python benchmarks/cost_model.py [--measured demo] [--bench-root DIR ...] 
    equilibrium, to a probe's end or along a path follow the wave-transit time of the window,
    ~ its edge in grains, n^(1/3).  Small jobs are start-up dominated, so a free power law
    fitted at n <= 1e3 (its exponent ``b_free`` is in the table, as a diagnostic) would
-   extrapolate far too cheap.  Peak memory = c + d n (MB).  A rule without an ``n`` wildcard,
-   or measured at one grain count, costs its median measured job.
+   extrapolate far too cheap.  Peak memory = c + d n (MB).  A rule measured at one grain count
+   n0 scales its median job as (n / n0)^beta, start-up included (an upper bound); one without
+   an ``n`` wildcard costs its median measured job whatever the study.
 3. The study's jobs (``--study``, default paper, through the SLURM profile for paper as a
    cluster invocation builds it): each job's core seconds from its rule's law at its ``n``,
    its cores (``resources.tasks`` x threads) and its wall time (core seconds / cores: ideal
@@ -132,7 +133,13 @@ def fit_law(samples: list[dict], beta: float) -> dict:
            "n_max": float(np.nanmax(ns)) if known.any() else math.nan, "beta": beta,
            "c0": float(np.median(cost)), "k": 0.0, "b_free": math.nan,
            "rss_c": float(np.nanmax(rss)) if np.isfinite(rss).any() else math.nan, "rss_d": 0.0}
-    if known.any() and len(np.unique(ns[known])) >= 2:
+    if known.any() and len(np.unique(ns[known])) == 1:
+        n0 = float(ns[known][0])
+        # memory: the measured job plus the steepest per-grain growth of the rules measured at
+        # two sizes or more (pool_memory_slopes); scaling the whole of it with n would count the
+        # interpreter's ~150 MB once per grain group
+        law.update(c0=0.0, k=float(np.median(cost[known])) / n0 ** beta, rss_d=math.nan)
+    elif known.any():
         from scipy.optimize import nnls
         design = np.column_stack([np.ones(known.sum()), ns[known] ** beta])
         (c0, k), _ = nnls(design, cost[known])
@@ -143,6 +150,15 @@ def fit_law(samples: list[dict], beta: float) -> dict:
             d, c = np.polyfit(ns[good], rss[good], 1)
             law.update(rss_c=float(c), rss_d=float(max(d, 0.0)))
     return law
+
+
+def pool_memory_slopes(laws: dict) -> None:
+    """Give the laws fitted at one grain count (rss_d NaN) the steepest per-grain memory growth
+    of the others (MB per grain), an upper bound."""
+    slopes = [law["rss_d"] for law in laws.values() if math.isfinite(law["rss_d"])]
+    for law in laws.values():
+        if not math.isfinite(law["rss_d"]):
+            law["rss_d"] = max(slopes, default=0.0)
 
 
 def job_estimate(job: dict, law: dict | None) -> dict:
@@ -255,6 +271,7 @@ def main(argv=None) -> int:
                          f"run it first (README) or name its directory with --bench-root\n")
         return 1
     laws = {rule: fit_law(s, args.exponent) for rule, s in samples.items()}
+    pool_memory_slopes(laws)
     write_csv(out / "fits.csv", [{"rule": rule, **{k: (round(v, 6) if isinstance(v, float) else v)
                                                     for k, v in law.items()}} for rule, law in sorted(laws.items())])
 

@@ -38,7 +38,7 @@ def test_the_law_recovers_start_up_and_stepping_cost(cost_model):
     assert law["b_free"] < 1.0
 
 
-def test_a_rule_measured_at_one_size_costs_its_median_job(cost_model):
+def test_a_rule_without_grain_counts_costs_its_median_job(cost_model):
     law = cost_model.fit_law([{"n": None, "core_s": c, "rss_mb": 50.0} for c in (1.0, 2.0, 9.0)], 4 / 3)
     assert (law["c0"], law["k"]) == (2.0, 0.0)
     assert cost_model.job_estimate(job("homogenization", ["t"]), law)["core_s"] == 2.0
@@ -77,3 +77,14 @@ def test_durations_read_in_their_unit(cost_model):
     assert cost_model.duration(600) == "10.0 min"
     assert cost_model.duration(3 * 86400) == "3.0 days"
     assert cost_model.duration(math.nan) == "unknown"
+
+
+def test_a_rule_measured_at_one_grain_count_scales_from_it_as_an_upper_bound(cost_model):
+    law = cost_model.fit_law([{"n": 250, "core_s": c, "rss_mb": 200.0} for c in (3.0, 4.0, 5.0)], 4 / 3)
+    fitted = cost_model.fit_law([{"n": n, "core_s": 1.0, "rss_mb": 100.0 + 0.004 * n} for n in (100, 1000)], 4 / 3)
+    laws = {"comminuted_confine": law, "confine": fitted}
+    cost_model.pool_memory_slopes(laws)
+    big = cost_model.job_estimate(job("comminuted_confine", ["a"], n=250 * 1000), laws["comminuted_confine"])
+    assert big["core_s"] == pytest.approx(4.0 * 1000 ** (4 / 3))
+    # the measured job plus the per-grain growth of the rule fitted at two sizes
+    assert big["rss_mb"] == pytest.approx(200.0 + 0.004 * 250 * 1000)

@@ -1,0 +1,172 @@
+"""Killed and resumed runs against the uninterrupted one: a table per kill point and a figure.
+
+usage: python benchmarks/resume_figures.py [--kinds box periodic] [--kills 10] [--grains 150]
+                                           [--out benchmarks/out/resume]
+
+For each run kind, one uninterrupted run checkpoints at every servo check
+(numerics.checkpoint_seconds tiny, so the kill points can fall at any check); then, for
+``--kills`` kill points drawn from a seeded RNG among its checkpoints, a run is killed right
+after its K-th checkpoint is on disk (what a SIGKILL anywhere before the next checkpoint leaves
+behind) and run again in the same work folder, where it resumes.  Writes
+``<out>/resume.csv``: kind, kill point (checkpoint index and step), the steps the resumed
+job ran, and the largest difference between resumed and uninterrupted over the whole history
+(mean stress, cell volume) and the final grain positions; and ``<out>/resume.png``: the
+uninterrupted history (line) with every resumed one from its kill step on (markers), the kill
+steps marked.  A resume that continues the same trajectory shows zero in every difference
+column; granular runs are chaotic, so any change in what a resumed run does (a lost servo
+state, another neighbour-list schedule) shows as a different packing within a few thousand
+steps.
+
+Kinds: ``box`` and ``periodic`` (dem.confine, an Eglin realization of ``--grains`` at 1 MPa).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "workflow"), str(ROOT)]
+
+OUT = Path("benchmarks/out/resume")
+SIGMA_C = 1.0e6  # Pa: the ci confinement
+
+
+class Killed(Exception):
+    """The simulated kill: raised right after the K-th checkpoint is committed."""
+
+
+def confinement(kind: str, n_grains: int):
+    """A function (workdir, kill_after) -> (history rows, final positions (N,3) m, checkpoint
+    steps) running the ``kind`` confinement of one seeded realization."""
+    from dem import confine as module
+    from dem.config import load_config
+    from dem.material import Material, sample_grains
+
+    material = Material.from_yaml(ROOT / "inputs/materials/eglin_sand.yaml")
+    scene = copy.deepcopy(load_config(ROOT / f"inputs/scenes/{kind}_confine.yaml", "scene"))
+    scene["numerics"]["checkpoint_seconds"] = 1.0e-9  # a checkpoint at every servo check
+    grains = sample_grains(material, np.random.default_rng(5), n_grains)
+
+    def run(workdir: Path, kill_after: int | None = None):
+        saves, original = [], module.Checkpoint.save
+
+        def save(self, engine, state):
+            original(self, engine, state)
+            saves.append(int(state["step"]))
+            if kill_after is not None and len(saves) == kill_after:
+                raise Killed(kill_after)
+
+        module.Checkpoint.save = save
+        try:
+            result = module.confine(grains, material, scene, SIGMA_C, {"youngs_modulus": 2, "friction": 2},
+                                    seed=11, workdir=workdir, progress=lambda m: None)
+        finally:
+            module.Checkpoint.save = original
+        return result.history, result.arrays["position"], saves
+
+    return run
+
+
+KINDS = {"box": lambda n: confinement("box", n), "periodic": lambda n: confinement("periodic", n)}
+COLUMNS = ["kind", "kill_after_checkpoint", "kill_step", "resumed_steps", "history_rows",
+           "max_abs_diff_mean_stress_Pa", "max_abs_diff_volume_m3", "max_abs_diff_position_m"]
+
+
+def history_array(rows: list[dict], key: str) -> np.ndarray:
+    return np.array([float(r[key]) for r in rows])
+
+
+def measure(kind: str, n_grains: int, kills: int, work: Path) -> tuple[list[dict], dict]:
+    """The table rows of one kind and what its figure needs."""
+    run = KINDS[kind](n_grains)
+    reference, positions, steps = run(work / f"{kind}_reference")
+    if len(steps) < 2:
+        raise RuntimeError(f"{kind}: only {len(steps)} checkpoints, too few to place kills")
+    points = np.random.default_rng(2).choice(np.arange(1, len(steps)), size=min(kills, len(steps) - 1),
+                                             replace=False)
+    rows, resumed_histories = [], []
+    for k in sorted(int(k) for k in points):
+        workdir = work / f"{kind}_killed_{k}"
+        try:
+            run(workdir, kill_after=k)
+            raise RuntimeError(f"{kind}: the run ended before its checkpoint {k}")
+        except Killed:
+            pass
+        history, final, _ = run(workdir)
+        kill_step = steps[k - 1]
+        n = min(len(history), len(reference))
+        diff = {key: float(np.max(np.abs(history_array(history[:n], key) - history_array(reference[:n], key))))
+                for key in ("mean_stress_Pa", "volume_m3")}
+        rows.append({"kind": kind, "kill_after_checkpoint": k, "kill_step": kill_step,
+                     "resumed_steps": int(history[-1]["step"]) - kill_step,
+                     "history_rows": f"{len(history)}/{len(reference)}",
+                     "max_abs_diff_mean_stress_Pa": diff["mean_stress_Pa"],
+                     "max_abs_diff_volume_m3": diff["volume_m3"],
+                     "max_abs_diff_position_m": float(np.max(np.abs(final - positions)))
+                     if final.shape == positions.shape else float("nan")})
+        resumed_histories.append((kill_step, history))
+        print(", ".join(f"{c}={rows[-1][c]}" for c in COLUMNS), flush=True)
+    return rows, {"reference": reference, "resumed": resumed_histories}
+
+
+def figure(path: Path, curves: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(curves), figsize=(5 * len(curves), 6), squeeze=False, sharex="col")
+    for col, (kind, data) in enumerate(curves.items()):
+        ref = data["reference"]
+        step = history_array(ref, "step")
+        for row, (key, label, scale) in enumerate((("mean_stress_Pa", "mean stress (MPa)", 1e-6),
+                                                   ("volume_m3", "cell volume (cm$^3$)", 1e6))):
+            ax = axes[row, col]
+            ax.plot(step, history_array(ref, key) * scale, "-", color="0.2", lw=1.5, label="uninterrupted")
+            for i, (kill_step, hist) in enumerate(data["resumed"]):
+                tail = [r for r in hist if int(r["step"]) >= kill_step]
+                ax.plot(history_array(tail, "step"), history_array(tail, key) * scale, "o", ms=2.5, alpha=0.6,
+                        label="resumed after a kill" if i == 0 else None)
+                ax.axvline(kill_step, color="tab:red", lw=0.4, alpha=0.5)
+            ax.set_ylabel(label)
+            if row == 0:
+                ax.set_title(f"{kind} confinement: {len(data['resumed'])} kills (red lines)")
+                ax.legend(fontsize=8)
+        axes[1, col].set_xlabel("time step (-)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--kinds", nargs="+", default=list(KINDS), choices=list(KINDS))
+    parser.add_argument("--kills", type=int, default=10)
+    parser.add_argument("--grains", type=int, default=150)
+    parser.add_argument("--out", default=str(OUT))
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, curves = [], {}
+    with tempfile.TemporaryDirectory(prefix="resume_") as tmp:
+        for kind in args.kinds:
+            kind_rows, curves[kind] = measure(kind, args.grains, args.kills, Path(tmp))
+            rows += kind_rows
+    with (out / "resume.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    figure(out / "resume.png", curves)
+    worst = {c: max((r[c] for r in rows), default=0.0) for c in COLUMNS if c.startswith("max_abs_diff")}
+    print(f"{len(rows)} kills; largest difference resumed - uninterrupted: "
+          + ", ".join(f"{c[13:]} {v:g}" for c, v in worst.items()) + f"; {out}/resume.csv, resume.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
