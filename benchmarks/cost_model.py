@@ -2,7 +2,7 @@
 study's dry-run DAG (core-hours, critical path, SLURM runtimes and memory per rule).
 
 usage: python benchmarks/cost_model.py [--measured demo] [--bench-root DIR ...] [--study paper]
-                                       [--out benchmarks/out/cost_model]
+                                       [--out benchmarks/out/cost_model] [--markdown]
 
 1. The measured jobs: the dry-run job list of the ``--measured`` study (default demo, through
    the default profile) names each job's benchmark file; those found under a ``--bench-root``
@@ -31,7 +31,7 @@ factor beyond the measured grain counts, and the SLURM runtime and memory that f
 the largest job's wall time, 1.5 times its memory), ``<out>/<study>_slurm_resources.yaml`` (the
 ``set-resources`` block those give, for the cluster profile), ``<out>/cost_vs_n.png`` and prints
 the study's total core-hours and its critical path (the longest chain of dependent jobs in wall
-time).  A law extrapolated far beyond its grain counts is flagged; a run of the scaling study at
+time); ``--markdown`` prints that summary as the README's cost table.  A law extrapolated far beyond its grain counts is flagged; a run of the scaling study at
 larger n, passed as another ``--bench-root``, narrows it.
 """
 from __future__ import annotations
@@ -250,6 +250,26 @@ def figure(path: Path, samples: dict, laws: dict, n_max: float) -> None:
     plt.close(fig)
 
 
+def hours(value: float) -> str:
+    return f"{value:,.0f}" if value >= 10 else f"{value:.2g}"
+
+
+def print_markdown(args, jobs, rows, total, length, chain, wall) -> None:
+    """The README's cost table: totals, the rules with most core-hours, the critical path."""
+    print(f"{args.study} study: {len(jobs):,} jobs, {hours(total)} core-hours (cost laws from the {args.measured} "
+          f"run's benchmark files, `python benchmarks/cost_model.py --markdown`); at least "
+          + ", ".join(f"{duration(max(length, total * 3600.0 / c))} on {c} cores" for c in CORE_COUNTS[1:]) + ".\n")
+    print("| rule | jobs | largest n | core-hours | largest job (wall, its cores) | extrapolated |")
+    print("|---|---|---|---|---|---|")
+    ranked = sorted((r for r in rows if r["core_hours"] != ""), key=lambda r: -float(r["core_hours"]))
+    for r in ranked[:8]:
+        print(f"| {r['rule']} | {r['jobs']:,} | {r['n_max'] or '-'} | {hours(float(r['core_hours']))} | "
+              f"{duration(float(r['largest_job_wall_h']) * 3600.0)} | "
+              f"{'x' + format(r['extrapolation_factor'], 'g') if r['flag'] == 'extrapolated' else '-'} |")
+    print(f"\nCritical path ({duration(length)}, ideal parallel efficiency): "
+          + " → ".join(f"{jobs[i]['rule']} ({duration(wall[i])})" for i in chain))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--measured", default="demo", help="the study whose finished run is measured")
@@ -258,6 +278,7 @@ def main(argv=None) -> int:
     parser.add_argument("--study", default="paper", help="the study to cost")
     parser.add_argument("--root", default=".", help="project directory to dry-run in")
     parser.add_argument("--out", default=str(OUT))
+    parser.add_argument("--markdown", action="store_true", help="print the README's cost table")
     parser.add_argument("--exponent", type=float, default=4.0 / 3.0,
                         help="beta of the cost law c0 + k n^beta (default 4/3: n per step, n^(1/3) steps)")
     args = parser.parse_args(argv)
@@ -318,6 +339,9 @@ def main(argv=None) -> int:
            max((grain_count(j) or 0) for j in jobs) or 1.0)
 
     total = sum(e["core_s"] for e in estimates if math.isfinite(e["core_s"])) / 3600.0
+    if args.markdown:
+        print_markdown(args, jobs, rows, total, length, chain, wall)
+        return 0
     print(f"{args.study}: {len(jobs)} jobs, {total:,.1f} core-hours from the laws of '{args.measured}' "
           f"({len(laws)} rules measured)")
     if unmeasured:
