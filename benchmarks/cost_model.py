@@ -18,8 +18,9 @@ usage: python benchmarks/cost_model.py [--measured demo] [--bench-root DIR ...] 
    ~ its edge in grains, n^(1/3).  Small jobs are start-up dominated, so a free power law
    fitted at n <= 1e3 (its exponent ``b_free`` is in the table, as a diagnostic) would
    extrapolate far too cheap.  Peak memory = c + d n (MB).  A rule measured at one grain count
-   n0 scales its median job as (n / n0)^beta, start-up included (an upper bound); one without
-   an ``n`` wildcard costs its median measured job whatever the study.
+   n0 takes the start-up c0 of the rules measured at several (the median of theirs: the same
+   interpreter and LAMMPS start) and scales the rest of its median job as (n / n0)^beta; one
+   without an ``n`` wildcard costs its median measured job whatever the study.
 3. The study's jobs (``--study``, default paper, through the SLURM profile for paper as a
    cluster invocation builds it): each job's core seconds from its rule's law at its ``n``,
    its cores (``resources.tasks`` x threads) and its wall time (core seconds / cores: ideal
@@ -135,10 +136,9 @@ def fit_law(samples: list[dict], beta: float) -> dict:
            "rss_c": float(np.nanmax(rss)) if np.isfinite(rss).any() else math.nan, "rss_d": 0.0}
     if known.any() and len(np.unique(ns[known])) == 1:
         n0 = float(ns[known][0])
-        # memory: the measured job plus the steepest per-grain growth of the rules measured at
-        # two sizes or more (pool_memory_slopes); scaling the whole of it with n would count the
-        # interpreter's ~150 MB once per grain group
-        law.update(c0=0.0, k=float(np.median(cost[known])) / n0 ** beta, rss_d=math.nan)
+        # start-up and per-grain memory growth from the rules measured at two sizes or more
+        # (pool_single_size): scaling all of a small job with n would scale its start-up too
+        law.update(c0=math.nan, k=math.nan, n0=n0, median=float(np.median(cost[known])), rss_d=math.nan)
     elif known.any():
         from scipy.optimize import nnls
         design = np.column_stack([np.ones(known.sum()), ns[known] ** beta])
@@ -152,13 +152,21 @@ def fit_law(samples: list[dict], beta: float) -> dict:
     return law
 
 
-def pool_memory_slopes(laws: dict) -> None:
-    """Give the laws fitted at one grain count (rss_d NaN) the steepest per-grain memory growth
-    of the others (MB per grain), an upper bound."""
-    slopes = [law["rss_d"] for law in laws.values() if math.isfinite(law["rss_d"])]
+def pool_single_size(laws: dict) -> None:
+    """Complete the laws fitted at one grain count n0 (c0 NaN): the median start-up c0 of the
+    laws fitted at several, the rest of the median job scaled as (n / n0)^beta, and the
+    steepest per-grain memory growth of the others (MB per grain, an upper bound)."""
+    fitted = [law for law in laws.values() if math.isfinite(law["c0"]) and law["k"] > 0]
+    start_up = float(np.median([law["c0"] for law in fitted])) if fitted else 0.0
+    slope = max((law["rss_d"] for law in laws.values() if math.isfinite(law["rss_d"])), default=0.0)
     for law in laws.values():
-        if not math.isfinite(law["rss_d"]):
-            law["rss_d"] = max(slopes, default=0.0)
+        if math.isfinite(law["c0"]):
+            continue
+        median = law.pop("median")
+        law["c0"] = min(start_up, median)
+        law["k"] = (median - law["c0"]) / law["n0"] ** law["beta"]
+        law["rss_d"] = slope
+        del law["n0"]
 
 
 def job_estimate(job: dict, law: dict | None) -> dict:
@@ -292,7 +300,7 @@ def main(argv=None) -> int:
                          f"run it first (README) or name its directory with --bench-root\n")
         return 1
     laws = {rule: fit_law(s, args.exponent) for rule, s in samples.items()}
-    pool_memory_slopes(laws)
+    pool_single_size(laws)
     write_csv(out / "fits.csv", [{"rule": rule, **{k: (round(v, 6) if isinstance(v, float) else v)
                                                     for k, v in law.items()}} for rule, law in sorted(laws.items())])
 

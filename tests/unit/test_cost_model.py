@@ -79,12 +79,14 @@ def test_durations_read_in_their_unit(cost_model):
     assert cost_model.duration(math.nan) == "unknown"
 
 
-def test_a_rule_measured_at_one_grain_count_scales_from_it_as_an_upper_bound(cost_model):
+def test_a_rule_measured_at_one_grain_count_takes_the_start_up_of_the_others(cost_model):
+    # one size: 4 s median, of which the start-up measured on the rules fitted at two sizes
+    # (2.5 s) does not grow with n; the rest grows as n^(4/3)
     law = cost_model.fit_law([{"n": 250, "core_s": c, "rss_mb": 200.0} for c in (3.0, 4.0, 5.0)], 4 / 3)
-    fitted = cost_model.fit_law([{"n": n, "core_s": 1.0, "rss_mb": 100.0 + 0.004 * n} for n in (100, 1000)], 4 / 3)
+    fitted = cost_model.fit_law([{"n": n, "core_s": 2.5 + 1e-3 * n ** (4 / 3), "rss_mb": 100.0 + 0.004 * n}
+                                 for n in (100, 1000)], 4 / 3)
     laws = {"comminuted_confine": law, "confine": fitted}
-    cost_model.pool_memory_slopes(laws)
+    cost_model.pool_single_size(laws)
     big = cost_model.job_estimate(job("comminuted_confine", ["a"], n=250 * 1000), laws["comminuted_confine"])
-    assert big["core_s"] == pytest.approx(4.0 * 1000 ** (4 / 3))
-    # the measured job plus the per-grain growth of the rule fitted at two sizes
+    assert big["core_s"] == pytest.approx(2.5 + 1.5 * 1000 ** (4 / 3))
     assert big["rss_mb"] == pytest.approx(200.0 + 0.004 * 250 * 1000)
