@@ -8,7 +8,11 @@ standard deviations, first Wasserstein distance and two-sample Kolmogorov-Smirno
 
 Input rows are those of dem.probes.run_probes / dem.periodic_probe.run_periodic_probes (one
 row per realization x modulus kind, columns ``E_Pa``, ``G_Pa``, ``K_Pa``, ``nu``,
-``modulus_kind``, ``n_grains``, ...).
+``modulus_kind``, ``n_grains``, ...).  The partition rows (dem.partition.probe_subdomain) hold
+both boundaries, KUBC and SUBC, of every subdomain, each at sigma_c (``held_stress_ratio``),
+and a ``status``: rows that are not 'settled' (a hold or a probe that did not reach
+equilibrium) carry nan moduli; the comparison counts them (``n_excluded_partition``) and
+leaves them out of the statistics.
 """
 from __future__ import annotations
 
@@ -95,11 +99,37 @@ def partition_versus_periodic(partition_rows: pd.DataFrame, periodic_rows: pd.Da
     return pd.concat(out, ignore_index=True)
 
 
+BOUNDARIES = ("kubc", "subc")  # the partition rows' boundaries, in table order
+
+
+def settled_rows(rows: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """(rows whose ``status`` is 'settled', number of realizations left out).  Rows without a
+    ``status`` column are all kept (probe rows of a virgin ensemble or a periodic cell)."""
+    if "status" not in rows:
+        return rows, 0
+    keep = rows["status"] == "settled"
+    left_out = rows.loc[~keep, "realization"].nunique() if "realization" in rows else int((~keep).sum())
+    return rows[keep], int(left_out)
+
+
+def held_stress_ratio(rows: pd.DataFrame, column: str) -> pd.Series:
+    """Held mean stress over sigma_c of every row: ``column`` (Pa) / ``sigma_c_Pa``; nan where the
+    rows lack either column."""
+    if column not in rows or "sigma_c_Pa" not in rows:
+        return pd.Series(np.nan, index=rows.index)
+    return rows[column] / rows["sigma_c_Pa"]
+
+
 def partition_table(by_k: dict) -> pd.DataFrame:
-    """The comparison table of every k: one block of :func:`partition_versus_periodic` per k
-    (ascending), with a leading ``k`` column (subdomains per axis) and
-    ``held_stress_ratio_partition`` (mean held mean stress of the subdomains over sigma_c,
-    the cut state's stress under KUBC; nan where the rows have no ``held_mean_stress_Pa``).
+    """The comparison table of every k and partition boundary: one block of
+    :func:`partition_versus_periodic` per k (ascending) and boundary (KUBC, then SUBC), the
+    settled subdomains of that boundary against the periodic cells, with leading ``k`` and
+    ``boundary`` columns and, before the statistics, ``n_excluded_partition`` (subdomains
+    of that boundary left out, their hold or a probe unsettled, see :func:`settled_rows`),
+    ``held_stress_ratio_partition`` / ``_min`` / ``_max`` (mean, least and largest held
+    mean stress over sigma_c of the settled subdomains) and ``held_stress_ratio_periodic``
+    (mean settled mean stress of the periodic cells over sigma_c); nan where the rows have
+    no held stress.
 
     by_k: {k: (partition_rows, periodic_rows)}, each a DataFrame of probe rows.
     """
@@ -107,12 +137,26 @@ def partition_table(by_k: dict) -> pd.DataFrame:
         raise ValueError("partition_table: no k given")
     blocks = []
     for k in sorted(by_k):
-        a, b = by_k[k]
-        table = partition_versus_periodic(a, b)
-        table.insert(0, "k", int(k))
-        held = (a["held_mean_stress_Pa"] / a["sigma_c_Pa"]).mean() if "held_mean_stress_Pa" in a else np.nan
-        table.insert(6, "held_stress_ratio_partition", float(held))
-        blocks.append(table)
+        rows, periodic = by_k[k]
+        if "boundary" not in rows:
+            raise ValueError(f"k = {k}: partition rows have no column 'boundary'")
+        held_periodic = float(held_stress_ratio(periodic, "settled_mean_stress_Pa").mean())
+        boundaries = [b for b in BOUNDARIES if b in set(rows["boundary"])] + \
+            sorted(set(rows["boundary"]) - set(BOUNDARIES))
+        for boundary in boundaries:
+            kept, excluded = settled_rows(rows[rows["boundary"] == boundary])
+            if kept.empty:
+                raise ValueError(f"k = {k}, boundary '{boundary}': no settled subdomain ({excluded} left out)")
+            table = partition_versus_periodic(kept, periodic)
+            held = held_stress_ratio(kept, "held_mean_stress_Pa")
+            table.insert(0, "k", int(k))
+            table.insert(1, "boundary", boundary)
+            table.insert(7, "n_excluded_partition", excluded)
+            table.insert(8, "held_stress_ratio_partition", float(held.mean()))
+            table.insert(9, "held_stress_ratio_partition_min", float(held.min()))
+            table.insert(10, "held_stress_ratio_partition_max", float(held.max()))
+            table.insert(11, "held_stress_ratio_periodic", held_periodic)
+            blocks.append(table)
     return pd.concat(blocks, ignore_index=True)
 
 
@@ -126,33 +170,43 @@ def _distribution_function(ax, values_mpa, label, style):
 
 
 def plot_partition_versus_periodic(by_k: dict, kind: str = "secant", moduli=MODULI):
-    """Empirical distribution functions of each modulus (MPa), partition realizations against
-    periodic cells: one row of panels per k (ascending), one panel per modulus.
+    """Empirical distribution functions of each modulus (MPa), the settled partition
+    realizations of each boundary (KUBC, SUBC) against the periodic cells: one row of panels
+    per k (ascending), one panel per modulus.
 
     by_k: {k: (partition_rows, periodic_rows)}; returns the matplotlib Figure.
     """
     from matplotlib.figure import Figure
 
     labels = {"K_Pa": "bulk modulus K", "G_Pa": "shear modulus G", "E_Pa": "Young's modulus E"}
+    styles = {"kubc": "-", "subc": "-."}
     ks = sorted(by_k)
     fig = Figure(figsize=(4.0 * len(moduli), 3.3 * len(ks) + 0.5))
     axes = np.atleast_2d(fig.subplots(len(ks), len(moduli), squeeze=False))
     for row, k in zip(axes, ks):
-        a, b = (frame[frame["modulus_kind"] == kind] for frame in by_k[k])
+        rows, periodic = (frame[frame["modulus_kind"] == kind] for frame in by_k[k])
+        curves = []
+        for boundary in [b for b in BOUNDARIES if b in set(rows["boundary"])]:
+            kept, excluded = settled_rows(rows[rows["boundary"] == boundary])
+            held = held_stress_ratio(kept, "held_mean_stress_Pa").mean()
+            note = f", {excluded} unsettled left out" if excluded else ""
+            curves.append((kept, f"partition {boundary.upper()} (n = {len(kept)}{note}, "
+                                  f"{kept['n_grains'].mean():.0f} grains, p {held:.3f} sigma_c)",
+                           styles.get(boundary, ":")))
+        curves.append((periodic, f"periodic cells (n = {len(periodic)}, {periodic['n_grains'].mean():.0f} grains)",
+                       "--"))
         for ax, name in zip(row, moduli):
-            for frame, label, style in ((a, "partition", "-"), (b, "periodic cells", "--")):
-                boundary = "/".join(sorted(v.upper() if v in ("kubc", "subc") else v
-                                           for v in frame["boundary"].unique()))
-                _distribution_function(ax, frame[name].to_numpy(float) / 1e6,
-                                       f"{label} ({boundary}, n = {len(frame)}, {frame['n_grains'].mean():.0f} grains)",
-                                       style)
+            for frame, label, style in curves:
+                _distribution_function(ax, frame[name].to_numpy(float) / 1e6, label, style)
+            ax.set_xscale("log")  # KUBC and SUBC moduli of a small subdomain lie a decade apart
             ax.set_xlabel(f"{labels.get(name, name)} (MPa)")
             ax.set_ylabel("empirical distribution function")
             ax.set_ylim(0.0, 1.05)
             ax.grid(alpha=0.3)
         row[0].set_title(f"k = {k} ({k ** 3} subdomains)", loc="left", fontsize=10)
         row[0].legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"{kind.capitalize()} apparent moduli: partition realizations against periodic cells")
+    fig.suptitle(f"{kind.capitalize()} apparent moduli at sigma_c: partition realizations (KUBC, SUBC) "
+                 "against periodic cells")
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     return fig
 

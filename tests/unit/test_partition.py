@@ -177,22 +177,52 @@ def test_partition_versus_periodic_table_columns_and_statistics():
         partition_versus_periodic(part[part.modulus_kind == "secant"], same)
 
 
-def test_partition_table_has_one_block_per_k():
-    by_k = {3: (_probe_rows("kubc", 27, 220e6, 1, n_grains=37), _probe_rows("periodic", 8, 200e6, 2, n_grains=37)),
-            2: (_probe_rows("kubc", 8, 200e6, 3), _probe_rows("periodic", 8, 200e6, 4))}
-    by_k[3][0]["held_mean_stress_Pa"] = 0.6 * 5e6
-    by_k[3][0]["sigma_c_Pa"] = 5e6
+def _subdomain_rows(n, k_mean, seed, n_grains=125, sigma_c=5e6):
+    """Synthetic partition rows: KUBC and SUBC of every subdomain, each held at sigma_c."""
+    both = []
+    for boundary, factor in (("kubc", 1.0), ("subc", 0.2)):
+        rows = _probe_rows(boundary, n, factor * k_mean, seed, n_grains)
+        rows["sigma_c_Pa"] = sigma_c
+        rows["held_mean_stress_Pa"] = sigma_c * (1.0 + 1e-3 * (rows["realization"] % 3 - 1))
+        rows["status"] = "settled"
+        both.append(rows)
+    return pd.concat(both, ignore_index=True)
+
+
+def test_partition_table_has_one_block_per_k_and_boundary():
+    by_k = {3: (_subdomain_rows(27, 220e6, 1, n_grains=37), _probe_rows("periodic", 8, 200e6, 2, n_grains=37)),
+            2: (_subdomain_rows(8, 200e6, 3), _probe_rows("periodic", 8, 200e6, 4))}
+    by_k[2][1]["settled_mean_stress_Pa"], by_k[2][1]["sigma_c_Pa"] = 0.999 * 5e6, 5e6
+    # two subdomains of k = 3 whose SUBC probes did not settle: nan moduli, status says why
+    part3 = by_k[3][0]
+    bad = (part3.boundary == "subc") & part3.realization.isin([4, 11])
+    part3.loc[bad, "status"] = "probe_unsettled"
+    part3.loc[bad, ["K_Pa", "G_Pa", "E_Pa"]] = np.nan
     table = partition_table(by_k)
-    assert table.columns[0] == "k" and "held_stress_ratio_partition" in table
-    # k ascending, each block the table of partition_versus_periodic for its rows
-    assert list(table.k) == [2] * 6 + [3] * 6
-    block = table[table.k == 3].drop(columns=["k", "held_stress_ratio_partition"]).reset_index(drop=True)
-    pd.testing.assert_frame_equal(block, partition_versus_periodic(*by_k[3]))
-    assert (table[table.k == 3].n_partition == 27).all() and (table[table.k == 2].n_partition == 8).all()
-    assert np.allclose(table[table.k == 3].held_stress_ratio_partition, 0.6, rtol=1e-12)
-    assert table[table.k == 2].held_stress_ratio_partition.isna().all()  # rows without the column
+    assert list(table.columns[:2]) == ["k", "boundary"]
+    # k ascending, KUBC before SUBC, each block the table of partition_versus_periodic of the
+    # boundary's settled rows
+    assert list(zip(table.k, table.boundary)) == [(k, b) for k in (2, 3) for b in ("kubc", "subc") for _ in range(6)]
+    extra = ["k", "boundary", "n_excluded_partition", "held_stress_ratio_partition",
+             "held_stress_ratio_partition_min", "held_stress_ratio_partition_max", "held_stress_ratio_periodic"]
+    block = table[(table.k == 3) & (table.boundary == "subc")].drop(columns=extra).reset_index(drop=True)
+    settled = part3[(part3.boundary == "subc") & (part3.status == "settled")]
+    pd.testing.assert_frame_equal(block, partition_versus_periodic(settled, by_k[3][1]))
+    n = table.set_index(["k", "boundary"]).n_partition
+    assert (n.loc[(3, "kubc")] == 27).all() and (n.loc[(3, "subc")] == 25).all() and (n.loc[(2, "subc")] == 8).all()
+    excluded = table.set_index(["k", "boundary"]).n_excluded_partition
+    assert (excluded.loc[(3, "subc")] == 2).all() and (excluded.loc[(3, "kubc")] == 0).all()
+    # held ratios: 1 -+ 1e-3 as built; the periodic cells' from settled_mean_stress_Pa where present
+    assert np.allclose(table.held_stress_ratio_partition, 1.0, atol=1e-3)
+    assert np.allclose(table.held_stress_ratio_partition_min, 0.999) and np.allclose(
+        table.held_stress_ratio_partition_max, 1.001)
+    assert np.allclose(table[table.k == 2].held_stress_ratio_periodic, 0.999, rtol=1e-12)
+    assert table[table.k == 3].held_stress_ratio_periodic.isna().all()  # rows without the column
     with pytest.raises(ValueError, match="no k"):
         partition_table({})
+    part3.loc[part3.boundary == "subc", "status"] = "hold_unsettled"
+    with pytest.raises(ValueError, match="k = 3, boundary 'subc': no settled subdomain .27 left out"):
+        partition_table(by_k)
 
 
 def test_subdomain_batches_cover_every_subdomain_once():
@@ -206,17 +236,21 @@ def test_subdomain_batches_cover_every_subdomain_once():
 
 
 def test_partition_figure_has_one_row_of_panels_per_k():
-    by_k = {2: (_probe_rows("kubc", 8, 200e6, 1), _probe_rows("periodic", 6, 200e6, 2)),
-            3: (_probe_rows("kubc", 27, 200e6, 3, n_grains=37), _probe_rows("periodic", 6, 200e6, 4, n_grains=37))}
+    by_k = {2: (_subdomain_rows(8, 200e6, 1), _probe_rows("periodic", 6, 200e6, 2)),
+            3: (_subdomain_rows(27, 200e6, 3, n_grains=37), _probe_rows("periodic", 6, 200e6, 4, n_grains=37))}
+    part3 = by_k[3][0]
+    part3.loc[(part3.boundary == "subc") & (part3.realization == 5), "status"] = "hold_unsettled"
     fig = plot_partition_versus_periodic(by_k)
     axes = fig.get_axes()
     assert len(axes) == 2 * 3
     assert all("MPa" in ax.get_xlabel() for ax in axes)
-    # two distribution functions per panel, each rising from 0 to 1
+    # three distribution functions per panel (KUBC, SUBC, periodic), each rising from 0 to 1
     for ax in axes:
         lines = ax.get_lines()
-        assert len(lines) == 2
+        assert len(lines) == 3
         assert all(line.get_ydata()[0] == 0.0 and line.get_ydata()[-1] == 1.0 for line in lines)
     assert axes[0].get_title(loc="left").startswith("k = 2") and axes[3].get_title(loc="left").startswith("k = 3")
     legend = [t.get_text() for t in axes[3].get_legend().get_texts()]
-    assert "KUBC" in legend[0] and "n = 27" in legend[0] and "38 grains" in legend[1]  # 37 + r % 3 over 6 cells
+    assert "KUBC" in legend[0] and "n = 27" in legend[0] and "p 1.000 sigma_c" in legend[0]
+    assert "SUBC" in legend[1] and "n = 26, 1 unsettled left out" in legend[1]
+    assert "periodic" in legend[2] and "38 grains" in legend[2]  # 37 + r % 3 over 6 cells

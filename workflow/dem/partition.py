@@ -18,17 +18,23 @@ makes each subdomain of a batch a realization of its own (:func:`probe_subdomain
 moduli are compared with those of periodic cells of the same grain count
 (dem.periodic_probe) in analysis.partition.
 
-How a subdomain becomes a realization: its cut state is held under KUBC and then probed; it
-is *not* re-confined under SUBC.  The cut state is already at the parent's sigma_c, so the
-KUBC boundary grains (the alpha-shape surface, about two thirds of a 100-grain subdomain)
-are held where the parent put them while the interior relaxes to equilibrium, and the KUBC
-probes start from there.  SUBC re-confinement did not work below ~100 grains (a 49-grain
-free aggregate stayed at an unbalanced-force ratio of 0.013 after 2e5 steps), and k = 3 of a
-1000-grain parent gives ~37 grains; one protocol for every k keeps the k's comparable.  The
-price: the cut removes the contacts across the faces, so the held contact stress (over the
-alpha-shape volume) reads below sigma_c (0.19-1.09 sigma_c, mean 0.65, for 30-grain
-subdomains of an 800-grain parent at 1 MPa; 0.36-0.90 sigma_c for ~100 grains); every row
-records it as ``held_mean_stress_Pa``.
+How a subdomain becomes a realization (:func:`probe_subdomain`): the cut removes the
+contacts across the faces, so the cut state reads below the parent's sigma_c (0.19-1.09
+sigma_c, mean 0.65, for 30-grain subdomains of an 800-grain parent at 1 MPa; 0.36-0.90
+sigma_c for ~100 grains).  Compared as it is with periodic cells at sigma_c, the comparison
+would mix size with stress; so each subdomain is first held under SUBC traction -sigma_c I
+until its contact stress is sigma_c within the SUBC probe scene's stress tolerance, and both
+probe sets, KUBC and SUBC, start from that state (dem.probes.run_probes), as the virgin
+ensembles' do from their settled SUBC state.  Every row records the cut and the held stress.
+
+Small subdomains under SUBC: the traction f_q = sigma . A_q acts at the grain centres of the
+alpha-shape boundary, not at the surface points, so on a few tens of grains it has a net
+moment (1.3 mean contact forces times the mean radius on a 43-grain subdomain, whose net
+force vanished to 4e-15).  MicroRun removes the rigid rotation before every chunk, but the
+angular acceleration that moment gives every grain stays in the unbalanced-force ratio
+(0.010 of which 0.0006 was left once the rigid-body part of the grain forces was fitted out),
+so such a subdomain can sit at constant volume and stress at sigma_c while its ratio stays
+above the SUBC scenes' 1e-2.  Those subdomains are reported (row ``status``), never dropped.
 """
 from __future__ import annotations
 
@@ -279,36 +285,108 @@ def subdomain_batches(n_subdomains: int, per_job: int | None) -> list[list[int]]
     return [list(range(a, min(a + per_job, n_subdomains))) for a in range(0, n_subdomains, per_job)]
 
 
-def probe_subdomain(subdomain_state_path, material, probe_scene: dict, log_path=None, base: dict | None = None,
+STATUSES = ("settled", "hold_unsettled", "probe_unsettled")  # a row's ``status`` (probe_subdomain)
+WALL_CLOCK_COLUMNS = ("hold_s",)  # wall time (s) of the hold; the probe rows add wall_s and probe_*_s
+
+
+class HoldUnsettled(RuntimeError):
+    """A subdomain's SUBC hold at sigma_c that did not settle within the scene's max_steps;
+    ``row`` is the last history row (mean stress, unbalanced-force ratio, step)."""
+
+    def __init__(self, message: str, row: dict):
+        super().__init__(message)
+        self.row = row
+
+
+def hold_at_confinement(run, sigma_c: float, label: str) -> dict:
+    """Hold a SUBC run (loaded at -sigma_c I) until (i) the unbalanced-force ratio is below the
+    scene's equilibrium.unbalanced_force_tolerance, (ii) the contact mean stress p is sigma_c
+    within equilibrium.stress_tolerance (relative) and (iii) p changes by at most
+    equilibrium.hold_drift_tolerance (times p) over one further numerics.probe_hold_steps
+    window; returns the last history row.  sigma_c: Pa.
+
+    (ii) is the point of the hold: a cut subdomain starts below sigma_c (the contacts across
+    its faces are gone) and compacts under the applied traction until its contact stress
+    carries it.  (iii): the force tolerance alone is not enough for a cut state (a 102-grain
+    subdomain met it while p still drifted by 2 % over the next 3000 steps, as large as a
+    probe's stress increment, K probe_strain ~ 4 % of p).  Raises :class:`HoldUnsettled` when
+    equilibrium.max_steps pass first (health failures, dem.health.HealthError, propagate).
+    """
+    from dem.health import HealthError
+
+    eq, window = run.scene["equilibrium"], int(run.scene["numerics"]["probe_hold_steps"])
+    tol_s, drift, max_steps = float(eq["stress_tolerance"]), float(eq["hold_drift_tolerance"]), int(eq["max_steps"])
+
+    def unsettled(why: str):
+        row = run.history[-1] if run.history else {"mean_stress_Pa": float("nan"), "step": run.step,
+                                                    "unbalanced_force_ratio": float("nan")}
+        return HoldUnsettled(f"{label}: {why} after {run.step} steps (p = {row['mean_stress_Pa']:.4g} Pa, "
+                             f"sigma_c {sigma_c:.4g} Pa, unbalanced {row.get('unbalanced_force_ratio', float('nan')):.3g}); "
+                             f"raise equilibrium.max_steps in scene '{run.scene['name']}'", row)
+    try:
+        row = run.equilibrate(max_steps=max_steps, label=label)
+        while True:
+            p0 = row["mean_stress_Pa"]
+            run.advance(window)
+            row = run.equilibrate(max_steps=max(1, max_steps - run.step), label=label)
+            p = row["mean_stress_Pa"]
+            if abs(p - p0) <= drift * abs(p0) and abs(p - sigma_c) <= tol_s * sigma_c:
+                return row
+            if run.step >= max_steps:
+                raise unsettled("mean stress not held at sigma_c")
+    except HealthError:
+        raise
+    except HoldUnsettled:
+        raise
+    except RuntimeError as err:  # Run.equilibrate's "no equilibrium after max_steps"
+        raise unsettled(f"no equilibrium ({err})") from err
+
+
+def probe_subdomain(subdomain_state_path, material, probe_scenes, log_path=None, base: dict | None = None,
                     progress=print) -> list[dict]:
-    """One subdomain as a realization: its cut state held under KUBC, then the KUBC probes.
+    """One subdomain as a realization: brought to sigma_c under SUBC, then the KUBC and the SUBC
+    probes from that state, at equal stress with the periodic cells.
 
-    The cut state is the parent's, at the parent's sigma_c: the grains at their parent
-    positions (no contact history: a data file carries none, and the cut removed the contacts
-    across the faces).  The KUBC boundary grains (those on the alpha-shape surface) are held
-    where the parent put them while the interior, which lost nothing but the tangential
-    springs, relaxes until the probe scene's equilibrium tolerance holds; the probe set of
-    ``probe_scene`` (dem.probes.run_probes) then starts from that held state.  No SUBC
-    re-confinement: the state is confined already, and SUBC of free aggregates below ~100
-    grains did not reach the probes' tolerance (0.013 after 2e5 steps on 49 grains), while
-    the held cut converges for any size this stage makes.
+    The cut state is the parent's (grains at their parent positions, no contact history: a
+    data file carries none).  The cut removes the contacts across the faces, so the state
+    reads below sigma_c (0.2-1.1 sigma_c, mean 0.65, for 30-grain subdomains of an 800-grain
+    parent at 1 MPa).  It is therefore held under SUBC traction -sigma_c I
+    (:func:`hold_at_confinement`, the SUBC probe scene's tolerances) until its contact stress
+    is sigma_c, and that state (a LAMMPS restart) is the start of every probe:
+    dem.probes.run_probes with settle=False, first the KUBC scene, whose secant moduli size the
+    SUBC stress increments, then the SUBC scene.
 
-    material: dem.material.Material; log_path: LAMMPS log prefix or None.  The probes' ramp
-    rate and restart check use the held mean stress p_held (Pa, within a few per cent of
-    sigma_c); rows (dem.probes format) carry ``sigma_c_Pa`` (the parent's), ``held_mean_stress_Pa``,
-    ``hold_steps``, ``hold_s``, ``hold_unbalanced_ratio`` and ``base``.
+    probe_scenes: [kubc scene, subc scene] (either order; one of them alone probes only that
+    boundary, the hold then uses the given scene's numerics under SUBC).  material:
+    dem.material.Material; log_path: LAMMPS log prefix or None; base: columns of every row.
+
+    Returns one row per boundary x modulus kind (dem.probes format) with ``sigma_c_Pa``,
+    ``cut_mean_stress_Pa`` (contact mean stress of the cut state as read, Pa),
+    ``held_mean_stress_Pa`` (contact mean stress of the held state, Pa),
+    ``held_stress_ratio`` (its ratio to sigma_c), ``hold_steps``, ``hold_s``,
+    ``hold_unbalanced_ratio`` and ``status``: 'settled'; 'hold_unsettled' when the hold did not
+    settle (every row of the subdomain then has nan moduli) or 'probe_unsettled' when a probe of
+    that boundary did not reach equilibrium (nan moduli for that boundary), with the reason in
+    ``status_detail``: such rows are reported, and the comparison counts and excludes them
+    (analysis.partition).
     """
     import tempfile
     import time
 
     from dem.engine import AtomTypes
-    from dem.micro_run import MicroRun
+    from dem.health import HealthError
+    from dem.micro_run import MicroRun, isotropic
     from dem.probes import run_probes
     from dem.state import read_state
 
-    if probe_scene.get("boundary") != "kubc":
-        raise ValueError(f"scene '{probe_scene.get('name')}' field 'boundary': subdomain probes are KUBC strain "
-                         f"probes, compared with the periodic cells' strain probes; got '{probe_scene.get('boundary')}'")
+    scenes = [probe_scenes] if isinstance(probe_scenes, dict) else list(probe_scenes)
+    by_boundary = {}
+    for sc in scenes:
+        if sc.get("boundary") not in ("kubc", "subc") or sc["boundary"] in by_boundary:
+            raise ValueError(f"scene '{sc.get('name')}' field 'boundary': subdomain probes need one 'kubc' "
+                             f"and/or one 'subc' scene, got {[s.get('boundary') for s in scenes]}")
+        by_boundary[sc["boundary"]] = sc
+    hold_scene = by_boundary.get("subc") or dict(scenes[0], boundary="subc")
     arrays, attrs = read_state(subdomain_state_path)
     index = [int(v) for v in np.atleast_1d(_json_attr(attrs["subdomain_index"]))]
     n = len(arrays["radius"])
@@ -320,91 +398,138 @@ def probe_subdomain(subdomain_state_path, material, probe_scene: dict, log_path=
     sub = Subdomain(tuple(index), np.asarray(arrays["box"], dtype=float),
                     np.asarray(_json_attr(attrs["subdomain_origin_m"])), np.asarray(arrays["parent_index"]),
                     {name: arrays[name] for name in ("position", "radius", "type")})
+    base = {**(base or {}), "sigma_c_Pa": sigma_c}
     with tempfile.TemporaryDirectory(prefix="subdomain_") as tmp:
         data = f"{tmp}/subdomain.data"
         bounds = write_subdomain_data_file(sub, data, arrays["density"], types.n_types)
         t0 = time.time()
-        with MicroRun.from_data_file(data, bounds, types, probe_scene, material.density, sigma_c,
-                                     float(attrs["time_step_s"]), progress=progress,
+        with MicroRun.from_data_file(data, bounds, types, hold_scene, material.density, sigma_c,
+                                     float(attrs["time_step_s"]), stress=isotropic(sigma_c), progress=progress,
                                      log_path=f"{log_path}.hold" if log_path else None) as held:
-            final = _hold_until_stationary(held, f"hold cut subdomain {index} under KUBC")
-            settled = f"{tmp}/held.restart"
-            held.write_restart(settled)
+            try:
+                final, status, detail = hold_at_confinement(held, sigma_c, f"hold subdomain {index} at sigma_c"), \
+                    "settled", ""
+                settled = f"{tmp}/held.restart"
+                virial = held.write_restart(settled)
+            except HoldUnsettled as err:
+                final, status, detail = err.row, "hold_unsettled", str(err)
+            # the first record is the cut state as read, before any step (MicroRun.equilibrate)
+            p_cut = float(held.history[0]["mean_stress_Pa"]) if held.history else float("nan")
         p_held = float(final["mean_stress_Pa"])
-        base = dict(base or {})
-        base.update(held_mean_stress_Pa=p_held, hold_steps=int(final["step"]), hold_s=time.time() - t0,
-                    hold_unbalanced_ratio=float(final["unbalanced_force_ratio"]))
-        rows, _ = run_probes(settled, probe_scene, p_held, material.density, log_path=log_path, progress=progress,
-                             types=types, base=base, settle=False)
-    for row in rows:
-        row["sigma_c_Pa"] = sigma_c  # the parent's confinement; the held stress has its own column
+        base.update(cut_mean_stress_Pa=p_cut, held_mean_stress_Pa=p_held, held_stress_ratio=p_held / sigma_c, hold_steps=int(final["step"]),
+                    hold_s=time.time() - t0, hold_unbalanced_ratio=float(final["unbalanced_force_ratio"]))
+        if status != "settled":
+            progress(detail)
+            return [_unsettled_row(base, boundary, kind, n, status, detail)
+                    for boundary in by_boundary for kind in ("secant", "tangent")]
+        rows, moduli = [], None
+        for boundary in ("kubc", "subc"):
+            if boundary not in by_boundary:
+                continue
+            try:
+                got, _ = run_probes(settled, by_boundary[boundary], sigma_c, material.density, log_path=log_path,
+                                    progress=progress, moduli=moduli, base={**base, "status": "settled",
+                                                                            "status_detail": ""},
+                                    settle=False, types=types, restart_virial=virial,
+                                    written_by="the partition hold (dem.partition.probe_subdomain)")
+            except HealthError:
+                raise
+            except RuntimeError as err:  # a probe's "no equilibrium after max_steps"
+                progress(f"subdomain {index} {boundary.upper()} probes: {err}")
+                rows += [_unsettled_row(base, boundary, kind, n, "probe_unsettled", str(err))
+                         for kind in ("secant", "tangent")]
+                continue
+            rows += got
+            if boundary == "kubc":  # the KUBC secant moduli size the SUBC stress increments (dem.probes)
+                secant = next(r for r in got if r["modulus_kind"] == "secant")
+                moduli = {key: secant[f"{key}_Pa"] for key in ("E", "G", "K")}
     return rows
 
 
-def _hold_until_stationary(run, label: str) -> dict:
-    """Hold a run (its boundary fixed) until the unbalanced-force tolerance holds *and* the mean
-    stress p changes by at most the scene's equilibrium.hold_drift_tolerance (times p) over one
-    further probe_hold_steps window; returns the last history row.  The force tolerance alone is not enough for a cut state: a 102-grain
-    subdomain met it after 1000 steps while p still fell from 0.44 to 0.43 MPa over the next
-    3000 steps, a drift as large as a probe's increment (K probe_strain, ~4 % of p), which gave
-    a negative secant K.  1e-3 p is ~2 % of that increment and above the 1e-3-level wander of
-    rattlers in a settled subdomain."""
-    window = int(run.scene["numerics"]["probe_hold_steps"])
-    drift = float(run.scene["equilibrium"]["hold_drift_tolerance"])
-    max_steps = int(run.scene["equilibrium"]["max_steps"])
-    row = run.equilibrate(label=label)
-    while True:
-        p0 = row["mean_stress_Pa"]
-        run.advance(window)
-        row = run.equilibrate(label=label)
-        if abs(row["mean_stress_Pa"] - p0) <= drift * abs(p0):
-            return row
-        if run.step >= max_steps:
-            raise RuntimeError(f"{label}: mean stress still drifting after {run.step} steps "
-                               f"({p0:.4g} -> {row['mean_stress_Pa']:.4g} Pa over {window} steps); raise "
-                               f"equilibrium.max_steps in scene '{run.scene['name']}'")
+def _unsettled_row(base: dict, boundary: str, kind: str, n_grains: int, status: str, detail: str) -> dict:
+    nan = float("nan")
+    return {**base, "boundary": boundary, "modulus_kind": kind, "n_grains": n_grains, "status": status,
+            "status_detail": detail, "E_Pa": nan, "G_Pa": nan, "K_Pa": nan, "nu": nan}
 
 
-def run_subdomain_probes_rule(subdomain_state_paths, study: dict, material_path, probe_scene: dict, output,
+def subdomain_key(subdomain_state_paths, study: dict, material_path, probe_scenes) -> str:
+    """Fingerprint of a probe job's inputs (the ledger key, dem.run.Ledger): the SHA-256 of the
+    subdomain state files, the material card, the probe scenes and the study keys it reads."""
+    import hashlib
+    import json
+    from pathlib import Path
+
+    from dem.config import config_hash
+
+    h = hashlib.sha256()
+    for path in [*subdomain_state_paths, material_path]:
+        h.update(Path(path).read_bytes())
+    scenes = [probe_scenes] if isinstance(probe_scenes, dict) else list(probe_scenes)
+    h.update(json.dumps([config_hash(sc) for sc in scenes] + [config_hash(dict(study))]).encode())
+    return h.hexdigest()
+
+
+def run_subdomain_probes_rule(subdomain_state_paths, study: dict, material_path, probe_scenes, output,
                               log_path) -> list[dict]:
     """Rule entry point: the subdomains of one partition (one k of one parent) probed in one
     job, one after the other (:func:`probe_subdomain`), with a progress line per subdomain in
     the log; the process start-up (~2.3 s) is paid once, not per subdomain.
 
-    output: CSV of the probe rows with columns ``study``, ``k``, ``sve`` 'partition',
-    ``subdomain`` and ``realization`` (both the flat subdomain index).  LAMMPS logs go to
-    ``<log>.s<flat>.*``.
+    Resumable: each finished subdomain's rows are committed to a dem.run.Ledger in
+    ``<output>.work`` (``Path(output).with_suffix(".work")``), keyed by :func:`subdomain_key`; a
+    job killed and run again takes the finished subdomains from the ledger and probes only
+    the rest (each subdomain starts from its own state file, so the rows are those of an
+    uninterrupted job bit for bit, wall-clock columns aside).  The folder is removed once the
+    output is written.
+
+    probe_scenes: [kubc scene, subc scene].  output: CSV of the probe rows with columns
+    ``study``, ``k``, ``sve`` 'partition', ``subdomain`` and ``realization`` (both the flat
+    subdomain index).  LAMMPS logs go to ``<log>.s<flat>.*``.
     """
     import time
+    from pathlib import Path
 
     from dem.material import Material
     from dem.provenance import logging_to
+    from dem.run import Ledger, clear_workdir
     from dem.tables import write_table
     from dem.state import read_state
 
     paths = list(subdomain_state_paths)
     if not paths:
         raise ValueError("run_subdomain_probes_rule: no subdomain state given")
+    workdir = Path(output).with_suffix(".work")
     with logging_to(log_path):
         material = Material.from_yaml(material_path)
+        ledger = Ledger(workdir, subdomain_key(paths, study, material_path, probe_scenes))
         rows, t0 = [], time.time()
         for count, path in enumerate(paths, start=1):
             _, attrs = read_state(path)
             k = int(attrs["k"])
             index = [int(v) for v in np.atleast_1d(_json_attr(attrs["subdomain_index"]))]
             flat = int(np.ravel_multi_index(index, (k, k, k)))
+            piece = f"subdomain {flat}"
+            if piece in ledger:
+                rows += ledger.get(piece)
+                print(f"[{count}/{len(paths)}] k = {k} subdomain {flat} {index}: from the ledger {ledger.path}",
+                      flush=True)
+                continue
             t1 = time.time()
-            sub_rows = probe_subdomain(path, material, probe_scene, f"{log_path}.s{flat}",
+            sub_rows = probe_subdomain(path, material, probe_scenes, f"{log_path}.s{flat}",
                                        {"study": study["study"], "k": k, "realization": flat, "sve": "partition",
                                         "subdomain": flat})
-            rows += sub_rows
-            secant = next(r for r in sub_rows if r["modulus_kind"] == "secant")
-            print(f"[{count}/{len(paths)}] k = {k} subdomain {flat} {index}: {secant['n_grains']} grains, "
-                  f"held at {secant['held_mean_stress_Pa'] / 1e6:.3f} MPa (sigma_c {secant['sigma_c_Pa'] / 1e6:g}) "
-                  f"after {secant['hold_steps']} steps; secant K = {secant['K_Pa'] / 1e6:.1f} MPa "
-                  f"G = {secant['G_Pa'] / 1e6:.1f} MPa; {time.time() - t1:.1f} s (total {time.time() - t0:.1f} s)",
-                  flush=True)
+            ledger.put(piece, sub_rows)
+            # the rows as committed (JSON numbers), so that a resumed job writes the same bytes
+            rows += ledger.get(piece)
+            first = sub_rows[0]
+            moduli = "; ".join(f"{r['boundary'].upper()} secant K = {r['K_Pa'] / 1e6:.1f} MPa G = "
+                               f"{r['G_Pa'] / 1e6:.1f} MPa" for r in sub_rows if r["modulus_kind"] == "secant")
+            print(f"[{count}/{len(paths)}] k = {k} subdomain {flat} {index}: {first['n_grains']} grains, "
+                  f"held at {first['held_mean_stress_Pa'] / 1e6:.4f} MPa ({first['held_stress_ratio']:.4f} sigma_c) "
+                  f"after {first['hold_steps']} steps, {first['status']}; {moduli}; {time.time() - t1:.1f} s "
+                  f"(total {time.time() - t0:.1f} s)", flush=True)
         write_table(output, rows)
+        clear_workdir(workdir)
     return rows
 
 

@@ -1,17 +1,24 @@
 # Ch. 3 "iterative domain partitioning" and ch. 5: one confined periodic realization of the
 # study's partition.n_grains is cut into k^3 subdomains for every k of partition.k; each
-# subdomain becomes a realization (its cut state held under KUBC, then the KUBC strain
-# probes: dem.partition.probe_subdomain); periodic cells of the same grain count, drawn as
-# fresh realizations, get the periodic-cell strain probes; the two modulus distributions are
-# compared per k (mean, spread, Wasserstein distance, KS test).
+# subdomain becomes a realization at the periodic cells' stress: its cut state (below sigma_c,
+# the contacts across the faces are gone) is held under SUBC traction -sigma_c I until its
+# contact stress is sigma_c within the SUBC probe scene's stress tolerance, and from that
+# state come the KUBC strain probes and the SUBC stress probes (dem.partition.probe_subdomain,
+# dem.probes.run_probes).  Periodic cells of the same grain count, drawn as fresh
+# realizations, get the periodic-cell strain probes; per k and per boundary (KUBC, SUBC) the
+# two modulus distributions are compared (mean, spread, Wasserstein distance, KS test), the
+# held stress of both beside every row.
 #
-# KUBC, not the full KUBC + SUBC set: the periodic probe prescribes a strain and measures the
-# contact stress, as KUBC does, so the comparison is like with like at half the probe cost;
-# SUBC of the small free aggregates a partition gives (tens of grains) does not reach
-# equilibrium reliably. The subdomain counts (k^3) are known when the DAG is built, so no
-# checkpoint: the subdomains of one k are probed in ceil(k^3 / partition.subdomains_per_job)
-# jobs (default one), each looping over its subdomains, since a job's start-up (~2.3 s) costs
-# more than the probes of a 30-grain subdomain (~1 s).
+# A subdomain whose hold or probes do not reach the probe scene's tolerances (small SUBC
+# aggregates: the traction at the grain centres has a net moment, whose rigid-body
+# acceleration the unbalanced-force ratio counts) gives rows with status 'hold_unsettled' /
+# 'probe_unsettled' and nan moduli; the comparison counts and leaves them out.
+#
+# The subdomain counts (k^3) are known when the DAG is built: the subdomains of one k are
+# probed in ceil(k^3 / partition.subdomains_per_job) jobs (default one), each looping over its
+# subdomains, since a job's start-up (~2.3 s) costs more than a small subdomain's probes.  A
+# job commits each finished subdomain's rows to a ledger (dem.run.Ledger) in <output>.work, so
+# a killed job, run again, probes only the rest (tests/reliability/test_partition_resume.py).
 
 PART = STUDY.get("partition")
 PARTITION_TARGETS = []
@@ -67,7 +74,8 @@ if PART:
             states=lambda wc: [f"{PARTITION}/k{wc.k}/subdomains/s{s}.h5" for s in PART_BATCHES[int(wc.k)][int(wc.b)]],
             study=study_subset("seed"),
             material_path=STUDY["material"],
-            probe_scene=SCENES["kubc_probe"],
+            # KUBC first: its secant moduli size the SUBC stress increments (dem.probes)
+            probe_scenes=[SCENES["kubc_probe"], SCENES["subc_probe"]],
         log:
             f"{LOGS}/partition/k{{k}}/subdomain_probes_b{{b}}.log",
         benchmark:

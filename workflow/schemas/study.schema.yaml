@@ -143,7 +143,7 @@ properties:
     description: >
       Iterative domain partitioning (workflow/rules/partition.smk): the periodic-confined
       realization parent_realization of n_grains grains is cut into k^3 subdomains for each k,
-      each held under KUBC from its cut state and probed under KUBC; `realizations` periodic
+      each held at sigma_c under SUBC from its cut state and probed under KUBC and SUBC; `realizations` periodic
       cells of n_grains / k^3 grains are probed by strain increments of the cell (scene
       periodic_probe); the modulus distributions are compared per k. Without this block the
       stage is skipped.
