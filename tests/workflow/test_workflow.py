@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT
-from dem.config import config_hash, load_study_files
+from dem.config import config_hash, load_config, load_study_files
 from dem.provenance import read_provenance
 
 
@@ -119,11 +119,15 @@ def test_ci_study_runs_end_to_end_and_one_rule_reruns_alone(project_copy):
     assert rve.window_law_exponent.between(0.25, 0.42).all()
     assert (rve.reference_window_n > 0).all() and (rve.reference_n_window_mm > 0).all()
     # partition against periodic cells: 2^3 subdomains and 2 periodic cells (ci.yaml, k = [2]),
-    # every statistic finite
+    # KUBC and SUBC, every subdomain held at sigma_c within the SUBC probe scene's stress
+    # tolerance, every statistic finite
     comparison = pd.read_csv(project_copy / "results/ci/partition/partition_versus_periodic.csv")
-    assert (comparison.k == 2).all() and comparison.held_stress_ratio_partition.between(0, 2).all()
-    assert len(comparison) == 2 * 3  # kinds x moduli
-    assert (comparison.n_partition == 8).all() and (comparison.n_periodic == 2).all()
+    tol = load_config(project_copy / "inputs/scenes/subc_probe.yaml", "scene")["equilibrium"]["stress_tolerance"]
+    assert (comparison.k == 2).all() and set(comparison.boundary) == {"kubc", "subc"}
+    for col in ("held_stress_ratio_partition_min", "held_stress_ratio_partition_max"):
+        assert ((comparison[col] - 1.0).abs() <= tol).all()
+    assert len(comparison) == 2 * 2 * 3  # boundaries x kinds x moduli
+    assert (comparison.n_partition + comparison.n_excluded_partition == 8).all() and (comparison.n_periodic == 2).all()
     assert comparison[["mean_partition_Pa", "mean_periodic_Pa", "wasserstein_Pa", "ks_pvalue"]].notna().all().all()
     variants = pd.read_csv(project_copy / "results/ci/tables/internal_porosity.csv")
     # without intra-granular pores the total porosity is the inter-granular one (the two are
