@@ -177,6 +177,7 @@ def plot_partition_versus_periodic(by_k: dict, kind: str = "secant", moduli=MODU
     by_k: {k: (partition_rows, periodic_rows)}; returns the matplotlib Figure.
     """
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
 
     labels = {"K_Pa": "bulk modulus K", "G_Pa": "shear modulus G", "E_Pa": "Young's modulus E"}
     styles = {"kubc": "-", "subc": "-."}
@@ -193,12 +194,16 @@ def plot_partition_versus_periodic(by_k: dict, kind: str = "secant", moduli=MODU
             curves.append((kept, f"partition {boundary.upper()} (n = {len(kept)}{note}, "
                                   f"{kept['n_grains'].mean():.0f} grains, p {held:.3f} sigma_c)",
                            styles.get(boundary, ":")))
-        curves.append((periodic, f"periodic cells (n = {len(periodic)}, {periodic['n_grains'].mean():.0f} grains)",
-                       "--"))
+        held = held_stress_ratio(periodic, "settled_mean_stress_Pa").mean()
+        curves.append((periodic, f"periodic cells (n = {len(periodic)}, {periodic['n_grains'].mean():.0f} grains"
+                                 + (f", p {held:.3f} sigma_c)" if np.isfinite(held) else ")"), "--"))
         for ax, name in zip(row, moduli):
             for frame, label, style in curves:
                 _distribution_function(ax, frame[name].to_numpy(float) / 1e6, label, style)
-            ax.set_xscale("log")  # KUBC and SUBC moduli of a small subdomain lie a decade apart
+            if all((frame[name] > 0).all() for frame, _, _ in curves):
+                # KUBC and SUBC moduli of a small subdomain lie up to a decade apart
+                ax.set_xscale("log")
+                ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel(f"{labels.get(name, name)} (MPa)")
             ax.set_ylabel("empirical distribution function")
             ax.set_ylim(0.0, 1.05)
