@@ -120,6 +120,25 @@ def held_stress_ratio(rows: pd.DataFrame, column: str) -> pd.Series:
     return rows[column] / rows["sigma_c_Pa"]
 
 
+def _empty_block(kept: pd.DataFrame, periodic: pd.DataFrame, boundary: str, moduli=MODULI,
+                 kinds=KINDS) -> pd.DataFrame:
+    """The columns of :func:`partition_versus_periodic` for a boundary with fewer than two
+    settled subdomains: their count, nan statistics."""
+    rows = []
+    for kind in kinds:
+        a, b = (frame[frame["modulus_kind"] == kind] for frame in (kept, periodic))
+        for name in moduli:
+            rows.append({"modulus_kind": kind, "boundary_partition": boundary,
+                         "boundary_periodic": "/".join(sorted(b["boundary"].unique())),
+                         "n_grains_partition": float(a["n_grains"].mean()) if len(a) else np.nan,
+                         "n_grains_periodic": float(b["n_grains"].mean()), "modulus": name,
+                         "n_partition": len(a), "n_periodic": len(b),
+                         **{col: np.nan for col in ("mean_partition_Pa", "mean_periodic_Pa", "std_partition_Pa",
+                                                    "std_periodic_Pa", "wasserstein_Pa", "wasserstein_relative",
+                                                    "ks_statistic", "ks_pvalue")}})
+    return pd.DataFrame(rows)
+
+
 def partition_table(by_k: dict) -> pd.DataFrame:
     """The comparison table of every k and partition boundary: one block of
     :func:`partition_versus_periodic` per k (ascending) and boundary (KUBC, then SUBC), the
@@ -129,7 +148,8 @@ def partition_table(by_k: dict) -> pd.DataFrame:
     ``held_stress_ratio_partition`` / ``_min`` / ``_max`` (mean, least and largest held
     mean stress over sigma_c of the settled subdomains) and ``held_stress_ratio_periodic``
     (mean settled mean stress of the periodic cells over sigma_c); nan where the rows have
-    no held stress.
+    no held stress.  A boundary with fewer than two settled subdomains gets its block with
+    their count and nan statistics (the workflow goes on; the count says why).
 
     by_k: {k: (partition_rows, periodic_rows)}, each a DataFrame of probe rows.
     """
@@ -145,9 +165,11 @@ def partition_table(by_k: dict) -> pd.DataFrame:
             sorted(set(rows["boundary"]) - set(BOUNDARIES))
         for boundary in boundaries:
             kept, excluded = settled_rows(rows[rows["boundary"] == boundary])
-            if kept.empty:
-                raise ValueError(f"k = {k}, boundary '{boundary}': no settled subdomain ({excluded} left out)")
-            table = partition_versus_periodic(kept, periodic)
+            n_settled = kept["realization"].nunique() if "realization" in kept else len(kept)
+            if n_settled >= 2:
+                table = partition_versus_periodic(kept, periodic)
+            else:  # too few settled subdomains for a distribution: the block says so, no statistics
+                table = _empty_block(kept, periodic, boundary)
             held = held_stress_ratio(kept, "held_mean_stress_Pa")
             table.insert(0, "k", int(k))
             table.insert(1, "boundary", boundary)
@@ -191,6 +213,8 @@ def plot_partition_versus_periodic(by_k: dict, kind: str = "secant", moduli=MODU
             kept, excluded = settled_rows(rows[rows["boundary"] == boundary])
             held = held_stress_ratio(kept, "held_mean_stress_Pa").mean()
             note = f", {excluded} unsettled left out" if excluded else ""
+            if kept.empty:  # nothing to draw; the table counts them
+                continue
             curves.append((kept, f"partition {boundary.upper()} (n = {len(kept)}{note}, "
                                   f"{kept['n_grains'].mean():.0f} grains, p {held:.3f} sigma_c)",
                            styles.get(boundary, ":")))

@@ -220,9 +220,12 @@ def test_partition_table_has_one_block_per_k_and_boundary():
     assert table[table.k == 3].held_stress_ratio_periodic.isna().all()  # rows without the column
     with pytest.raises(ValueError, match="no k"):
         partition_table({})
+    # no settled SUBC subdomain: the block is there with the count and no statistics
     part3.loc[part3.boundary == "subc", "status"] = "hold_unsettled"
-    with pytest.raises(ValueError, match="k = 3, boundary 'subc': no settled subdomain .27 left out"):
-        partition_table(by_k)
+    none = partition_table(by_k).set_index(["k", "boundary"])
+    assert (none.loc[(3, "subc")].n_partition == 0).all() and (none.loc[(3, "subc")].n_excluded_partition == 27).all()
+    assert none.loc[(3, "subc")].wasserstein_Pa.isna().all() and none.loc[(3, "kubc")].wasserstein_Pa.notna().all()
+    assert list(none.columns) == list(table.set_index(["k", "boundary"]).columns)
 
 
 def test_subdomain_batches_cover_every_subdomain_once():
