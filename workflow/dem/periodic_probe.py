@@ -23,6 +23,10 @@ F_b F_a^-1 - I either way, so the difference is a rotation of order probe_strain
 Assembly (least-squares stiffness, Voigt-type isotropic projection, the isotropic probe's
 bulk modulus) and the row format are those of :func:`dem.probes.probe_rows` with boundary
 'periodic' (``tensor`` 'stiffness', no Love-Weber columns).
+
+Resuming is that of :func:`dem.probes.run_probes`: given a dem.run.Ledger, the settled restart
+stays in the job's work folder, the settle and each probe ('periodic <probe>') are committed as
+they end, and a job run again computes only the probes missing.
 """
 from __future__ import annotations
 
@@ -35,9 +39,11 @@ import numpy as np
 
 from dem.contact import contact_model
 from dem.engine import AtomTypes, ClosedOnExit
-from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_rows, ramp_steps,
-                        solid_volume, strain_direction)
-from dem.run import Run
+from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_fingerprint,
+                        probe_result_from_json, probe_result_to_json, probe_rows, ramp_steps, solid_volume,
+                        strain_direction)
+from dem.run import Ledger, Run, clear_workdir
+from dem.state import atomic_path
 
 
 def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
@@ -216,7 +222,7 @@ def cell_start(restart_file, scene: dict, types: AtomTypes, radius, expected_vir
 
 def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: float, types: AtomTypes, radius,
                         log_path=None, progress=print, probes=PROBES, base: dict | None = None,
-                        settle: bool = True) -> tuple[list[dict], list[ProbeResult]]:
+                        settle: bool = True, ledger: Ledger | None = None) -> tuple[list[dict], list[ProbeResult]]:
     """The probe set of a confined periodic cell.
 
     restart_file: LAMMPS restart of the confined cell (dem.confine); scene: the periodic probe
@@ -225,7 +231,9 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
     components); base: columns copied into every row.  settle: first hold the cell fixed until
     the scene's equilibrium tolerance holds (the confinement stops at a looser one) and start
     every probe from that state; settle_steps, settle_s and the settled mean stress
-    (``settled_mean_stress_Pa``) are then in every row.
+    (``settled_mean_stress_Pa``) are then in every row.  ledger: a dem.run.Ledger keyed by
+    :func:`periodic_fingerprint` of these inputs, or None (as in dem.probes.run_probes: the
+    settled restart goes to its work folder, finished pieces are committed and taken from it).
 
     Returns (rows, results): one row per modulus kind (secant, tangent) in the format of
     dem.probes.run_probes (boundary 'periodic'), and the ProbeResults.
@@ -236,33 +244,61 @@ def run_periodic_probes(restart_file, scene: dict, sigma_c: float, density: floa
     check_probe_scene(scene, "periodic")
     base = dict(base or {})
     with tempfile.TemporaryDirectory(prefix="periodic_probes_") as tmp:
+        # without a ledger the settled restart is temporary; with one it outlives a kill
+        settled = ledger.file("settled.restart") if ledger is not None else Path(tmp) / "settled.restart"
         if settle:
-            t0 = time.time()
-            settled = str(Path(tmp) / "settled.restart")
-            with PeriodicCell(restart_file, scene, types, radius, f"{log_path}.settle" if log_path else None,
-                              density, sigma_c) as cell:
-                cell.equilibrate(label="settle before probes", progress=progress)
-                p_settled = cell.mean_stress()
-                expected = cell.run.write_restart(settled)
-                base.update(settle_steps=cell.step, settle_s=time.time() - t0, settled_mean_stress_Pa=p_settled)
+            done = ledger.get("settle") if ledger is not None and settled.is_file() else None
+            if done is None:
+                t0 = time.time()
+                with PeriodicCell(restart_file, scene, types, radius, f"{log_path}.settle" if log_path else None,
+                                  density, sigma_c) as cell:
+                    cell.equilibrate(label="settle before probes", progress=progress)
+                    p_settled = cell.mean_stress()
+                    with atomic_path(settled) as part:
+                        virial = cell.run.write_restart(part)
+                    done = {"virial": virial, "settle_steps": cell.step, "settle_s": time.time() - t0,
+                            "settled_mean_stress_Pa": p_settled}
+                if ledger is not None:
+                    ledger.put("settle", done)
+            else:
+                progress(f"[periodic probes] settled state from the ledger: {settled}")
+            expected = np.asarray(done["virial"], dtype=float)
+            base.update(settle_steps=int(done["settle_steps"]), settle_s=float(done["settle_s"]),
+                        settled_mean_stress_Pa=float(done["settled_mean_stress_Pa"]))
             restart_file = settled
         else:
             expected = None
         results = []
         for p in probes:
+            piece = f"periodic {p}"
+            if ledger is not None and piece in ledger:
+                results.append(probe_result_from_json(ledger.get(piece)))
+                progress(f"[periodic probe {p}] from the ledger")
+                continue
             log = f"{log_path}.periodic_{p}" if log_path else None
             start = cell_start(restart_file, scene, types, radius, expected, log, progress, density, sigma_c)
             r = periodic_probe(start, p, sigma_c, density)
+            if ledger is not None:
+                ledger.put(piece, probe_result_to_json(r))
             progress(f"[periodic probe {p}] {r.steps} steps, {r.wall_s:.1f} s")
             results.append(r)
     return probe_rows("periodic", results, results[0].states[0], sigma_c, base), results
+
+
+def periodic_fingerprint(restart_file, scene: dict, sigma_c: float, density: float, types: AtomTypes, radius,
+                         probes=PROBES, settle: bool = True) -> str:
+    """The ledger key of :func:`run_periodic_probes` on these inputs (dem.probes.probe_fingerprint,
+    the radii, (N,) m, included: they set the skin, ghost cutoff and the time-scale checks)."""
+    return probe_fingerprint(restart_file, scene, sigma_c, density, probes, types, settle=settle,
+                             extra=np.asarray(radius, dtype=float).tolist())
 
 
 def run_periodic_probes_rule(state_path, restart_path, study: dict, material_path, scene: dict, sigma_c: float,
                              realization: int, output, log_path, base: dict | None = None) -> list[dict]:
     """Rule entry point: the probe set of one confined periodic cell (dem.confine's state HDF5
     and restart) to a CSV of probe rows (columns ``study``, ``realization``, ``sve`` 'periodic'
-    plus ``base``).  The LAMMPS logs go to ``<log>.lammps.*``."""
+    plus ``base``).  The LAMMPS logs go to ``<log>.lammps.*``; finished probes are committed to
+    ``<output>.work/`` (dem.run.Ledger), removed once the CSV is written."""
     from dem.material import Material
     from dem.provenance import logging_to
     from dem.tables import write_table
@@ -272,11 +308,15 @@ def run_periodic_probes_rule(state_path, restart_path, study: dict, material_pat
         state, _ = read_state(state_path)
         material = Material.from_yaml(material_path)
         types = AtomTypes.from_state(state, material.poisson_ratio, material.restitution)
+        workdir = Path(output).with_suffix(".work")
+        ledger = Ledger(workdir, periodic_fingerprint(restart_path, scene, sigma_c, material.density, types,
+                                                      state["radius"]))
         rows, _ = run_periodic_probes(restart_path, scene, sigma_c, material.density, types, state["radius"],
                                       log_path=f"{log_path}.lammps",
                                       base={"study": study["study"], "realization": int(realization),
-                                            "sve": "periodic", **(base or {})})
+                                            "sve": "periodic", **(base or {})}, ledger=ledger)
         write_table(output, rows)
+        clear_workdir(workdir)
         print(f"periodic cell r{realization}: {rows[0]['n_grains']} grains, "
               + ", ".join(f"{r['modulus_kind']} K = {r['K_Pa'] / 1e6:.1f} MPa G = {r['G_Pa'] / 1e6:.1f} MPa" for r in rows))
     return rows

@@ -33,6 +33,13 @@ Isotropic projection: Voigt-type from a stiffness, Reuss-type from a compliance
 (:func:`dem.elasticity.isotropic_from_stiffness`, :func:`dem.elasticity.isotropic_from_compliance`;
 formulas in that module), both exact for an isotropic tensor.
 
+Resuming (dem.run.Ledger): given a ledger, :func:`run_probes` keeps the settled restart in the
+job's work folder and commits the settle and every finished probe; a job killed and run again
+takes those from the ledger and runs only the rest.  Every probe starts afresh from the settled
+restart, so the resumed rows are the uninterrupted ones bit for bit except the wall-clock
+columns of the probes run again (``wall_s``, ``probe_<name>_s``).  The ledger's key is
+:func:`probe_fingerprint` of the inputs.
+
 Scene numerics used (defaults in workflow/schemas/scene.schema.yaml): ``probe_strain``
 (eps_p, default 1e-4), ``probe_ramp_steps`` (minimum steps of each half's ramp; the ramp is
 lengthened when its strain rate would exceed the quasi-static rate
@@ -42,6 +49,8 @@ equilibrium checks start).
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import tempfile
 import time
@@ -54,6 +63,8 @@ from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compli
                             stiffness_from_strain_probes)
 from dem.engine import RestartMismatch, check_restart_read
 from dem.micro_run import MicroRun, isotropic
+from dem.run import Ledger, json_ready
+from dem.state import atomic_path
 
 PROBES = ("11", "22", "33", "23", "13", "12", "iso")
 VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
@@ -144,6 +155,64 @@ class ProbeResult:
     def stress(self, a: int, b: int, measure: str = "contact") -> np.ndarray:
         """Stress increment (Pa) from state a to b: 'contact', 'love_weber' or 'applied'."""
         return getattr(self.states[b], measure) - getattr(self.states[a], measure)
+
+
+STATE_ARRAYS = ("contact", "love_weber", "applied", "F")
+
+
+def probe_result_to_json(result: ProbeResult) -> dict:
+    """``result`` as a JSON-ready dict (a ledger piece, :class:`dem.run.Ledger`); every float
+    survives the round trip through :func:`probe_result_from_json` exactly (shortest repr;
+    NaN, e.g. a periodic cell's Love-Weber stress, as JSON's NaN)."""
+    states = [{**{k: np.asarray(getattr(s, k), dtype=float).tolist() for k in STATE_ARRAYS},
+               "volume": float(s.volume), "step": int(s.step), "unbalanced": float(s.unbalanced)}
+              for s in result.states]
+    return {"name": result.name, "boundary": result.boundary, "states": states,
+            "prescribed": np.asarray(result.prescribed, dtype=float).tolist(), "steps": int(result.steps),
+            "wall_s": float(result.wall_s), "n_grains": int(result.n_grains),
+            "solid_volume": float(result.solid_volume), "health": json_ready(result.health)}
+
+
+def probe_result_from_json(piece: dict) -> ProbeResult:
+    """The ProbeResult of a :func:`probe_result_to_json` dict."""
+    states = [ProbeState(*(np.array(s[k], dtype=float) for k in STATE_ARRAYS), float(s["volume"]), int(s["step"]),
+                         float(s["unbalanced"])) for s in piece["states"]]
+    return ProbeResult(piece["name"], piece["boundary"], states, np.array(piece["prescribed"], dtype=float),
+                       int(piece["steps"]), float(piece["wall_s"]), int(piece["n_grains"]),
+                       float(piece["solid_volume"]), dict(piece["health"]))
+
+
+def probe_fingerprint(source, scenes, sigma_c: float, density: float, probes, types=None, moduli: dict | None = None,
+                      settle: bool = True, restart_virial=None, extra=None) -> str:
+    """Hash of everything a probe job's pieces depend on: the key of its ledger (dem.run.Ledger).
+
+    source: the confined state, a LAMMPS restart path (its bytes are hashed) or a live run with
+    an engine (its grains by id and contact virial); scenes: the probe scene(s), without their
+    ``health`` and ``output`` sections (limits that watch a run do not change it); sigma_c: Pa;
+    density: kg/m^3; probes: names, in order; types: AtomTypes; moduli: {'E', 'G', 'K'} Pa or
+    None; settle: whether the state is settled first; restart_virial: (6,) J the restart was
+    written with; extra: any further JSON-ready input (e.g. a periodic cell's radii).
+    """
+    h = hashlib.sha256()
+    if hasattr(source, "engine"):
+        arrays = source.engine.state_arrays()
+        for key in sorted(arrays):
+            h.update(key.encode())
+            h.update(np.ascontiguousarray(arrays[key]).tobytes())
+        h.update(np.ascontiguousarray(source.engine.contact_virial()).tobytes())
+    else:
+        with open(source, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    scenes = [scenes] if isinstance(scenes, dict) else list(scenes)
+    physics = [{k: v for k, v in sc.items() if k not in ("health", "output")} for sc in scenes]
+    types_record = None if types is None else [np.asarray(types.youngs_modulus, dtype=float).tolist(),
+                                               np.asarray(types.friction_coefficient, dtype=float).tolist(),
+                                               float(types.poisson_ratio), float(types.restitution)]
+    virial = None if restart_virial is None else np.asarray(restart_virial, dtype=float).tolist()
+    h.update(json.dumps([physics, float(sigma_c), float(density), list(probes), types_record, moduli, bool(settle),
+                         virial, extra], sort_keys=True, default=str).encode())
+    return h.hexdigest()[:20]
 
 
 def check_probe_scene(scene: dict, boundary: str) -> dict:
@@ -398,7 +467,7 @@ def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, o
 def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=None, progress=print,
                moduli: dict | None = None, probes=PROBES, base: dict | None = None,
                settle: bool = True, types=None, restart_virial=None,
-               written_by: str = "the rule that wrote it") -> tuple[list[dict], dict]:
+               written_by: str = "the rule that wrote it", ledger: Ledger | None = None) -> tuple[list[dict], dict]:
     """The full probe set from the SUBC-confined state in ``restart_file`` (a LAMMPS restart
     path, or a live MicroRun after :func:`dem.micro_run.subc_confine`, left open).
 
@@ -420,6 +489,11 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
     ``restart_file`` was written with (its state's ``contact_virial_J``), written_by: the rule
     that writes it; every start of a restart is checked against the virial it was written with
     and stops loudly on a mismatch (dem.engine.check_restart_read).
+    ledger: a dem.run.Ledger keyed by :func:`probe_fingerprint` of these inputs, or None: the
+    settled restart (and a live run's confined state) go to its work folder, the settle and
+    every probe are committed as they end ('settle', '<boundary> <probe>'), and what it holds
+    already is taken from it instead of run again (the caller removes the folder with
+    dem.run.clear_workdir once the rows are written).
     """
     scenes = [scene] if isinstance(scene, dict) else list(scene)
     by_boundary = {}
@@ -435,27 +509,39 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
             raise ValueError(f"probes: unknown probe '{p}'; allowed: {PROBES}")
     base = dict(base or {})
     with tempfile.TemporaryDirectory(prefix="probes_") as tmp:
+        # without a ledger the job's files are temporary; with one they outlive a kill
+        place = ledger.file if ledger is not None else (lambda name: Path(tmp) / name)
         if isinstance(restart_file, MicroRun):
             # a live confined run (e.g. from subc_confine): its state becomes the probes' start
-            live = str(Path(tmp) / "confined.restart")
-            restart_virial, written_by = restart_file.write_restart(live), "the live confined run"
-            restart_file = live
+            live = str(place("confined.restart"))
+            with atomic_path(live) as part:
+                restart_virial = restart_file.write_restart(part)
+            restart_file, written_by = live, "the live confined run"
         if settle:
-            t0 = time.time()
-            settled = str(Path(tmp) / "settled.restart")
-            row, restart_virial = settle_confined(restart_file, scenes[0], sigma_c, density, settled,
-                                                  f"{log_path}.settle" if log_path else None, progress,
-                                                  types=types, expected_virial=restart_virial,
-                                                  written_by=written_by)
+            settled = place("settled.restart")
+            done = ledger.get("settle") if ledger is not None and settled.is_file() else None
+            if done is None:
+                t0 = time.time()
+                with atomic_path(settled) as part:
+                    row, restart_virial = settle_confined(restart_file, scenes[0], sigma_c, density, part,
+                                                          f"{log_path}.settle" if log_path else None, progress,
+                                                          types=types, expected_virial=restart_virial,
+                                                          written_by=written_by)
+                done = {"virial": restart_virial, "settle_steps": int(row["step"]), "settle_s": time.time() - t0}
+                if ledger is not None:
+                    ledger.put("settle", done)
+            else:
+                progress(f"[probes] settled state from the ledger: {settled}")
             written_by = "the probe settle (dem.probes.settle_confined)"
-            base.update(settle_steps=int(row["step"]), settle_s=time.time() - t0)
-            restart_file = settled
+            restart_virial = np.asarray(done["virial"], dtype=float)
+            base.update(settle_steps=int(done["settle_steps"]), settle_s=float(done["settle_s"]))
+            restart_file = str(settled)
         return _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types,
-                        restart_virial, written_by)
+                        restart_virial, written_by, ledger)
 
 
 def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, moduli, probes, base, types=None,
-             restart_virial=None, written_by="the rule that wrote it"):
+             restart_virial=None, written_by="the rule that wrote it", ledger: Ledger | None = None):
     rows, results = [], {}
     for boundary in BOUNDARIES:
         if boundary not in by_boundary:
@@ -463,6 +549,12 @@ def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, mo
         sc = by_boundary[boundary]
         out = []
         for p in probes:
+            piece = f"{boundary} {p}"
+            if ledger is not None and piece in ledger:
+                r = probe_result_from_json(ledger.get(piece))
+                progress(f"[{boundary} probe {p}] from the ledger")
+                out.append(r)
+                continue
             log = f"{log_path}.{boundary}_{p}" if log_path else None
             start = restart_start(restart_file, sc, sigma_c, density, log, progress, types, restart_virial, written_by)
             if boundary == "kubc":
@@ -472,9 +564,12 @@ def _run_all(restart_file, by_boundary, sigma_c, density, log_path, progress, mo
                     if "kubc" not in results:
                         raise ValueError("SUBC probes need modulus estimates: run KUBC in the same call "
                                          "or pass moduli={'E': ..., 'G': ..., 'K': ...} (Pa)")
+                    # on a resumed job the KUBC results came from the ledger, bit for bit
                     iso = isotropic_from_stiffness(stiffness(results["kubc"], "secant"))
                     moduli = {"E": iso.E, "G": iso.G, "K": iso.K}
                 r = subc_probe(start, p, sigma_c, density, moduli)
+            if ledger is not None:
+                ledger.put(piece, probe_result_to_json(r))
             progress(f"[{boundary} probe {p}] {r.steps} steps, {r.wall_s:.1f} s")
             out.append(r)
         results[boundary] = out

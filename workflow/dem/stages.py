@@ -15,6 +15,7 @@ from dem.dump_series import series_dir
 from dem.engine import AtomTypes
 from dem.material import Material
 from dem.provenance import logging_to, provenance
+from dem.run import Ledger, clear_workdir
 from dem.state import atomic_path, read_state, write_state, write_text
 from dem.tables import write_table
 
@@ -22,18 +23,24 @@ from dem.tables import write_table
 def run_moduli_probes_rule(state_path, restart_path, study_name: str, material_path, scenes: list, sigma_c: float,
                            realization: int, output, log_path) -> list[dict]:
     """The KUBC and SUBC probe sets of one SUBC-confined realization (its state HDF5 and restart)
-    to a CSV of probe rows (dem.probes.run_probes); LAMMPS logs go to ``<log>.lammps.*``."""
-    from dem.probes import run_probes
+    to a CSV of probe rows (dem.probes.run_probes); LAMMPS logs go to ``<log>.lammps.*``.  The
+    settled restart and every finished probe are committed to ``<output>.work/`` (dem.run.Ledger):
+    a job killed and run again probes only what is missing; the folder goes once the CSV is written."""
+    from dem.probes import PROBES, probe_fingerprint, run_probes
 
     with logging_to(log_path):
         material = Material.from_yaml(material_path)
         state, attrs = read_state(state_path)
         types = AtomTypes.from_state(state, material.poisson_ratio, material.restitution)
+        virial = json.loads(attrs["contact_virial_J"])
+        workdir = Path(output).with_suffix(".work")
+        ledger = Ledger(workdir, probe_fingerprint(restart_path, scenes, sigma_c, material.density, PROBES, types,
+                                                   restart_virial=virial))
         rows, _ = run_probes(restart_path, scenes, sigma_c, material.density, log_path=f"{log_path}.lammps",
-                             types=types, restart_virial=json.loads(attrs["contact_virial_J"]),
-                             written_by="rule subc_confine",
-                             base={"study": study_name, "realization": int(realization)})
+                             types=types, restart_virial=virial, written_by="rule subc_confine",
+                             base={"study": study_name, "realization": int(realization)}, ledger=ledger)
         write_table(output, rows)
+        clear_workdir(workdir)
     return rows
 
 
