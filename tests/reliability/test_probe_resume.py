@@ -215,3 +215,66 @@ def test_periodic_probes_resumed_give_the_uninterrupted_rows_bit_for_bit(tmp_pat
     rows, results = probe(Ledger(work, key))
     assert _differences(rows, reference_rows) == []
     _same_results(results, reference)
+
+
+def _live_run(confined, eglin):
+    """A live SUBC run at -SIGMA_C I on the confined restart (as dem.micro_run.subc_confine leaves it)."""
+    from dem.probes import restart_start
+    restart, types = confined
+    return restart_start(restart, scene_copy("subc_probe"), SIGMA_C, eglin.density, progress=lambda m: None,
+                         types=types)()
+
+
+@pytest.mark.slow
+def test_probes_of_a_live_run_resume_from_its_state_in_the_work_folder(confined, eglin, tmp_path, monkeypatch):
+    from dem.probes import probe_fingerprint, run_probes
+    from dem.run import Ledger
+    _, types = confined
+
+    def probe(ledger=None):
+        with _live_run(confined, eglin) as live:
+            key = probe_fingerprint(live, _scenes(), SIGMA_C, eglin.density, PROBES, types)
+            return key, run_probes(live, _scenes(), SIGMA_C, eglin.density, progress=lambda m: None, probes=PROBES,
+                                   types=types, base={"study": "resume"}, ledger=ledger and ledger(key))
+
+    key, (reference, _) = probe()
+    work = tmp_path / "live.work"
+    _killing_puts(monkeypatch, KILL_IN_SUBC)
+    with pytest.raises(KeyboardInterrupt):
+        probe(lambda k: Ledger(work, k))
+    monkeypatch.undo()
+    assert {"confined.restart", "settled.restart", "ledger.json"} <= {p.name for p in work.iterdir()}
+    assert len(Ledger(work, key).pieces) == KILL_IN_SUBC  # a new live run of the same state: the same key
+    again, (rows, _) = probe(lambda k: Ledger(work, k))
+    assert again == key
+    assert _differences(rows, reference) == []
+
+
+@pytest.mark.slow
+def test_the_moduli_probe_rule_resumes_and_removes_its_work_folder(confined, eglin, root, tmp_path, monkeypatch):
+    import json
+
+    from dem.state import write_state
+    from dem.stages import run_moduli_probes_rule
+    restart, types = confined
+    with _live_run(confined, eglin) as live:
+        virial = live.start_virial  # what the restart was written with, as rule subc_confine records it
+    state = tmp_path / "r0.h5"
+    write_state(state, {"type_youngs_modulus": types.youngs_modulus, "type_friction": types.friction_coefficient},
+                {"contact_virial_J": json.dumps(np.asarray(virial).tolist())})
+
+    def rule(out):
+        out.mkdir(exist_ok=True)
+        return run_moduli_probes_rule(state, restart, "resume", root / "inputs/materials/eglin_sand.yaml", _scenes(),
+                                      SIGMA_C, 0, out / "r0.csv", out / "r0.log")
+
+    reference = rule(tmp_path / "reference")
+    _killing_puts(monkeypatch, KILL_IN_SUBC)
+    with pytest.raises(KeyboardInterrupt):
+        rule(tmp_path / "killed")
+    monkeypatch.undo()
+    assert (tmp_path / "killed/r0.work/ledger.json").is_file() and not (tmp_path / "killed/r0.csv").exists()
+    rows = rule(tmp_path / "killed")
+    assert _differences(rows, reference) == []
+    assert (tmp_path / "killed/r0.csv").is_file() and not (tmp_path / "killed/r0.work").exists()
+    assert not (tmp_path / "reference/r0.work").exists()
