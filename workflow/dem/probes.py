@@ -37,8 +37,9 @@ Resuming (dem.run.Ledger): given a ledger, :func:`run_probes` keeps the settled 
 job's work folder and commits the settle and every finished probe; a job killed and run again
 takes those from the ledger and runs only the rest.  Every probe starts afresh from the settled
 restart, so the resumed rows are the uninterrupted ones bit for bit except the wall-clock
-columns of the probes run again (``wall_s``, ``probe_<name>_s``).  The ledger's key is
-:func:`probe_fingerprint` of the inputs.
+columns (``wall_s``, ``settle_s``, ``probe_<name>_s``: each times the job that ran its piece).
+The ledger's key is :func:`probe_fingerprint` of the inputs; a ProbeResult goes to and from a
+ledger piece by :func:`probe_result_to_json` and :func:`probe_result_from_json`.
 
 Scene numerics used (defaults in workflow/schemas/scene.schema.yaml): ``probe_strain``
 (eps_p, default 1e-4), ``probe_ramp_steps`` (minimum steps of each half's ramp; the ramp is
@@ -136,7 +137,8 @@ def _snapshot(run: MicroRun, unbalanced: float) -> ProbeState:
 @dataclass
 class ProbeResult:
     """One probe: its name, boundary, the three states (confined, half, end), the prescribed
-    increment (strain for KUBC, stress in Pa for SUBC; (3,3), whole probe), steps, wall time (s)."""
+    increment (strain for KUBC, stress in Pa for SUBC; (3,3), whole probe), steps, wall time (s).
+    A ledger piece (dem.run.Ledger) by :func:`probe_result_to_json`, back by :func:`probe_result_from_json`."""
 
     name: str
     boundary: str
