@@ -190,12 +190,19 @@ def test_probe_results_survive_the_ledger_exactly():
     assert (back.name, back.boundary, back.wall_s) == (result.name, result.boundary, result.wall_s)
 
 
-def test_periodic_probes_resumed_give_the_uninterrupted_rows_bit_for_bit(tmp_path, eglin, periodic_scene,
+@pytest.fixture(scope="module")
+def periodic_confined(tmp_path_factory, eglin, periodic_scene):
+    """(restart, state arrays) of N_GRAINS sampled grains confined in a periodic cell at SIGMA_C."""
+    return periodic_confined_restart(tmp_path_factory.mktemp("periodic_resume"), eglin, periodic_scene, N_GRAINS,
+                                     SIGMA_C, BINS, seed=9)
+
+
+def test_periodic_probes_resumed_give_the_uninterrupted_rows_bit_for_bit(periodic_confined, tmp_path, eglin,
                                                                         monkeypatch):
     from dem.periodic_probe import periodic_fingerprint, run_periodic_probes
     from dem.engine import AtomTypes
     from dem.run import Ledger
-    restart, state = periodic_confined_restart(tmp_path, eglin, periodic_scene, N_GRAINS, SIGMA_C, BINS, seed=9)
+    restart, state = periodic_confined
     types = AtomTypes.from_state(state, eglin.poisson_ratio, eglin.restitution)
     scene = scene_copy("periodic_probe")
 
@@ -278,3 +285,29 @@ def test_the_moduli_probe_rule_resumes_and_removes_its_work_folder(confined, egl
     assert _differences(rows, reference) == []
     assert (tmp_path / "killed/r0.csv").is_file() and not (tmp_path / "killed/r0.work").exists()
     assert not (tmp_path / "reference/r0.work").exists()
+
+
+@pytest.mark.slow
+def test_the_periodic_probe_rule_resumes_and_removes_its_work_folder(periodic_confined, tmp_path, eglin, root,
+                                                                     monkeypatch):
+    from dem.periodic_probe import run_periodic_probes_rule
+    from dem.state import write_state
+    restart, arrays = periodic_confined
+    state = tmp_path / "cell.h5"
+    write_state(state, arrays, {})
+
+    def rule(out):
+        out.mkdir(exist_ok=True)
+        return run_periodic_probes_rule(state, restart, {"study": "resume"}, root / "inputs/materials/eglin_sand.yaml",
+                                        scene_copy("periodic_probe"), SIGMA_C, 0, out / "r0.csv", out / "r0.log")
+
+    reference = rule(tmp_path / "reference")
+    kill = 6  # the settle and five of the seven probes
+    _killing_puts(monkeypatch, kill)
+    with pytest.raises(KeyboardInterrupt):
+        rule(tmp_path / "killed")
+    monkeypatch.undo()
+    assert (tmp_path / "killed/r0.work/settled.restart").is_file() and not (tmp_path / "killed/r0.csv").exists()
+    rows = rule(tmp_path / "killed")
+    assert _differences(rows, reference) == []
+    assert (tmp_path / "killed/r0.csv").is_file() and not (tmp_path / "killed/r0.work").exists()
