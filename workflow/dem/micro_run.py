@@ -22,9 +22,12 @@ implementation; fast boundaries are damped hard, quiet ones lightly).
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -33,7 +36,7 @@ from dem.contact import contact_model
 from dem.dump_series import install_dump_series
 from dem.engine import ClosedOnExit, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
-from dem.run import Run
+from dem.run import Checkpoint, Run, json_ready
 
 
 @dataclass
@@ -47,6 +50,10 @@ class MicroRun(ClosedOnExit):
     sigma_ref: reference confinement (Pa, > 0) setting the target boundary speed.
     setup: instead of a restart, the full list of LAMMPS set-up commands of a fresh model
     (see :meth:`from_data_file`); restart_file is then only a label and may be None.
+    checkpoint: a dem.run.Checkpoint (work folder and fingerprint of the run's inputs): the run
+    continues from the checkpoint it holds, if any, and :meth:`equilibrate` writes one every
+    numerics.checkpoint_seconds of wall time (see "checkpoints" below; :func:`subc_confine`).
+    None (the probes): no checkpoints.
     """
 
     restart_file: str
@@ -61,6 +68,7 @@ class MicroRun(ClosedOnExit):
     types: object = None
     health_path: object = None  # where a run-health failure writes the last good state
     dump_dir: object = None  # folder of the scene's dump series (dem.dump_series); None: none
+    checkpoint: object = None  # dem.run.Checkpoint of the run's work folder; None: no checkpoints
 
     def __post_init__(self):
         s, n = self.scene, self.scene["numerics"]
@@ -68,14 +76,49 @@ class MicroRun(ClosedOnExit):
         self.kind, self.kinematic_axes = self.boundary_settings.kind, self.boundary_settings.kinematic_axes
         if not self.sigma_ref > 0:
             raise ValueError(f"sigma_ref must be a positive stress (Pa), got {self.sigma_ref}")
-        self.run = Run(s, self.log_path)
+        saved = self.checkpoint.load() if self.checkpoint is not None else None
+        if saved is not None and self.setup is not None:
+            raise ValueError("a MicroRun continues from a checkpoint only when it starts from a restart")
+        self.run = Run(s, self.log_path, append_log=saved is not None)
+        self.resumed_at = None  # the step of the checkpoint this job resumed from (None: a fresh start)
+        self._equilibrate_from = None  # the step the equilibration in progress at that checkpoint began
+        if saved is not None:
+            self._continue_from(saved)
+            self.resumed_at = self.step
+            self._equilibrate_from = saved["equilibrate_from"]
+            self.progress(f"[{self.kind} {s.get('name')}] resuming from the checkpoint at step {self.step}")
+        else:
+            self._start(self.restart_file)
+            x, r = self.coupling.positions()
+            self.coupling.update(0, x, r)
+            self.dumps = install_dump_series(self.engine, s, self.dump_dir)
+            # a fresh force evaluation with the boundary group in place, so that the stored
+            # reactions (KUBC, MUBC) and every measure are current from the start
+            self.engine.run(0)
+            self.reference_positions = x
+            self.reference_ids = self.coupling.caps.ids
+            self.grid = AncillaryGrid.from_reference(x, self.reference_ids)
+            self.volume0 = self.coupling.caps.volume
+            self.history: list[dict] = []
+        # run health (dem.health): checked at every record; default state path beside the log
+        self.run.watch(f"{self.kind} {s.get('name')}", self.density, self.d_mean, self.types,
+                       last_good_path=self.health_path, start_step=self.step)
+        if saved is not None:
+            self.health.restore(saved["health"])
+        self._last_checkpoint = time.time()
+
+    def _start(self, restart_file) -> None:
+        """Start the engine (from ``restart_file``, or from :attr:`setup`) with the coupling
+        installed, set the neighbour skin and ghost cutoff, make the coupling, run 0 and keep
+        the contact virial of the state as read (:attr:`start_virial`)."""
+        s, n = self.scene, self.scene["numerics"]
         if self.setup is not None:
             self.run.start(self.setup)
         else:
             # neighbour skin is relative to the mean diameter; read it from the restart first
             # the pair model issued again after read_restart: the scene's contact law over the types
             contact = contact_model(s, self.types) if self.types is not None else None
-            self.run.start_from_restart(self.restart_file, self.kind, contact, 1.0e-6, self.kinematic_axes)
+            self.run.start_from_restart(restart_file, self.kind, contact, 1.0e-6, self.kinematic_axes)
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
         self.run.set_neighbor_skin(n["neighbor_skin"] * self.d_mean)
@@ -89,19 +132,58 @@ class MicroRun(ClosedOnExit):
         # the contact virial of the state as read, before the boundary sets any velocity (KUBC
         # stops its grains, which changes the damping part of their contact forces)
         self.start_virial = self.engine.contact_virial()
-        x, r = self.coupling.positions()
-        self.coupling.update(0, x, r)
-        self.dumps = install_dump_series(self.engine, s, self.dump_dir)
-        # a fresh force evaluation with the boundary group in place, so that the stored
-        # reactions (KUBC, MUBC) and every measure are current from the start
+
+    # -- checkpoints ------------------------------------------------------------------------
+    # As in dem.confine: a checkpoint is taken between two checks of :meth:`equilibrate` (after
+    # an advance, before the unbalanced-force measurement), and the run then continues from the
+    # restart it has just written through the commands a resumed job sends (a new LAMMPS
+    # instance, read_restart, the coupling's fixes, run 0, the saved surface's tractions, the
+    # damping).  A job killed after a checkpoint and resumed so follows the uninterrupted
+    # trajectory bit for bit; continuing the model in memory would not (a restart read changes
+    # the summation order of a few contact forces, and the run carries that on).
+
+    def _checkpoint_state(self) -> dict:
+        """What the continuation needs besides the restart, as a resumed job reads it back
+        (JSON round-trips floats exactly)."""
+        state = {"step": self.step, "damping": self.gamma, "coupling": self.coupling.books(),
+                 "start_virial": self.start_virial, "reference_positions": self.reference_positions,
+                 "reference_ids": self.reference_ids, "volume0": self.volume0, "history": self.history,
+                 "equilibrate_from": self._equilibrate_from, "health": self.health.books()}
+        return json.loads(json.dumps(json_ready(state)))
+
+    def _continue_from(self, saved: dict) -> None:
+        """Continue from the checkpoint's restart (:attr:`checkpoint`) and its Python-side state
+        (:meth:`_checkpoint_state`) on the run's current engine (a new one)."""
+        self._start(self.checkpoint.restart)
+        self.run.step = int(saved["step"])
+        self.start_virial = np.asarray(saved["start_virial"], dtype=float)
+        self.coupling.restore(saved["coupling"])
+        if saved["damping"] is not None:
+            # the restart's model has the scene's damping; re-issued after the coupling's fixes
+            self.run.set_damping(float(saved["damping"]))
+        self.dumps = install_dump_series(self.engine, self.scene, self.dump_dir)
         self.engine.run(0)
-        self.reference_positions = x
-        self.grid = AncillaryGrid.from_reference(x, self.coupling.caps.ids)
-        self.volume0 = self.coupling.caps.volume
-        self.history: list[dict] = []
-        # run health (dem.health): checked at every record; default state path beside the log
-        self.run.watch(f"{self.kind} {s.get('name')}", self.density, self.d_mean, self.types,
-                       last_good_path=self.health_path)
+        self.reference_positions = np.asarray(saved["reference_positions"], dtype=float).reshape(-1, 3)
+        self.reference_ids = np.asarray(saved["reference_ids"], dtype=np.int64)
+        self.grid = AncillaryGrid.from_reference(self.reference_positions, self.reference_ids)
+        self.volume0 = float(saved["volume0"])
+        self.history = saved["history"]
+        self.run.needs_setup = True
+
+    def _maybe_checkpoint(self) -> bool:
+        """Write a checkpoint when :attr:`checkpoint` is set and numerics.checkpoint_seconds have
+        passed, and continue from it; True when it did."""
+        every = self.scene["numerics"]["checkpoint_seconds"]
+        if self.checkpoint is None or every <= 0 or time.time() - self._last_checkpoint < every:
+            return False
+        self._check_health(force=True)  # a checkpoint holds a state that passed
+        state = self._checkpoint_state()
+        self.checkpoint.workdir.mkdir(parents=True, exist_ok=True)
+        self.run.save_checkpoint(self.checkpoint, state)
+        self.run.reopen()
+        self._continue_from(state)
+        self._last_checkpoint = time.time()
+        return True
 
     # the run's engine, step counter, damping and health (dem.run.Run), as the probe drivers read them
     engine = property(lambda self: self.run.engine)
@@ -248,26 +330,49 @@ class MicroRun(ClosedOnExit):
                 row[f"F_{a}{b}"] = float(f[i, j])
         row.update(extra)
         self.history.append(row)
+        self._check_health(row["mean_stress_Pa"], f)
+        return row
+
+    def _check_health(self, mean_stress: float | None = None, f: np.ndarray | None = None,
+                      force: bool = False) -> None:
+        """Run health at this step (dem.health); mean_stress (Pa, compression positive) and F
+        measured here when not given."""
+        if mean_stress is None:
+            mean_stress = float(-np.trace(self.contact_stress()) / 3.0)
+        if f is None and self.kind == "kubc":
+            f = self.deformation_gradient()
         # the inertial number only where the boundary prescribes the deformation (KUBC): under
         # tractions the rate is the aggregate's own response, judged by its kinetic energy
-        self.health.check(self.step, row["mean_stress_Pa"], self.sigma_ref, row["volume_m3"],
-                          f if self.kind == "kubc" else None)
-        return row
+        self.health.check(self.step, mean_stress, self.sigma_ref, self.volume(),
+                          f if self.kind == "kubc" else None, force=force)
 
     def equilibrate(self, max_steps: int | None = None, tolerance: float | None = None, label: str = "") -> dict:
         """Advance until the unbalanced-force ratio is below the scene tolerance; returns the
         last history row.  Raises RuntimeError naming the limit when max_steps (scene default)
-        pass first."""
+        pass first.  With a :attr:`checkpoint`, a checkpoint after any advance when
+        numerics.checkpoint_seconds have passed; a run resumed from one inside an equilibration
+        goes on with it (its first call here: the steps before the checkpoint count)."""
         t0 = time.time()
+        if max_steps is None:
+            max_steps = self.scene["equilibrium"]["max_steps"]
+        if self._equilibrate_from is not None and self.resumed_at is not None and self.step == self.resumed_at:
+            max_steps -= self.step - self._equilibrate_from
+        else:
+            self._equilibrate_from = self.step
+
+        def advance(steps):
+            self.advance(steps)
+            self._maybe_checkpoint()
 
         def report(ratio, row):
             self.progress(f"[{self.kind} {label}] step {self.step:>8d}  p = {row['mean_stress_Pa'] / 1e6:8.4f} MPa  "
                           f"unbalanced {ratio:.2e}  boundary {row['n_boundary']}  V {row['volume_m3']:.4e} m3  "
                           f"damping {row['damping']:.2f}  wall {time.time() - t0:6.1f} s")
         _, row = self.run.equilibrate(lambda ratio: self.record(unbalanced_force_ratio=ratio, phase=label),
-                                      self.advance, tolerance, max_steps, what=f"{self.kind} {label}",
+                                      advance, tolerance, max_steps, what=f"{self.kind} {label}",
                                       hint="raise equilibrium.max_steps or lower numerics.inertial_number",
                                       report=report)
+        self._equilibrate_from = None
         return row
 
     def state_arrays(self) -> dict:
@@ -303,17 +408,44 @@ def isotropic(sigma_c: float) -> np.ndarray:
     return -float(sigma_c) * np.eye(3)
 
 
+def subc_fingerprint(restart_file, scene: dict, sigma_c: float, density: float, types) -> str:
+    """Hash of everything a SUBC confinement depends on: the bytes of the box-confined restart,
+    the scene's physics (its health limits and dump series watch the run without changing it),
+    sigma_c (Pa), the density (kg/m^3) and the atom types.  A checkpoint resumes only the same run."""
+    h = hashlib.sha256(Path(restart_file).read_bytes())
+    physics = {k: v for k, v in scene.items() if k not in ("health", "output")}
+    kinds = None if types is None else [np.asarray(types.youngs_modulus, dtype=float).tolist(),
+                                        np.asarray(types.friction_coefficient, dtype=float).tolist(),
+                                        float(types.poisson_ratio), float(types.restitution)]
+    h.update(json.dumps([physics, float(sigma_c), float(density), kinds], sort_keys=True, default=str).encode())
+    return h.hexdigest()[:20]
+
+
 def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print, *,
-                 types, dump_dir=None):
+                 types, dump_dir=None, workdir=None):
     """Replace the walls of a box-confined state by SUBC at sigma_c I and equilibrate.
 
     types: the model's dem.engine.AtomTypes, required: the pair model is issued again after
     the restart is read, without which a restart can come back with wrong contact forces
     (dem.engine.restart_commands).  dump_dir: folder of the scene's dump series (None: none).
+    workdir: the job's work folder (the rule's ``<state>.work``): a checkpoint every
+    numerics.checkpoint_seconds, and a job killed after one resumes from it with the
+    uninterrupted trajectory bit for bit (MicroRun, "checkpoints"); the caller removes the
+    folder (dem.run.clear_workdir) once its outputs are written.  None: no checkpoints.
     Returns (MicroRun still open, final history row).  The caller writes outputs and closes.
     """
+    checkpoint = None
+    if workdir is not None:
+        workdir = Path(workdir)
+        workdir.mkdir(parents=True, exist_ok=True)
+        checkpoint = Checkpoint(workdir, subc_fingerprint(restart_file, scene, sigma_c, density, types))
     run = MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=isotropic(sigma_c),
-                   progress=progress, types=types, dump_dir=dump_dir)
-    run.record(unbalanced_force_ratio=math.nan, phase="start")
-    final = run.equilibrate(label="SUBC confinement")
+                   progress=progress, types=types, dump_dir=dump_dir, checkpoint=checkpoint)
+    try:
+        if run.resumed_at is None:
+            run.record(unbalanced_force_ratio=math.nan, phase="start")
+        final = run.equilibrate(label="SUBC confinement")
+    except BaseException:
+        run.close()
+        raise
     return run, final

@@ -39,16 +39,21 @@ def run_moduli_probes_rule(state_path, restart_path, study_name: str, material_p
 
 def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path, scene: dict, sigma_c: float,
                               outputs: dict, log_path) -> None:
-    """Walls -> SUBC at sigma_c I.  outputs: state, restart, history, summary, surface (VTK), grains (dump)."""
+    """Walls -> SUBC at sigma_c I.  outputs: state, restart, history, summary, surface (VTK), grains (dump).
+
+    Checkpoints go to ``<state>.work/`` (dem.micro_run.subc_confine): a killed job run again
+    resumes from the last one; the folder is removed once the outputs are written."""
     from dem.micro_run import subc_confine
+    from dem.run import clear_workdir
 
     with logging_to(log_path):
         grains, attrs = read_state(box_state)
         box_summary = json.loads(attrs["summary"])
         material = Material.from_yaml(material_path)
         types = AtomTypes.from_state(grains, material.poisson_ratio, material.restitution)
+        workdir = Path(outputs["state"]).with_suffix(".work")
         run, final = subc_confine(box_restart, scene, sigma_c, material.density, log_path=f"{log_path}.lammps",
-                                  types=types, dump_dir=series_dir(outputs["state"]))
+                                  types=types, dump_dir=series_dir(outputs["state"]), workdir=workdir)
         try:
             stress = run.contact_stress()
             love_weber = run.love_weber_stress()
@@ -90,3 +95,4 @@ def run_subc_confinement_rule(box_state, box_restart, study: dict, material_path
                   f"{summary['n_boundary']} boundary grains, {run.step} steps")
         finally:
             run.close()
+        clear_workdir(workdir)

@@ -55,11 +55,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dem.boundary.alpha import DEFAULT_ALPHA_RADIUS_FACTOR, alpha_caps, alpha_from_radius_factor
+from dem.boundary.alpha import DEFAULT_ALPHA_RADIUS_FACTOR, AlphaCaps, alpha_caps, alpha_from_radius_factor
 from dem.config import schema_defaults
 
 KINDS = ("subc", "kubc", "mubc")
 AXES = ("x", "y", "z")
+# the fields of a dem.boundary.alpha.AlphaCaps a checkpoint keeps: (type, columns); columns
+# None: a scalar, 0: a (n,) array, k: a (n, k) array (an empty one keeps its columns)
+CAPS_FIELDS = {"ids": (np.int64, 0), "area": (float, 3), "centroid": (float, 3), "volume": (float, None),
+               "alpha": (float, None), "vertices": (float, 3), "faces": (np.int64, 3),
+               "face_owner": (np.int64, 0), "facets": (np.int64, 3), "centroid_shift": (float, None)}
 
 
 @dataclass(frozen=True)
@@ -244,6 +249,42 @@ class BoundaryCoupling:
                              "volume_m3": float(caps.volume)})
         self._write_boundary_data(len(x))
         self.apply_kinematics(x)
+
+    # -- checkpoints --------------------------------------------------------------------
+    def books(self) -> dict:
+        """What a checkpoint keeps of the coupling (numpy arrays in it; dem.run.json_ready
+        makes it JSON-ready): the loads, the centre, the surface of the last update (every
+        field of its AlphaCaps), the grain centres (N,3) m and step of that update, the update
+        count and the closure records.  :meth:`restore` takes it up on a new engine."""
+        caps = None if self.caps is None else {name: getattr(self.caps, name) for name in CAPS_FIELDS}
+        return {"stress": self.stress, "velocity_gradient": self.velocity_gradient, "centre": self.centre,
+                "caps": caps, "positions_at_update": self._x_last, "step_at_update": int(self._step_last),
+                "n_updates": int(self.n_updates), "closure": list(self.closure)}
+
+    def restore(self, books: dict) -> None:
+        """Take up the coupling of a checkpoint (:meth:`books`, as read back from JSON) on this
+        coupling's engine, whose coupling fixes are installed and set up (a ``run 0``): the
+        surface is not recomputed, the boundary data (traction array, boundary group) are
+        written from the saved surface and the kinematic velocities set again."""
+        self.stress = np.asarray(books["stress"], dtype=float).reshape(3, 3)
+        self.velocity_gradient = np.asarray(books["velocity_gradient"], dtype=float).reshape(3, 3)
+        self.centre = None if books["centre"] is None else np.asarray(books["centre"], dtype=float)
+        self._step_last, self.n_updates = int(books["step_at_update"]), int(books["n_updates"])
+        self.closure = [dict(row) for row in books["closure"]]
+        self._x_last = None if books["positions_at_update"] is None else \
+            np.asarray(books["positions_at_update"], dtype=float).reshape(-1, 3)
+        if books["caps"] is None:
+            self.caps = None
+            return
+        saved = books["caps"]
+        fields = {}
+        for name in CAPS_FIELDS:
+            kind, width = CAPS_FIELDS[name]
+            fields[name] = kind(saved[name]) if width is None else \
+                np.asarray(saved[name], dtype=kind).reshape((-1, width) if width else (-1,))
+        self.caps = AlphaCaps(**fields)
+        self._write_boundary_data(len(self._x_last))
+        self.apply_kinematics()
 
     def _local_index(self) -> tuple[int, np.ndarray]:
         lmp = self.engine.lmp
