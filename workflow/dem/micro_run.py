@@ -173,8 +173,10 @@ class MicroRun(ClosedOnExit):
     def _maybe_checkpoint(self) -> bool:
         """Write a checkpoint when :attr:`checkpoint` is set and numerics.checkpoint_seconds have
         passed, and continue from it; True when it did."""
+        if self.checkpoint is None:
+            return False
         every = self.scene["numerics"]["checkpoint_seconds"]
-        if self.checkpoint is None or every <= 0 or time.time() - self._last_checkpoint < every:
+        if every <= 0 or time.time() - self._last_checkpoint < every:
             return False
         self._check_health(force=True)  # a checkpoint holds a state that passed
         state = self._checkpoint_state()
