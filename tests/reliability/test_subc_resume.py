@@ -48,10 +48,10 @@ def _outputs(folder):
     return {key: str(folder / name) for key, name in names.items()}
 
 
-def _subc(box, scene, folder, kill_after=None):
-    """The rule's SUBC confinement into ``folder``; with kill_after=K the job dies right after
-    its K-th checkpoint.  Returns (outputs, (step, Cundall damping) of each checkpoint this job
-    wrote)."""
+def _subc(box, scene, folder, kill_after=None, sigma_c=SIGMA_C):
+    """The rule's SUBC confinement at sigma_c (Pa) into ``folder``; with kill_after=K the job
+    dies right after its K-th checkpoint.  Returns (outputs, (step, Cundall damping) of each
+    checkpoint this job wrote)."""
     from dem import run as run_module
     from dem.stages import run_subc_confinement_rule
 
@@ -68,7 +68,7 @@ def _subc(box, scene, folder, kill_after=None):
     run_module.Checkpoint.save = save
     try:
         run_subc_confinement_rule(str(box[0]), str(box[1]), {"study": "subc-resume", "seed": 5},
-                                  ROOT / "inputs/materials/eglin_sand.yaml", scene, SIGMA_C, outputs,
+                                  ROOT / "inputs/materials/eglin_sand.yaml", scene, sigma_c, outputs,
                                   str(folder / "r0.log"))
     finally:
         run_module.Checkpoint.save = original
@@ -112,3 +112,25 @@ def test_resumed_subc_confinement_is_the_uninterrupted_one_bit_for_bit(tmp_path,
         for name, values in arrays_ref.items():
             assert np.array_equal(arrays[name], values), (k, name)
         assert not work.exists(), "work folder left after the outputs"
+
+
+@pytest.mark.slow
+def test_a_checkpoint_of_other_inputs_is_not_resumed(tmp_path, box_confined):
+    """The work folder of a killed job at sigma_c, run again at another sigma_c: a fresh start
+    (the fingerprint holds sigma_c), whose first checkpoint is the first check's."""
+    from pathlib import Path
+
+    scene = scene_copy("subc_confine")
+    scene["numerics"]["checkpoint_seconds"] = 1.0e-9
+    folder = tmp_path / "job"
+    with pytest.raises(KeyboardInterrupt):
+        _subc(box_confined, scene, folder, kill_after=2)
+    work = Path(_outputs(folder)["state"]).with_suffix(".work")
+    written = json.loads((work / "checkpoint.json").read_text())
+    with pytest.raises(KeyboardInterrupt):
+        _subc(box_confined, scene, folder, kill_after=1, sigma_c=1.2 * SIGMA_C)
+    again = json.loads((work / "checkpoint.json").read_text())
+    interval = 10 * scene["numerics"]["check_interval"]  # steps between two checks (dem.run.Run.equilibrate)
+    assert written["step"] == 2 * interval
+    assert again["step"] == interval, "resumed a checkpoint written at another sigma_c"
+    assert again["fingerprint"] != written["fingerprint"]

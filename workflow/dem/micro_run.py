@@ -14,6 +14,11 @@ adapts the Cundall damping to the boundary speed, and can measure:
 * ``deformation_gradient`` — F from the ancillary grid fitted to the reference surface
   (:class:`dem.measure.AncillaryGrid`), exact for homogeneous deformations.
 
+Given a work folder (:func:`subc_confine`, the rule's ``<state>.work``), the run writes a
+checkpoint (LAMMPS restart plus its Python-side state) every ``numerics.checkpoint_seconds`` of
+wall time while it equilibrates, and a job killed after one resumes from it on the trajectory
+of the uninterrupted run, bit for bit (MicroRun, "checkpoints").
+
 Stress tensors are tension positive (Pa).  Adaptive damping (scene numerics
 ``adaptive_damping``): gamma = clamp((v_b / v_t)^4, damping_min, damping), with v_b the mean
 boundary-grain speed and v_t = I sqrt(sigma_c / rho) L / (2 d_mean) the boundary speed at the
