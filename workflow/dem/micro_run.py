@@ -15,8 +15,9 @@ adapts the Cundall damping to the boundary speed, and can measure:
   (:class:`dem.measure.AncillaryGrid`), exact for homogeneous deformations.
 
 Given a work folder (:func:`subc_confine`, the rule's ``<state>.work``), the run writes a
-checkpoint (LAMMPS restart plus its Python-side state) every ``numerics.checkpoint_seconds`` of
-wall time while it equilibrates, and a job killed after one resumes from it on the trajectory
+checkpoint (LAMMPS restart plus its Python-side state) every :func:`dem.run.checkpoint_interval`
+steps while it equilibrates (``numerics.checkpoint_seconds`` at the nominal throughput: a step
+schedule fixed by the inputs), and a job killed after one resumes from it on the trajectory
 of the uninterrupted run, bit for bit (MicroRun, "checkpoints").
 
 Stress tensors are tension positive (Pa).  Adaptive damping (scene numerics
@@ -41,7 +42,7 @@ from dem.contact import contact_model
 from dem.dump_series import install_dump_series
 from dem.engine import ClosedOnExit, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
-from dem.run import Checkpoint, Run, json_ready
+from dem.run import Checkpoint, Run, checkpoint_interval, json_ready
 
 
 @dataclass
@@ -57,7 +58,7 @@ class MicroRun(ClosedOnExit):
     (see :meth:`from_data_file`); restart_file is then only a label and may be None.
     checkpoint: a dem.run.Checkpoint (work folder and fingerprint of the run's inputs): the run
     continues from the checkpoint it holds, if any, and :meth:`equilibrate` writes one every
-    numerics.checkpoint_seconds of wall time (see "checkpoints" below; :func:`subc_confine`).
+    :func:`dem.run.checkpoint_interval` steps (see "checkpoints" below; :func:`subc_confine`).
     None (the probes): no checkpoints.
     """
 
@@ -76,7 +77,7 @@ class MicroRun(ClosedOnExit):
     checkpoint: object = None  # dem.run.Checkpoint of the run's work folder; None: no checkpoints
 
     def __post_init__(self):
-        s, n = self.scene, self.scene["numerics"]
+        s = self.scene
         self.boundary_settings = boundary_settings(s)  # kind, kinematic axes, alpha: the scene only
         self.kind, self.kinematic_axes = self.boundary_settings.kind, self.boundary_settings.kinematic_axes
         if not self.sigma_ref > 0:
@@ -110,7 +111,7 @@ class MicroRun(ClosedOnExit):
                        last_good_path=self.health_path, start_step=self.step)
         if saved is not None:
             self.health.restore(saved["health"])
-        self._last_checkpoint = time.time()
+        self._last_checkpoint_step = self.step
 
     def _start(self, restart_file) -> None:
         """Start the engine (from ``restart_file``, or from :attr:`setup`) with the coupling
@@ -176,12 +177,12 @@ class MicroRun(ClosedOnExit):
         self.run.needs_setup = True
 
     def _maybe_checkpoint(self) -> bool:
-        """Write a checkpoint when :attr:`checkpoint` is set and numerics.checkpoint_seconds have
-        passed, and continue from it; True when it did."""
+        """Write a checkpoint when :attr:`checkpoint` is set and its step interval
+        (:func:`dem.run.checkpoint_interval`) has passed, and continue from it; True when it did."""
         if self.checkpoint is None:
             return False
-        every = self.scene["numerics"]["checkpoint_seconds"]
-        if every <= 0 or time.time() - self._last_checkpoint < every:
+        every = checkpoint_interval(self.scene["numerics"], self.engine.natoms, self.run.size)
+        if every <= 0 or self.step - self._last_checkpoint_step < every:
             return False
         self._check_health(force=True)  # a checkpoint holds a state that passed
         state = self._checkpoint_state()
@@ -189,7 +190,7 @@ class MicroRun(ClosedOnExit):
         self.run.save_checkpoint(self.checkpoint, state)
         self.run.reopen()
         self._continue_from(state)
-        self._last_checkpoint = time.time()
+        self._last_checkpoint_step = self.step
         return True
 
     # the run's engine, step counter, damping and health (dem.run.Run), as the probe drivers read them
@@ -356,8 +357,8 @@ class MicroRun(ClosedOnExit):
     def equilibrate(self, max_steps: int | None = None, tolerance: float | None = None, label: str = "") -> dict:
         """Advance until the unbalanced-force ratio is below the scene tolerance; returns the
         last history row.  Raises RuntimeError naming the limit when max_steps (scene default)
-        pass first.  With a :attr:`checkpoint`, a checkpoint after any advance when
-        numerics.checkpoint_seconds have passed; a run resumed from one inside an equilibration
+        pass first.  With a :attr:`checkpoint`, a checkpoint after any advance when its step
+        interval has passed; a run resumed from one inside an equilibration
         goes on with it (its first call here: the steps before the checkpoint count)."""
         t0 = time.time()
         if max_steps is None:
