@@ -27,6 +27,8 @@ KNOB_UNITS = {
     "numerics.mass_scaling_quantile": "radius quantile",
     "numerics.damping": "Cundall coefficient",
     "numerics.boundary_skin": "fraction of d_mean",
+    "numerics.boundary_every": "steps",
+    "boundary_settings.alpha_radius_factor": "sqrt(alpha) / mean radius",
     "equilibrium.unbalanced_force_tolerance": "-",
     "equilibrium.stress_tolerance": "-",
     "property_bins.youngs_modulus": "bins",
@@ -150,23 +152,98 @@ def pareto_figure(rows: list[dict], knob: str, path, error_key: str = "error", e
     return path
 
 
+def draw_moduli(axes, rows: list[dict], knob: str):
+    """What a knob does to the moduli users report: on ``axes`` (two Axes) the secant E, G, K
+    under KUBC and SUBC (left, Pa) and the bound ratios KUBC / SUBC (right) against the knob's
+    value; where the rows carry ``scatter_<metric>`` the tightest value's result is drawn with a
+    band of +- that realization scatter (relative).  Returns {metric: Line2D}."""
+    from dem.accuracy import MODULI_METRICS
+    order = sorted(range(len(rows)), key=lambda i: float(rows[i]["value"]))
+    x = np.array([float(rows[i]["value"]) for i in order])
+    tight = next((r for r in rows if r.get("is_tightest")), None)
+    lines = {}
+    for k, m in enumerate(MODULI_METRICS):
+        ax = axes[1] if m.endswith("_bound_ratio") else axes[0]
+        y = np.array([float(rows[i][m]) for i in order])
+        color = f"C{'EGK'.index(m[0])}"
+        style = "-" if ("kubc" in m or m.endswith("_bound_ratio")) else "--"
+        (lines[m],) = ax.plot(x, y, style, marker="o", color=color, label=m.replace("_Pa", "").replace("_", " "))
+        if tight is not None and f"scatter_{m}" in tight:
+            ref, s = float(tight[m]), float(tight[f"scatter_{m}"])
+            ax.axhspan(ref * (1 - s), ref * (1 + s), color=color, alpha=0.12, lw=0)
+    unit = KNOB_UNITS.get(knob, "")
+    for ax in axes:
+        ax.set_xlabel(f"{knob}" + (f" [{unit}]" if unit else ""), fontsize=8)
+        ax.legend(fontsize=6)
+    if np.all(x > 0) and x.max() / x.min() > 4:
+        for ax in axes:
+            ax.set_xscale("log")
+    axes[0].set_ylabel("secant modulus (Pa)")
+    axes[1].set_ylabel("bound ratio KUBC / SUBC (-)")
+    return lines
+
+
+def moduli_figure(rows: list[dict], knob: str, path) -> Path:
+    """The moduli figure of one knob (:func:`draw_moduli`) written as a PNG to ``path``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(8.0, 3.6))
+    try:
+        draw_moduli(axes, rows, knob)
+        fig.tight_layout()
+        path = Path(path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=110, metadata=figure_metadata())
+    finally:
+        plt.close(fig)
+    return path
+
+
+def study_scatter(settings: dict, scenes: dict, measurements: dict, ensemble: list[dict], scatter: list[dict]) -> dict:
+    """Realization scatter of the study's metrics per kind of run (dem.accuracy.base_kind):
+    {None: {metric: s / |mean|} of the confinement metrics over the largest ensemble,
+    'subc': the same of the SUBC metrics (and moduli) over the SUBC default run and the
+    ``scatter`` runs}; a kind without realizations is left out (dem.accuracy.relative_scatter)."""
+    from dem.accuracy import (CONFINE_METRICS, DEFAULT_RUN, ensemble_sizes, metrics_of, relative_scatter,
+                              with_moduli)
+    out = {}
+    sizes = ensemble_sizes(settings)
+    if sizes:
+        out[None] = relative_scatter(ensemble[:max(sizes)], CONFINE_METRICS)
+    if scatter:
+        default = measurements.get(("subc", DEFAULT_RUN))
+        if default is None:
+            raise ValueError("scatter_realizations: the SUBC scatter needs the SUBC default run (a knob swept on "
+                             "scene 'subc')")
+        out["subc"] = relative_scatter([default, *scatter], metrics_of(scenes["subc"], with_moduli(settings)))
+    return out
+
+
 def gather_study(settings: dict, scenes: dict, measurements: dict, ensemble: list[dict], table_path, defaults_path,
-                 figures_dir) -> dict:
+                 figures_dir, scatter: list[dict] = ()) -> dict:
     """The study's table, defaults and Pareto figures from its measurements.
 
     settings: the study's accuracy block (keys: dem.accuracy.STUDY_KEYS); scenes: name ->
     validated scene dict (as for dem.accuracy.study_plan); measurements: {(scene name, run
     name): measurement dict} for every run of dem.accuracy.plan_runs; ensemble: the
     measurements of ensemble realizations 0 .. max(sizes)-1, in order ([] without an ensemble
-    block).  Writes ``table_path`` (all rows), ``defaults_path`` (knob, current default, knee,
-    tightest, their errors and CPU times) and ``pareto_<knob>.png`` into ``figures_dir``.
-    Returns {'table': path, 'defaults': path, 'figures': {knob: path}}.
+    block); scatter: the SUBC default run of scatter realizations 1 .. k-1
+    (dem.accuracy.scatter_indices; [] without scatter_realizations).  Writes ``table_path``
+    (all rows: errors ``err_<metric>``, scatter ``scatter_<metric>`` and ``error_to_scatter``
+    where a scatter is known), ``defaults_path`` (knob, current default, knee, tightest, their
+    errors and CPU times, the realization spread and the knee at that spread) and, into
+    ``figures_dir``, ``pareto_<knob>.png`` and, for knobs of probed SUBC runs,
+    ``moduli_<knob>.png``.  Returns {'table': path, 'defaults': path, 'figures': {name: path}}.
     """
-    from dem.accuracy import (add_errors, ensemble_rows, ensemble_sizes, knob_row, metrics_of,
-                              realization_spread, study_plan)
+    from dem.accuracy import (add_errors, add_scatter, base_kind, ensemble_rows, ensemble_sizes, knob_row,
+                              metrics_of, study_plan, with_moduli)
 
     tolerance = float(settings.get("knee_tolerance", 0.01))
-    all_rows, knees = [], []
+    moduli = with_moduli(settings)
+    scatters = study_scatter(settings, scenes, measurements, ensemble, list(scatter))
+    all_rows, knees = [], []  # knees: (knob, rows, default, realization spread or None)
     for plan in study_plan(settings, scenes):
         scene = scenes[plan.scene]
         missing = [v for v in plan.values if (plan.scene, plan.run_name(v)) not in measurements]
@@ -175,10 +252,13 @@ def gather_study(settings: dict, scenes: dict, measurements: dict, ensemble: lis
                              f"(runs {[plan.run_name(v) for v in missing]} of scene '{plan.scene}')")
         rows = [knob_row(plan.knob, v, scene, measurements[(plan.scene, plan.run_name(v))], plan.default)
                 for v in plan.values]
-        all_rows += add_errors(rows, metrics_of(scene), plan.knob, plan.values)
-        knees.append((plan.knob, rows, plan.default))
+        add_errors(rows, metrics_of(scene, moduli), plan.knob, plan.values)
+        spread = scatters.get(base_kind(scene))
+        if spread is not None:
+            add_scatter(rows, spread)
+        all_rows += rows
+        knees.append((plan.knob, rows, plan.default, None if spread is None else max(spread.values())))
     sizes = ensemble_sizes(settings)
-    spread = None
     if sizes:
         ens = settings["ensemble"]
         default = ens.get("default")
@@ -187,23 +267,22 @@ def gather_study(settings: dict, scenes: dict, measurements: dict, ensemble: lis
         for r in ens_rows:
             r["is_default"] = default is not None and r["value"] == default
         all_rows += ens_rows
-        knees.append(("ensemble.n_realizations", ens_rows, default))
-        spread = realization_spread(ens_rows)
+        knees.append(("ensemble.n_realizations", ens_rows, default, None))
     table = write_table(all_rows, table_path)
-    drows = defaults_rows(knees, tolerance)
-    if spread is not None:
-        # the knee again with the tolerance raised to the realization spread: the knee a
-        # one-realization comparison can resolve
-        for d, (knob, krows, _) in zip(drows, knees):
-            d["realization_spread"] = spread
-            d["knee_at_spread"] = choose_knee(krows, max(tolerance, spread))["value"] \
-                if knob != "ensemble.n_realizations" else d["knee"]
+    drows = defaults_rows([k[:3] for k in knees], tolerance)
+    for d, (knob, krows, _, spread) in zip(drows, knees):
+        # the knee again with the tolerance raised to the realization spread of the knob's
+        # quantities: the knee a one-realization comparison can resolve
+        d["realization_spread"] = math.nan if spread is None else spread
+        d["knee_at_spread"] = d["knee"] if spread is None else choose_knee(krows, max(tolerance, spread))["value"]
     defaults = dem_write_table(defaults_path, drows)
     figures = {}
-    for knob, krows, _ in knees:
+    for knob, krows, _, spread in knees:
         ensemble_knob = knob == "ensemble.n_realizations"
-        figures[knob] = pareto_figure(
-            krows, knob, Path(figures_dir) / f"pareto_{knob.replace('.', '_')}.png", tolerance=tolerance,
-            spread=None if ensemble_knob else spread,
+        name = knob.replace(".", "_")
+        figures[f"pareto_{name}"] = pareto_figure(
+            krows, knob, Path(figures_dir) / f"pareto_{name}.png", tolerance=tolerance, spread=spread,
             error_label="relative 95 % t-interval width of mean porosity (-)" if ensemble_knob else None)
+        if "error_moduli" in krows[0]:
+            figures[f"moduli_{name}"] = moduli_figure(krows, knob, Path(figures_dir) / f"moduli_{name}.png")
     return {"table": str(table), "defaults": str(defaults), "figures": {k: str(v) for k, v in figures.items()}}

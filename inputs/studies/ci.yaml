@@ -50,7 +50,11 @@ accuracy:
   property_bins: {youngs_modulus: 2, friction: 2}
   knobs:
     numerics.dt_safety: [0.1, 0.2]
+    # alpha = (factor rbar)^2 of the SUBC boundary (and its probes); Yade's alpha for the same
+    # surface is ~4x this one for large probes, ~3.1x at (4 rbar)^2 (README, micro-boundaries)
+    boundary_settings.alpha_radius_factor: [8.0]
   ensemble: {n_grains: 100, sizes: [2, 3], n_boot: 200, level: 0.95, default: 2}
+  scatter_realizations: 2   # the SUBC default run on 2 realizations: the scatter of its moduli
 hep:
   library: inputs/hep/dsoil3.yaml
   # the DEM ensemble curves the calibrations read (default n_grains: the largest finite-strain size)

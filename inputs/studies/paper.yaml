@@ -67,8 +67,12 @@ accuracy:
     property_bins.youngs_modulus: [1, 3, 5, 10]
     property_bins.friction: [1, 3, 5, 10]
     numerics.boundary_skin: [0.025, 0.05, 0.1, 0.2]
+    # alpha = (factor rbar)^2 of the SUBC boundary (and its probes); Yade's alpha for the same
+    # surface is ~4x this one for large probes, ~3.1x at (4 rbar)^2 (README, micro-boundaries)
+    boundary_settings.alpha_radius_factor: [2.0, 4.0, 8.0]
     crushing.d_min: [0.05e-3, 0.07e-3, 0.1e-3, 0.15e-3]
   ensemble: {n_grains: 10000, sizes: [2, 4, 8, 16, 32], n_boot: 2000, level: 0.95, default: 8}
+  scatter_realizations: 8   # the SUBC default run on 8 realizations: the scatter of its moduli
 hep:
   library: inputs/hep/dsoil3.yaml
   # the DEM ensemble curves the calibrations read (default n_grains: the largest finite-strain size)

@@ -189,11 +189,138 @@ def test_gather_pairs_each_value_with_its_run(scene, tmp_path):
                      [], tmp_path / "b.csv", tmp_path / "e.csv", tmp_path / "g")
 
 
-def test_realization_spread_is_the_largest_relative_std_of_the_largest_ensemble():
-    from dem.accuracy import realization_spread
-    rows = [{"value": 2, "porosity": 0.4, "porosity_std": 0.1, "coordination_number": 4.0, "coordination_std": 2.0,
-             "mean_stress_Pa": 1e6, "mean_stress_std": 1e5},
-            {"value": 8, "porosity": 0.4, "porosity_std": 0.004, "coordination_number": 4.0, "coordination_std": 0.12,
-             "mean_stress_Pa": 1e6, "mean_stress_std": 1e3}]
-    # largest k only: 0.12 / 4 = 3 % beats 1 % (porosity) and 0.1 % (stress)
-    assert realization_spread(rows) == pytest.approx(0.03, rel=1e-12)
+def test_realization_scatter_is_the_relative_std_of_each_quantity_of_the_largest_ensemble(tmp_path):
+    """The confinement metrics' scatter comes from the largest ensemble only (not the first k)."""
+    from analysis.accuracy import study_scatter
+    settings = {"ensemble": {"sizes": [2, 3]}}
+    ens = [{"porosity": n, "coordination_number": z, "mean_stress_Pa": 1e6} for n, z in ((0.3, 4.0), (0.5, 4.0), (0.4, 4.6))]
+    # all three: porosity s 0.1 / 0.4 = 0.25 (the first two alone: 0.141 / 0.4); Z (4, 4, 4.6): 0.3464 / 4.2
+    out = study_scatter(settings, {}, {}, ens, [])
+    assert out[None]["porosity"] == pytest.approx(0.25) and out[None]["mean_stress_Pa"] == 0.0
+    assert out[None]["coordination_number"] == pytest.approx(0.6 / np.sqrt(3) / 4.2)
+
+
+def _subc_scenes():
+    return {name: load_config(ROOT / f"inputs/scenes/{path}.yaml", "scene")
+            for name, path in (("periodic", "periodic_confine"), ("box", "box_confine"), ("subc", "subc_confine"),
+                               ("kubc_probe", "kubc_probe"), ("subc_probe", "subc_probe"))}
+
+
+ALPHA = "boundary_settings.alpha_radius_factor"
+
+
+def _subc_measurement(cpu, **changed):
+    """A SUBC run's measurement (the metrics of dem.accuracy.metrics_of(subc, moduli=True))."""
+    m = {"cpu_s": cpu, "wall_s": cpu, "steps": 100, "mean_stress_Pa": 1.0e6, "porosity": 0.40,
+         "coordination_number": 4.0, "boundary_stress_error": 1e-3, "confine_cpu_s": cpu / 2, "probe_cpu_s": cpu / 2,
+         "E_kubc_Pa": 1.0e9, "G_kubc_Pa": 4.0e8, "K_kubc_Pa": 6.0e8, "E_subc_Pa": 5.0e8, "G_subc_Pa": 2.0e8,
+         "K_subc_Pa": 3.0e8, "E_bound_ratio": 2.0, "G_bound_ratio": 2.0, "K_bound_ratio": 2.0}
+    m.update(changed)
+    return m
+
+
+def test_gather_gives_moduli_errors_and_the_realization_scatter_beside_them(tmp_path):
+    """Errors of the moduli and bound ratios of an alpha sweep against the largest alpha, and the
+    scatter of each quantity between realizations beside them (numbers worked by hand)."""
+    import pandas as pd
+
+    from analysis.accuracy import gather_study
+    from dem.accuracy import DEFAULT_RUN
+    scenes = _subc_scenes()
+    settings = {"n_grains": 60, "sigma_c_Pa": 1.0e6, "seed": 5, "property_bins": BINS, "knee_tolerance": 0.05,
+                "knobs": {"numerics.dt_safety": [0.1], ALPHA: [2.0, 8.0]}, "scatter_realizations": 3,
+                "ensemble": {"sizes": [2, 3], "n_boot": 50}}
+
+    def periodic(cpu, n):
+        return {"cpu_s": cpu, "wall_s": cpu, "steps": 100, "mean_stress_Pa": 1.0e6, "porosity": n,
+                "coordination_number": 4.0}
+    measurements = {
+        ("periodic", DEFAULT_RUN): periodic(2.0, 0.40), ("periodic", "numerics.dt_safety=0.1"): periodic(4.0, 0.41),
+        # alpha 8 is the reference; the default 4 has a softer SUBC shear modulus (G ratio 1.6:
+        # 20 % off), alpha 2 a softer SUBC bulk modulus (K ratio 3: 50 % off) and a looser packing
+        ("subc", f"{ALPHA}=8.0"): _subc_measurement(30.0),
+        ("subc", DEFAULT_RUN): _subc_measurement(20.0, G_subc_Pa=2.4e8, G_bound_ratio=1.6),
+        ("subc", f"{ALPHA}=2.0"): _subc_measurement(10.0, K_subc_Pa=2.4e8, K_bound_ratio=3.0, porosity=0.42)}
+    # realizations 1 and 2 of the SUBC default run: with realization 0 (the default run) the
+    # G_subc values 2.4, 1.8, 1.2 (x1e8) spread by s / mean = 0.6 / 1.8 = 1/3, the G ratios 1.6,
+    # 2.0, 2.4 by 0.4 / 2 = 0.2, K_subc 3.0, 2.7, 3.3 by 0.1, K ratio 2.0, 2.2, 1.8 by 0.1,
+    # porosity 0.40, 0.39, 0.41 by 0.025; every other quantity is the same in all three
+    scatter = [_subc_measurement(20.0, G_subc_Pa=1.8e8, G_bound_ratio=2.0, K_subc_Pa=2.7e8, K_bound_ratio=2.2,
+                                 porosity=0.39),
+               _subc_measurement(20.0, G_subc_Pa=1.2e8, G_bound_ratio=2.4, K_subc_Pa=3.3e8, K_bound_ratio=1.8,
+                                 porosity=0.41)]
+    ensemble = [periodic(1.0, n) for n in (0.39, 0.40, 0.41)]  # porosity spread 0.01 / 0.40 = 0.025
+    out = gather_study(settings, scenes, measurements, ensemble, tmp_path / "a.csv", tmp_path / "d.csv",
+                       tmp_path / "f", scatter)
+    table = pd.read_csv(out["table"]).set_index(["knob", "value"])
+    alpha = table.loc[ALPHA]
+    default, small, tight = alpha.loc[4.0], alpha.loc[2.0], alpha.loc[8.0]
+    assert tight["is_tightest"] and tight["error"] == 0.0 and tight["error_to_scatter"] == 0.0
+    assert default["err_G_subc_Pa"] == pytest.approx(0.2) and default["err_G_bound_ratio"] == pytest.approx(0.2)
+    assert default["error_moduli"] == pytest.approx(0.2) and default["error_state"] == 0.0
+    assert default["scatter_G_subc_Pa"] == pytest.approx(1.0 / 3.0) and default["scatter_G_bound_ratio"] == pytest.approx(0.2)
+    # the default's 20 % on the G ratio is as large as that ratio's realization scatter: not resolved
+    assert default["error_to_scatter"] == pytest.approx(1.0)
+    assert small["err_K_bound_ratio"] == pytest.approx(0.5) and small["error_state"] == pytest.approx(0.05)
+    assert small["scatter_K_bound_ratio"] == pytest.approx(0.1) and small["scatter_porosity"] == pytest.approx(0.025)
+    # alpha 2: K ratio 50 % off against a 10 % scatter, porosity 5 % against 2.5 %
+    assert small["error_to_scatter"] == pytest.approx(5.0)
+    assert small["scatter_E_kubc_Pa"] == 0.0 and small["err_E_kubc_Pa"] == 0.0
+    # periodic knobs: the ensemble's porosity spread; the default dt is 0.01 / 0.41 off
+    dt = table.loc["numerics.dt_safety"]
+    assert dt.loc[0.2, "scatter_porosity"] == pytest.approx(0.025)
+    assert dt.loc[0.2, "error_to_scatter"] == pytest.approx((0.01 / 0.41) / 0.025)
+    defaults = pd.read_csv(out["defaults"]).set_index("knob")
+    # at the 5 % tolerance only alpha 8 qualifies; at the SUBC spread (1/3, G_subc) the default
+    # 4 (20 %, 20 s) is the cheapest within it, alpha 2 (50 %) is not
+    assert defaults.loc[ALPHA, "knee"] == 8.0 and defaults.loc[ALPHA, "knee_at_spread"] == 4.0
+    assert defaults.loc[ALPHA, "realization_spread"] == pytest.approx(1.0 / 3.0)
+    assert defaults.loc["numerics.dt_safety", "realization_spread"] == pytest.approx(0.025)
+    assert (tmp_path / "f" / "moduli_boundary_settings_alpha_radius_factor.png").exists()
+    assert not (tmp_path / "f" / "moduli_numerics_dt_safety.png").exists()
+
+
+def test_relative_scatter_and_error_to_scatter_edge_cases():
+    from dem.accuracy import add_scatter, relative_scatter
+    # s of (1, 2, 3) is 1, the mean 2
+    assert relative_scatter([{"q": 1.0}, {"q": 2.0}, {"q": 3.0}], ["q"]) == {"q": pytest.approx(0.5)}
+    with pytest.raises(ValueError, match=">= 2"):
+        relative_scatter([{"q": 1.0}], ["q"])
+    rows = add_scatter([{"err_q": 0.0, "err_r": 0.2}, {"err_q": 0.1, "err_r": 0.0}], {"q": 0.0, "r": 0.1})
+    # zero scatter: no error is 0, any error is infinitely above it
+    assert rows[0]["error_to_scatter"] == pytest.approx(2.0) and rows[1]["error_to_scatter"] == np.inf
+
+
+def test_alpha_knob_runs_on_subc_and_sets_the_probe_scenes_too():
+    from dem.accuracy import probe_scenes_for, scene_for, study_plan
+    scenes = _subc_scenes()
+    settings = {"n_grains": 60, "sigma_c_Pa": 1.0e6, "seed": 5, "property_bins": BINS, "knobs": {ALPHA: [2.0, 8.0]}}
+    (plan,) = study_plan(settings, scenes)
+    assert scene_for(ALPHA, settings) == "subc" and plan.default == 4.0 and plan.values == [2.0, 8.0, 4.0]
+    assert tightest_value(ALPHA, plan.values) == 8.0  # the largest probe is the reference
+    probes = probe_scenes_for(scenes, ALPHA, 8.0)
+    assert {b: s["boundary_settings"]["alpha_radius_factor"] for b, s in probes.items()} == {"kubc": 8.0, "subc": 8.0}
+    assert scenes["kubc_probe"]["boundary_settings"]["alpha_radius_factor"] == 4.0  # not changed in place
+    # a knob of the confinement alone leaves the probes (the measuring instrument) as they are
+    assert probe_scenes_for(scenes, "equilibrium.stress_tolerance", 1e-3)["subc"] == scenes["subc_probe"]
+    # every scene carries boundary_settings, but a periodic run would not read them
+    with pytest.raises(ValueError, match="micro-boundary"):
+        study_plan({**settings, "knob_scene": {ALPHA: "periodic"}}, scenes)
+    with pytest.raises(ValueError, match="alpha_radius_factor"):
+        override(scenes["subc"], BINS, ALPHA, 0.0)  # the schema's exclusive minimum
+    with pytest.raises(ValueError, match="scatter_realizations"):
+        study_plan({**settings, "knobs": {"numerics.dt_safety": [0.1]}, "scatter_realizations": 3}, scenes)
+    with pytest.raises(ValueError, match="kubc_probe"):
+        study_plan(settings, {k: v for k, v in scenes.items() if k != "kubc_probe"})
+    # without moduli the probe scenes are not needed
+    assert study_plan({**settings, "moduli": False}, {k: v for k, v in scenes.items() if k != "kubc_probe"})
+
+
+def test_a_misspelt_alpha_knob_is_refused_with_the_nearest_name(tmp_path):
+    from dem.config import ConfigError, load_study_files
+    text = (ROOT / "inputs/studies/ci.yaml").read_text()
+    assert f"    {ALPHA}: [8.0]" in text
+    path = tmp_path / "study.yaml"
+    path.write_text(text.replace(f"    {ALPHA}: [8.0]", "    boundary_settings.alpha_factor: [8.0]"))
+    with pytest.raises(ConfigError, match=f"accuracy.knobs.boundary_settings.alpha_factor.*did you mean '{ALPHA}'"):
+        load_study_files([path])

@@ -28,8 +28,21 @@ Ensemble size (:func:`ensemble_rows`, one confinement per realization
 porosity from the first k realizations, against the total CPU time of those k confinements.
 Both a percentile bootstrap and a Student-t interval are tabulated; the error of k is the
 Student-t width relative to the mean (the bootstrap of 2-4 values has at most k^k distinct
-resamples and is far too narrow there).  The realization spread (:func:`realization_spread`)
-is the noise floor of every one-realization knob comparison.
+resamples and is far too narrow there).
+
+Realization scatter (:func:`relative_scatter`, :func:`add_scatter`): beside each error of a
+knob stands the spread of the same quantity between realizations, s / |mean|, the noise
+floor of a one-realization comparison: over the largest ensemble for the confinement metrics,
+over ``scatter_realizations`` realizations of the SUBC default run (:func:`scatter_realization`)
+for the SUBC metrics and moduli.  ``error_to_scatter`` above 1 says a knob's error on some
+quantity is larger than that scatter.
+
+Moduli (:func:`moduli_measurement`, accuracy field ``moduli``): every SUBC run (the boundary
+knobs ``numerics.boundary_*`` and ``boundary_settings.alpha_radius_factor``, swept on the SUBC
+scene) is also probed from its own state, seven KUBC and seven SUBC probes as in the
+homogenization stage, and its secant E, G, K and bound ratios KUBC / SUBC are metrics like the
+others (``error_moduli`` the largest of their errors, ``error_state`` that of p, n, Z).  A
+boundary knob is set in the probe scenes too (:func:`probe_scenes_for`).
 
 The table, the knees (the cheapest value whose error is at most the study's
 ``knee_tolerance``) and the Pareto figures are gathered from the measurements by
@@ -51,7 +64,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.config import ConfigError, validate
+from dem.config import ConfigError, schema_defaults, validate
 
 # Which end of a knob's range is the most accurate: 'min' or 'max'.
 TIGHTEST = {
@@ -65,6 +78,11 @@ TIGHTEST = {
     "numerics.check_interval": "min",
     "numerics.boundary_skin": "min",
     "numerics.boundary_every": "min",
+    # alpha is a modelling choice, not a discretization: no setting is exact.  The largest
+    # probe is the reference because the alpha shape of a compact aggregate converges to its
+    # convex hull as alpha grows, while a probe near the grain size enters the surface pores
+    # (dem.boundary.alpha, "Default alpha"); the errors of alpha are its sensitivity.
+    "boundary_settings.alpha_radius_factor": "max",
     "equilibrium.stress_tolerance": "min",
     "equilibrium.unbalanced_force_tolerance": "min",
     "property_bins.youngs_modulus": "max",
@@ -76,6 +94,13 @@ TIGHTEST = {
 CONFINE_METRICS = ("mean_stress_Pa", "porosity", "coordination_number")
 SUBC_METRICS = ("mean_stress_Pa", "porosity", "coordination_number")
 CRUSH_METRICS = ("crushed_mass_fraction", "d50_m", "d10_m")
+# what users report from a SUBC state (dem.probes): Young, shear and bulk moduli under KUBC (upper
+# bound) and SUBC (lower bound) and their bound ratios KUBC / SUBC (see moduli_measurement)
+MODULI_METRICS = ("E_kubc_Pa", "G_kubc_Pa", "K_kubc_Pa", "E_subc_Pa", "G_subc_Pa", "K_subc_Pa",
+                  "E_bound_ratio", "G_bound_ratio", "K_bound_ratio")
+# knobs that define the micro-boundary's surface: a SUBC run's probes take the same value (the
+# probes' boundary is the same alpha-shape tracker); other knobs change the confinement only
+BOUNDARY_KNOB_PREFIXES = ("boundary_settings.", "numerics.boundary_")
 
 
 def tightest_value(knob: str, values):
@@ -160,7 +185,49 @@ def add_errors(rows: list[dict], metrics, knob: str, values) -> list[dict]:
             # an error already: compared by absolute difference, not in the relative maximum
             r["err_boundary_stress_error"] = abs(r["boundary_stress_error"] - ref["boundary_stress_error"])
         r["error"] = max(errs)
+        moduli = [e for m, e in zip(metrics, errs) if m in MODULI_METRICS]
+        if moduli:
+            # what users report apart from the state it is measured on
+            r["error_moduli"] = max(moduli)
+            r["error_state"] = max(e for m, e in zip(metrics, errs) if m not in MODULI_METRICS)
         r["is_tightest"] = r["value"] == tight
+    return rows
+
+
+def relative_scatter(measurements: list[dict], metrics) -> dict:
+    """Realization scatter of each metric: {metric: s / |mean|} over ``measurements`` (one per
+    realization, >= 2), s the sample standard deviation (ddof 1).  Dimensionless, like the
+    relative errors of :func:`add_errors`: a knob's error below its metric's scatter is not
+    resolved by one realization (a change of any knob sends a packing to another, equally
+    likely one; the difference of two such runs has a spread of about sqrt(2) s)."""
+    if len(measurements) < 2:
+        raise ValueError(f"the realization scatter needs >= 2 measurements, got {len(measurements)}")
+    out = {}
+    for m in metrics:
+        v = np.array([float(x[m]) for x in measurements])
+        if not np.all(np.isfinite(v)):
+            raise RuntimeError(f"realization scatter: metric '{m}' is not finite in every realization: {v}")
+        mean = abs(float(v.mean()))
+        out[m] = float(v.std(ddof=1)) / mean if mean > 0 else float(v.std(ddof=1))
+    return out
+
+
+def add_scatter(rows: list[dict], scatter: dict) -> list[dict]:
+    """Add ``scatter_<metric>`` (:func:`relative_scatter`) and ``error_to_scatter`` to rows that
+    carry ``err_<metric>`` (:func:`add_errors`), in place; returns ``rows``.
+
+    error_to_scatter: the largest err_<metric> / scatter_<metric> over the metrics of
+    ``scatter``; above 1, the knob's error on at least one quantity is larger than the spread
+    between realizations (a zero scatter gives inf for a nonzero error, 0 for none).
+    """
+    for r in rows:
+        ratios = []
+        for m, spread in scatter.items():
+            r[f"scatter_{m}"] = spread
+            e = r[f"err_{m}"]
+            ratios.append(e / spread if spread > 0 else (math.inf if e > 0 else 0.0))
+        if ratios:
+            r["error_to_scatter"] = max(ratios)
     return rows
 
 
@@ -190,9 +257,12 @@ def base_kind(scene: dict) -> str | None:
     return None
 
 
-def metrics_of(scene: dict) -> tuple[str, ...]:
-    """The metrics compared for runs of ``scene`` (see the module docstring)."""
-    return {"subc": SUBC_METRICS, "crushing": CRUSH_METRICS, None: CONFINE_METRICS}[base_kind(scene)]
+def metrics_of(scene: dict, moduli: bool = False) -> tuple[str, ...]:
+    """The metrics compared for runs of ``scene`` (see the module docstring); moduli:
+    a SUBC run also measured the MODULI_METRICS (the study field ``moduli``, :func:`with_moduli`)."""
+    kind = base_kind(scene)
+    metrics = {"subc": SUBC_METRICS, "crushing": CRUSH_METRICS, None: CONFINE_METRICS}[kind]
+    return metrics + MODULI_METRICS if moduli and kind == "subc" else metrics
 
 
 def confine_measurement(realization, material, scene, sigma_c, bins, seed, workdir) -> dict:
@@ -212,8 +282,12 @@ def subc_base(realization, material, box_scene, sigma_c, bins, seed, workdir, re
                    restart_path=str(restart_path), progress=_quiet).arrays
 
 
-def subc_measurement(restart, box_state: dict, realization, material, scene, sigma_c) -> dict:
-    """SUBC confinement at sigma_c (Pa) from the box restart (its CPU time only is counted)."""
+def subc_measurement(restart, box_state: dict, realization, material, scene, sigma_c, *,
+                     probe_scenes=None) -> dict:
+    """SUBC confinement at sigma_c (Pa) from the box restart (its CPU time only is counted),
+    then, when ``probe_scenes`` ({'kubc', 'subc'}) are given, the moduli of that state
+    (:func:`moduli_measurement`); ``cpu_s`` is then the confinement's and the probes' CPU time
+    together, ``confine_cpu_s`` the confinement's alone."""
     from dem.engine import AtomTypes
     from dem.micro_run import subc_confine
     # the pair model is issued again after the restart is read (dem.engine.restart_commands):
@@ -225,14 +299,45 @@ def subc_measurement(restart, box_state: dict, realization, material, scene, sig
         r, final = subc_confine(restart, scene, sigma_c, material.density, progress=_quiet, types=types)
         try:
             z = r.engine.compute_scalar("coordination")
-            return final, z, r.volume()
+            confine_cpu = time.process_time() - c0
+            moduli = {} if probe_scenes is None else moduli_measurement(r, probe_scenes, sigma_c, material.density,
+                                                                        types)
+            return final, z, r.volume(), confine_cpu, moduli
         finally:
             r.close()
-    (final, z, volume), cpu, wall = timed(go)
+    c0 = time.process_time()
+    (final, z, volume, confine_cpu, moduli), cpu, wall = timed(go)
     p = float(final["mean_stress_Pa"])
     return {"cpu_s": cpu, "wall_s": wall, "steps": int(final["step"]), "mean_stress_Pa": p,
             "porosity": 1.0 - solid / volume, "coordination_number": float(z),
-            "boundary_stress_error": abs(p - sigma_c) / sigma_c}
+            "boundary_stress_error": abs(p - sigma_c) / sigma_c, "confine_cpu_s": confine_cpu, **moduli}
+
+
+def moduli_measurement(run, probe_scenes: dict, sigma_c: float, density: float, types) -> dict:
+    """The moduli users report, from the live SUBC-confined ``run`` (left open): the seven KUBC
+    and seven SUBC probes of :func:`dem.probes.run_probes` (the homogenization stage's probe
+    set and fit, the state first settled to the probe tolerance), secant E, G, K (Pa) of each
+    boundary (isotropic projections of the fitted tensors) and the bound ratios KUBC / SUBC,
+    with the probes' CPU time ``probe_cpu_s`` (s).
+
+    probe_scenes: {'kubc': scene, 'subc': scene} (path 'moduli-probe').  All seven probes:
+    one shear probe alone gives a noise-dominated SUBC G on a few hundred grains (the three
+    shear probes of one 400-grain state at 1 MPa gave -200, 400 and 60 MPa; the fit of all
+    probes 120 MPa).
+    """
+    from dem.probes import run_probes
+    c0 = time.process_time()
+    rows, _ = run_probes(run, [probe_scenes["kubc"], probe_scenes["subc"]], sigma_c, density, progress=_quiet,
+                         types=types, written_by="the accuracy SUBC run")
+    out = {}
+    for row in rows:
+        if row["modulus_kind"] == "secant":
+            for m in ("E", "G", "K"):
+                out[f"{m}_{row['boundary']}_Pa"] = float(row[f"{m}_Pa"])
+    for m in ("E", "G", "K"):
+        out[f"{m}_bound_ratio"] = out[f"{m}_kubc_Pa"] / out[f"{m}_subc_Pa"]
+    out["probe_cpu_s"] = time.process_time() - c0
+    return out
 
 
 def _mass_quantile(diameter, mass, q: float) -> float:
@@ -283,11 +388,13 @@ def make_base(kind: str, realization, material, scenes: dict, sigma_c, bins, see
 
 
 def measure(realization, material, scene, sigma_c, bins, seed, workdir, *, base=None,
-            path_level_Pa=None) -> dict:
+            path_level_Pa=None, probe_scenes=None) -> dict:
     """One run of ``scene`` (with atom-type ``bins``): a measurement (see ``metrics_of``).
 
     base: (restart path, state arrays) of the shared start when ``base_kind(scene)`` is not
-    None; path_level_Pa: the isotropic stress (Pa) of a crushing scene.
+    None; path_level_Pa: the isotropic stress (Pa) of a crushing scene; probe_scenes
+    ({'kubc', 'subc'} probe scenes): the moduli of a SUBC run (:func:`moduli_measurement`;
+    ignored for other runs).
     """
     kind = base_kind(scene)
     if kind is None:
@@ -296,7 +403,7 @@ def measure(realization, material, scene, sigma_c, bins, seed, workdir, *, base=
         raise ValueError(f"scene '{scene.get('name')}': a '{kind}' run needs its base (restart, state)")
     restart, state = base
     if kind == "subc":
-        return subc_measurement(restart, state, realization, material, scene, sigma_c)
+        return subc_measurement(restart, state, realization, material, scene, sigma_c, probe_scenes=probe_scenes)
     if path_level_Pa is None:
         raise ValueError("a crushing scene needs path_level_Pa (the isotropic stress, Pa)")
     return crushing_measurement(restart, state, material, scene, seed, path_level_Pa)
@@ -427,18 +534,6 @@ def ensemble_rows(measurements: list[dict], sizes: list[int], scene_name, seed: 
     return rows
 
 
-def realization_spread(ensemble_rows: list[dict]) -> float:
-    """Largest relative standard deviation between realizations of the confinement metrics
-    (porosity, coordination number, mean stress) in the largest ensemble of ensemble_rows.
-
-    A one-realization knob error below it cannot be told apart from the chaos of a packing's
-    trajectory (any change of a knob sends one realization to another, equally likely packing).
-    """
-    big = max(ensemble_rows, key=lambda r: r["value"])
-    return max(big["porosity_std"] / big["porosity"], big["coordination_std"] / big["coordination_number"],
-               big["mean_stress_std"] / big["mean_stress_Pa"])
-
-
 # --------------------------------------------------------------------------------------
 # The study as jobs: its plan, and one rule entry point per kind of job
 # --------------------------------------------------------------------------------------
@@ -449,12 +544,19 @@ STUDY_KEYS = {
     "seed": "seed of the realization and placements",
     "property_bins": "{youngs_modulus, friction} atom-type bins of the base runs",
     "knobs": "{knob path: [values]} swept one at a time",
-    "knob_scene": "optional {knob path: scene name}; default 'subc' for boundary_* knobs, "
+    "knob_scene": "optional {knob path: scene name}; default 'subc' for numerics.boundary_* and boundary_settings.* knobs, "
                   "'crushing' for crushing.* knobs, otherwise 'periodic'",
     "ensemble": "optional {n_grains, sizes: [k...], n_boot, level, default (the study's realizations)}",
     "crushing_level_Pa": "isotropic stress of the d_min sweep (Pa), needed with crushing.* knobs",
     "knee_tolerance": "relative error of the knee rule (see analysis.accuracy.choose_knee)",
+    "moduli": "whether every SUBC run is also probed (dem.probes.run_probes) for E, G, K and the bound ratios "
+              "(default in the study schema)",
+    "scatter_realizations": "optional k >= 2: the SUBC default run on k realizations (the reference and k - 1 "
+                            "more), whose spread is the realization scatter of the SUBC metrics",
 }
+
+#: the default of the accuracy field moduli (workflow/schemas/study.schema.yaml), its one home
+DEFAULT_MODULI = bool(schema_defaults({}, "study", "accuracy")["moduli"])
 
 DEFAULT_RUN = "default"
 
@@ -469,12 +571,22 @@ def check_settings(settings: dict) -> None:
         raise ValueError(f"accuracy settings: unknown key(s) {sorted(unknown)}; allowed: {sorted(STUDY_KEYS)}")
 
 
+def with_moduli(settings: dict) -> bool:
+    """Whether the study's SUBC runs measure the moduli (accuracy field ``moduli``)."""
+    return bool(settings.get("moduli", DEFAULT_MODULI))
+
+
+def is_boundary_knob(knob: str) -> bool:
+    """Whether ``knob`` sets the micro-boundary's surface (BOUNDARY_KNOB_PREFIXES)."""
+    return knob.startswith(BOUNDARY_KNOB_PREFIXES)
+
+
 def scene_for(knob: str, settings: dict) -> str:
     """Name of the scene (a key of the study's accuracy scenes) a knob is swept on."""
     explicit = (settings.get("knob_scene") or {}).get(knob)
     if explicit:
         return explicit
-    if knob.startswith("numerics.boundary_"):
+    if is_boundary_knob(knob):
         return "subc"
     if knob.startswith("crushing."):
         return "crushing"
@@ -527,13 +639,43 @@ def study_plan(settings: dict, scenes: dict) -> list[KnobPlan]:
         if name not in scenes:
             raise ValueError(f"knob '{knob}' runs scene '{name}', which scenes does not give")
         scene = scenes[name]
+        if is_boundary_knob(knob) and base_kind(scene) != "subc":
+            # every scene carries boundary_settings (schema defaults), but only a micro-boundary
+            # run reads them: elsewhere the sweep would measure nothing
+            raise ValueError(f"knob '{knob}' sets the micro-boundary and runs on a SUBC scene; scene '{name}' "
+                             f"has boundary '{scene.get('boundary')}' (set knob_scene '{knob}' to 'subc')")
         if base_kind(scene) == "subc" and "box" not in scenes:
             raise ValueError(f"knob '{knob}': scene '{name}' is SUBC and needs scenes['box'] (its box confinement)")
+        if base_kind(scene) == "subc" and with_moduli(settings):
+            for probe in PROBE_SCENES.values():
+                if probe not in scenes:
+                    raise ValueError(f"knob '{knob}': the moduli of SUBC scene '{name}' need scenes['{probe}'] "
+                                     f"(or moduli: false)")
         if base_kind(scene) == "crushing" and settings.get("crushing_level_Pa") is None:
             raise ValueError(f"knob '{knob}': scene '{name}' crushes and needs crushing_level_Pa ("
                              f"{STUDY_KEYS['crushing_level_Pa']})")
         plans.append(KnobPlan(knob, name, knob_default(scene, bins, knob), values))
+    if scatter_indices(settings) and not any(p.scene == "subc" for p in plans):
+        raise ValueError("scatter_realizations: the SUBC scatter is the spread of the SUBC default run, which runs "
+                         "only with a knob swept on scene 'subc' (e.g. boundary_settings.alpha_radius_factor)")
     return plans
+
+
+#: {probe boundary: name of its scene among the study's accuracy scenes}
+PROBE_SCENES = {"kubc": "kubc_probe", "subc": "subc_probe"}
+
+
+def probe_scenes_for(scenes: dict, knob, value) -> dict:
+    """{'kubc', 'subc'}: the probe scenes of a SUBC run of ``knob`` = ``value`` (knob None: the
+    default run): a boundary knob (:func:`is_boundary_knob`) is set in them too, other knobs
+    leave them as they are."""
+    out = {}
+    for boundary, name in PROBE_SCENES.items():
+        scene = scenes[name]
+        if knob is not None and is_boundary_knob(knob):
+            scene, _ = override(scene, {}, knob, value)
+        out[boundary] = scene
+    return out
 
 
 def plan_runs(plans: list[KnobPlan]) -> dict:
@@ -606,11 +748,14 @@ def run_accuracy_base_rule(settings: dict, material_path, scenes: dict, kind: st
         print(f"[accuracy] base '{kind}' done: {len(arrays['radius'])} grains")
 
 
-def run_accuracy_run_rule(settings: dict, material_path, scene: dict, knob, value, base, output, log_path) -> None:
+def run_accuracy_run_rule(settings: dict, material_path, scene: dict, knob, value, base, output, log_path,
+                          probe_scenes: dict | None = None) -> None:
     """Rule accuracy_run: one measurement, ``scene`` with ``knob`` set to ``value`` (knob None:
     the scene as it is, the default run shared by every knob of that scene).
 
-    base: None or (restart path, state HDF5 path) of the shared start.  Writes ``output`` (JSON)."""
+    base: None or (restart path, state HDF5 path) of the shared start; probe_scenes: None or
+    {'kubc_probe', 'subc_probe'} scenes, the moduli of a SUBC run (a boundary knob is set in
+    them too, :func:`probe_scenes_for`).  Writes ``output`` (JSON)."""
     from dem.material import Material
     from dem.provenance import logging_to
     from dem.state import read_state
@@ -619,16 +764,61 @@ def run_accuracy_run_rule(settings: dict, material_path, scene: dict, knob, valu
         material = Material.from_yaml(material_path)
         realization = reference_realization(material, settings)
         seed, sigma_c, bins = int(settings["seed"]), float(settings["sigma_c_Pa"]), dict(settings["property_bins"])
+        probes = None if probe_scenes is None else probe_scenes_for(probe_scenes, knob, value)
         if knob is not None:
             scene, bins = override(scene, bins, knob, value)
         loaded = None if base is None else (str(base[0]), read_state(base[1])[0])
         workdir = _work_folder(output)
         m = measure(realization, material, scene, sigma_c, bins, seed, workdir, base=loaded,
-                    path_level_Pa=settings.get("crushing_level_Pa"))
+                    path_level_Pa=settings.get("crushing_level_Pa"), probe_scenes=probes)
         write_measurement(output, m)
         _clear(workdir)
         print(f"[accuracy] {'default run' if knob is None else f'{knob} = {value!r}'}: cpu {m['cpu_s']:.2f} s, {m['steps']} steps, "
-              + ", ".join(f"{k} {v:.6g}" for k, v in m.items() if k in metrics_of(scene)))
+              + ", ".join(f"{k} {v:.6g}" for k, v in m.items() if k in metrics_of(scene, probes is not None)))
+
+
+def scatter_realization(material, settings: dict, index: int) -> tuple[dict, int]:
+    """(grains, placement seed) of realization ``index`` of the SUBC scatter: 0 is the
+    reference realization with the study seed (its run is the SUBC default run), i >= 1 the
+    i-th draw of dem.accuracy.ensemble_realization with ``n_grains`` grains and placement seed
+    seed + 1 + i (the ensemble block's convention)."""
+    seed = int(settings["seed"])
+    if int(index) == 0:
+        return reference_realization(material, settings), seed
+    return ensemble_realization(material, int(settings["n_grains"]), seed, int(index)), seed + 1 + int(index)
+
+
+def run_accuracy_scatter_rule(settings: dict, material_path, scenes: dict, index: int, output, log_path) -> None:
+    """Rule accuracy_scatter_run: the SUBC default run (box confinement, SUBC confinement and,
+    with the study's ``moduli``, the probes) of scatter realization ``index`` >= 1
+    (:func:`scatter_realization`).  scenes: 'box', 'subc', 'kubc_probe', 'subc_probe'.
+    Writes ``output`` (JSON)."""
+    from dem.material import Material
+    from dem.provenance import logging_to
+
+    if int(index) < 1:
+        raise ValueError(f"scatter realization {index}: 0 is the SUBC default run itself; indices start at 1")
+    with logging_to(log_path):
+        material = Material.from_yaml(material_path)
+        grains, seed = scatter_realization(material, settings, index)
+        sigma_c, bins = float(settings["sigma_c_Pa"]), dict(settings["property_bins"])
+        workdir = _work_folder(output)
+        workdir.mkdir(parents=True, exist_ok=True)
+        restart = workdir / "box.restart"
+        state = subc_base(grains, material, scenes["box"], sigma_c, bins, seed, workdir / "box", restart)
+        probes = probe_scenes_for(scenes, None, None) if with_moduli(settings) else None
+        m = measure(grains, material, scenes["subc"], sigma_c, bins, seed, workdir, base=(str(restart), state),
+                    probe_scenes=probes)
+        write_measurement(output, m)
+        _clear(workdir)
+        print(f"[accuracy] SUBC scatter realization {index}: cpu {m['cpu_s']:.2f} s, "
+              + ", ".join(f"{k} {v:.6g}" for k, v in m.items() if k in metrics_of(scenes["subc"], probes is not None)))
+
+
+def scatter_indices(settings: dict) -> list[int]:
+    """Indices of the SUBC scatter jobs (1 .. scatter_realizations - 1; realization 0 is the
+    SUBC default run); [] without ``scatter_realizations``."""
+    return list(range(1, int(settings.get("scatter_realizations") or 0)))
 
 
 def run_accuracy_ensemble_rule(settings: dict, material_path, scene: dict, index: int, output, log_path) -> None:

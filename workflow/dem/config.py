@@ -86,7 +86,7 @@ def _unknown_key_message(err: jsonschema.ValidationError, source: str) -> str:
 
 
 #: Blocks of a scene whose fields an accuracy knob may sweep.
-KNOB_SCENE_BLOCKS = ("numerics", "equilibrium", "crushing", "health", "path_settings")
+KNOB_SCENE_BLOCKS = ("numerics", "equilibrium", "crushing", "health", "path_settings", "boundary_settings")
 
 
 def knob_fields() -> list[str]:

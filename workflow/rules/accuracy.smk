@@ -1,28 +1,37 @@
 # What accuracy costs in time: each numerical knob swept alone on one reference realization,
 # the error of the results against the tightest setting beside the CPU time, a Pareto figure
-# per knob and the knee of each curve next to the current default.
+# per knob and the knee of each curve next to the current default.  SUBC runs (the boundary
+# knobs, alpha among them) are also probed for E, G, K and the bound ratios (accuracy.moduli);
+# the realization scatter of each quantity (ensemble block; scatter_realizations for SUBC)
+# stands beside its error.
 #   snakemake --cores 2 accuracy
 # One job per knob value (the unchanged scene, the default of every knob swept on it, runs
 # once and is shared); SUBC and crushing values continue one shared start each (box or periodic
-# confinement); one job per ensemble realization; a local rule gathers the table and figures.
+# confinement); one job per ensemble realization and per SUBC scatter realization; a local
+# rule gathers the table and figures.
 # Snakemake's outputs are the only cache: an interrupted sweep reruns only the unfinished values.
-from dem.accuracy import DEFAULT_RUN, ensemble_sizes, plan_runs, study_plan
+from dem.accuracy import (DEFAULT_RUN, PROBE_SCENES, base_kind, ensemble_sizes, plan_runs, scatter_indices,
+                          study_plan, with_moduli)
 
 ACC = STUDY["accuracy"]
 ACC_DIR = f"{RESULTS}/accuracy"
 # the study's scenes under the names the accuracy block speaks of (dem.accuracy.scene_for)
 ACC_SCENES = {"periodic": SCENES["periodic"], "box": SCENES["box"], "subc": SCENES["subc"],
-              "crushing": SCENES["isotropic_crushing"]}
+              "crushing": SCENES["isotropic_crushing"], "kubc_probe": SCENES["kubc_probe"],
+              "subc_probe": SCENES["subc_probe"]}
 try:
     ACC_RUNS = plan_runs(study_plan(ACC, ACC_SCENES))
 except ValueError as err:
     sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'accuracy': {err}\n")
     sys.exit(1)
 ACC_ENSEMBLE = list(range(max(ensemble_sizes(ACC), default=0)))
+ACC_SCATTER = scatter_indices(ACC)
+# the probe scenes of a SUBC run's moduli (None: not probed)
+ACC_PROBE_SCENES = {name: ACC_SCENES[name] for name in PROBE_SCENES.values()} if with_moduli(ACC) else None
 # the settings a measurement depends on (a change to knee_tolerance or the ensemble block
 # reruns only the gathering)
-ACC_RUN_SETTINGS = {k: ACC[k] for k in ("n_grains", "sigma_c_Pa", "seed", "property_bins", "crushing_level_Pa")
-                    if k in ACC}
+ACC_RUN_SETTINGS = {k: ACC[k] for k in ("n_grains", "sigma_c_Pa", "seed", "property_bins", "crushing_level_Pa",
+                                        "moduli") if k in ACC}
 
 localrules: accuracy_study, accuracy
 
@@ -59,6 +68,7 @@ rule accuracy_run:
         scene=lambda w: ACC_SCENES[w.scene],
         knob=lambda w: ACC_RUNS[(w.scene, w.run)][0],
         value=lambda w: ACC_RUNS[(w.scene, w.run)][1],
+        probe_scenes=lambda w: ACC_PROBE_SCENES if base_kind(ACC_SCENES[w.scene]) == "subc" else None,
     log:
         f"{LOGS}/accuracy/{{scene}}/{{run}}.log",
     benchmark:
@@ -84,10 +94,28 @@ rule accuracy_ensemble_run:
         "../scripts/accuracy_ensemble_run.py"
 
 
+rule accuracy_scatter_run:
+    output:
+        f"{ACC_DIR}/runs/scatter_subc/{{i}}.json",
+    wildcard_constraints:
+        i=r"\d+",
+    params:
+        settings=ACC_RUN_SETTINGS,
+        material_path=STUDY["material"],
+        scenes={k: ACC_SCENES[k] for k in ("box", "subc", "kubc_probe", "subc_probe")},
+    log:
+        f"{LOGS}/accuracy/scatter_subc/{{i}}.log",
+    benchmark:
+        f"{BENCH}/accuracy/scatter_subc/{{i}}.tsv"
+    script:
+        "../scripts/accuracy_scatter_run.py"
+
+
 rule accuracy_study:
     input:
         runs=[f"{ACC_DIR}/runs/{scene}/{run}.json" for scene, run in ACC_RUNS],
         ensemble=[f"{ACC_DIR}/runs/ensemble/{i}.json" for i in ACC_ENSEMBLE],
+        scatter=[f"{ACC_DIR}/runs/scatter_subc/{i}.json" for i in ACC_SCATTER],
     output:
         table=f"{ACC_DIR}/accuracy.csv",
         defaults=report(f"{ACC_DIR}/defaults.csv", caption="../report/accuracy_defaults.rst",

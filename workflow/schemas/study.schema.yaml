@@ -178,12 +178,12 @@ properties:
         minProperties: 1
         description: >
           {knob: [values]} swept one at a time; a knob is a scene field '<block>.<field>'
-          (numerics, equilibrium, crushing, health, path_settings) or a study field
+          (numerics, equilibrium, crushing, health, path_settings, boundary_settings) or a study field
           'property_bins.<field>'; dem.config.knob_fields lists them and refuses any other name
         additionalProperties: {type: array, items: {type: number}, minItems: 1}
       knob_scene:
         type: object
-        description: "{knob: scene} overrides; default 'subc' for numerics.boundary_* knobs, 'crushing' for crushing.* knobs, otherwise 'periodic'"
+        description: "{knob: scene} overrides; default 'subc' for numerics.boundary_* and boundary_settings.* knobs, 'crushing' for crushing.* knobs, otherwise 'periodic'"
         additionalProperties: {enum: [periodic, box, subc, crushing]}
       ensemble:
         type: object
@@ -198,6 +198,19 @@ properties:
           default: {type: integer, minimum: 1, description: "the study's realizations, marked in the table"}
       crushing_level_Pa: {type: number, exclusiveMinimum: 0, description: "isotropic stress of the d_min sweep (Pa), needed with crushing.* knobs"}
       knee_tolerance: {type: number, exclusiveMinimum: 0, description: "relative error of the knee rule (analysis.accuracy.choose_knee; default 0.01)"}
+      moduli:
+        type: boolean
+        default: true
+        description: >
+          every SUBC run of the sweep is also probed, seven KUBC and seven SUBC probes
+          (dem.probes.run_probes, the homogenization stage's set): secant E, G, K of each bound and
+          the bound ratios KUBC / SUBC, with their errors against the tightest setting
+      scatter_realizations:
+        type: integer
+        minimum: 2
+        description: >
+          the SUBC default run (with its moduli) on this many realizations: the reference and k - 1
+          more; the relative standard deviation of each SUBC metric over them is its realization scatter
   hep:
     type: object
     required: [library]
