@@ -320,14 +320,19 @@ def moduli_measurement(run, probe_scenes: dict, sigma_c: float, density: float, 
     boundary (isotropic projections of the fitted tensors) and the bound ratios KUBC / SUBC,
     with the probes' CPU time ``probe_cpu_s`` (s).
 
-    probe_scenes: {'kubc': scene, 'subc': scene} (path 'moduli-probe').  All seven probes:
+    probe_scenes: {'kubc': scene, 'subc': scene} (path 'moduli-probe'); the settle before the
+    probes holds to the SUBC probe scene's tolerance (the homogenization stage: the KUBC
+    scene's).  All seven probes:
     one shear probe alone gives a noise-dominated SUBC G on a few hundred grains (the three
     shear probes of one 400-grain state at 1 MPa gave -200, 400 and 60 MPa; the fit of all
     probes 120 MPa).
     """
     from dem.probes import run_probes
     c0 = time.process_time()
-    rows, _ = run_probes(run, [probe_scenes["kubc"], probe_scenes["subc"]], sigma_c, density, progress=_quiet,
+    # the SUBC probe scene first: run_probes settles (under SUBC) to the first scene's tolerance,
+    # and the SUBC scene's 1e-2 is what a SUBC aggregate of a hundred grains reaches (the KUBC
+    # scene's 5e-3 was not: 9.7e-3 after 200 000 steps on one); KUBC still probes first
+    rows, _ = run_probes(run, [probe_scenes["subc"], probe_scenes["kubc"]], sigma_c, density, progress=_quiet,
                          types=types, written_by="the accuracy SUBC run")
     out = {}
     for row in rows:
