@@ -286,9 +286,13 @@ def test_relative_scatter_and_error_to_scatter_edge_cases():
     assert relative_scatter([{"q": 1.0}, {"q": 2.0}, {"q": 3.0}], ["q"]) == {"q": pytest.approx(0.5)}
     with pytest.raises(ValueError, match=">= 2"):
         relative_scatter([{"q": 1.0}], ["q"])
-    rows = add_scatter([{"err_q": 0.0, "err_r": 0.2}, {"err_q": 0.1, "err_r": 0.0}], {"q": 0.0, "r": 0.1})
-    # zero scatter: no error is 0, any error is infinitely above it
+    rows = add_scatter([{"err_q": 0.0, "err_r": 0.2, "err_mean_stress_Pa": 0.01},
+                        {"err_q": 0.1, "err_r": 0.0, "err_mean_stress_Pa": 0.0}],
+                       {"q": 0.0, "r": 0.1, "mean_stress_Pa": 1e-4})
+    # zero scatter: no error is 0, any error is infinitely above it; the servo-held stress is
+    # tabulated but its 100x (a tolerance against a tolerance) does not count
     assert rows[0]["error_to_scatter"] == pytest.approx(2.0) and rows[1]["error_to_scatter"] == np.inf
+    assert rows[0]["scatter_mean_stress_Pa"] == 1e-4
 
 
 def test_alpha_knob_runs_on_subc_and_sets_the_probe_scenes_too():

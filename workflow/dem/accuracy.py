@@ -212,18 +212,27 @@ def relative_scatter(measurements: list[dict], metrics) -> dict:
     return out
 
 
+# the servos hold the mean stress at sigma_c to equilibrium.stress_tolerance: its error and its
+# scatter both measure that tolerance (ci: a 0.02 % scatter against a 0.1 % error), not the
+# knob, so it is tabulated but left out of error_to_scatter
+CONTROLLED_METRICS = ("mean_stress_Pa",)
+
+
 def add_scatter(rows: list[dict], scatter: dict) -> list[dict]:
     """Add ``scatter_<metric>`` (:func:`relative_scatter`) and ``error_to_scatter`` to rows that
     carry ``err_<metric>`` (:func:`add_errors`), in place; returns ``rows``.
 
     error_to_scatter: the largest err_<metric> / scatter_<metric> over the metrics of
-    ``scatter``; above 1, the knob's error on at least one quantity is larger than the spread
-    between realizations (a zero scatter gives inf for a nonzero error, 0 for none).
+    ``scatter`` but the CONTROLLED_METRICS; above 1, the knob's error on at least one quantity
+    is larger than the spread between realizations (a zero scatter gives inf for a nonzero
+    error, 0 for none).
     """
     for r in rows:
         ratios = []
         for m, spread in scatter.items():
             r[f"scatter_{m}"] = spread
+            if m in CONTROLLED_METRICS:
+                continue
             e = r[f"err_{m}"]
             ratios.append(e / spread if spread > 0 else (math.inf if e > 0 else 0.0))
         if ratios:
