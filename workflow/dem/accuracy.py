@@ -12,13 +12,15 @@ its time steps, and the results that matter:
 
 * confinement (periodic cell or box): mean stress p (Pa), porosity n, coordination number Z;
 * SUBC confinement from a box restart: the same, with p the contact-based stress average over
-  the alpha-shape volume, and the boundary stress error |p - sigma_c| / sigma_c;
+  the alpha-shape volume, and the boundary stress error |p - sigma_c| / sigma_c; with the
+  study's ``moduli`` (workflow runs), also E, G, K under KUBC and SUBC and the bound ratios;
 * isotropic compression with crushing (d_min): crushed mass fraction, grain count and the
   d50 of the grain-size distribution (by book mass).
 
 The *tightest* setting of each knob is the end of its range that is closest to the exact
 answer (``TIGHTEST``: smallest time-step safety factor, inertial number, mass-scaling
-quantile, damping, boundary skin, tolerance and d_min; most property bins).  The error of a
+quantile, damping, boundary skin, tolerance and d_min; most property bins; the largest
+alpha-shape probe, a reference rather than an exact answer, see ``TIGHTEST``).  The error of a
 result is its relative difference to the tightest run, |m - m_tight| / |m_tight|; the
 primary ``error`` of a row is the largest of those relative errors (so it is exactly 0 at the
 tightest value, and a knob cannot hide a wrong porosity behind a right stress).
@@ -35,7 +37,8 @@ knob stands the spread of the same quantity between realizations, s / |mean|, th
 floor of a one-realization comparison: over the largest ensemble for the confinement metrics,
 over ``scatter_realizations`` realizations of the SUBC default run (:func:`scatter_realization`)
 for the SUBC metrics and moduli.  ``error_to_scatter`` above 1 says a knob's error on some
-quantity is larger than that scatter.
+quantity is larger than that scatter (the servo-held mean stress left out,
+``CONTROLLED_METRICS``).
 
 Moduli (:func:`moduli_measurement`, accuracy field ``moduli``): every SUBC run (the boundary
 knobs ``numerics.boundary_*`` and ``boundary_settings.alpha_radius_factor``, swept on the SUBC
@@ -442,7 +445,8 @@ def knob_sweep(reference_realization: dict, material, base_scene: dict, sigma_c:
 
     * 'periodic' or 'walls' (path 'confine'): :func:`dem.confine.confine` to sigma_c (Pa);
     * 'subc': the realization is box-confined once with ``box_scene`` (restart), then
-      :func:`dem.micro_run.subc_confine` runs per value (its CPU time only is counted);
+      :func:`dem.micro_run.subc_confine` runs per value (its CPU time only is counted; no
+      moduli probes here, the workflow's jobs run them);
     * a periodic scene listing 'crushing': confined once, then per value an isotropic
       compression with crushing to ``path_level_Pa`` (:class:`dem.paths.PeriodicPath`).
 
