@@ -29,9 +29,9 @@ ACC_SCATTER = scatter_indices(ACC)
 # the probe scenes of a SUBC run's moduli (None: not probed)
 ACC_PROBE_SCENES = {name: ACC_SCENES[name] for name in PROBE_SCENES.values()} if with_moduli(ACC) else None
 # the settings a measurement depends on (a change to knee_tolerance or the ensemble block
-# reruns only the gathering)
-ACC_RUN_SETTINGS = {k: ACC[k] for k in ("n_grains", "sigma_c_Pa", "seed", "property_bins", "crushing_level_Pa",
-                                        "moduli") if k in ACC}
+# reruns only the gathering; moduli reaches the SUBC runs as their probe scenes)
+ACC_RUN_SETTINGS = {k: ACC[k] for k in ("n_grains", "sigma_c_Pa", "seed", "property_bins", "crushing_level_Pa")
+                    if k in ACC}
 
 localrules: accuracy_study, accuracy
 
@@ -100,7 +100,7 @@ rule accuracy_scatter_run:
     wildcard_constraints:
         i=r"\d+",
     params:
-        settings=ACC_RUN_SETTINGS,
+        settings={**ACC_RUN_SETTINGS, "moduli": with_moduli(ACC)},
         material_path=STUDY["material"],
         scenes={k: ACC_SCENES[k] for k in ("box", "subc", "kubc_probe", "subc_probe")},
     log:
