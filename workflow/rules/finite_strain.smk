@@ -119,6 +119,25 @@ rule comminution:
         "../scripts/comminution.py"
 
 
+rule crushing_volume_split:
+    localrule: True  # a gathering rule (Snakefile)
+    input:
+        [f"{RESULTS}/paths/isotropic_crushing/n{n}/r{r}.history.csv" for n, r in FS_PSD_RUNS],
+    output:
+        table=report(f"{RESULTS}/tables/crushing_volume_split.csv", caption="../report/crushing_volume_split.rst",
+                     category="Crushing"),
+        figure=report(f"{RESULTS}/figures/crushing_volume_split.png",
+                      caption="../report/crushing_volume_split.rst", category="Crushing"),
+    params:
+        runs=FS_PSD_RUNS,
+    log:
+        f"{LOGS}/crushing_volume_split.log",
+    benchmark:
+        f"{BENCH}/crushing_volume_split.tsv"
+    script:
+        "../scripts/crushing_volume_split.py"
+
+
 CURVES = f"{RESULTS}/curves"
 
 
@@ -239,6 +258,7 @@ rule finite_strain:
     input:
         rules.finite_strain_curves.output,
         rules.comminution.output,
+        rules.crushing_volume_split.output,
         rules.energy_books.output,
         INTERNAL_POROSITY_OUTPUTS,
         expand(f"{CURVES}/{{s}}_n{{n}}.csv", s=["isotropic", "isotropic_crushing", "ctc", "ctc_crushing"],
