@@ -153,3 +153,133 @@ def energy_figures(history: pd.DataFrame, out_dir, strain: str = "volumetric_str
     return [save_figure(fig, out / name, dpi) for name, fig in
             (("energy_books.png", plot_energy_books(history, strain)),
              ("energy_recovered.png", plot_recovered_energy(history, strain)))]
+
+
+# ------------------------------------------------------------------ ensembles of audited runs
+
+#: fractions of the shortest run's final axial strain at which CTC books are compared
+CTC_STRAIN_FRACTIONS = (0.25, 0.5, 0.75, 1.0)
+
+
+def audit_points(history: pd.DataFrame) -> pd.DataFrame:
+    """The rows of one audited history at which an ensemble's books are compared.
+
+    Isotropic paths: every stage end (equilibrium at each load, unload and reload level), named
+    by its stage.  CTC paths (a ``shear`` stage): the end of the isotropic stage (``isotropic``)
+    and the shear rows nearest :data:`CTC_STRAIN_FRACTIONS` of the run's final
+    ``shear_axial_strain`` (``shear_25`` ...); :func:`ensemble_energy_table` matches realizations
+    by these names.  Returns the rows with a ``point`` column and ``row`` (position in the history).
+    """
+    for c in ("stage", *BOOK_COLUMNS):
+        if c not in history:
+            raise ValueError(f"history lacks column '{c}' (an audited path: energy_every set)")
+    stages = history["stage"].astype(str).to_numpy()
+    ends = history["stage_end"].fillna(False).astype(bool).to_numpy() if "stage_end" in history else \
+        np.r_[stages[1:] != stages[:-1], True]
+    shear = np.flatnonzero(stages == "shear")
+    picks = []
+    for k in np.flatnonzero(ends):
+        if stages[k] != "shear":
+            picks.append((int(k), stages[k]))
+    if shear.size:
+        strain = history["shear_axial_strain"].to_numpy(float)[shear]
+        for f in CTC_STRAIN_FRACTIONS:
+            k = int(shear[np.argmin(np.abs(strain - f * strain[-1]))])
+            picks.append((k, f"shear_{round(100 * f)}"))
+    rows = history.iloc[[k for k, _ in picks]].copy()
+    return rows.assign(point=[p for _, p in picks], row=[k for k, _ in picks])
+
+
+def ensemble_energy_table(histories: dict) -> pd.DataFrame:
+    """Mean and spread of every energy book over the realizations of audited ensembles.
+
+    histories: {(scene, confinement_Pa or None, n, realization): audited history}.  At each
+    :func:`audit_points` point of each history the books are taken as changes from the first
+    row (J), with the closure of the rows up to there (:func:`closure`: ``residual_J``,
+    ``relative_residual``).  Returns one row per scene x confinement x n x point, in path order:
+    ``scene``, ``confinement_Pa`` (NaN for isotropic paths), ``n``, ``point``, ``realizations``
+    (how many have that point), and for q in ``mean_stress_Pa``, ``shear_axial_strain`` (CTC),
+    the books (:func:`book_columns`), ``residual_J`` and ``relative_residual``: ``q_mean`` and
+    ``q_std`` (sample standard deviation over realizations, ddof=1; NaN for one realization).
+    """
+    if not histories:
+        raise ValueError("ensemble_energy_table: no histories")
+    rows = []
+    for (scene, conf, n, r), h in sorted(histories.items(), key=lambda kv: (kv[0][0], kv[0][1] or 0.0, kv[0][2],
+                                                                             kv[0][3])):
+        try:
+            points = audit_points(h)
+        except ValueError as err:
+            raise ValueError(f"{scene} n{n} r{r}" + (f" at {conf:g} Pa" if conf else "") + f": {err}") from None
+        columns = book_columns(h)
+        for order, (_, p) in enumerate(points.iterrows()):
+            c = closure(h.iloc[:int(p["row"]) + 1])
+            row = {"scene": scene, "confinement_Pa": np.nan if conf is None else float(conf), "n": int(n),
+                   "realization": int(r), "point": p["point"], "order": order,
+                   "mean_stress_Pa": float(p["mean_stress_Pa"]),
+                   "shear_axial_strain": float(p.get("shear_axial_strain", np.nan)),
+                   "residual_J": c["residual_J"], "relative_residual": c["relative_residual"]}
+            row.update({b: float(p[b] - h[b].iloc[0]) for b in columns})
+            rows.append(row)
+    per = pd.DataFrame(rows)
+    keys = ["scene", "confinement_Pa", "n", "point"]
+    quantities = ["mean_stress_Pa", "shear_axial_strain", *[b for b in (*BOOK_COLUMNS, CRUSHING_COLUMN) if b in per],
+                  "residual_J", "relative_residual"]
+    g = per.groupby(keys, sort=False, dropna=False)
+    out = g.agg(order=("order", "min"), realizations=("realization", "nunique")).reset_index()
+    stats = g[quantities].agg(["mean", "std"])
+    stats.columns = [f"{q}_{s}" for q, s in stats.columns]
+    out = out.merge(stats.reset_index(), on=keys, how="left")
+    return out.sort_values(["scene", "confinement_Pa", "n", "order"], na_position="first").drop(columns="order") \
+        .reset_index(drop=True)
+
+
+def plot_ensemble_energy(table: pd.DataFrame, scale: float = 1e3):
+    """Ensemble-mean books with one standard deviation over realizations as error bars, one
+    panel per scene x confinement x n of ``table`` (:func:`ensemble_energy_table`), against the
+    comparison points in path order; ``scale`` multiplies the energies (default mJ).  The
+    stored + kinetic + dissipated sum is the dashed black line.  Returns the figure."""
+    from analysis.figures import new_figure
+
+    groups = list(table.groupby(["scene", "confinement_Pa", "n"], sort=False, dropna=False))
+    if not groups:
+        raise ValueError("ensemble energy table is empty")
+    cols = min(3, len(groups))
+    nrows = -(-len(groups) // cols)
+    fig = new_figure(None, (5.0 * cols, 3.8 * nrows))
+    axes = np.atleast_1d(fig.subplots(nrows, cols, squeeze=False)).ravel()
+    for ax, ((scene, conf, n), g) in zip(axes, groups):
+        x = np.arange(len(g))
+        books = [b for b in (*BOOK_COLUMNS, CRUSHING_COLUMN) if f"{b}_mean" in g and g[f"{b}_mean"].notna().any()]
+        total = np.zeros(len(g))
+        for b in books:
+            mean, std = g[f"{b}_mean"].to_numpy(float), g[f"{b}_std"].fillna(0.0).to_numpy(float)
+            if b != "work_J":
+                total += mean
+            ax.errorbar(x, mean * scale, yerr=std * scale, marker="o", capsize=3, lw=2.2 if b == "work_J" else 1.0,
+                        label=_LABELS[b])
+        ax.plot(x, total * scale, "k--", lw=1.0, label="stored + kinetic + dissipated")
+        ax.set_xticks(x, g["point"].astype(str), rotation=45, ha="right", fontsize="x-small")
+        where = "" if pd.isna(conf) else f" at {conf / 1e6:g} MPa"
+        ax.set_title(f"{scene}{where}, n = {n} ({int(g['realizations'].max())} realizations)", fontsize="small")
+        ax.set_ylabel(f"energy ({ {1.0: 'J', 1e3: 'mJ', 1e6: 'uJ'}.get(scale, f'x{scale:g} J') })")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize="xx-small")
+    for ax in axes[len(groups):]:
+        ax.set_visible(False)
+    return fig
+
+
+def ensemble_energy_outputs(keys, history_paths, table_path, figure_path) -> pd.DataFrame:
+    """Rule entry point: keys [(scene, confinement_Pa or None, n, realization)] and their
+    audited history paths (parallel lists) -> the ensemble books table (CSV) and figure (PNG)."""
+    from analysis.figures import save_figure
+    from dem.tables import write_table
+
+    keys, history_paths = [tuple(k) for k in keys], list(history_paths)
+    if len(keys) != len(history_paths):
+        raise ValueError(f"ensemble_energy_outputs: {len(keys)} keys for {len(history_paths)} histories")
+    table = ensemble_energy_table({k: pd.read_csv(p) for k, p in zip(keys, history_paths)})
+    write_table(table_path, table)
+    save_figure(plot_ensemble_energy(table), figure_path)
+    return table

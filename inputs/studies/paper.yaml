@@ -36,6 +36,9 @@ finite_strain:
   unload_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   ctc_confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   axial_strain: 0.15
+  # energy audit (~80 % on a path's run time) on 10 of the 100 realizations of every path,
+  # crushing included: the ensemble books' mean and spread (tables/energy_books_ensemble.csv)
+  energy_audit_realizations: 10
   internal_porosity: [0.0, 0.1, 0.2]   # Figs 5.37-5.38, first size, r0
   # Table 5.2: comminuted PSDs of 1e3, 1e4 and 1e5 grains at 20 MPa, of 1e3 and 1e4 at 50-400 MPa
   # (seven rows). 10 realizations of 1e5 pool 1e6 grains, as many as the 100 of 1e4.

@@ -18,6 +18,28 @@ for _n, _c in FS_COMMINUTION.items():
         sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'finite_strain.comminution_sizes': top_level_Pa "
                          f"{_c['top_level_Pa']:g} is not one of isotropic_levels_Pa {FS['isotropic_levels_Pa']}\n")
         sys.exit(1)
+# The energy audit (dem.paths, energy_every) adds about 80 % to a path's run time, so the study
+# chooses which runs carry it: every realization (or the first energy_audit_realizations) of the
+# energy_audit_sizes (default: the first size), on all four path scenes, crushing included.
+FS_AUDIT_SIZES = FS["energy_audit_sizes"] if FS["energy_audit_sizes"] is not None else [FS["sizes"][0]]
+for _n in FS_AUDIT_SIZES:
+    if _n not in FS["sizes"]:
+        sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'finite_strain.energy_audit_sizes': {_n} is not one "
+                         f"of finite_strain.sizes {FS['sizes']}\n")
+        sys.exit(1)
+if (FS["energy_audit_realizations"] or 0) > FS["realizations"]:
+    sys.stderr.write(f"Invalid input: {STUDY_FILE}: field 'finite_strain.energy_audit_realizations': "
+                     f"{FS['energy_audit_realizations']} is more than finite_strain.realizations {FS['realizations']}\n")
+    sys.exit(1)
+FS_AUDIT_REALIZATIONS = FS_REALIZATIONS[:FS["energy_audit_realizations"] or len(FS_REALIZATIONS)]
+FS_AUDITED = [(n, r) for n in FS_AUDIT_SIZES for r in FS_AUDIT_REALIZATIONS]
+
+
+def audit_every(n, r):
+    """energy_every of the path of size n, realization r: the study's interval or None (no audit)."""
+    return FS["energy_every"] if (int(n), int(r)) in FS_AUDITED else None
+
+
 # (n, r) of every isotropic crush-up whose PSD the comminution rule reads
 FS_PSD_RUNS = ([(n, r) for n in FS["sizes"] for r in FS_REALIZATIONS]
                + [(n, r) for n, c in FS_COMMINUTION.items() for r in range(c["realizations"])])
@@ -42,10 +64,7 @@ rule isotropic_path:
         scene=lambda wc: SCENES[wc.iso_scene],
         levels=lambda wc: isotropic_levels(int(wc.n)),
         unload=lambda wc: [] if int(wc.n) in FS_COMMINUTION else FS["unload_levels_Pa"],
-        # the energy audit samples every energy_every steps; with crushing only on the run the
-        # energy_books rule shows (first size, r0: the audit adds ~80 % to a path's run time)
-        energy_every=lambda wc: FS["energy_every"] if ("crushing" not in wc.iso_scene or (
-            int(wc.n) == FS["sizes"][0] and int(wc.r) == 0)) else None,
+        energy_every=lambda wc: audit_every(wc.n, wc.r),  # the audited runs: FS_AUDITED
     log:
         f"{LOGS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.log",
     benchmark:
@@ -68,7 +87,8 @@ rule ctc_path:
         scene=lambda wc: SCENES[wc.ctc_scene],
         sigma_c=lambda wc: pressure_from_label(wc.sigma),
         axial_strain=FS["axial_strain"],
-        energy_every=lambda wc: None if "crushing" in wc.ctc_scene else FS["energy_every"],
+        # with crushing too: the audit books each replacement (dissipated_crushing_J) on any path
+        energy_every=lambda wc: audit_every(wc.n, wc.r),
     log:
         f"{LOGS}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.log",
     benchmark:
@@ -181,10 +201,10 @@ rule ctc_ensemble_curves:
 
 rule energy_books:
     localrule: True  # a gathering rule (Snakefile)
-    input:
-        isotropic=f"{RESULTS}/paths/isotropic/n{FS['sizes'][0]}/r0.history.csv",
-        ctc=f"{RESULTS}/paths/ctc/{CTC_PRESSURES[0]}/n{FS['sizes'][0]}/r0.history.csv",
-        isotropic_crushing=f"{RESULTS}/paths/isotropic_crushing/n{FS['sizes'][0]}/r0.history.csv",
+    input:  # one audited run (the first of FS_AUDITED) of each path
+        isotropic=f"{RESULTS}/paths/isotropic/n{FS_AUDITED[0][0]}/r{FS_AUDITED[0][1]}.history.csv",
+        ctc=f"{RESULTS}/paths/ctc/{CTC_PRESSURES[0]}/n{FS_AUDITED[0][0]}/r{FS_AUDITED[0][1]}.history.csv",
+        isotropic_crushing=f"{RESULTS}/paths/isotropic_crushing/n{FS_AUDITED[0][0]}/r{FS_AUDITED[0][1]}.history.csv",
     output:
         report(directory(f"{RESULTS}/energy"), patterns=["{path}.png"], caption="../report/energy.rst",
                category="Energy"),
@@ -196,11 +216,37 @@ rule energy_books:
         "../scripts/energy_books.py"
 
 
+# every audited run of every path: (scene, confinement (Pa) or None, n, r) and its history
+FS_AUDIT_RUNS = ([((s, None, n, r), f"{RESULTS}/paths/{s}/n{n}/r{r}.history.csv")
+                  for s in ("isotropic", "isotropic_crushing") for n, r in FS_AUDITED]
+                 + [((s, pressure_from_label(sigma), n, r), f"{RESULTS}/paths/{s}/{sigma}/n{n}/r{r}.history.csv")
+                    for s in ("ctc", "ctc_crushing") for sigma in CTC_PRESSURES for n, r in FS_AUDITED])
+
+
+rule energy_ensemble:
+    localrule: True  # a gathering rule (Snakefile)
+    input:
+        [path for _, path in FS_AUDIT_RUNS],
+    output:
+        table=report(f"{RESULTS}/tables/energy_books_ensemble.csv", caption="../report/energy_ensemble.rst",
+                     category="Energy"),
+        figure=report(f"{RESULTS}/figures/energy_books_ensemble.png", caption="../report/energy_ensemble.rst",
+                      category="Energy"),
+    params:
+        runs=[key for key, _ in FS_AUDIT_RUNS],
+    log:
+        f"{LOGS}/energy_ensemble.log",
+    benchmark:
+        f"{BENCH}/energy_ensemble.tsv"
+    script:
+        "../scripts/energy_ensemble.py"
+
+
 # Double-porosity variants (dissertation Figs 5.37-5.38): the isotropic crushing path of the
 # first size, r0, with the scene's crushing.internal_porosity set to each value of
 # finite_strain.internal_porosity (dem.fragmentation: fracture releases that pore fraction of
-# a grain); 0 is the isotropic_crushing run itself. Audited like that run, so that the
-# variants differ by the porosity only.
+# a grain); 0 is the isotropic_crushing run itself. Audited like that run (audit_every), so
+# that the variants differ by the porosity only.
 FS_PHI = FS.get("internal_porosity") or []
 PHI_SIZE = FS["sizes"][0]
 # phi_label, phi_history, scene_with_internal_porosity: workflow/rules/common.smk
@@ -222,7 +268,7 @@ rule internal_porosity_path:
         scene=lambda wc: scene_with_internal_porosity(wc.phi),
         levels=lambda wc: isotropic_levels(int(wc.n)),
         unload=lambda wc: [] if int(wc.n) in FS_COMMINUTION else FS["unload_levels_Pa"],
-        energy_every=FS["energy_every"],
+        energy_every=lambda wc: audit_every(wc.n, wc.r),
     log:
         f"{LOGS}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.log",
     benchmark:
@@ -260,6 +306,7 @@ rule finite_strain:
         rules.comminution.output,
         rules.crushing_volume_split.output,
         rules.energy_books.output,
+        rules.energy_ensemble.output,
         INTERNAL_POROSITY_OUTPUTS,
         expand(f"{CURVES}/{{s}}_n{{n}}.csv", s=["isotropic", "isotropic_crushing", "ctc", "ctc_crushing"],
                n=FS["sizes"]),

@@ -111,6 +111,19 @@ properties:
       ctc_confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1}
       axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       energy_every: {type: integer, minimum: 1, default: 20, description: "energy-audit sampling interval (steps)"}
+      energy_audit_sizes:
+        type: [array, "null"]
+        items: {type: integer, minimum: 2}
+        uniqueItems: true
+        default: null
+        description: >
+          finite_strain.sizes whose paths (isotropic, CTC, with and without crushing) run the
+          energy audit (it adds about 80 % to a path's run time); null: the first size only
+      energy_audit_realizations:
+        type: [integer, "null"]
+        minimum: 1
+        default: null
+        description: "audited realizations of each audited size (r0 .. r(k-1)); null: all of finite_strain.realizations"
       comminution_sizes:
         type: array
         default: []
