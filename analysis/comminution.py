@@ -195,7 +195,8 @@ def comminuted_comparison_table(moduli_by_ensemble: dict, seed: int = 0, n_boot:
     modulus is <= 0: a probe whose tensor is not positive definite, e.g. a stress probe that made
     the packing slip; they stay in the means, as in the homogenization stage, and are counted
     here so that a mean they dominate is recognised), ``ratio``, ``ci_low``, ``ci_high``, ``level`` (bootstrap coverage),
-    ``n_upper``, ``n_lower``, ``porosity_mean``, and ``KUBC_vs_virgin``, ``SUBC_vs_virgin``,
+    ``n_upper``, ``n_lower``, ``porosity_mean``, ``window_mean_m`` (mean window edge of the
+    kept realizations' probed states, m; where the moduli tables have ``window``), and ``KUBC_vs_virgin``, ``SUBC_vs_virgin``,
     ``ratio_vs_virgin`` (each over the virgin row of the same confinement, kind, n and modulus;
     NaN where there is none).
     """
@@ -219,6 +220,9 @@ def comminuted_comparison_table(moduli_by_ensemble: dict, seed: int = 0, n_boot:
         porosity = kept.groupby(keys)["porosity"].mean().rename("porosity_mean")
         t = (ratios.merge(stats.reset_index(), on=keys + ["modulus"], how="left")
              .merge(porosity.reset_index(), on=keys, how="left"))
+        if "window" in kept:
+            t = t.merge(kept.groupby(keys)["window"].mean().rename("window_mean_m").reset_index(), on=keys,
+                        how="left")
         for b in ("KUBC", "SUBC"):
             t[f"{b}_nonpositive"] = t[f"{b}_nonpositive"].fillna(0).astype(int)
         t.insert(0, "comminution_level_Pa", np.nan if level is None else float(level))
@@ -227,7 +231,7 @@ def comminuted_comparison_table(moduli_by_ensemble: dict, seed: int = 0, n_boot:
     out = pd.concat(frames, ignore_index=True)
     cols = ["ensemble", "comminution_level_Pa", *keys, "modulus", "KUBC_mean_Pa", "KUBC_std_Pa", "SUBC_mean_Pa",
             "SUBC_std_Pa", "KUBC_nonpositive", "SUBC_nonpositive", "ratio", "ci_low", "ci_high", "level", "n_upper",
-            "n_lower", "porosity_mean"]
+            "n_lower", "porosity_mean", "window_mean_m"]
     out = out[[c for c in cols if c in out.columns]]
     virgin = out[out["ensemble"] == VIRGIN].set_index(keys + ["modulus"])
     index = pd.MultiIndex.from_frame(out[keys + ["modulus"]])
@@ -300,3 +304,103 @@ def comminuted_comparison_outputs(probe_csvs: dict, seed: int, table_path, figur
     write_table(table_path, table)
     comminuted_comparison_figure(table, figure_path)
     return table
+
+
+# ----------------------------------------------------------------------------- window size and porosity
+# Figs 5.16-5.25 for the comminuted ensembles: the window (mean box edge) and porosity of every
+# confined realization, as the virgin ensembles have them (analysis.ensemble.summary_table and
+# ensemble_statistics), side by side.
+
+
+def comminuted_window_statistics(summaries: dict) -> pd.DataFrame:
+    """Ensemble means and spreads of window size, porosity and coordination number, virgin and
+    comminuted, with the window-size law of each ensemble.
+
+    summaries: {level_Pa or None (virgin): confinement summary table
+    (:func:`analysis.ensemble.summary_table`, one row per confined realization)}.  Returns
+    :func:`analysis.ensemble.ensemble_statistics` of each ensemble (one row per boundary x
+    sigma_c x n_grains) with ``ensemble`` and ``comminution_level_Pa`` (NaN for virgin) first,
+    the law w = c n^(1/3) of that ensemble at that boundary and confinement
+    (:func:`analysis.ensemble.window_size_law`: ``window_law_c_mm``, ``window_law_exponent``;
+    the exponent NaN with one size), and ``window_vs_virgin`` (window mean over the virgin one of the same
+    boundary, confinement and n) and ``porosity_minus_virgin``.
+    """
+    from analysis import ensemble
+
+    if not summaries:
+        raise ValueError("comminuted_window_statistics: no summaries")
+    frames = []
+    for level, summary in summaries.items():
+        stats = ensemble.ensemble_statistics(summary)
+        laws = []
+        for (b, conf), g in stats.groupby(["boundary", "sigma_c_Pa"], sort=False):
+            law = ensemble.window_size_law(g["n_grains"].to_numpy(), g["window_size_m_mean"].to_numpy())
+            laws.append({"boundary": b, "sigma_c_Pa": conf, **law})
+        stats = stats.merge(pd.DataFrame(laws), on=["boundary", "sigma_c_Pa"], how="left")
+        stats.insert(0, "comminution_level_Pa", np.nan if level is None else float(level))
+        stats.insert(0, "ensemble", ensemble_label(level))
+        frames.append(stats)
+    out = pd.concat(frames, ignore_index=True)
+    keys = ["boundary", "sigma_c_Pa", "n_grains"]
+    virgin = out[out["ensemble"] == VIRGIN].set_index(keys)
+    index = pd.MultiIndex.from_frame(out[keys])
+    out["window_vs_virgin"] = (out["window_size_m_mean"].to_numpy(float)
+                               / virgin["window_size_m_mean"].reindex(index).to_numpy(float))
+    out["porosity_minus_virgin"] = (out["porosity_mean"].to_numpy(float)
+                                    - virgin["porosity_mean"].reindex(index).to_numpy(float))
+    return out
+
+
+def comminuted_window_figure(statistics: pd.DataFrame, path) -> Path:
+    """Ensemble-mean window size (mm) and porosity against n, virgin and comminuted (one colour
+    per ensemble, one marker per confinement), error bars one sample standard deviation over
+    realizations; ``statistics``: :func:`comminuted_window_statistics`."""
+    if statistics.empty:
+        raise ValueError("window statistics table is empty")
+    names = list(dict.fromkeys(statistics.sort_values("comminution_level_Pa", na_position="first")["ensemble"]))
+    colors = dict(zip(names, sequential_colors(len(names))))
+    confs = sorted(statistics["sigma_c_Pa"].unique())
+    markers = dict(zip(confs, "osD^v<>p"))
+    log = statistics["n_grains"].max() / statistics["n_grains"].min() >= 10.0
+    fig = new_figure(None, (10.0, 4.2))
+    ax_w, ax_p = fig.subplots(1, 2)
+    series = list(statistics.groupby(["ensemble", "sigma_c_Pa", "boundary"], sort=False))
+    for k, ((name, conf, bnd), g) in enumerate(series):
+        g = g.sort_values("n_grains")
+        spread = (k - (len(series) - 1) / 2.0) * 0.03  # a few per cent along x, display only
+        x = g["n_grains"].to_numpy(float) * (10.0 ** spread if log else 1.0 + spread)
+        style = dict(color=colors[name], marker=markers[conf], capsize=3, label=f"{name}, {conf / 1e6:g} MPa, {bnd}")
+        ax_w.errorbar(x, 1e3 * g["window_size_m_mean"], yerr=1e3 * g["window_size_m_std"].fillna(0.0), **style)
+        ax_p.errorbar(x, g["porosity_mean"], yerr=g["porosity_std"].fillna(0.0), **style)
+    sizes = sorted(statistics["n_grains"].unique())
+    for ax, what, unit in ((ax_w, "window size", "mm"), (ax_p, "porosity", "-")):
+        if log:
+            ax.set_xscale("log")
+        else:
+            ax.set_xlim(0.85 * sizes[0], 1.15 * sizes[-1])
+        ax.set_xticks(sizes, [f"{int(n):,}" for n in sizes])
+        ax.minorticks_off()
+        ax.set_xlabel("Number of particles n (-)")
+        ax.set_ylabel(f"{what} ({unit})")
+        ax.set_title(f"Ensemble-mean {what}: virgin and comminuted", fontsize="medium")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="x-small")
+    return save_figure(fig, path)
+
+
+def comminuted_window_outputs(summary_csvs: dict, table_path, statistics_path, figure_path) -> pd.DataFrame:
+    """Rule entry point: {level_Pa or None (virgin): confinement summary CSV paths} -> the table
+    of every confined realization with ``ensemble`` and ``comminution_level_Pa`` columns
+    (``table_path``), the ensemble statistics (``statistics_path``) and their figure.  Returns
+    the statistics."""
+    from analysis.ensemble import summary_table
+    from dem.tables import write_table
+
+    summaries = {level: summary_table(paths) for level, paths in summary_csvs.items()}
+    rows = [t.assign(ensemble=ensemble_label(level), comminution_level_Pa=np.nan if level is None else float(level))
+            for level, t in summaries.items()]
+    write_table(table_path, pd.concat(rows, ignore_index=True))
+    statistics = comminuted_window_statistics(summaries)
+    write_table(statistics_path, statistics)
+    comminuted_window_figure(statistics, figure_path)
+    return statistics

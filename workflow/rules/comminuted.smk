@@ -121,4 +121,33 @@ if COMM:
         script:
             "../scripts/comminuted_homogenization.py"
 
-    COMMINUTED_OUTPUTS = rules.comminuted_homogenization.output
+    # Figs 5.16-5.25 for the comminuted ensembles: window size and porosity of every box-confined
+    # realization (the confinement the SUBC and probes start from), against the virgin ones of the
+    # same confinements and sizes
+    _COMM_CONFINED = [(level, f"{RESULTS}/comminuted/{label}/confined/box/{sigma}/n{n}/r{r}.summary.csv")
+                      for level, label, sigma in _COMM_PAIRS for n in COMM["sizes"] for r in COMM_REALIZATIONS]
+
+    rule comminuted_ensemble_summary:
+        localrule: True  # a gathering rule (Snakefile)
+        input:
+            virgin=expand(f"{RESULTS}/confined/box/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
+                          sigma=sorted({sigma for _, _, sigma in _COMM_PAIRS}), n=COMM["sizes"], r=REALIZATIONS),
+            comminuted=[path for _, path in _COMM_CONFINED],
+        output:
+            table=f"{RESULTS}/comminuted/confinement_summary.csv",
+            statistics=report(f"{RESULTS}/comminuted/window_size_and_porosity.csv",
+                              caption="../report/comminuted_window_size_and_porosity.rst",
+                              category="Comminuted ensembles"),
+            figure=report(f"{RESULTS}/comminuted/window_size_and_porosity.png",
+                          caption="../report/comminuted_window_size_and_porosity.rst",
+                          category="Comminuted ensembles"),
+        params:
+            comminuted_levels_Pa=[level for level, _ in _COMM_CONFINED],
+        log:
+            f"{LOGS}/comminuted/ensemble_summary.log",
+        benchmark:
+            f"{BENCH}/comminuted/ensemble_summary.tsv"
+        script:
+            "../scripts/comminuted_ensemble_summary.py"
+
+    COMMINUTED_OUTPUTS = [*rules.comminuted_homogenization.output, *rules.comminuted_ensemble_summary.output]
