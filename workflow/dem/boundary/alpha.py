@@ -137,14 +137,14 @@ Units: SI throughout (m, m^2, m^3); alpha in m^2.
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
+import pandas as pd
 from scipy.spatial import cKDTree
 
 from dem.config import schema_defaults
@@ -289,12 +289,14 @@ def _dedupe(x, r):
     return np.nonzero(keep)[0]
 
 
-def _parse_triangulation_text(s):
+def _parse_triangulation_text(s, exact=False):
     """Parse CGAL's Triangulation_3 text format -> (dim, points (n,4), cells (m,4), nbrs (m,4)).
 
     Vertex indices in `cells` are 1-based file indices, 0 being the infinite vertex.  The
-    point lines are parsed as floats, the (much longer) index part as integers, which numpy
-    reads about 4x faster.
+    point lines are read by pandas' C reader (about 3x faster than numpy's for floats), or by
+    numpy when `exact` (17-digit text: numpy's parse is correctly rounded, so the doubles
+    round-trip); the (much longer) index part by numpy as integers, about 4x faster than as
+    floats.
     """
     head = s.split("\n", 2)
     dim = int(head[0])
@@ -302,7 +304,11 @@ def _parse_triangulation_text(s):
         return dim, None, None, None
     n = int(head[1])
     parts = s.split("\n", n + 2)
-    pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
+    if exact:
+        pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
+    else:
+        pts = pd.read_csv(io.StringIO("\n".join(parts[2 : n + 2])), sep=" ", header=None,
+                          dtype=float, engine="c").to_numpy().reshape(n, 4)
     ints = np.fromstring(parts[n + 2], sep=" ", dtype=np.int64)
     m = int(ints[0])
     cells = ints[1 : 1 + 4 * m].reshape(m, 4)
@@ -352,7 +358,7 @@ def _triangulate(xs, w, clock=None, ids=None):
             path = os.path.join(d, "tri.txt")
             tri.write_to_file(path, 17)
             with open(path) as fh:
-                dim, fpts, cells, nbrs = _parse_triangulation_text(fh.read())
+                dim, fpts, cells, nbrs = _parse_triangulation_text(fh.read(), exact=True)
         vmap = _match_vertices_exact(fpts[:, :3], xs)
     lut = np.concatenate([[-1], vmap if ids is None else ids[vmap]])
     if clock is not None:
@@ -363,9 +369,11 @@ def _triangulate(xs, w, clock=None, ids=None):
 def _match_vertices(p, xs):
     scale = np.abs(xs).max()
     tol = 1e-5 * max(scale, np.finfo(float).tiny)
-    tree = cKDTree(xs)
+    # an unbalanced tree builds 2x faster and queries as fast on these well-spread points; the
+    # second neighbour only matters within 3 tol (ambiguity), so the search stops there
+    tree = cKDTree(xs, balanced_tree=False, compact_nodes=False)
     k = min(2, len(xs))
-    d, idx = tree.query(p, k=k)
+    d, idx = tree.query(p, k=k, distance_upper_bound=3 * tol)
     if k == 1:
         d = d[:, None]
         idx = idx[:, None]
@@ -374,7 +382,7 @@ def _match_vertices(p, xs):
     if k == 2 and np.any(d[:, 1] <= 3 * tol):
         return None
     first = idx[:, 0]
-    if np.unique(first).size != first.size:
+    if np.bincount(first, minlength=len(xs)).max() > 1:  # two file vertices on one centre
         return None
     return first
 
@@ -423,6 +431,31 @@ def _orthospheres(x, w, cells):
     z = np.stack([x0 + ux, y0 + uy, z0 + uz], axis=1)
     z[~ok] = np.nan
     rho2[~ok] = np.nan
+    return z, rho2
+
+
+def _cell_orthospheres(x, w, fc):
+    """Orthocentres z (k,3) m and squared orthoradii rho2 (k,) m^2 of finite cells fc (k,4).
+
+    Flat slivers (exact triangulation, inexact float geometry) get z = nan and, if the four
+    weighted points are co-circular (the fourth has the facet's orthocircle power), the
+    orthosphere limit rho2 = the largest facet orthocircle; otherwise rho2 = inf (outside).
+    """
+    z, rho2 = _orthospheres(x, w, fc)
+    bad = np.isnan(rho2)
+    if np.any(bad):
+        bc = fc[bad]
+        fr = []
+        cocirc = np.ones(len(bc), dtype=bool)
+        for i in range(4):
+            yy, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
+            fr.append(np.where(ok, rr, -np.inf))
+            d = _rows(x, bc[:, i]) - yy
+            pw = (d * d).sum(1) - w[bc[:, i]]
+            ref = (d * d).sum(1) + np.abs(rr) + w[bc[:, i]]
+            cocirc &= ~ok | (np.abs(pw - rr) <= 1e-8 * ref)
+        best = np.max(fr, axis=0)
+        rho2[bad] = np.where(cocirc & np.isfinite(best), best, np.inf)
     return z, rho2
 
 
@@ -599,50 +632,28 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     cells, nbrs = _triangulate(x, w, clock)  # indices into x, -1 infinite
     m = len(cells)
     finite = np.minimum(np.minimum(cells[:, 0], cells[:, 1]), np.minimum(cells[:, 2], cells[:, 3])) >= 0
-    fin_idx = np.nonzero(finite)[0]
-    fc = cells[fin_idx]
-    z_fin, rho2_f = _orthospheres(x, w, fc)
-
-    # flat slivers (exact triangulation, inexact float geometry): if the four weighted points
-    # are co-circular (the fourth has the facet's orthocircle power), the orthosphere limit is
-    # the largest facet orthocircle; otherwise the orthosphere is unbounded (outside)
-    bad = np.isnan(rho2_f)
-    if np.any(bad):
-        bc = fc[bad]
-        fr = []
-        cocirc = np.ones(len(bc), dtype=bool)
-        for i in range(4):
-            yy, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
-            fr.append(np.where(ok, rr, -np.inf))
-            d = _rows(x, bc[:, i]) - yy
-            pw = (d * d).sum(1) - w[bc[:, i]]
-            ref = (d * d).sum(1) + np.abs(rr) + w[bc[:, i]]
-            cocirc &= ~ok | (np.abs(pw - rr) <= 1e-8 * ref)
-        best = np.max(fr, axis=0)
-        rho2_f[bad] = np.where(cocirc & np.isfinite(best), best, np.inf)
-
+    # Exterior = out-cells (rho^2 > alpha; infinite cells are out) connected through out-out
+    # facets to an infinite cell, grown outside-in one layer of neighbours at a time.  Only the
+    # cells the front reaches (the exterior and the solid cells touching it, a fraction of a
+    # shell's cells) get an orthosphere; the shell's inner cavity is never visited.
+    z_all = np.empty((m, 3))
     rho2 = np.full(m, np.inf)
-    rho2[fin_idx] = rho2_f
-    out = rho2 > alpha  # infinite cells are out
-
-    # exterior = out-cells connected (through out-out facets) to an infinite cell: components
-    # of the graph of out-cells, a neighbour that is not out replaced by a self-loop
-    out_idx = np.nonzero(out)[0]
-    k = out_idx.size
-    pos = np.full(m, -1, dtype=np.int64)
-    pos[out_idx] = np.arange(k)
-    nb = pos[nbrs[out_idx]]
-    nb = np.where(nb >= 0, nb, np.arange(k)[:, None])
-    g = csr_matrix((np.ones(4 * k, dtype=np.int8), nb.ravel(), np.arange(0, 4 * k + 1, 4)), shape=(k, k))
-    n_comp, lab = connected_components(g, directed=True, connection="weak")
-    ext_comp = np.zeros(n_comp, dtype=bool)
-    ext_comp[lab[pos[~finite]]] = True
-    exterior = np.zeros(m, dtype=bool)
-    exterior[out_idx] = ext_comp[lab]
-    solid = ~exterior
+    seen = ~finite
+    exterior = ~finite
+    front = np.nonzero(exterior)[0]
+    while front.size:
+        reach = np.zeros(m, dtype=bool)
+        reach[nbrs[front].ravel()] = True
+        cand = np.nonzero(reach & ~seen)[0]
+        seen[cand] = True
+        z_all[cand], rho2[cand] = _cell_orthospheres(x, w, cells[cand])
+        front = cand[rho2[cand] > alpha]
+        exterior[front] = True
 
     # boundary facets: solid cell, exterior neighbour
-    cell_i, face_i = np.nonzero(solid[:, None] & exterior[nbrs])
+    touching = np.nonzero(seen & ~exterior)[0]  # solid cells with an exterior neighbour
+    ci, face_i = np.nonzero(exterior[nbrs[touching]])
+    cell_i = touching[ci]
     if cell_i.size == 0:
         raise ValueError(
             f"alpha = {alpha:.6g} m^2 gives an empty alpha complex (no tetrahedron with squared "
@@ -693,9 +704,8 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     chk = np.zeros(m, dtype=bool)
     chk[exterior & finite] = True
     chk[cell_i] = True
-    chk_fin = chk[fin_idx]
-    z_f = z_fin[chk_fin]
-    r2_f = rho2_f[chk_fin].copy()
+    z_f = z_all[chk]
+    r2_f = rho2[chk]
     flat = np.isnan(z_f[:, 0])
     r2_f[flat] = np.inf  # flat slivers: no cheap certificate
     z_f[flat] = 0.0
