@@ -183,3 +183,65 @@ def test_cell_bound_never_clears_a_point_within_reach():
         assert not np.any(ok & (dmin2 < reach2))
         cleared_any += ok.sum()
     assert cleared_any > 0.3 * 4 * 2500
+
+
+def test_seeded_update_of_a_20k_grain_lattice_equals_full_triangulation():
+    """A running coupling's update (the shell seeded by the boundary of displaced positions) and
+    a first update (occupancy-grid shell) of a 27^3 jittered lattice: same boundary grains and
+    facets as the full triangulation, same caps, centroids and volume to rounding."""
+    x, r = polydisperse_block(27, rmin=0.4, rmax=0.65, seed=17)
+    full = alpha_caps(x, r, shell=False)
+    seed = alpha_caps(moved(x, r, 0.1, seed=3), r).ids
+    t = {}
+    seeded = alpha_caps(x, r, near=seed, timings=t)
+    assert t["path"] == "near"
+    assert_same_boundary(seeded, full)
+    first = alpha_caps(x, r, timings=t)
+    assert t["path"] == "grid"
+    assert_same_boundary(first, full)
+
+
+def hollow_block(n, void_radius, seed=0):
+    """n^3 jittered lattice (radii 0.4 to 0.65 spacing) less the sites within void_radius
+    (in spacings) of its centre: an inner cavity far wider than the default probe."""
+    x, r = polydisperse_block(n, rmin=0.4, rmax=0.65, seed=seed)
+    c = x.mean(0)
+    keep = np.linalg.norm(x - c, axis=1) > void_radius * 1e-3
+    return x[keep], r[keep]
+
+
+def test_exterior_front_equals_the_out_cell_component_of_the_outside():
+    """The exterior grown outside-in is the set of out-cells (rho^2 > alpha) connected through
+    out-out facets to an infinite cell, computed here from every cell's orthosphere by graph
+    components; a cavity of out-cells inside stays solid, and every solid cell on the exterior
+    gets the same orthosphere as from the all-cells computation."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    x, r = hollow_block(14, void_radius=4.5, seed=8)
+    xs = x - x.mean(0)
+    w = r * r
+    alpha = mod.default_alpha(r)
+    cells, nbrs = mod._triangulate(xs, w)
+    finite = cells.min(axis=1) >= 0
+    z_ref = np.full((len(cells), 3), np.nan)
+    rho2_ref = np.full(len(cells), np.inf)
+    z_ref[finite], rho2_ref[finite] = mod._cell_orthospheres(xs, w, cells[finite])
+    out = rho2_ref > alpha
+    m = len(cells)
+    src = np.repeat(np.arange(m), 4)
+    dst = nbrs.ravel()
+    link = out[src] & out[dst]
+    g = csr_matrix((np.ones(link.sum()), (src[link], dst[link])), shape=(m, m))
+    _, lab = connected_components(g, directed=False)
+    ext_ref = out & np.isin(lab, lab[~finite])
+    assert (out & ~ext_ref).sum() > 20  # the cavity is there, so the test can tell
+
+    exterior, seen, z, rho2 = mod._exterior_cells(xs, w, cells, nbrs, finite, alpha)
+    assert np.array_equal(exterior, ext_ref)
+    touching = ~ext_ref & ext_ref[nbrs].any(axis=1)
+    assert np.all(seen[touching])
+    fin_seen = seen & finite
+    assert np.array_equal(rho2[seen], rho2_ref[seen])
+    assert np.array_equal(z[fin_seen], z_ref[fin_seen], equal_nan=True)
+    assert seen.sum() < 0.8 * m  # the front does not visit the cavity or the deep interior

@@ -632,23 +632,7 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     cells, nbrs = _triangulate(x, w, clock)  # indices into x, -1 infinite
     m = len(cells)
     finite = np.minimum(np.minimum(cells[:, 0], cells[:, 1]), np.minimum(cells[:, 2], cells[:, 3])) >= 0
-    # Exterior = out-cells (rho^2 > alpha; infinite cells are out) connected through out-out
-    # facets to an infinite cell, grown outside-in one layer of neighbours at a time.  Only the
-    # cells the front reaches (the exterior and the solid cells touching it, a fraction of a
-    # shell's cells) get an orthosphere; the shell's inner cavity is never visited.
-    z_all = np.empty((m, 3))
-    rho2 = np.full(m, np.inf)
-    seen = ~finite
-    exterior = ~finite
-    front = np.nonzero(exterior)[0]
-    while front.size:
-        reach = np.zeros(m, dtype=bool)
-        reach[nbrs[front].ravel()] = True
-        cand = np.nonzero(reach & ~seen)[0]
-        seen[cand] = True
-        z_all[cand], rho2[cand] = _cell_orthospheres(x, w, cells[cand])
-        front = cand[rho2[cand] > alpha]
-        exterior[front] = True
+    exterior, seen, z_all, rho2 = _exterior_cells(x, w, cells, nbrs, finite, alpha)
 
     # boundary facets: solid cell, exterior neighbour
     touching = np.nonzero(seen & ~exterior)[0]  # solid cells with an exterior neighbour
@@ -712,6 +696,42 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     res["check_spheres"] = (z_f, r2_f)
     clock.lap("geometry")
     return res
+
+
+def _exterior_cells(x, w, cells, nbrs, finite, alpha):
+    """Exterior of the alpha shape: out-cells connected through out-out facets to the outside.
+
+    x (n,3) m, w (n,) m^2; cells, nbrs (m,4) of the triangulation (-1: infinite vertex);
+    finite (m,) mask; alpha m^2.  A cell is out if rho^2 > alpha (infinite cells are out).
+
+    Grown outside-in from the infinite cells, one layer of neighbours at a time: only the cells
+    the front reaches (the exterior and the solid cells touching it, a fraction of a shell's
+    cells) get an orthosphere, and a shell's inner cavity (out, not connected) is never
+    visited.
+
+    Returns
+    -------
+    exterior : (m,) bool
+    seen : (m,) bool, cells whose orthosphere was computed (exterior and the solid cells
+        sharing a facet with it) and the infinite cells
+    z : (m,3) m, orthocentres (valid where seen and finite; nan for flat slivers)
+    rho2 : (m,) m^2, squared orthoradii (valid where seen; inf for infinite cells)
+    """
+    m = len(cells)
+    z = np.empty((m, 3))
+    rho2 = np.full(m, np.inf)
+    seen = ~finite
+    exterior = ~finite
+    front = np.nonzero(exterior)[0]
+    while front.size:
+        reach = np.zeros(m, dtype=bool)
+        reach[nbrs[front].ravel()] = True
+        cand = np.nonzero(reach & ~seen)[0]
+        seen[cand] = True
+        z[cand], rho2[cand] = _cell_orthospheres(x, w, cells[cand])
+        front = cand[rho2[cand] > alpha]
+        exterior[front] = True
+    return exterior, seen, z, rho2
 
 
 def _clamp_to_triangle(x, tri, y):
