@@ -25,7 +25,7 @@ All four default sizes take about 5 min on one core of this machine (5e6: about 
 update, 2 GB peak memory, one timed call per kind).
 
 Writes one row per size and kind: n_grains, n_boundary, mode, path (the computation that gave
-the result: near / grid / full), repeats, median_s, min_s, max_s (wall), target_s, cpu_median_s
+the result: near / grid / full), n_triangulated (grains in its triangulation), repeats, median_s, min_s, max_s (wall), target_s, cpu_median_s
 (CPU time of this process), the median wall and CPU time of each phase (<phase>_s,
 <phase>_cpu_s; phases in dem.boundary.alpha.PHASES), the check against the full
 triangulation, volume_m3, closure (|sum A| / sum |A|), peak_rss_gb (of the process so far),
@@ -112,6 +112,8 @@ def main(argv=None):
                 n_boundary=caps.n_boundary,
                 mode=mode,
                 path=phases[-1]["path"],
+                # grains in the triangulation that gave the result (the shell's size)
+                n_triangulated=phases[-1]["n_triangulated"],
                 repeats=reps,
                 median_s=statistics.median(times),
                 min_s=min(times),

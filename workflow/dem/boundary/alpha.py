@@ -77,10 +77,14 @@ AlphaComplex).  The bindings (cgal 6.0.1) have no bulk array or binary export: t
 triangulation's `write_to_file(path, precision)` writes the same text (3x slower at 17
 digits), and iterating cell handles from Python costs about 0.7 us per cell plus 0.6 us per
 vertex lookup, against about 1.3 us per cell for the whole text export with neighbours.  So
-the triangulation is read back through its text serialization (one string, parsed by numpy;
-vertices are matched to the input by their printed coordinates, with an exact 17-digit
-re-read when that is ambiguous); all geometry afterwards is vectorized numpy over arrays of
-cells and facets.  Floating-point slivers of the exact triangulation (relative volume <
+the triangulation is read back through its text serialization (one string: the point lines
+by pandas' C reader, the cell and neighbour indices by numpy; vertices are matched to the
+input by their printed coordinates, with an exact 17-digit re-read when that is ambiguous);
+all geometry afterwards is vectorized numpy over arrays of cells and facets.  The exterior is
+grown outside-in from the infinite cells, one layer of neighbours at a time, so that only the
+cells it reaches (the exterior and the solid cells on it: at N = 1e5, 31 % of the seeded
+shell's cells, 25 % of the grid shell's, 7 % of the full triangulation's) get an
+orthosphere.  Floating-point slivers of the exact triangulation (relative volume <
 1e-10) take the orthosphere limit of co-circular points, or are outside otherwise.
 
 Surface shell
@@ -298,11 +302,11 @@ def _parse_triangulation_text(s, exact=False):
     round-trip); the (much longer) index part by numpy as integers, about 4x faster than as
     floats.
     """
-    head = s.split("\n", 2)
-    dim = int(head[0])
+    i1 = s.index("\n")
+    dim = int(s[:i1])
     if dim < 3:
         return dim, None, None, None
-    n = int(head[1])
+    n = int(s[i1 + 1 : s.index("\n", i1 + 1)])  # without a split: it would copy the whole text
     parts = s.split("\n", n + 2)
     if exact:
         pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
@@ -518,7 +522,8 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
     timings : dict, optional
         Filled with the wall time in s of each phase (keys in `PHASES`, summed over the shell
         attempts), the CPU time of this process in each (keys ``<phase>_cpu``) and, under
-        ``"path"``, the computation that gave the result (``"near"``, ``"grid"`` or ``"full"``).
+        ``"path"``, the computation that gave the result (``"near"``, ``"grid"`` or ``"full"``),
+        and under ``"n_triangulated"`` the number of grains its triangulation held.
 
     Returns
     -------
@@ -562,12 +567,12 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
                 ok = _shell_certified(x, w, everyone, sub, res)
                 clock.lap("certificate")
                 if ok:
-                    clock.done(path)
+                    clock.done(path, sub.size)
                     return _finish(res, origin, alpha)
     keep = _dedupe(x, r)
     clock.lap("shell")
     res = _caps_from_subset(x, r, w, keep, alpha, kappa, clock=clock)
-    clock.done("full")
+    clock.done("full", keep.size)
     return _finish(res, origin, alpha)
 
 
@@ -596,9 +601,10 @@ class _PhaseClock:
             self.out[phase + "_cpu"] += c - self.c
             self.t, self.c = t, c
 
-    def done(self, path):
+    def done(self, path, n_triangulated):
         if self.out is not None:
             self.out["path"] = path
+            self.out["n_triangulated"] = int(n_triangulated)
 
 
 def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
