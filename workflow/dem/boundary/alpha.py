@@ -308,11 +308,12 @@ def _parse_triangulation_text(s, exact=False):
         return dim, None, None, None
     n = int(s[i1 + 1 : s.index("\n", i1 + 1)])  # without a split: it would copy the whole text
     parts = s.split("\n", n + 2)
-    if exact:
-        pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
-    else:
+    pts = None
+    if not exact:
         pts = pd.read_csv(io.StringIO("\n".join(parts[2 : n + 2])), sep=" ", header=None,
-                          dtype=float, engine="c").to_numpy().reshape(n, 4)
+                          dtype=float, engine="c").to_numpy()
+    if pts is None or pts.shape != (n, 4):  # exact, or lines not as expected: numpy decides
+        pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
     ints = np.fromstring(parts[n + 2], sep=" ", dtype=np.int64)
     m = int(ints[0])
     cells = ints[1 : 1 + 4 * m].reshape(m, 4)
@@ -982,7 +983,10 @@ def _flat_cells(ic, shape):
 
 def _grid_cells(x, lo, s):
     """Integer cell coordinates (N,3) of points x (m) on a grid of spacing s (m) from lo."""
-    return np.floor((x - lo) / s).astype(np.int64)
+    q = np.subtract(x, lo)  # one temporary, worked in place: this runs over all N grains
+    np.divide(q, s, out=q)
+    np.floor(q, out=q)
+    return q.astype(np.int64)
 
 
 def _shell_near(x, r, xb):
