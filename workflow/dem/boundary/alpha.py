@@ -109,29 +109,29 @@ distance, through a 4-D tree of lifted centres), and by the same cell bound agai
 further in (exactly, for any sphere it does not clear).
 
 Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on a 2-core
-Xeon shared with other jobs at load average 3 to 4, so CPU time is the steadier figure; the
-seeded update is the one a running coupling makes):
+Xeon shared with other jobs at load average 3 to 11, so only the process's CPU time is
+given: wall time was 3 to 4 x that; the seeded update is the one a running coupling makes;
+medians of calls interleaved with the previous version of this module on the same data):
 
-=====  ==========  =====================  =====================  ======
-N      n_boundary  first update           seeded update          target
-=====  ==========  =====================  =====================  ======
-1e4    2 443       0.37 s wall, 0.20 CPU  0.26 s wall, 0.17 CPU
-1e5    11 263      1.26 s wall, 0.92 CPU  1.20 s wall, 0.85 CPU  0.3 s
-1e6    54 447      8.7 s wall, 5.2 CPU    6.1 s wall, 3.7 CPU    1.5 s
-5e6    160 370     37 s wall, 24 CPU      22 s wall, 16 CPU      8 s
-=====  ==========  =====================  =====================  ======
+=====  ==========  ============  =====================  =====================  ======
+N      n_boundary  seeded shell  first update, CPU s    seeded update, CPU s   target
+=====  ==========  ============  =====================  =====================  ======
+1e5    11 263      23 409        0.70 -> 0.61           0.81 -> 0.74           0.3 s
+1e6    54 447      116 034       4.48 -> 3.63           3.80 -> 3.24           1.5 s
+5e6    160 370     345 170       21.3 -> 17.5           13.8 -> 11.7           8 s
+=====  ==========  ============  =====================  =====================  ======
 
-CPU of the seeded update by phase (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.22 / 1.0, CGAL
-construction 0.22 / 1.0 / 3.5, text export 0.23 / 0.97 / 3.7, parse and vertex match 0.15 /
-0.57 / 3.2, geometry 0.13 / 0.58 / 2.9, certificate 0.06 / 0.41 / 1.6; peak memory 3.2 GB
-(the 1e6 full triangulation of the check; 2 GB at 5e6).  Against the previous version
-(shell selection, duplicate removal and certificate through sorts and trees over all grains),
-the same calls interleaved at the same load: 1e5 seeded 0.96 -> 0.77 s CPU, first 1.09 ->
-0.90 s; 1e6 seeded 5.4 -> 4.1 s, first 6.0 -> 4.9 s; 5e6 seeded 25 -> 15 s.  Two thirds of what is left is CGAL's construction, its text export and the
-parse, about 20 us of CPU per shell grain, and the shell holds at least the boundary grains
-and the layer below them (the seeded shell is about 2 x the boundary count here): through
-these bindings a 1e6-grain update stays near 2 s of CPU on this machine whatever the rest
-costs.
+CPU of the seeded update by phase now (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.20 / 0.74, CGAL
+construction 0.20 / 0.90 / 2.5, text export 0.22 / 0.79 / 3.3, parse and vertex match 0.09 /
+0.31 / 1.27 (was 0.14 / 0.65 / 2.4), geometry 0.12 / 0.50 / 2.15 (was 0.13 / 0.65 / 2.85),
+certificate 0.06 / 0.32 / 1.7; peak memory 2.7 GB (the 1e6 full triangulation of the check).
+The results are those of the previous version bit for bit (compared at 1e4 to 1e5).  The
+targets are not met: CGAL's construction and text export alone take 15 to 17 us of CPU per
+shell grain here (0.42 s at 1e5, 1.7 s at 1e6, 5.8 s at 5e6), and the seeded shell is near
+its least, the boundary grains and the layer below them (2.1 x the boundary count; at 1e5 a
+shell of 2.7 instead of 3.2 rbar holds 1 % fewer grains, and one of 2.5 rbar fails the
+certificate).  Through these bindings, on this machine, an update stays above the targets
+whatever the rest costs.
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
@@ -732,9 +732,8 @@ def _exterior_cells(x, w, cells, nbrs, finite, alpha):
     exterior = ~finite
     front = np.nonzero(exterior)[0]
     while front.size:
-        reach = np.zeros(m, dtype=bool)
-        reach[nbrs[front].ravel()] = True
-        cand = np.nonzero(reach & ~seen)[0]
+        nb = nbrs[front].ravel()
+        cand = np.unique(nb[~seen[nb]])  # fronts are small against m: no (m,) pass per layer
         seen[cand] = True
         z[cand], rho2[cand] = _cell_orthospheres(x, w, cells[cand])
         front = cand[rho2[cand] > alpha]
