@@ -77,10 +77,14 @@ AlphaComplex).  The bindings (cgal 6.0.1) have no bulk array or binary export: t
 triangulation's `write_to_file(path, precision)` writes the same text (3x slower at 17
 digits), and iterating cell handles from Python costs about 0.7 us per cell plus 0.6 us per
 vertex lookup, against about 1.3 us per cell for the whole text export with neighbours.  So
-the triangulation is read back through its text serialization (one string, parsed by numpy;
-vertices are matched to the input by their printed coordinates, with an exact 17-digit
-re-read when that is ambiguous); all geometry afterwards is vectorized numpy over arrays of
-cells and facets.  Floating-point slivers of the exact triangulation (relative volume <
+the triangulation is read back through its text serialization (one string: the point lines
+by pandas' C reader, the cell and neighbour indices by numpy; vertices are matched to the
+input by their printed coordinates, with an exact 17-digit re-read when that is ambiguous);
+all geometry afterwards is vectorized numpy over arrays of cells and facets.  The exterior is
+grown outside-in from the infinite cells, one layer of neighbours at a time, so that only the
+cells it reaches (the exterior and the solid cells on it: at N = 1e5, 31 % of the seeded
+shell's cells, 25 % of the grid shell's, 7 % of the full triangulation's) get an
+orthosphere.  Floating-point slivers of the exact triangulation (relative volume <
 1e-10) take the orthosphere limit of co-circular points, or are outside otherwise.
 
 Surface shell
@@ -105,29 +109,29 @@ distance, through a 4-D tree of lifted centres), and by the same cell bound agai
 further in (exactly, for any sphere it does not clear).
 
 Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on a 2-core
-Xeon shared with other jobs at load average 3 to 4, so CPU time is the steadier figure; the
-seeded update is the one a running coupling makes):
+Xeon shared with other jobs at load average 3 to 11, so only the process's CPU time is
+given: wall time was 3 to 4 x that; the seeded update is the one a running coupling makes;
+medians of calls interleaved with the previous version of this module on the same data):
 
-=====  ==========  =====================  =====================  ======
-N      n_boundary  first update           seeded update          target
-=====  ==========  =====================  =====================  ======
-1e4    2 443       0.37 s wall, 0.20 CPU  0.26 s wall, 0.17 CPU
-1e5    11 263      1.26 s wall, 0.92 CPU  1.20 s wall, 0.85 CPU  0.3 s
-1e6    54 447      8.7 s wall, 5.2 CPU    6.1 s wall, 3.7 CPU    1.5 s
-5e6    160 370     37 s wall, 24 CPU      22 s wall, 16 CPU      8 s
-=====  ==========  =====================  =====================  ======
+=====  ==========  ============  =====================  =====================  ======
+N      n_boundary  seeded shell  first update, CPU s    seeded update, CPU s   target
+=====  ==========  ============  =====================  =====================  ======
+1e5    11 263      23 409        0.70 -> 0.61           0.81 -> 0.74           0.3 s
+1e6    54 447      116 034       4.48 -> 3.63           3.80 -> 3.24           1.5 s
+5e6    160 370     345 170       21.3 -> 17.5           13.8 -> 11.7           8 s
+=====  ==========  ============  =====================  =====================  ======
 
-CPU of the seeded update by phase (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.22 / 1.0, CGAL
-construction 0.22 / 1.0 / 3.5, text export 0.23 / 0.97 / 3.7, parse and vertex match 0.15 /
-0.57 / 3.2, geometry 0.13 / 0.58 / 2.9, certificate 0.06 / 0.41 / 1.6; peak memory 3.2 GB
-(the 1e6 full triangulation of the check; 2 GB at 5e6).  Against the previous version
-(shell selection, duplicate removal and certificate through sorts and trees over all grains),
-the same calls interleaved at the same load: 1e5 seeded 0.96 -> 0.77 s CPU, first 1.09 ->
-0.90 s; 1e6 seeded 5.4 -> 4.1 s, first 6.0 -> 4.9 s; 5e6 seeded 25 -> 15 s.  Two thirds of what is left is CGAL's construction, its text export and the
-parse, about 20 us of CPU per shell grain, and the shell holds at least the boundary grains
-and the layer below them (the seeded shell is about 2 x the boundary count here): through
-these bindings a 1e6-grain update stays near 2 s of CPU on this machine whatever the rest
-costs.
+CPU of the seeded update by phase now (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.20 / 0.74, CGAL
+construction 0.20 / 0.90 / 2.5, text export 0.22 / 0.79 / 3.3, parse and vertex match 0.09 /
+0.31 / 1.27 (was 0.14 / 0.65 / 2.4), geometry 0.12 / 0.50 / 2.15 (was 0.13 / 0.65 / 2.85),
+certificate 0.06 / 0.32 / 1.7; peak memory 2.7 GB (the 1e6 full triangulation of the check).
+The results are those of the previous version bit for bit (compared at 1e4 to 1e5).  The
+targets are not met: CGAL's construction and text export alone take 15 to 17 us of CPU per
+shell grain here (0.42 s at 1e5, 1.7 s at 1e6, 5.8 s at 5e6), and the seeded shell is near
+its least, the boundary grains and the layer below them (2.1 x the boundary count; at 1e5 a
+shell of 2.7 instead of 3.2 rbar holds 1 % fewer grains, and one of 2.5 rbar fails the
+certificate).  Through these bindings, on this machine, an update stays above the targets
+whatever the rest costs.
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
@@ -137,14 +141,14 @@ Units: SI throughout (m, m^2, m^3); alpha in m^2.
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
+import pandas as pd
 from scipy.spatial import cKDTree
 
 from dem.config import schema_defaults
@@ -289,20 +293,27 @@ def _dedupe(x, r):
     return np.nonzero(keep)[0]
 
 
-def _parse_triangulation_text(s):
+def _parse_triangulation_text(s, exact=False):
     """Parse CGAL's Triangulation_3 text format -> (dim, points (n,4), cells (m,4), nbrs (m,4)).
 
     Vertex indices in `cells` are 1-based file indices, 0 being the infinite vertex.  The
-    point lines are parsed as floats, the (much longer) index part as integers, which numpy
-    reads about 4x faster.
+    point lines are read by pandas' C reader (about 3x faster than numpy's for floats), or by
+    numpy when `exact` (17-digit text: numpy's parse is correctly rounded, so the doubles
+    round-trip); the (much longer) index part by numpy as integers, about 4x faster than as
+    floats.
     """
-    head = s.split("\n", 2)
-    dim = int(head[0])
+    i1 = s.index("\n")
+    dim = int(s[:i1])
     if dim < 3:
         return dim, None, None, None
-    n = int(head[1])
+    n = int(s[i1 + 1 : s.index("\n", i1 + 1)])  # without a split: it would copy the whole text
     parts = s.split("\n", n + 2)
-    pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
+    pts = None
+    if not exact:
+        pts = pd.read_csv(io.StringIO("\n".join(parts[2 : n + 2])), sep=" ", header=None,
+                          dtype=float, engine="c").to_numpy()
+    if pts is None or pts.shape != (n, 4):  # exact, or lines not as expected: numpy decides
+        pts = np.fromstring(" ".join(parts[2 : n + 2]), sep=" ").reshape(n, 4)
     ints = np.fromstring(parts[n + 2], sep=" ", dtype=np.int64)
     m = int(ints[0])
     cells = ints[1 : 1 + 4 * m].reshape(m, 4)
@@ -329,7 +340,8 @@ def _triangulate(xs, w, clock=None, ids=None):
     # the raw SWIG constructors skip the Python proxy layer (3x faster for many points)
     new_wp = _CGAL_Kernel.new_Weighted_point_3
     new_p = _CGAL_Kernel.new_Point_3
-    pts = [new_wp(new_p(a, b, c), ww) for (a, b, c), ww in zip(xs.tolist(), w.tolist())]
+    # map over coordinate columns: no Python-level loop body, 2x faster than a comprehension
+    pts = list(map(new_wp, map(new_p, *xs.T.tolist()), w.tolist()))
     tri = Regular_triangulation_3(pts)
     if clock is not None:
         clock.lap("cgal_build")
@@ -352,7 +364,7 @@ def _triangulate(xs, w, clock=None, ids=None):
             path = os.path.join(d, "tri.txt")
             tri.write_to_file(path, 17)
             with open(path) as fh:
-                dim, fpts, cells, nbrs = _parse_triangulation_text(fh.read())
+                dim, fpts, cells, nbrs = _parse_triangulation_text(fh.read(), exact=True)
         vmap = _match_vertices_exact(fpts[:, :3], xs)
     lut = np.concatenate([[-1], vmap if ids is None else ids[vmap]])
     if clock is not None:
@@ -363,9 +375,11 @@ def _triangulate(xs, w, clock=None, ids=None):
 def _match_vertices(p, xs):
     scale = np.abs(xs).max()
     tol = 1e-5 * max(scale, np.finfo(float).tiny)
-    tree = cKDTree(xs)
+    # an unbalanced tree builds 2x faster and queries as fast on these well-spread points; the
+    # second neighbour only matters within 3 tol (ambiguity), so the search stops there
+    tree = cKDTree(xs, balanced_tree=False, compact_nodes=False)
     k = min(2, len(xs))
-    d, idx = tree.query(p, k=k)
+    d, idx = tree.query(p, k=k, distance_upper_bound=3 * tol)
     if k == 1:
         d = d[:, None]
         idx = idx[:, None]
@@ -374,7 +388,7 @@ def _match_vertices(p, xs):
     if k == 2 and np.any(d[:, 1] <= 3 * tol):
         return None
     first = idx[:, 0]
-    if np.unique(first).size != first.size:
+    if np.bincount(first, minlength=len(xs)).max() > 1:  # two file vertices on one centre
         return None
     return first
 
@@ -423,6 +437,31 @@ def _orthospheres(x, w, cells):
     z = np.stack([x0 + ux, y0 + uy, z0 + uz], axis=1)
     z[~ok] = np.nan
     rho2[~ok] = np.nan
+    return z, rho2
+
+
+def _cell_orthospheres(x, w, fc):
+    """Orthocentres z (k,3) m and squared orthoradii rho2 (k,) m^2 of finite cells fc (k,4).
+
+    Flat slivers (exact triangulation, inexact float geometry) get z = nan and, if the four
+    weighted points are co-circular (the fourth has the facet's orthocircle power), the
+    orthosphere limit rho2 = the largest facet orthocircle; otherwise rho2 = inf (outside).
+    """
+    z, rho2 = _orthospheres(x, w, fc)
+    bad = np.isnan(rho2)
+    if np.any(bad):
+        bc = fc[bad]
+        fr = []
+        cocirc = np.ones(len(bc), dtype=bool)
+        for i in range(4):
+            yy, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
+            fr.append(np.where(ok, rr, -np.inf))
+            d = _rows(x, bc[:, i]) - yy
+            pw = (d * d).sum(1) - w[bc[:, i]]
+            ref = (d * d).sum(1) + np.abs(rr) + w[bc[:, i]]
+            cocirc &= ~ok | (np.abs(pw - rr) <= 1e-8 * ref)
+        best = np.max(fr, axis=0)
+        rho2[bad] = np.where(cocirc & np.isfinite(best), best, np.inf)
     return z, rho2
 
 
@@ -484,7 +523,8 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
     timings : dict, optional
         Filled with the wall time in s of each phase (keys in `PHASES`, summed over the shell
         attempts), the CPU time of this process in each (keys ``<phase>_cpu``) and, under
-        ``"path"``, the computation that gave the result (``"near"``, ``"grid"`` or ``"full"``).
+        ``"path"``, the computation that gave the result (``"near"``, ``"grid"`` or ``"full"``),
+        and under ``"n_triangulated"`` the number of grains its triangulation held.
 
     Returns
     -------
@@ -528,12 +568,12 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
                 ok = _shell_certified(x, w, everyone, sub, res)
                 clock.lap("certificate")
                 if ok:
-                    clock.done(path)
+                    clock.done(path, sub.size)
                     return _finish(res, origin, alpha)
     keep = _dedupe(x, r)
     clock.lap("shell")
     res = _caps_from_subset(x, r, w, keep, alpha, kappa, clock=clock)
-    clock.done("full")
+    clock.done("full", keep.size)
     return _finish(res, origin, alpha)
 
 
@@ -562,9 +602,10 @@ class _PhaseClock:
             self.out[phase + "_cpu"] += c - self.c
             self.t, self.c = t, c
 
-    def done(self, path):
+    def done(self, path, n_triangulated):
         if self.out is not None:
             self.out["path"] = path
+            self.out["n_triangulated"] = int(n_triangulated)
 
 
 def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
@@ -599,50 +640,12 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     cells, nbrs = _triangulate(x, w, clock)  # indices into x, -1 infinite
     m = len(cells)
     finite = np.minimum(np.minimum(cells[:, 0], cells[:, 1]), np.minimum(cells[:, 2], cells[:, 3])) >= 0
-    fin_idx = np.nonzero(finite)[0]
-    fc = cells[fin_idx]
-    z_fin, rho2_f = _orthospheres(x, w, fc)
-
-    # flat slivers (exact triangulation, inexact float geometry): if the four weighted points
-    # are co-circular (the fourth has the facet's orthocircle power), the orthosphere limit is
-    # the largest facet orthocircle; otherwise the orthosphere is unbounded (outside)
-    bad = np.isnan(rho2_f)
-    if np.any(bad):
-        bc = fc[bad]
-        fr = []
-        cocirc = np.ones(len(bc), dtype=bool)
-        for i in range(4):
-            yy, rr, _, ok = _facet_power_centres(x, w, bc[:, _FACET_OUT[i]])
-            fr.append(np.where(ok, rr, -np.inf))
-            d = _rows(x, bc[:, i]) - yy
-            pw = (d * d).sum(1) - w[bc[:, i]]
-            ref = (d * d).sum(1) + np.abs(rr) + w[bc[:, i]]
-            cocirc &= ~ok | (np.abs(pw - rr) <= 1e-8 * ref)
-        best = np.max(fr, axis=0)
-        rho2_f[bad] = np.where(cocirc & np.isfinite(best), best, np.inf)
-
-    rho2 = np.full(m, np.inf)
-    rho2[fin_idx] = rho2_f
-    out = rho2 > alpha  # infinite cells are out
-
-    # exterior = out-cells connected (through out-out facets) to an infinite cell: components
-    # of the graph of out-cells, a neighbour that is not out replaced by a self-loop
-    out_idx = np.nonzero(out)[0]
-    k = out_idx.size
-    pos = np.full(m, -1, dtype=np.int64)
-    pos[out_idx] = np.arange(k)
-    nb = pos[nbrs[out_idx]]
-    nb = np.where(nb >= 0, nb, np.arange(k)[:, None])
-    g = csr_matrix((np.ones(4 * k, dtype=np.int8), nb.ravel(), np.arange(0, 4 * k + 1, 4)), shape=(k, k))
-    n_comp, lab = connected_components(g, directed=True, connection="weak")
-    ext_comp = np.zeros(n_comp, dtype=bool)
-    ext_comp[lab[pos[~finite]]] = True
-    exterior = np.zeros(m, dtype=bool)
-    exterior[out_idx] = ext_comp[lab]
-    solid = ~exterior
+    exterior, seen, z_all, rho2 = _exterior_cells(x, w, cells, nbrs, finite, alpha)
 
     # boundary facets: solid cell, exterior neighbour
-    cell_i, face_i = np.nonzero(solid[:, None] & exterior[nbrs])
+    touching = np.nonzero(seen & ~exterior)[0]  # solid cells with an exterior neighbour
+    ci, face_i = np.nonzero(exterior[nbrs[touching]])
+    cell_i = touching[ci]
     if cell_i.size == 0:
         raise ValueError(
             f"alpha = {alpha:.6g} m^2 gives an empty alpha complex (no tetrahedron with squared "
@@ -693,15 +696,49 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     chk = np.zeros(m, dtype=bool)
     chk[exterior & finite] = True
     chk[cell_i] = True
-    chk_fin = chk[fin_idx]
-    z_f = z_fin[chk_fin]
-    r2_f = rho2_f[chk_fin].copy()
+    z_f = z_all[chk]
+    r2_f = rho2[chk]
     flat = np.isnan(z_f[:, 0])
     r2_f[flat] = np.inf  # flat slivers: no cheap certificate
     z_f[flat] = 0.0
     res["check_spheres"] = (z_f, r2_f)
     clock.lap("geometry")
     return res
+
+
+def _exterior_cells(x, w, cells, nbrs, finite, alpha):
+    """Exterior of the alpha shape: out-cells connected through out-out facets to the outside.
+
+    x (n,3) m, w (n,) m^2; cells, nbrs (m,4) of the triangulation (-1: infinite vertex);
+    finite (m,) mask; alpha m^2.  A cell is out if rho^2 > alpha (infinite cells are out).
+
+    Grown outside-in from the infinite cells, one layer of neighbours at a time: only the cells
+    the front reaches (the exterior and the solid cells touching it, a fraction of a shell's
+    cells) get an orthosphere, and a shell's inner cavity (out, not connected) is never
+    visited.
+
+    Returns
+    -------
+    exterior : (m,) bool
+    seen : (m,) bool, cells whose orthosphere was computed (exterior and the solid cells
+        sharing a facet with it) and the infinite cells
+    z : (m,3) m, orthocentres (valid where seen and finite; nan for flat slivers)
+    rho2 : (m,) m^2, squared orthoradii (valid where seen; inf for infinite cells)
+    """
+    m = len(cells)
+    z = np.empty((m, 3))
+    rho2 = np.full(m, np.inf)
+    seen = ~finite
+    exterior = ~finite
+    front = np.nonzero(exterior)[0]
+    while front.size:
+        nb = nbrs[front].ravel()
+        cand = np.unique(nb[~seen[nb]])  # fronts are small against m: no (m,) pass per layer
+        seen[cand] = True
+        z[cand], rho2[cand] = _cell_orthospheres(x, w, cells[cand])
+        front = cand[rho2[cand] > alpha]
+        exterior[front] = True
+    return exterior, seen, z, rho2
 
 
 def _clamp_to_triangle(x, tri, y):
@@ -945,7 +982,10 @@ def _flat_cells(ic, shape):
 
 def _grid_cells(x, lo, s):
     """Integer cell coordinates (N,3) of points x (m) on a grid of spacing s (m) from lo."""
-    return np.floor((x - lo) / s).astype(np.int64)
+    q = np.subtract(x, lo)  # one temporary, worked in place: this runs over all N grains
+    np.divide(q, s, out=q)
+    np.floor(q, out=q)
+    return q.astype(np.int64)
 
 
 def _shell_near(x, r, xb):
