@@ -1,10 +1,11 @@
 """Killed and resumed runs against the uninterrupted one: a table per kill point and a figure.
 
-usage: python benchmarks/resume_figures.py [--kinds box periodic] [--kills 10] [--grains 150]
-                                           [--out benchmarks/out/resume]
+usage: python benchmarks/resume_figures.py [--kinds box periodic] [--kills 5] [--grains 150]
+                                           [--every-checks 5] [--out benchmarks/out/resume]
 
-For each run kind, one uninterrupted run checkpoints at every servo check
-(numerics.checkpoint_seconds tiny, so the kill points can fall at any check); then, for
+For each run kind, one uninterrupted run checkpoints every ``--every-checks`` servo checks
+(numerics.checkpoint_seconds set so that dem.run.checkpoint_interval gives that many check
+intervals: the step schedule of a production run, only denser); then, for
 ``--kills`` kill points drawn from a seeded RNG among its checkpoints, a run is killed right
 after its K-th checkpoint is on disk (what a SIGKILL anywhere before the next checkpoint leaves
 behind) and run again in the same work folder, where it resumes.  Writes
@@ -41,7 +42,7 @@ class Killed(Exception):
     """The simulated kill: raised right after the K-th checkpoint is committed."""
 
 
-def confinement(kind: str, n_grains: int):
+def confinement(kind: str, n_grains: int, every_checks: int):
     """A function (workdir, kill_after) -> (history rows, final positions (N,3) m, checkpoint
     steps) running the ``kind`` confinement of one seeded realization."""
     from dem import confine as module
@@ -50,7 +51,8 @@ def confinement(kind: str, n_grains: int):
 
     material = Material.from_yaml(ROOT / "inputs/materials/eglin_sand.yaml")
     scene = copy.deepcopy(load_config(ROOT / f"inputs/scenes/{kind}_confine.yaml", "scene"))
-    scene["numerics"]["checkpoint_seconds"] = 1.0e-9  # a checkpoint at every servo check
+    numerics = scene["numerics"]
+    numerics["checkpoint_seconds"] = every_checks * numerics["check_interval"] * n_grains / numerics["checkpoint_throughput"]
     grains = sample_grains(material, np.random.default_rng(5), n_grains)
 
     def run(workdir: Path, kill_after: int | None = None):
@@ -73,7 +75,7 @@ def confinement(kind: str, n_grains: int):
     return run
 
 
-KINDS = {"box": lambda n: confinement("box", n), "periodic": lambda n: confinement("periodic", n)}
+KINDS = {"box": lambda n, e: confinement("box", n, e), "periodic": lambda n, e: confinement("periodic", n, e)}
 COLUMNS = ["kind", "kill_after_checkpoint", "kill_step", "resumed_steps", "history_rows",
            "max_abs_diff_mean_stress_Pa", "max_abs_diff_volume_m3", "max_abs_diff_position_m"]
 
@@ -82,9 +84,9 @@ def history_array(rows: list[dict], key: str) -> np.ndarray:
     return np.array([float(r[key]) for r in rows])
 
 
-def measure(kind: str, n_grains: int, kills: int, work: Path) -> tuple[list[dict], dict]:
+def measure(kind: str, n_grains: int, kills: int, every_checks: int, work: Path) -> tuple[list[dict], dict]:
     """The table rows of one kind and what its figure needs."""
-    run = KINDS[kind](n_grains)
+    run = KINDS[kind](n_grains, every_checks)
     reference, positions, steps = run(work / f"{kind}_reference")
     if len(steps) < 2:
         raise RuntimeError(f"{kind}: only {len(steps)} checkpoints, too few to place kills")
@@ -146,7 +148,8 @@ def figure(path: Path, curves: dict) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--kinds", nargs="+", default=list(KINDS), choices=list(KINDS))
-    parser.add_argument("--kills", type=int, default=10)
+    parser.add_argument("--kills", type=int, default=5, help="kill points per kind")
+    parser.add_argument("--every-checks", type=int, default=5, help="servo checks between checkpoints")
     parser.add_argument("--grains", type=int, default=150)
     parser.add_argument("--out", default=str(OUT))
     args = parser.parse_args(argv)
@@ -155,7 +158,7 @@ def main(argv=None) -> int:
     rows, curves = [], {}
     with tempfile.TemporaryDirectory(prefix="resume_") as tmp:
         for kind in args.kinds:
-            kind_rows, curves[kind] = measure(kind, args.grains, args.kills, Path(tmp))
+            kind_rows, curves[kind] = measure(kind, args.grains, args.kills, args.every_checks, Path(tmp))
             rows += kind_rows
     with (out / "resume.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
