@@ -249,13 +249,66 @@ class Fragmentation:
         self.events: list[dict] = []
         self.last_check = -1
         self.n_checked_total = 0
+        self.attach(engine)
+        # the path scene's mass-scaling rule, on the book masses (the restart may come from a
+        # confinement with another quantile); sets the time step
+        self.apply_mass_scaling()
+
+    # -- checkpoints ----------------------------------------------------------------------
+    # What a checkpoint of a crushing run keeps besides the LAMMPS restart: the per-id books
+    # (strengths from the survival draws, book masses, internal porosities, limit flags), the
+    # next atom id, the mass, dust and fragment books, the event list and the check phase.
+    # The fragment draws need no generator state: each parent's come from a generator seeded
+    # by (seed, CRUSH_STREAM, parent id), and the seed is part of the path's fingerprint.
+    ARRAY_BOOKS = ("strength", "book_mass", "internal_porosity", "at_limit", "initial_ids", "initial_diameters")
+    SCALAR_BOOKS = ("max_id", "initial_mass", "unresolved_mass", "dust_mass", "n_dust", "n_broken", "n_fragments",
+                    "last_check", "n_checked_total", "time_step")
+
+    def checkpoint_state(self) -> dict:
+        """The Python-side state of the crushing (JSON-ready once dem.run.json_ready has passed
+        over it; strengths hold nan for deleted ids and may hold inf): see :meth:`from_checkpoint`."""
+        out = {name: getattr(self, name) for name in self.ARRAY_BOOKS + self.SCALAR_BOOKS}
+        out["events"] = list(self.events)
+        return out
+
+    @classmethod
+    def from_checkpoint(cls, engine, material, settings: dict, numerics: dict, saved: dict, *, seed: int = 0,
+                        progress=None, contact: ContactModel | None = None) -> "Fragmentation":
+        """The crushing of a model continued from a checkpoint: ``saved`` is
+        :meth:`checkpoint_state` as written; ``engine`` holds the model read from the
+        checkpoint's restart (which carries the inertial masses and the time step, so nothing
+        is rewritten); the other arguments as :class:`Fragmentation`."""
+        if int(engine.lmp.extract_setting("world_size")) != 1:
+            raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
+        self = cls.__new__(cls)
+        self.material, self.settings, self.numerics, self.seed = material, settings, numerics, int(seed)
+        self.progress = progress or (lambda msg: None)
+        self.d_min = float(settings["d_min"])
+        self.check_interval = int(settings["check_interval"])
+        cs = material.crush_strength
+        self._weibull = (cs.sigma0, cs.reference_diameter, cs.weibull_modulus)
+        self.contact = contact
+        dtypes = {"at_limit": bool, "initial_ids": np.int64}
+        for name in cls.ARRAY_BOOKS:
+            setattr(self, name, np.array(saved[name], dtype=dtypes.get(name, float)))
+        for name in cls.SCALAR_BOOKS:
+            setattr(self, name, saved[name])
+        self.events = list(saved["events"])
+        self._books = None
+        self.attach(engine)
+        if set(self._local("id").astype(np.int64).tolist()) != set(np.flatnonzero(self.book_mass > 0).tolist()):
+            raise ValueError("crushing checkpoint: its books do not list the grains of the model read from "
+                             "its restart")
+        return self
+
+    def attach(self, engine) -> None:
+        """Work on ``engine`` (a new one after a checkpoint): define the two local computes."""
+        self.engine = engine
+        self._books = None
         self.engine.run_commands([
             "compute crush_pairs all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius",
             "compute crush_ids all property/local patom1 patom2 cutoff radius",
         ])
-        # the path scene's mass-scaling rule, on the book masses (the restart may come from a
-        # confinement with another quantile); sets the time step
-        self.apply_mass_scaling()
 
     # -- local arrays ---------------------------------------------------------------------
     def _local(self, name):

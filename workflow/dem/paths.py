@@ -47,10 +47,13 @@ Serial only (one MPI rank): the crushing replacement works on the local atom arr
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -59,7 +62,7 @@ from dem.contact import contact_model, effective_radius, tangential_elastic_ener
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, ClosedOnExit
-from dem.run import Run
+from dem.run import Checkpoint, Run, clear_workdir, json_ready
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
@@ -84,6 +87,21 @@ def path_settings(scene: dict) -> dict:
     out = dict(PATH_SETTINGS_DEFAULTS)
     out.update(scene.get("path_settings") or {})
     return out
+
+
+def path_fingerprint(restart_path, state: dict, scene: dict, seed: int, energy_every, path_inputs) -> str:
+    """Hash of everything a path run depends on, so a checkpoint resumes only the same run: the
+    confined state's restart (its bytes) and arrays (survival draws included), the scene (less
+    its health limits and dump series, which watch the run without changing it), the fragment
+    seed, the energy-audit interval and ``path_inputs`` (JSON-ready: the levels, sigma_c,
+    axial strain ... the caller will drive the path through)."""
+    h = hashlib.sha256(Path(restart_path).read_bytes())
+    for key in sorted(state):
+        h.update(key.encode())
+        h.update(np.ascontiguousarray(state[key]).tobytes())
+    physics = {k: v for k, v in scene.items() if k not in ("health", "output")}
+    h.update(json.dumps([physics, int(seed), energy_every, path_inputs], sort_keys=True, default=str).encode())
+    return h.hexdigest()[:20]
 
 
 @dataclass
@@ -158,11 +176,7 @@ class EnergyAudit:
 
     def __init__(self, path: "PeriodicPath", every: int):
         self.path, self.every = path, every
-        self.lmp = path.engine.lmp
-        eng = path.engine
-        eng.command("compute audit_pairs all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius")
-        eng.command("compute audit_ids all property/local patom1 patom2 cutoff radius")
-        eng.command("compute audit_erotate all erotate/sphere")
+        self.attach()
         self.contact = path.contact  # forces, energies, stiffnesses and damping of the pair model
         self.gamma = path.numerics["damping"] if "cundall_damping" in path.effects else 0.0
         self.frictional = "friction" in path.effects
@@ -172,6 +186,32 @@ class EnergyAudit:
         self.replacements = 0
         self.previous = None
         self.snapshot = {}
+
+    def attach(self) -> None:
+        """Define the audit's computes on the path's current engine (a new one after a checkpoint)."""
+        eng = self.path.engine
+        self.lmp = eng.lmp
+        eng.command("compute audit_pairs all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius")
+        eng.command("compute audit_ids all property/local patom1 patom2 cutoff radius")
+        eng.command("compute audit_erotate all erotate/sphere")
+
+    # the books a checkpoint keeps: the integrals, the last sample (the next interval's
+    # trapezoid starts from it: the sampling phase) and the tangential origin
+    def checkpoint_state(self) -> dict:
+        """The audit's books and sampling phase (JSON-ready after dem.run.json_ready)."""
+        return {"totals": dict(self.totals), "replacements": self.replacements, "previous": self.previous,
+                "origin": getattr(self, "origin", None)}
+
+    def restore(self, saved: dict) -> None:
+        """Take up the books of :meth:`checkpoint_state` as written (arrays from lists)."""
+        self.totals = dict(saved["totals"])
+        self.replacements = int(saved["replacements"])
+        previous = saved["previous"]
+        if previous is not None:
+            previous = {k: np.array(v, dtype=float) if isinstance(v, list) else v for k, v in previous.items()}
+        self.previous = previous
+        if saved["origin"] is not None:
+            self.origin = dict(saved["origin"])
 
     def _contacts(self, ids, pos, vel, omega, radius, types, rate, mass):
         nrows = int(self.lmp.extract_compute("audit_pairs", 2, 4))
@@ -327,7 +367,8 @@ class PeriodicPath(ClosedOnExit):
     """
 
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
-                 log_path=None, progress=None, energy_every: int | None = None, health_path=None, dump_dir=None):
+                 log_path=None, progress=None, energy_every: int | None = None, health_path=None, dump_dir=None,
+                 workdir=None, path_inputs=None):
         if scene["boundary"] != "periodic":
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
                              f"'periodic', got '{scene['boundary']}'")
@@ -353,13 +394,27 @@ class PeriodicPath(ClosedOnExit):
                                  "the scene's 'cohesion'/'rolling' energies are not measured")
             if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
                 raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
-        self.run = Run(scene, log_path)
+        self.seed, self.energy_every, self.dump_dir = int(seed), energy_every, dump_dir
+        self.health_path = health_path
+        # checkpoints (see "checkpoints" below): only with a work folder
+        self.checkpoint = None
+        saved = None
+        if workdir is not None:
+            Path(workdir).mkdir(parents=True, exist_ok=True)
+            key = path_fingerprint(restart_path, state, scene, seed, energy_every, path_inputs)
+            self.checkpoint = Checkpoint(Path(workdir), key)
+            saved = self.checkpoint.load()
+        self._last_checkpoint = time.time()
+        self.run = Run(scene, log_path, append_log=saved is not None)
+        if saved is not None:
+            self._continue_from(saved)
+            self.progress(f"[{scene.get('name')} path] resuming from the checkpoint at step {self.step} "
+                          f"({self.stages_done} stage(s) done)")
+            return
         # the pair model is issued again after read_restart (dem.engine.restart_commands says why),
         # the scene's contact law over the state's types
         self.run.start_from_restart(restart_path, "periodic", self.contact, numerics["neighbor_skin"] * self.d_mean)
-        self.dumps = install_dump_series(self.engine, scene, dump_dir)  # dem.dump_series; None: none
-        self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
-                            + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
+        self._define_measures()
         self.dt = float(self.engine.lmp.extract_global("dt"))
         self.box0 = self.engine.box()
         self.length0 = self.box0[:, 1] - self.box0[:, 0]
@@ -367,6 +422,8 @@ class PeriodicPath(ClosedOnExit):
         self.time_s = 0.0
         self.history: list[dict] = []
         self.psd_snapshots: list[dict] = []
+        self.stages_done = 0         # stages of the path finished (isotropic_path, ctc_path)
+        self.shear_started = False   # CTC: the axial stage has begun
         self._deform_spec = None
         self._deform_target = None
         self._deform_start = 0
@@ -379,13 +436,109 @@ class PeriodicPath(ClosedOnExit):
         self.audit = EnergyAudit(self, int(energy_every)) if energy_every is not None else None
         # run health (dem.health); a failure writes the last good state to health_path
         # (default: beside the LAMMPS log)
-        self.run.watch(f"{scene.get('name')} path", material.density, self.d_mean, self.contact,
-                       last_good_path=health_path)
+        self._watch()
         self._health_atoms = self.engine.natoms
         self._health_reference = None  # the stress the current stage drives to (Pa)
         self._align()
         if self.audit is not None:
             self.audit.sample(first=True)
+
+    def _define_measures(self) -> None:
+        """The scene's dump series and the record's stress average (again on every engine)."""
+        self.dumps = install_dump_series(self.engine, self.scene, self.dump_dir)  # dem.dump_series; None: none
+        self.engine.command(f"fix path_stress all ave/time 1 {self.record_every} {self.record_every} "
+                            + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
+
+    def _watch(self) -> None:
+        self.run.watch(f"{self.scene.get('name')} path", self.material.density, self.d_mean, self.contact,
+                       last_good_path=self.health_path, start_step=self.step)
+
+    # -- checkpoints ----------------------------------------------------------------------
+    # A checkpoint (dem.run.Checkpoint: a LAMMPS restart plus the state below, in the work
+    # folder) is written at the end of every stage (each loading, unloading and reloading level
+    # of an isotropic path; the isotropic stage of a CTC) and, in the axial stage of a CTC, at
+    # the first record after every numerics.checkpoint_seconds of wall time.  Only record steps
+    # qualify: the stress of a record is a fix ave/time average over the last record_every steps,
+    # which LAMMPS does not keep in a restart, so a checkpoint there holds the finished average
+    # (``stress``) and the next window starts afresh after it.  As in dem.confine, the run then
+    # continues from the checkpoint it has just written (a new LAMMPS instance, read_restart,
+    # the same fixes and computes, run 0), so a job killed after a checkpoint and resumed
+    # follows the same commands as the uninterrupted one, bit for bit.  The run health starts
+    # anew from its books at every continuation (its interval tracking is not in them).
+
+    def _checkpoint_state(self) -> dict:
+        """Everything of the path's Python side a continuation needs, as a resumed job reads it
+        back (JSON round-trips floats exactly, nan and inf included)."""
+        state = {"step": self.step, "time_s": self.time_s, "dt": self.dt, "stress": self.stress(),
+                 "box0": self.box0, "shear_length0": self.shear_length0, "history": self.history,
+                 "psd_snapshots": self.psd_snapshots, "stages_done": self.stages_done,
+                 "shear_started": self.shear_started, "deform_spec": self._deform_spec,
+                 "deform_target": self._deform_target, "health_reference": self._health_reference,
+                 "health_atoms": self._health_atoms, "expected_atoms": self.health.expected_atoms,
+                 "health": self.health.books(),
+                 "crushing": None if self.crushing is None else self.crushing.checkpoint_state(),
+                 "audit": None if self.audit is None else self.audit.checkpoint_state()}
+        return json.loads(json.dumps(json_ready(state)))
+
+    def save_checkpoint(self) -> bool:
+        """Write a checkpoint now and continue from it; False (nothing written) without a work
+        folder or with numerics.checkpoint_seconds 0 (no checkpoints)."""
+        if self.checkpoint is None or self.numerics["checkpoint_seconds"] <= 0:
+            return False
+        self._check_health(self.history[-1], force=True)  # a checkpoint holds a state that passed
+        state = self._checkpoint_state()
+        self.run.save_checkpoint(self.checkpoint, state)
+        self.run.reopen()
+        self._continue_from(state)
+        self._last_checkpoint = time.time()
+        return True
+
+    def checkpoint_due(self) -> bool:
+        """numerics.checkpoint_seconds of wall time have passed since the last checkpoint."""
+        every = self.numerics["checkpoint_seconds"]
+        return self.checkpoint is not None and every > 0 and time.time() - self._last_checkpoint >= every
+
+    def _continue_from(self, saved: dict) -> None:
+        """Continue from the checkpoint's restart and the path's state ``saved`` on the run's
+        (new) engine: the same commands whether a running path continues or a killed job resumes."""
+        skin = self.numerics["neighbor_skin"] * self.d_mean
+        self.run.start_from_restart(self.checkpoint.restart, "periodic", self.contact, skin)
+        self._define_measures()
+        self.run.step = int(saved["step"])
+        self.time_s, self.dt = saved["time_s"], saved["dt"]
+        self.box0 = np.array(saved["box0"], dtype=float)
+        self.length0 = self.box0[:, 1] - self.box0[:, 0]
+        self.shear_length0 = None if saved["shear_length0"] is None else np.array(saved["shear_length0"], dtype=float)
+        self.history = saved["history"]
+        self.psd_snapshots = [{**snap, "id": np.array(snap["id"], dtype=np.int64),
+                               "diameter": np.array(snap["diameter"], dtype=float),
+                               "mass": np.array(snap["mass"], dtype=float)} for snap in saved["psd_snapshots"]]
+        self.stages_done, self.shear_started = int(saved["stages_done"]), bool(saved["shear_started"])
+        self._deform_spec = None if saved["deform_spec"] is None else tuple(saved["deform_spec"])
+        self._deform_target = saved["deform_target"]
+        # the restart carries the deform fix's own restart data, which a fix of the same ID
+        # defined after read_restart would take up (and with it an old reference cell): each
+        # continuation names its fix after its step, defined afresh at the next run
+        self._deform_id, self._deform_defined = f"path_deform_{self.step}", False
+        self._deform_start = self.step
+        self._health_reference, self._health_atoms = saved["health_reference"], int(saved["health_atoms"])
+        self._stress_held = (self.step, np.array(saved["stress"], dtype=float))
+        self.crushing = None
+        if saved["crushing"] is not None:
+            from dem.fragmentation import Fragmentation, crushing_settings
+            self.crushing = Fragmentation.from_checkpoint(self.engine, self.material, crushing_settings(self.scene),
+                                                          self.numerics, saved["crushing"], seed=self.seed,
+                                                          progress=self.progress, contact=self.contact)
+        self.audit = None
+        if saved["audit"] is not None:
+            self.audit = EnergyAudit(self, int(self.energy_every))
+            self.audit.restore(saved["audit"])
+        self._watch()
+        self.health.restore(saved["health"])
+        self.health.expected_atoms = int(saved["expected_atoms"])
+        self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
+        self.engine.run(0)  # forces and computes of the model read back, before the first record
+        self.run.needs_setup = True
 
     # the run's engine, step counter, health and scene parts (dem.run.Run)
     engine = property(lambda self: self.run.engine)
@@ -399,6 +552,10 @@ class PeriodicPath(ClosedOnExit):
     def _ntimestep(self) -> int:
         return int(self.engine.lmp.extract_global("ntimestep"))
 
+    _deform_id = "path_deform"  # the deform fix's ID (a continuation names a new one)
+    _deform_defined = False     # the fix exists on the current engine
+    _stress_held = None         # (step, (6,) Pa): the record stress a checkpoint kept at its step
+
     def _align(self):
         """Bring the step counter to a multiple of record_every (fix ave/time outputs there)."""
         # at least one interval, so that the first record has a stress average (the cell is
@@ -409,11 +566,11 @@ class PeriodicPath(ClosedOnExit):
 
     def _set_deform(self, spec: str, rate_cap: float):
         """One fix deform/pressure (the only deform fix) with per-axis ``spec`` and rate cap."""
-        if self._deform_spec is not None:
-            self.engine.command("unfix path_deform")
-        self.engine.command(f"fix path_deform all deform/pressure 1 {spec} normalize/pressure yes "
+        if self._deform_defined:
+            self.engine.command(f"unfix {self._deform_id}")
+        self.engine.command(f"fix {self._deform_id} all deform/pressure 1 {spec} normalize/pressure yes "
                             f"max/rate {rate_cap:.10g} remap x")
-        self._deform_spec = (spec, rate_cap)
+        self._deform_spec, self._deform_defined = (spec, rate_cap), True
         self._deform_start = self._ntimestep()
         self.run.needs_setup = True
 
@@ -457,6 +614,10 @@ class PeriodicPath(ClosedOnExit):
         """Contact-virial stress averaged over the last record_every steps (Pa, (6,), compression +)."""
         if self._ntimestep() % self.record_every:
             raise RuntimeError("stress average read off a record step")
+        if self._stress_held is not None and self._stress_held[0] == self.step:
+            # continued from a checkpoint at this step: the average of the window that ended
+            # here was kept by it (the fix on the new engine has not averaged anything yet)
+            return self._stress_held[1].copy()
         return np.array([self.engine.lmp.extract_fix("path_stress", 0, 1, k) for k in range(6)])
 
     def _local(self, name):
@@ -629,11 +790,16 @@ def isotropic_path(path: "PeriodicPath", levels_Pa, unload_levels_Pa=(),
     if not 0.0 < fraction < 1.0:
         raise ValueError(f"unload_fraction must lie in (0, 1), got {fraction!r}")
     unload = {float(v) for v in unload_levels_Pa}
+    stages = []  # (target Pa, stage name), in order
     for level in levels:
-        isotropic_stage(path, level, f"load_{level:.4g}")
+        stages.append((level, f"load_{level:.4g}"))
         if any(math.isclose(level, u, rel_tol=1e-9) for u in unload):
-            isotropic_stage(path, fraction * level, f"unload_{level:.4g}")
-            isotropic_stage(path, level, f"reload_{level:.4g}")
+            stages += [(fraction * level, f"unload_{level:.4g}"), (level, f"reload_{level:.4g}")]
+    # a path resumed from a checkpoint has finished its first stages_done stages
+    for k, (target, name) in enumerate(stages[path.stages_done:], start=path.stages_done):
+        isotropic_stage(path, target, name)
+        path.stages_done = k + 1
+        path.save_checkpoint()
     return path.result()
 
 
@@ -643,19 +809,26 @@ def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = 
     target = path.settings["axial_strain"] if axial_strain is None else float(axial_strain)
     if not 0.0 < target < 1.0:
         raise ValueError(f"axial_strain must lie in (0, 1), got {target!r}")
-    isotropic_stage(path, float(sigma_c), "isotropic")
-    box = path.engine.box()
-    path.shear_length0 = box[:, 1] - box[:, 0]
-    path._health_reference = float(sigma_c)
-    rate = path.numerics["inertial_number"] * math.sqrt(sigma_c / path.material.density) / path.d_mean
-    cap = path.settings["lateral_rate_factor"] * rate
-    gain = cap / path.settings["lateral_servo_band"]
-    spec = (f"x pressure {sigma_c:.10g} {gain:.10g} y pressure {sigma_c:.10g} {gain:.10g} "
-            f"z trate {-rate:.10g}")
-    path._set_deform(spec, cap)
-    path._deform_target = None
+    # a path resumed from a checkpoint skips what it has done: the isotropic stage (stages_done
+    # 1), the start of the axial stage (shear_started), the axial records up to its step
+    if path.stages_done == 0:
+        isotropic_stage(path, float(sigma_c), "isotropic")
+        path.stages_done = 1
+        path.save_checkpoint()
+    if not path.shear_started:
+        box = path.engine.box()
+        path.shear_length0 = box[:, 1] - box[:, 0]
+        path._health_reference = float(sigma_c)
+        rate = path.numerics["inertial_number"] * math.sqrt(sigma_c / path.material.density) / path.d_mean
+        cap = path.settings["lateral_rate_factor"] * rate
+        gain = cap / path.settings["lateral_servo_band"]
+        spec = (f"x pressure {sigma_c:.10g} {gain:.10g} y pressure {sigma_c:.10g} {gain:.10g} "
+                f"z trate {-rate:.10g}")
+        path._set_deform(spec, cap)
+        path._deform_target = None
+        path.shear_started = True
+        path.record("shear", sigma_c)
     t0, last_report = time.time(), time.time()
-    path.record("shear", sigma_c)
     while True:
         path._run(path.record_every)
         if path._crushing_due():
@@ -665,6 +838,8 @@ def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = 
             if path.crushing is not None:
                 path.psd_snapshots.append(path.crushing.psd_snapshot("shear", sigma_c, row["mean_stress_Pa"]))
             break
+        if path.checkpoint_due():
+            path.save_checkpoint()
         if time.time() - last_report > 5.0:
             last_report = time.time()
             path.progress(f"[ctc {sigma_c / 1e6:.4g} MPa] axial strain {row['shear_axial_strain']:.4f}  "
@@ -710,7 +885,9 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
     scene's path_settings); 'ctc' needs sigma_c (Pa) and uses axial_strain (default: the
     scene's).  outputs: 'history' (CSV), 'summary' (one-row CSV), and 'psd' (HDF5 of the PSD
     snapshots; written, possibly empty, when given).  The LAMMPS log goes to ``<log>.lammps``.
-    energy_every: sampling interval (steps) of the energy audit, None for none.
+    energy_every: sampling interval (steps) of the energy audit, None for none.  Checkpoints
+    (:class:`PeriodicPath`) go to ``<history>.work/``, removed once the outputs are written; a
+    rerun of a killed job resumes from the last one.
     """
     from dem.material import Material
     from dem.provenance import logging_to, provenance
@@ -723,19 +900,26 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
         n = len(state["id"])
         seed = int(np.random.SeedSequence([study["seed"], FRAGMENT_STREAM, n, realization]).generate_state(1)[0])
         settings = path_settings(scene)
+        if scene["path"] == "isotropic":
+            levels = settings["pressure_levels_Pa"] if levels_Pa is None else levels_Pa
+            unload = settings["unload_levels_Pa"] if unload_levels_Pa is None else unload_levels_Pa
+            inputs = {"path": "isotropic", "levels_Pa": levels, "unload_levels_Pa": unload}
+        elif scene["path"] == "ctc":
+            if sigma_c is None:
+                raise ValueError("run_path_rule: a 'ctc' scene needs sigma_c (Pa)")
+            inputs = {"path": "ctc", "sigma_c_Pa": float(sigma_c), "axial_strain": axial_strain}
+        else:
+            raise ValueError(f"scene '{scene['name']}' field 'path': a periodic path is 'isotropic' or 'ctc', "
+                             f"got '{scene['path']}'")
+        workdir = Path(outputs["history"]).with_suffix(".work")
         wall0 = time.time()
         with PeriodicPath(restart_path, scene, material, state, seed=seed, log_path=f"{log_path}.lammps",
-                          energy_every=energy_every, dump_dir=series_dir(outputs["history"])) as run:
+                          energy_every=energy_every, dump_dir=series_dir(outputs["history"]),
+                          workdir=workdir, path_inputs=inputs) as run:
             if scene["path"] == "isotropic":
-                result = run.isotropic(settings["pressure_levels_Pa"] if levels_Pa is None else levels_Pa,
-                                       settings["unload_levels_Pa"] if unload_levels_Pa is None else unload_levels_Pa)
-            elif scene["path"] == "ctc":
-                if sigma_c is None:
-                    raise ValueError("run_path_rule: a 'ctc' scene needs sigma_c (Pa)")
-                result = run.ctc(float(sigma_c), axial_strain)
+                result = run.isotropic(levels, unload)
             else:
-                raise ValueError(f"scene '{scene['name']}' field 'path': a periodic path is 'isotropic' or 'ctc', "
-                                 f"got '{scene['path']}'")
+                result = run.ctc(float(sigma_c), axial_strain)
         result.summary["wall_time_s"] = time.time() - wall0
         meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization,
                           sigma_c_Pa=sigma_c if sigma_c is not None else "none")
@@ -744,5 +928,6 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
         write_table(outputs["history"], result.history.assign(realization=realization))
         if outputs.get("psd"):
             write_psd_snapshots(outputs["psd"], result.psd_snapshots, meta)
+        clear_workdir(workdir)
         print(f"[{scene['name']}] done: {result.summary}")
     return result

@@ -1,0 +1,155 @@
+"""A finite-strain path killed after a checkpoint and resumed follows the uninterrupted path bit
+for bit (dem.paths.PeriodicPath: a checkpoint at the end of every isotropic stage and, in the
+axial stage of a CTC, every numerics.checkpoint_seconds; the running path continues from each
+checkpoint it writes through the commands a resumed job sends).
+
+Three paths from one 150-grain cell confined to 1 MPa: isotropic load-unload-reload without
+crushing; isotropic with crushing to 60 MPa (grains break, the fragment, mass and dust books
+and the energy audit move); CTC with the energy audit, a checkpoint at every axial record.  The
+kill comes right after the K-th checkpoint is on disk (what a SIGKILL anywhere before the next
+one leaves behind); the resumed job is a new PeriodicPath on the same work folder.  History,
+summary, PSD snapshots and the crushing books must equal the uninterrupted run's exactly: a
+granular packing is chaotic (a 1e-13 change of one contact force ends 300 grains at porosity
+0.380-0.400, tests/reliability/test_confinement_resume.py), so a resume that lost or changed any
+piece of state would not land on the same numbers.
+"""
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import periodic_confined_restart, scene_copy
+
+BINS = {"youngs_modulus": 2, "friction": 2}
+SIGMA_C = 1.0e6  # Pa, the confinement every path starts from
+
+
+@pytest.fixture(scope="module")
+def confined(tmp_path_factory, eglin, periodic_scene):
+    """150 grains confined in a periodic cell to 1 MPa, with the restart of that state."""
+    return periodic_confined_restart(tmp_path_factory.mktemp("confined"), eglin, periodic_scene, 150, SIGMA_C, BINS)
+
+
+class Killed(KeyboardInterrupt):
+    """The stand-in for a SIGKILL right after a checkpoint is on disk."""
+
+
+def _drive(confined, eglin, scene, workdir, drive, kill_after=None, energy_every=None):
+    """Run ``drive(path)`` on a PeriodicPath checkpointing into ``workdir``; with kill_after=K
+    the job dies right after its K-th checkpoint.  Returns (result, crushing books, steps of
+    the checkpoints written)."""
+    from dem import run as run_module
+    from dem.paths import PeriodicPath
+
+    restart, state = confined
+    saves = []
+    original = run_module.Checkpoint.save
+
+    def save(self, engine, saved):
+        original(self, engine, saved)
+        saves.append(saved["step"])
+        if kill_after is not None and len(saves) == kill_after:
+            raise Killed("killed after a checkpoint")
+
+    run_module.Checkpoint.save = save
+    try:
+        with PeriodicPath(restart, scene, eglin, state, seed=4, progress=lambda m: None, workdir=workdir,
+                          path_inputs={"test": scene["name"]}, energy_every=energy_every) as path:
+            result = drive(path)
+            books = None if path.crushing is None else path.crushing.checkpoint_state()
+        return result, books, saves
+    finally:
+        run_module.Checkpoint.save = original
+
+
+def _same(a, b):
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+def _assert_same_results(resumed, reference, k):
+    (res, res_books, _), (ref, ref_books, _) = resumed, reference
+    assert list(res.history.columns) == list(ref.history.columns)
+    pd.testing.assert_frame_equal(res.history, ref.history, check_exact=True, obj=f"history (kill {k})")
+    for key, value in ref.summary.items():
+        assert _same(res.summary[key], value), (k, key, res.summary[key], value)
+    assert set(res.summary) == set(ref.summary)
+    assert len(res.psd_snapshots) == len(ref.psd_snapshots)
+    for a, b in zip(res.psd_snapshots, ref.psd_snapshots):
+        for name in ("id", "diameter", "mass"):
+            assert np.array_equal(np.asarray(a[name]), np.asarray(b[name])), (k, name)
+        assert {n: v for n, v in a.items() if n not in ("id", "diameter", "mass")} == \
+               {n: v for n, v in b.items() if n not in ("id", "diameter", "mass")}
+    if ref_books is not None:
+        for name, value in ref_books.items():
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(res_books[name], value, equal_nan=value.dtype.kind == "f"), (k, name)
+            else:
+                assert res_books[name] == value, (k, name)
+
+
+def _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills, energy_every=None):
+    reference = _drive(confined, eglin, scene, tmp_path / "reference", drive, energy_every=energy_every)
+    steps = reference[2]
+    assert len(steps) > max(kills), f"{len(steps)} checkpoints, too few to place the kills {kills}"
+    for k in kills:
+        work = tmp_path / f"killed_{k}"
+        with pytest.raises(Killed):
+            _drive(confined, eglin, scene, work, drive, kill_after=k, energy_every=energy_every)
+        assert (work / "checkpoint.json").exists()
+        resumed = _drive(confined, eglin, scene, work, drive, energy_every=energy_every)
+        # the resumed job wrote only the checkpoints after the K-th
+        assert resumed[2] == steps[k:], (k, resumed[2], steps)
+        _assert_same_results(resumed, reference, k)
+    return reference
+
+
+@pytest.mark.slow
+def test_resumed_isotropic_path_is_the_uninterrupted_one(tmp_path, eglin, confined):
+    """Load to 2 and 4 MPa, unload to 2, reload to 4: four stages, four checkpoints; killed
+    after the first and after the third."""
+    scene = scene_copy("isotropic")
+
+    def drive(path):
+        return path.isotropic([2.0e6, 4.0e6], unload_levels_Pa=[4.0e6], unload_fraction=0.5)
+
+    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 3])
+    ends = reference[0].history[reference[0].history.get("stage_end", False) == True]  # noqa: E712
+    assert list(ends["stage"]) == ["load_2e+06", "load_4e+06", "unload_4e+06", "reload_4e+06"]
+
+
+@pytest.mark.slow
+def test_resumed_crushing_path_is_the_uninterrupted_one(tmp_path, eglin, confined):
+    """Isotropic crushing to 20, 40 and 60 MPa with the energy audit (every 10 steps): grains
+    break in the stages after the first checkpoint, so a resume must carry the strengths, the
+    next atom id, the fragment, mass and dust books and the audit's books; killed after the
+    first and the second level."""
+    scene = scene_copy("isotropic_crushing")
+    scene["crushing"]["d_min"] = 0.2e-3  # fewer, larger fragments: a small, quick run
+    scene["crushing"]["check_interval"] = 400
+
+    def drive(path):
+        return path.isotropic([20.0e6, 40.0e6, 60.0e6], [])
+
+    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 2], energy_every=10)
+    hist = reference[0].history
+    ends = hist[hist.get("stage_end", False) == True]  # noqa: E712
+    # grains broke after the first checkpoint, else the resume of the books is not tested
+    assert ends["n_broken"].iloc[-1] > ends["n_broken"].iloc[0], ends["n_broken"].tolist()
+    assert len(reference[0].psd_snapshots) == 3
+
+
+@pytest.mark.slow
+def test_resumed_ctc_is_the_uninterrupted_one(tmp_path, eglin, confined):
+    """CTC at 1 MPa to 1 % axial strain with the energy audit (every 7 steps), a checkpoint at
+    every axial record (checkpoint_seconds tiny); killed after the isotropic stage's checkpoint
+    and after two axial ones."""
+    scene = scene_copy("ctc")
+    scene["numerics"]["checkpoint_seconds"] = 1.0e-9
+
+    def drive(path):
+        return path.ctc(SIGMA_C, axial_strain=0.01)
+
+    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 3], energy_every=7)
+    assert (reference[0].history["stage"] == "shear").sum() > 5
+
