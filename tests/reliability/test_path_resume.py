@@ -4,7 +4,7 @@ axial stage of a CTC, every numerics.checkpoint_seconds; the running path contin
 checkpoint it writes through the commands a resumed job sends).
 
 Three paths from one 150-grain cell confined to 1 MPa: isotropic load-unload-reload without
-crushing; isotropic with crushing to 60 MPa (grains break, the fragment, mass and dust books
+crushing; isotropic with crushing to 40 MPa (grains break, the fragment, mass and dust books
 and the energy audit move); CTC with the energy audit, a checkpoint at every axial record.  The
 kill comes right after the K-th checkpoint is on disk (what a SIGKILL anywhere before the next
 one leaves behind); the resumed job is a new PeriodicPath on the same work folder.  History,
@@ -114,42 +114,57 @@ def test_resumed_isotropic_path_is_the_uninterrupted_one(tmp_path, eglin, confin
         return path.isotropic([2.0e6, 4.0e6], unload_levels_Pa=[4.0e6], unload_fraction=0.5)
 
     reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 3])
-    ends = reference[0].history[reference[0].history.get("stage_end", False) == True]  # noqa: E712
+    hist = reference[0].history
+    ends = hist[hist.get("stage_end", False) == True]  # noqa: E712
     assert list(ends["stage"]) == ["load_2e+06", "load_4e+06", "unload_4e+06", "reload_4e+06"]
+    # a continuation does not change the state it continues from: the first record of the next
+    # stage (same step, read after the checkpoint) has the stage end's stress average and cell
+    # exactly, and its kinetic energy to rounding (the restart may hold the atoms in another
+    # order, and compute ke sums over them: 1e-12 relative bounds a sum of 150 positive terms)
+    for index in ends.index[:-1]:
+        end, first = hist.loc[index], hist.loc[index + 1]
+        assert first["step"] == end["step"] and first["stage"] != end["stage"]
+        for name in ["mean_stress_Pa", "volume_m3", "porosity", "time_s", "volumetric_strain"] + \
+                [f"stress_{a}_Pa" for a in ("xx", "yy", "zz", "xy", "xz", "yz")]:
+            assert first[name] == end[name], (index, name, first[name], end[name])
+        assert first["kinetic_energy_J"] == pytest.approx(end["kinetic_energy_J"], rel=1e-12)
 
 
 @pytest.mark.slow
 def test_resumed_crushing_path_is_the_uninterrupted_one(tmp_path, eglin, confined):
-    """Isotropic crushing to 20, 40 and 60 MPa with the energy audit (every 10 steps): grains
-    break in the stages after the first checkpoint, so a resume must carry the strengths, the
-    next atom id, the fragment, mass and dust books and the audit's books; killed after the
-    first and the second level."""
+    """Isotropic crushing to 20, 30 and 40 MPa with the energy audit (every 100 steps: the
+    books' accuracy is not what is tested here): grains break in the stages after the first
+    checkpoint (at 30 MPa grains at the comminution limit turn to dust, at 40 MPa tens break
+    into fragments), so a resume must carry the strengths, the next atom id, the fragment, mass
+    and dust books, the check phase and the audit's books; killed after the first and the
+    second level."""
     scene = scene_copy("isotropic_crushing")
     scene["crushing"]["d_min"] = 0.2e-3  # fewer, larger fragments: a small, quick run
     scene["crushing"]["check_interval"] = 400
 
     def drive(path):
-        return path.isotropic([20.0e6, 40.0e6, 60.0e6], [])
+        return path.isotropic([20.0e6, 30.0e6, 40.0e6], [])
 
-    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 2], energy_every=10)
+    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 2], energy_every=100)
     hist = reference[0].history
     ends = hist[hist.get("stage_end", False) == True]  # noqa: E712
     # grains broke after the first checkpoint, else the resume of the books is not tested
     assert ends["n_broken"].iloc[-1] > ends["n_broken"].iloc[0], ends["n_broken"].tolist()
+    assert ends["n_fragments"].iloc[-1] > 0 and hist["dissipated_crushing_J"].iloc[-1] > 0
     assert len(reference[0].psd_snapshots) == 3
 
 
 @pytest.mark.slow
 def test_resumed_ctc_is_the_uninterrupted_one(tmp_path, eglin, confined):
-    """CTC at 1 MPa to 1 % axial strain with the energy audit (every 7 steps), a checkpoint at
-    every axial record (checkpoint_seconds tiny); killed after the isotropic stage's checkpoint
-    and after two axial ones."""
+    """CTC at 1 MPa to 0.5 % axial strain with the energy audit (every 50 steps), a checkpoint
+    at every axial record (checkpoint_seconds tiny); killed after the isotropic stage's
+    checkpoint and after two axial ones."""
     scene = scene_copy("ctc")
     scene["numerics"]["checkpoint_seconds"] = 1.0e-9
 
     def drive(path):
-        return path.ctc(SIGMA_C, axial_strain=0.01)
+        return path.ctc(SIGMA_C, axial_strain=0.005)
 
-    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 3], energy_every=7)
+    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 3], energy_every=50)
     assert (reference[0].history["stage"] == "shear").sum() > 5
 

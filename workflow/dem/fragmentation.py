@@ -277,7 +277,8 @@ class Fragmentation:
         """The crushing of a model continued from a checkpoint: ``saved`` is
         :meth:`checkpoint_state` as written; ``engine`` holds the model read from the
         checkpoint's restart (which carries the inertial masses and the time step, so nothing
-        is rewritten); the other arguments as :class:`Fragmentation`."""
+        is rewritten); call :meth:`attach` before the next run.  The other arguments as
+        :class:`Fragmentation`."""
         if int(engine.lmp.extract_setting("world_size")) != 1:
             raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
         self = cls.__new__(cls)
@@ -295,7 +296,7 @@ class Fragmentation:
             setattr(self, name, saved[name])
         self.events = list(saved["events"])
         self._books = None
-        self.attach(engine)
+        self.engine = engine  # its computes are defined by attach(), once the caller's are
         if set(self._local("id").astype(np.int64).tolist()) != set(np.flatnonzero(self.book_mass > 0).tolist()):
             raise ValueError("crushing checkpoint: its books do not list the grains of the model read from "
                              "its restart")

@@ -174,9 +174,10 @@ class EnergyAudit:
     # the pair model capped F_t with, and a sliding contact reads up to about 1 % below the limit
     SLIDING_TOLERANCE = 1e-2
 
-    def __init__(self, path: "PeriodicPath", every: int):
+    def __init__(self, path: "PeriodicPath", every: int, attach: bool = True):
         self.path, self.every = path, every
-        self.attach()
+        if attach:  # (a path resumed from a checkpoint attaches it once its model is read)
+            self.attach()
         self.contact = path.contact  # forces, energies, stiffnesses and damping of the pair model
         self.gamma = path.numerics["damping"] if "cundall_damping" in path.effects else 0.0
         self.frictional = "friction" in path.effects
@@ -407,7 +408,7 @@ class PeriodicPath(ClosedOnExit):
         self._last_checkpoint = time.time()
         self.run = Run(scene, log_path, append_log=saved is not None)
         if saved is not None:
-            self._continue_from(saved)
+            self._continue_from(saved, resume=True)
             self.progress(f"[{scene.get('name')} path] resuming from the checkpoint at step {self.step} "
                           f"({self.stages_done} stage(s) done)")
             return
@@ -498,12 +499,38 @@ class PeriodicPath(ClosedOnExit):
         every = self.numerics["checkpoint_seconds"]
         return self.checkpoint is not None and every > 0 and time.time() - self._last_checkpoint >= every
 
-    def _continue_from(self, saved: dict) -> None:
-        """Continue from the checkpoint's restart and the path's state ``saved`` on the run's
-        (new) engine: the same commands whether a running path continues or a killed job resumes."""
+    def _continue_from(self, saved: dict, resume: bool = False) -> None:
+        """Continue from the checkpoint's restart on the run's (new) engine, through the same
+        commands whether a running path continues or a killed job resumes.  resume: take up the
+        path's Python-side state from ``saved`` too (a killed job); a running path keeps its
+        own, so that a piece of state a checkpoint failed to hold shows as a resumed job that
+        differs from the uninterrupted one (tests/reliability/test_path_resume.py)."""
         skin = self.numerics["neighbor_skin"] * self.d_mean
         self.run.start_from_restart(self.checkpoint.restart, "periodic", self.contact, skin)
         self._define_measures()
+        if resume:
+            self._take_up(saved)
+        # the restart carries the deform fix's own restart data, which a fix of the same ID
+        # defined after read_restart would take up (and with it an old reference cell): each
+        # continuation names its fix after its step, defined afresh at the next run
+        self._deform_id, self._deform_defined = f"path_deform_{self.step}", False
+        self._deform_start = self.step
+        self._stress_held = (self.step, np.array(saved["stress"], dtype=float))
+        if self.crushing is not None:
+            self.crushing.attach(self.engine)  # its computes, and its cached books read afresh
+        if self.audit is not None:
+            self.audit.attach()
+        # the run health starts anew from its books (its interval tracking is not in them), for
+        # the running path as for the resumed job
+        self._watch()
+        self.health.restore(saved["health"])
+        self.health.expected_atoms = int(saved["expected_atoms"])
+        self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
+        self.engine.run(0)  # forces and computes of the model read back, before the first record
+        self.run.needs_setup = True
+
+    def _take_up(self, saved: dict) -> None:
+        """The path's Python-side state from a checkpoint (:meth:`_checkpoint_state` as written)."""
         self.run.step = int(saved["step"])
         self.time_s, self.dt = saved["time_s"], saved["dt"]
         self.box0 = np.array(saved["box0"], dtype=float)
@@ -516,13 +543,7 @@ class PeriodicPath(ClosedOnExit):
         self.stages_done, self.shear_started = int(saved["stages_done"]), bool(saved["shear_started"])
         self._deform_spec = None if saved["deform_spec"] is None else tuple(saved["deform_spec"])
         self._deform_target = saved["deform_target"]
-        # the restart carries the deform fix's own restart data, which a fix of the same ID
-        # defined after read_restart would take up (and with it an old reference cell): each
-        # continuation names its fix after its step, defined afresh at the next run
-        self._deform_id, self._deform_defined = f"path_deform_{self.step}", False
-        self._deform_start = self.step
         self._health_reference, self._health_atoms = saved["health_reference"], int(saved["health_atoms"])
-        self._stress_held = (self.step, np.array(saved["stress"], dtype=float))
         self.crushing = None
         if saved["crushing"] is not None:
             from dem.fragmentation import Fragmentation, crushing_settings
@@ -531,14 +552,8 @@ class PeriodicPath(ClosedOnExit):
                                                           progress=self.progress, contact=self.contact)
         self.audit = None
         if saved["audit"] is not None:
-            self.audit = EnergyAudit(self, int(self.energy_every))
+            self.audit = EnergyAudit(self, int(self.energy_every), attach=False)
             self.audit.restore(saved["audit"])
-        self._watch()
-        self.health.restore(saved["health"])
-        self.health.expected_atoms = int(saved["expected_atoms"])
-        self.health.note("checkpoint", f"LAMMPS checkpoint of step {self.step}: {self.checkpoint.restart}")
-        self.engine.run(0)  # forces and computes of the model read back, before the first record
-        self.run.needs_setup = True
 
     # the run's engine, step counter, health and scene parts (dem.run.Run)
     engine = property(lambda self: self.run.engine)
