@@ -365,6 +365,12 @@ class PeriodicPath(ClosedOnExit):
         the columns of :data:`dem.energy_books.BOOK_COLUMNS` and ``dissipated_crushing_J``
         (see :class:`EnergyAudit`; with crushing it books each replacement).
     dump_dir : folder of the scene's dump series (:mod:`dem.dump_series`); None: none.
+    workdir : work folder of the path's checkpoints (see "checkpoints" below; the rule's is
+        ``<history>.work``, removed with dem.run.clear_workdir once the outputs are written);
+        None: no checkpoints.  A checkpoint there of the same inputs is resumed from: the path
+        methods (:meth:`isotropic`, :meth:`ctc`) then skip the stages it had finished.
+    path_inputs : JSON-ready description of the path the caller drives (levels, sigma_c, axial
+        strain ...), part of the checkpoint's fingerprint (:func:`path_fingerprint`).
     """
 
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
