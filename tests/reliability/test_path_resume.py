@@ -168,3 +168,53 @@ def test_resumed_ctc_is_the_uninterrupted_one(tmp_path, eglin, confined):
     reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 3], energy_every=50)
     assert (reference[0].history["stage"] == "shear").sum() > 5
 
+
+
+@pytest.mark.slow
+def test_rule_resumes_its_own_checkpoint_only_and_clears_the_work_folder(root, tmp_path, eglin, confined):
+    """run_path_rule checkpoints into <history>.work/: killed after its first level and rerun,
+    it resumes (the first level is not run again: the killed job's checkpoint is on disk) and
+    removes the folder once the outputs are written; a checkpoint of other levels (another
+    fingerprint) is ignored, and that run equals a run with no work folder left behind."""
+    from dem import run as run_module
+    from dem.paths import run_path_rule
+    from dem.state import write_state
+
+    restart, state = confined
+    state_path = tmp_path / "state.h5"
+    write_state(state_path, state, {"study": "test"})
+    scene = scene_copy("isotropic")
+    material = root / "inputs/materials/eglin_sand.yaml"
+
+    def rule(name, levels, kill_after=None):
+        outputs = {"history": tmp_path / f"{name}.csv", "summary": tmp_path / f"{name}_summary.csv"}
+        saves, original = [], run_module.Checkpoint.save
+
+        def save(self, engine, saved):
+            original(self, engine, saved)
+            saves.append(saved["stages_done"])
+            if kill_after is not None and len(saves) == kill_after:
+                raise Killed("killed after a checkpoint")
+
+        run_module.Checkpoint.save = save
+        try:
+            result = run_path_rule(state_path, restart, {"study": "test", "seed": 3}, material, scene, 0, outputs,
+                                   tmp_path / f"{name}.log", levels_Pa=levels, unload_levels_Pa=[])
+        finally:
+            run_module.Checkpoint.save = original
+        return result, saves, outputs
+
+    with pytest.raises(Killed):
+        rule("a", [2.0e6, 3.0e6], kill_after=1)
+    work = (tmp_path / "a.csv").with_suffix(".work")
+    assert (work / "checkpoint.json").exists()
+    resumed, saves, outputs = rule("a", [2.0e6, 3.0e6])
+    assert saves == [2]  # only the second level ran
+    assert not work.exists() and outputs["history"].exists()
+    # a stale checkpoint of other inputs in the folder: not taken up
+    with pytest.raises(Killed):
+        rule("b", [2.0e6, 3.0e6], kill_after=1)
+    other, saves, _ = rule("b", [3.0e6])
+    assert saves == [1]
+    fresh, _, _ = rule("c", [3.0e6])
+    pd.testing.assert_frame_equal(other.history, fresh.history, check_exact=True)
