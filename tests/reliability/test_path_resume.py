@@ -106,14 +106,17 @@ def _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills, energy_ever
 
 @pytest.mark.slow
 def test_resumed_isotropic_path_is_the_uninterrupted_one(tmp_path, eglin, confined):
-    """Load to 2 and 4 MPa, unload to 2, reload to 4: four stages, four checkpoints; killed
-    after the first and after the third."""
+    """Load to 2 and 4 MPa, unload to 2, reload to 4, a checkpoint at every record
+    (checkpoint_seconds tiny) besides the four at the stage ends; killed within the first
+    stage and within the third (the 3rd and 55th of 79 checkpoints; the stage ends are the
+    29th, 51st, 62nd, 79th, measured).  Kills at stage ends: the crushing test."""
     scene = scene_copy("isotropic")
+    scene["numerics"]["checkpoint_seconds"] = 1.0e-9
 
     def drive(path):
         return path.isotropic([2.0e6, 4.0e6], unload_levels_Pa=[4.0e6], unload_fraction=0.5)
 
-    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[1, 3])
+    reference = _kill_and_resume(tmp_path, confined, eglin, scene, drive, kills=[3, 55])
     hist = reference[0].history
     ends = hist[hist.get("stage_end", False) == True]  # noqa: E712
     assert list(ends["stage"]) == ["load_2e+06", "load_4e+06", "unload_4e+06", "reload_4e+06"]
@@ -141,6 +144,8 @@ def test_resumed_crushing_path_is_the_uninterrupted_one(tmp_path, eglin, confine
     scene = scene_copy("isotropic_crushing")
     scene["crushing"]["d_min"] = 0.2e-3  # fewer, larger fragments: a small, quick run
     scene["crushing"]["check_interval"] = 400
+    # the stage ends only: wall-time checkpoints would fall on other steps in every run
+    scene["numerics"]["checkpoint_seconds"] = 1.0e9
 
     def drive(path):
         return path.isotropic([20.0e6, 30.0e6, 40.0e6], [])

@@ -430,6 +430,7 @@ class PeriodicPath(ClosedOnExit):
         self.history: list[dict] = []
         self.psd_snapshots: list[dict] = []
         self.stages_done = 0         # stages of the path finished (isotropic_path, ctc_path)
+        self.stage_start = None      # step at which the running isotropic stage began
         self.shear_started = False   # CTC: the axial stage has begun
         self._deform_spec = None
         self._deform_target = None
@@ -463,8 +464,9 @@ class PeriodicPath(ClosedOnExit):
     # -- checkpoints ----------------------------------------------------------------------
     # A checkpoint (dem.run.Checkpoint: a LAMMPS restart plus the state below, in the work
     # folder) is written at the end of every stage (each loading, unloading and reloading level
-    # of an isotropic path; the isotropic stage of a CTC) and, in the axial stage of a CTC, at
-    # the first record after every numerics.checkpoint_seconds of wall time.  Only record steps
+    # of an isotropic path; the isotropic stage of a CTC) and, within a stage (a long, crushing
+    # level; the axial stage of a CTC), at the first record step after every
+    # numerics.checkpoint_seconds of wall time.  Only record steps
     # qualify: the stress of a record is a fix ave/time average over the last record_every steps,
     # which LAMMPS does not keep in a restart, so a checkpoint there holds the finished average
     # (``stress``) and the next window starts afresh after it.  As in dem.confine, the run then
@@ -479,6 +481,7 @@ class PeriodicPath(ClosedOnExit):
         state = {"step": self.step, "time_s": self.time_s, "dt": self.dt, "stress": self.stress(),
                  "box0": self.box0, "shear_length0": self.shear_length0, "history": self.history,
                  "psd_snapshots": self.psd_snapshots, "stages_done": self.stages_done,
+                 "stage_start": self.stage_start,
                  "shear_started": self.shear_started, "deform_spec": self._deform_spec,
                  "deform_target": self._deform_target, "health_reference": self._health_reference,
                  "health_atoms": self._health_atoms, "expected_atoms": self.health.expected_atoms,
@@ -492,7 +495,9 @@ class PeriodicPath(ClosedOnExit):
         folder or with numerics.checkpoint_seconds 0 (no checkpoints)."""
         if self.checkpoint is None or self.numerics["checkpoint_seconds"] <= 0:
             return False
-        self._check_health(self.history[-1], force=True)  # a checkpoint holds a state that passed
+        box = self.engine.box()  # a checkpoint holds a state that passed the health check
+        self._check_health({"mean_stress_Pa": float(self.stress()[:3].mean()),
+                            "volume_m3": float(np.prod(box[:, 1] - box[:, 0]))}, force=True)
         state = self._checkpoint_state()
         self.run.save_checkpoint(self.checkpoint, state)
         self.run.reopen()
@@ -547,6 +552,7 @@ class PeriodicPath(ClosedOnExit):
                                "diameter": np.array(snap["diameter"], dtype=float),
                                "mass": np.array(snap["mass"], dtype=float)} for snap in saved["psd_snapshots"]]
         self.stages_done, self.shear_started = int(saved["stages_done"]), bool(saved["shear_started"])
+        self.stage_start = saved["stage_start"]
         self._deform_spec = None if saved["deform_spec"] is None else tuple(saved["deform_spec"])
         self._deform_target = saved["deform_target"]
         self._health_reference, self._health_atoms = saved["health_reference"], int(saved["health_atoms"])
@@ -762,7 +768,10 @@ def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
     tol_s = path.equilibrium["stress_tolerance"]
     tol_u = path.equilibrium["unbalanced_force_tolerance"]
     band = path.numerics["servo_band"]
-    start, t0, last_report = path.step, time.time(), time.time()
+    # a stage resumed from a checkpoint within it counts its steps from its own start
+    start = path.step if path.stage_start is None else path.stage_start
+    path.stage_start = start
+    t0, last_report = time.time(), time.time()
     path._health_reference = p_target
     while True:
         row = path.record(stage)
@@ -779,6 +788,7 @@ def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
                 row["stage_end"] = True
                 if path.crushing is not None:
                     path.psd_snapshots.append(path.crushing.psd_snapshot(stage, p_target, p))
+                path.stage_start = None
                 return row
         if path.step - start > path.equilibrium["max_steps"]:
             raise RuntimeError(
@@ -794,6 +804,8 @@ def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
         path._run(path.record_every)
         if path._crushing_due():
             path._crush()
+        if path.checkpoint_due():
+            path.save_checkpoint()  # (the loop's next record reads the average it kept)
         if time.time() - last_report > 5.0:
             last_report = time.time()
             path.progress(f"[{stage}] step {path.step:>9d}  p = {p / 1e6:9.4f} MPa  error {error:+.2e}  "
