@@ -43,6 +43,11 @@ Measures (one history row every ``record_every`` steps, and at every stage end):
   by grain replacements; 0 without crushing), and the closure in the summary
   (``energy_relative_residual`` ...).
 
+Resumable: with a work folder (``PeriodicPath(..., workdir=...)``; the rule's is
+``<history>.work``) a path writes a checkpoint at the end of every stage and every
+``numerics.checkpoint_seconds`` within one, continues from it as a killed and rerun job does,
+and so resumes bit for bit (the "checkpoints" section of :class:`PeriodicPath`).
+
 Serial only (one MPI rank): the crushing replacement works on the local atom arrays.
 """
 from __future__ import annotations
