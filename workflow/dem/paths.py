@@ -45,7 +45,7 @@ Measures (one history row every ``record_every`` steps, and at every stage end):
 
 Resumable: with a work folder (``PeriodicPath(..., workdir=...)``; the rule's is
 ``<history>.work``) a path writes a checkpoint at the end of every stage and every
-``numerics.checkpoint_seconds`` within one, continues from it as a killed and rerun job does,
+:func:`dem.run.checkpoint_interval` steps within one, continues from it as a killed and rerun job does,
 and so resumes bit for bit (the "checkpoints" section of :class:`PeriodicPath`).
 
 Serial only (one MPI rank): the crushing replacement works on the local atom arrays.
@@ -67,7 +67,7 @@ from dem.contact import contact_model, effective_radius, tangential_elastic_ener
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, ClosedOnExit
-from dem.run import Checkpoint, Run, clear_workdir, json_ready
+from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir, json_ready
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
@@ -416,10 +416,11 @@ class PeriodicPath(ClosedOnExit):
             key = path_fingerprint(restart_path, state, scene, seed, energy_every, path_inputs)
             self.checkpoint = Checkpoint(Path(workdir), key)
             saved = self.checkpoint.load()
-        self._last_checkpoint = time.time()
+        self._last_checkpoint_step = 0  # the step schedule of dem.run.checkpoint_interval
         self.run = Run(scene, log_path, append_log=saved is not None)
         if saved is not None:
             self._continue_from(saved, resume=True)
+            self._last_checkpoint_step = self.step
             self.progress(f"[{scene.get('name')} path] resuming from the checkpoint at step {self.step} "
                           f"({self.stages_done} stage(s) done)")
             return
@@ -471,7 +472,7 @@ class PeriodicPath(ClosedOnExit):
     # folder) is written at the end of every stage (each loading, unloading and reloading level
     # of an isotropic path; the isotropic stage of a CTC) and, within a stage (a long, crushing
     # level; the axial stage of a CTC), at the first record step after every
-    # numerics.checkpoint_seconds of wall time.  Only record steps
+    # dem.run.checkpoint_interval steps (a schedule fixed by the inputs).  Only record steps
     # qualify: the stress of a record is a fix ave/time average over the last record_every steps,
     # which LAMMPS does not keep in a restart, so a checkpoint there holds the finished average
     # (``stress``) and the next window starts afresh after it.  As in dem.confine, the run then
@@ -507,13 +508,16 @@ class PeriodicPath(ClosedOnExit):
         self.run.save_checkpoint(self.checkpoint, state)
         self.run.reopen()
         self._continue_from(state)
-        self._last_checkpoint = time.time()
+        self._last_checkpoint_step = self.step
         return True
 
     def checkpoint_due(self) -> bool:
-        """numerics.checkpoint_seconds of wall time have passed since the last checkpoint."""
-        every = self.numerics["checkpoint_seconds"]
-        return self.checkpoint is not None and every > 0 and time.time() - self._last_checkpoint >= every
+        """The step interval of dem.run.checkpoint_interval (for the grains there are now: a
+        crushing path grows) has passed since the last checkpoint."""
+        if self.checkpoint is None:
+            return False
+        every = checkpoint_interval(self.numerics, self.engine.natoms, self.run.size)
+        return every > 0 and self.step - self._last_checkpoint_step >= every
 
     def _continue_from(self, saved: dict, resume: bool = False) -> None:
         """Continue from the checkpoint's restart on the run's (new) engine, through the same

@@ -58,7 +58,8 @@ properties:
           probe radius of the alpha shape in mean grain radii: alpha = (alpha_radius_factor rbar)^2
           (m^2, rbar the mean radius of the grains present at each surface update).  Yade's alpha
           for the same surface is about 4x this project's alpha for probes large against the
-          grains, about 3.1x at the default (4 rbar)^2 (Yade 2023.02a getAlphaCaps)
+          grains (Yade's (8 rbar)^2 gives the boundary of the default (4 rbar)^2 here), and about
+          3.1x for a Yade probe of (4 rbar)^2 (Yade 2023.02a getAlphaCaps)
         type: number
         exclusiveMinimum: 0
         default: 4.0

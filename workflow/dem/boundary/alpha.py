@@ -62,8 +62,9 @@ stable when crushing adds tiny fragments.  Pass `alpha` explicitly for other cho
 The factor 4 is the default of the scene field ``boundary_settings.alpha_radius_factor``
 (workflow/schemas/scene.schema.yaml), read from there; a micro-boundary run takes the scene's
 value (dem.boundary.micro).  Yade's alpha (``TesselationWrapper.getAlphaCaps``) for the same
-surface is about 4x this project's for probes large against the grains and about 3.1x at
-(4 rbar)^2 (measured against Yade 2023.02a).
+surface is about 4x this project's for probes large against the grains (Yade's (8 rbar)^2
+gives the boundary of the default here) and about 3.1x for a Yade probe of (4 rbar)^2
+(measured against Yade 2023.02a).
 
 Library choice
 --------------
