@@ -11,14 +11,17 @@ after its K-th checkpoint is on disk (what a SIGKILL anywhere before the next ch
 behind) and run again in the same work folder, where it resumes.  Writes
 ``<out>/resume.csv``: kind, kill point (checkpoint index and step), the steps the resumed
 job ran, and the largest difference between resumed and uninterrupted over the whole history
-(mean stress, cell volume) and the final grain positions; and ``<out>/resume.png``: the
+(mean stress, cell volume) and the final state (grain positions of a confinement, m; the sorted
+fragment diameters of a crush-up, m); and ``<out>/resume.png``: the
 uninterrupted history (line) with every resumed one from its kill step on (markers), the kill
 steps marked.  A resume that continues the same trajectory shows zero in every difference
 column; granular runs are chaotic, so any change in what a resumed run does (a lost servo
 state, another neighbour-list schedule) shows as a different packing within a few thousand
 steps.
 
-Kinds: ``box`` and ``periodic`` (dem.confine, an Eglin realization of ``--grains`` at 1 MPa).
+Kinds: ``box`` and ``periodic`` (dem.confine, an Eglin realization of ``--grains`` at 1 MPa);
+``crushing_path`` (dem.paths, an isotropic crush-up to 40 MPa from a periodic cell at 1 MPa,
+checkpoints at the level ends and on the step schedule within levels).
 """
 from __future__ import annotations
 
@@ -75,9 +78,55 @@ def confinement(kind: str, n_grains: int, every_checks: int):
     return run
 
 
-KINDS = {"box": lambda n, e: confinement("box", n, e), "periodic": lambda n, e: confinement("periodic", n, e)}
+def crushing_path(n_grains: int, every_checks: int):
+    """A function (workdir, kill_after) -> (history rows, final fragment diameters (M,) m,
+    checkpoint steps) running an isotropic crush-up (20, 30, 40 MPa, energy audit on) of one
+    seeded realization confined in a periodic cell to 1 MPa: grains break and turn to dust
+    after the first checkpoints, so a resume must carry strengths, books and the next atom id."""
+    from dem import run as run_module
+    from dem.confine import confine
+    from dem.config import load_config
+    from dem.material import Material, sample_grains
+    from dem.paths import PeriodicPath
+
+    material = Material.from_yaml(ROOT / "inputs/materials/eglin_sand.yaml")
+    periodic = load_config(ROOT / "inputs/scenes/periodic_confine.yaml", "scene")
+    scene = copy.deepcopy(load_config(ROOT / "inputs/scenes/isotropic_crushing.yaml", "scene"))
+    scene["crushing"]["d_min"] = 0.2e-3  # fewer, larger fragments: a small, quick run
+    numerics = scene["numerics"]
+    numerics["checkpoint_seconds"] = every_checks * numerics["check_interval"] * n_grains / numerics["checkpoint_throughput"]
+    start = Path(tempfile.mkdtemp(prefix="resume_path_"))
+    grains = sample_grains(material, np.random.default_rng(3), n_grains)
+    confined = confine(grains, material, periodic, SIGMA_C, {"youngs_modulus": 2, "friction": 2}, seed=1,
+                       workdir=start / "w", restart_path=str(start / "confined.restart"), progress=lambda m: None)
+
+    def run(workdir: Path, kill_after: int | None = None):
+        saves, original = [], run_module.Checkpoint.save
+
+        def save(self, engine, state):
+            original(self, engine, state)
+            saves.append(int(state["step"]))
+            if kill_after is not None and len(saves) == kill_after:
+                raise Killed(kill_after)
+
+        run_module.Checkpoint.save = save
+        try:
+            with PeriodicPath(start / "confined.restart", scene, material, confined.arrays, seed=4,
+                              progress=lambda m: None, workdir=workdir, path_inputs={"benchmark": "crush-up"},
+                              energy_every=100) as path:
+                result = path.isotropic([20.0e6, 30.0e6, 40.0e6], [])
+        finally:
+            run_module.Checkpoint.save = original
+        rows = result.history.to_dict("records")
+        return rows, np.sort(np.asarray(result.psd_snapshots[-1]["diameter"])), saves
+
+    return run
+
+
+KINDS = {"box": lambda n, e: confinement("box", n, e), "periodic": lambda n, e: confinement("periodic", n, e),
+         "crushing_path": crushing_path}
 COLUMNS = ["kind", "kill_after_checkpoint", "kill_step", "resumed_steps", "history_rows",
-           "max_abs_diff_mean_stress_Pa", "max_abs_diff_volume_m3", "max_abs_diff_position_m"]
+           "max_abs_diff_mean_stress_Pa", "max_abs_diff_volume_m3", "max_abs_diff_final"]
 
 
 def history_array(rows: list[dict], key: str) -> np.ndarray:
@@ -110,7 +159,7 @@ def measure(kind: str, n_grains: int, kills: int, every_checks: int, work: Path)
                      "history_rows": f"{len(history)}/{len(reference)}",
                      "max_abs_diff_mean_stress_Pa": diff["mean_stress_Pa"],
                      "max_abs_diff_volume_m3": diff["volume_m3"],
-                     "max_abs_diff_position_m": float(np.max(np.abs(final - positions)))
+                     "max_abs_diff_final": float(np.max(np.abs(final - positions)))
                      if final.shape == positions.shape else float("nan")})
         resumed_histories.append((kill_step, history))
         print(", ".join(f"{c}={rows[-1][c]}" for c in COLUMNS), flush=True)
@@ -137,7 +186,7 @@ def figure(path: Path, curves: dict) -> None:
                 ax.axvline(kill_step, color="tab:red", lw=0.4, alpha=0.5)
             ax.set_ylabel(label)
             if row == 0:
-                ax.set_title(f"{kind} confinement: {len(data['resumed'])} kills (red lines)")
+                ax.set_title(f"{kind.replace('_', ' ')}: {len(data['resumed'])} kills (red lines)")
                 ax.legend(fontsize=8)
         axes[1, col].set_xlabel("time step (-)")
     fig.tight_layout()
