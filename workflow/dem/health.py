@@ -357,14 +357,22 @@ class RunHealth:
 
     def books(self) -> dict:
         """What a checkpoint keeps of the monitor (JSON-ready): the worst values, the number of
-        checks and the step of the last one, so a resumed run reports the whole run."""
-        return {"worst": dict(self.worst), "n_checks": self.n_checks, "last_step": self._last_step}
+        checks and the step of the last one, so a resumed run reports the whole run, and the
+        interval tracking of the inertial number (the last progress point and the largest value
+        since the last check), so that a resumed run measures the interval it was killed in."""
+        last = self._last_cell
+        return {"worst": dict(self.worst), "n_checks": self.n_checks, "last_step": self._last_step,
+                "last_cell": None if last is None else [float(last[0]), np.asarray(last[1]).tolist(), bool(last[2])],
+                "inertial_pending": self._inertial_pending}
 
     def restore(self, books: dict) -> None:
         """Take up the monitor's books from a checkpoint (:meth:`books`)."""
         self.worst.update({k: float(v) for k, v in books["worst"].items()})
         self.n_checks = int(books["n_checks"])
         self._last_step = books["last_step"]
+        last = books.get("last_cell")
+        self._last_cell = None if last is None else (float(last[0]), np.asarray(last[1], dtype=float), bool(last[2]))
+        self._inertial_pending = float(books.get("inertial_pending", math.nan))
 
     def summary(self) -> dict:
         """Worst value of each invariant over the run's checks, and the number of checks."""
