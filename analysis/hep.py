@@ -78,7 +78,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from dem.state import atomic_path
+from dem.state import atomic_path, json_ready
 
 __all__ = [
     "MBAR_TO_PA",
@@ -334,26 +334,11 @@ def save_params(params: HEPParams, path: str | Path, *, name: str | None = None,
             doc["chosen"][fname] = {"value": val, "unit": units[fname], "field": fname,
                                     "note": f"{_CHOSEN_NOTE} (carried over from the starting library fit)"}
     if extra:
-        doc["provenance"] = _plain(dict(extra))
+        doc["provenance"] = json_ready(dict(extra))
     path = Path(path)
     with atomic_path(path) as tmp, open(tmp, "w") as fh:
         yaml.safe_dump(doc, fh, sort_keys=False)
     return path
-
-
-def _plain(obj):
-    """Turn numpy scalars/arrays inside mappings into plain Python for YAML."""
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def _field_units() -> dict[str, str]:

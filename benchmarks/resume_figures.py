@@ -26,6 +26,7 @@ checkpoints at the level ends and on the step schedule within levels).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import sys
@@ -45,11 +46,33 @@ class Killed(Exception):
     """The simulated kill: raised right after the K-th checkpoint is committed."""
 
 
+@contextlib.contextmanager
+def killed_after(kill_after: int | None):
+    """Record the step of every checkpoint written inside the block (the list it yields) and,
+    with ``kill_after`` = K, raise Killed right after the K-th is on disk: what a SIGKILL
+    anywhere before the next checkpoint leaves behind."""
+    from dem.run import Checkpoint
+
+    saves, original = [], Checkpoint.save
+
+    def save(self, engine, state):
+        original(self, engine, state)
+        saves.append(int(state["step"]))
+        if kill_after is not None and len(saves) == kill_after:
+            raise Killed(kill_after)
+
+    Checkpoint.save = save
+    try:
+        yield saves
+    finally:
+        Checkpoint.save = original
+
+
 def confinement(kind: str, n_grains: int, every_checks: int):
     """A function (workdir, kill_after) -> (history rows, final positions (N,3) m, checkpoint
     steps) running the ``kind`` confinement of one seeded realization."""
-    from dem import confine as module
     from dem.config import load_config
+    from dem.confine import confine
     from dem.material import Material, sample_grains
 
     material = Material.from_yaml(ROOT / "inputs/materials/eglin_sand.yaml")
@@ -59,20 +82,9 @@ def confinement(kind: str, n_grains: int, every_checks: int):
     grains = sample_grains(material, np.random.default_rng(5), n_grains)
 
     def run(workdir: Path, kill_after: int | None = None):
-        saves, original = [], module.Checkpoint.save
-
-        def save(self, engine, state):
-            original(self, engine, state)
-            saves.append(int(state["step"]))
-            if kill_after is not None and len(saves) == kill_after:
-                raise Killed(kill_after)
-
-        module.Checkpoint.save = save
-        try:
-            result = module.confine(grains, material, scene, SIGMA_C, {"youngs_modulus": 2, "friction": 2},
-                                    seed=11, workdir=workdir, progress=lambda m: None)
-        finally:
-            module.Checkpoint.save = original
+        with killed_after(kill_after) as saves:
+            result = confine(grains, material, scene, SIGMA_C, {"youngs_modulus": 2, "friction": 2},
+                             seed=11, workdir=workdir, progress=lambda m: None)
         return result.history, result.arrays["position"], saves
 
     return run
@@ -83,7 +95,6 @@ def crushing_path(n_grains: int, every_checks: int):
     checkpoint steps) running an isotropic crush-up (20, 30, 40 MPa, energy audit on) of one
     seeded realization confined in a periodic cell to 1 MPa: grains break and turn to dust
     after the first checkpoints, so a resume must carry strengths, books and the next atom id."""
-    from dem import run as run_module
     from dem.confine import confine
     from dem.config import load_config
     from dem.material import Material, sample_grains
@@ -101,22 +112,11 @@ def crushing_path(n_grains: int, every_checks: int):
                        workdir=start / "w", restart_path=str(start / "confined.restart"), progress=lambda m: None)
 
     def run(workdir: Path, kill_after: int | None = None):
-        saves, original = [], run_module.Checkpoint.save
-
-        def save(self, engine, state):
-            original(self, engine, state)
-            saves.append(int(state["step"]))
-            if kill_after is not None and len(saves) == kill_after:
-                raise Killed(kill_after)
-
-        run_module.Checkpoint.save = save
-        try:
+        with killed_after(kill_after) as saves:
             with PeriodicPath(start / "confined.restart", scene, material, confined.arrays, seed=4,
                               progress=lambda m: None, workdir=workdir, path_inputs={"benchmark": "crush-up"},
                               energy_every=100) as path:
                 result = path.isotropic([20.0e6, 30.0e6, 40.0e6], [])
-        finally:
-            run_module.Checkpoint.save = original
         rows = result.history.to_dict("records")
         return rows, np.sort(np.asarray(result.psd_snapshots[-1]["diameter"])), saves
 

@@ -42,7 +42,8 @@ from dem.contact import contact_model
 from dem.dump_series import install_dump_series
 from dem.engine import ClosedOnExit, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
-from dem.run import Checkpoint, Run, checkpoint_interval, json_ready
+from dem.run import Checkpoint, Run, checkpoint_interval
+from dem.state import json_ready
 
 
 @dataclass

@@ -67,7 +67,8 @@ from dem.contact import contact_model, effective_radius, tangential_elastic_ener
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, ClosedOnExit
-from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir, json_ready
+from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir
+from dem.state import json_ready
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction

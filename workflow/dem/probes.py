@@ -64,8 +64,8 @@ from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compli
                             stiffness_from_strain_probes)
 from dem.engine import RestartMismatch, check_restart_read
 from dem.micro_run import MicroRun, isotropic
-from dem.run import Ledger, json_ready
-from dem.state import atomic_path
+from dem.run import Ledger
+from dem.state import atomic_path, json_ready
 
 PROBES = ("11", "22", "33", "23", "13", "12", "iso")
 VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))

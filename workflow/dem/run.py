@@ -35,7 +35,7 @@ import numpy as np
 
 from dem.engine import ClosedOnExit, Engine, check_effects, cundall_command, ghost_cutoff_command, restart_commands
 from dem.health import RunHealth
-from dem.state import atomic_path, mpi_rank
+from dem.state import atomic_path, json_ready, mpi_rank
 
 # a progress line at most this often (s of wall time): the log shows the run is alive
 PROGRESS_SECONDS = 5.0
@@ -314,19 +314,6 @@ class Ledger:
         """A path in the work folder for a file that must outlive a kill (the folder is made)."""
         self.workdir.mkdir(parents=True, exist_ok=True)
         return self.workdir / name
-
-
-def json_ready(value):
-    """``value`` with numpy arrays as (nested) lists and numpy scalars as Python numbers."""
-    if isinstance(value, dict):
-        return {str(k): json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def clear_workdir(workdir) -> None:

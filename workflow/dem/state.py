@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -131,3 +132,19 @@ def read_table(path):
     if table.empty:
         raise rule_input_error(path, "a CSV table without rows (written by a run cut short?)")
     return table
+
+
+def json_ready(value):
+    """``value`` with numpy arrays as (nested) lists, numpy scalars as Python numbers, paths as
+    text and every mapping as a dict with text keys: plain data for JSON and YAML."""
+    if isinstance(value, Mapping):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
