@@ -236,7 +236,7 @@ def figure(path: Path, samples: dict, laws: dict, n_max: float) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = plt.subplots(figsize=(8, 5.5))
     for rule, law in sorted(laws.items()):
         if " [" in rule:
             continue  # the kinds of a rule: the figure shows the rule's law
@@ -246,13 +246,14 @@ def figure(path: Path, samples: dict, laws: dict, n_max: float) -> None:
         n, c = np.array(points, float).T
         line, = ax.loglog(n, c, "o", ms=4)
         grid = np.geomspace(n.min(), max(n_max, n.max()), 50)
+        fitted = f"free fit b = {law['b_free']:.2f}" if math.isfinite(law["b_free"]) else "one size"
         ax.loglog(grid, law["c0"] + law["k"] * grid ** law["beta"], "-", color=line.get_color(),
-                  label=f"{rule} (free fit b = {law['b_free']:.2f})")
+                  label=f"{rule} ({fitted})")
         ax.axvline(n.max(), color=line.get_color(), lw=0.3, ls=":")
     ax.set_xlabel("grains per realization n (-)")
     ax.set_ylabel("CPU time per job (core s)")
     ax.set_title("Measured jobs (points), cost laws c0 + k n^beta (lines),\nextrapolated past the dotted lines", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
