@@ -18,9 +18,9 @@ usage: python benchmarks/cost_model.py [--measured demo] [--bench-root DIR ...] 
    ~ its edge in grains, n^(1/3).  Small jobs are start-up dominated, so a free power law
    fitted at n <= 1e3 (its exponent ``b_free`` is in the table, as a diagnostic) would
    extrapolate far too cheap.  Peak memory = c + d n (MB).  A rule measured at one grain count
-   n0 takes the start-up c0 of the rules measured at several (the median of theirs: the same
-   interpreter and LAMMPS start) and scales the rest of its median job as (n / n0)^beta; one
-   without an ``n`` wildcard costs its median measured job whatever the study.
+   n0 takes the law of its twin (``comminuted_confine``: ``confine``) scaled to its own jobs, or
+   else scales its whole median job as (n / n0)^beta (an upper bound); one without an ``n``
+   wildcard costs its median measured job whatever the study.
 3. The study's jobs (``--study``, default paper, through the SLURM profile for paper as a
    cluster invocation builds it): each job's core seconds from its rule's law at its ``n``,
    its cores (``resources.tasks`` x threads) and its wall time (core seconds / cores: ideal
@@ -152,21 +152,31 @@ def fit_law(samples: list[dict], beta: float) -> dict:
     return law
 
 
+# a rule that runs another rule's stage on other grains (the comminuted ensembles rerun the
+# virgin stages on the crush-up PSD): its law has the shape of that rule's
+TWIN_PREFIX = "comminuted_"
+
+
 def pool_single_size(laws: dict) -> None:
-    """Complete the laws fitted at one grain count n0 (c0 NaN): the median start-up c0 of the
-    laws fitted at several, the rest of the median job scaled as (n / n0)^beta, and the
-    steepest per-grain memory growth of the others (MB per grain, an upper bound)."""
-    fitted = [law for law in laws.values() if math.isfinite(law["c0"]) and law["k"] > 0]
-    start_up = float(np.median([law["c0"] for law in fitted])) if fitted else 0.0
+    """Complete the laws fitted at one grain count n0 (c0 NaN).  A rule with a twin fitted at
+    several grain counts (``comminuted_confine`` -> ``confine``) takes the twin's law scaled to
+    its own median job at n0 (one measurement cannot split start-up from stepping; the twin's
+    shape can).  Without one, the whole median job scales as (n / n0)^beta: an upper bound, as a
+    SLURM request must be.  Memory: the steepest per-grain growth of the laws fitted at several
+    grain counts (MB per grain, an upper bound)."""
     slope = max((law["rss_d"] for law in laws.values() if math.isfinite(law["rss_d"])), default=0.0)
-    for law in laws.values():
+    for key, law in laws.items():
         if math.isfinite(law["c0"]):
             continue
-        median = law.pop("median")
-        law["c0"] = min(start_up, median)
-        law["k"] = (median - law["c0"]) / law["n0"] ** law["beta"]
+        median, n0 = law.pop("median"), law.pop("n0")
+        rule = key.split(" [")[0]
+        twin = laws.get(rule[len(TWIN_PREFIX):]) if rule.startswith(TWIN_PREFIX) else None
+        if twin is not None and math.isfinite(twin["c0"]) and twin["k"] > 0:
+            factor = median / (twin["c0"] + twin["k"] * n0 ** twin["beta"])
+            law["c0"], law["k"] = factor * twin["c0"], factor * twin["k"]
+        else:
+            law["c0"], law["k"] = 0.0, median / n0 ** law["beta"]
         law["rss_d"] = slope
-        del law["n0"]
 
 
 def job_estimate(job: dict, law: dict | None) -> dict:

@@ -79,14 +79,20 @@ def test_durations_read_in_their_unit(cost_model):
     assert cost_model.duration(math.nan) == "unknown"
 
 
-def test_a_rule_measured_at_one_grain_count_takes_the_start_up_of_the_others(cost_model):
-    # one size: 4 s median, of which the start-up measured on the rules fitted at two sizes
-    # (2.5 s) does not grow with n; the rest grows as n^(4/3)
-    law = cost_model.fit_law([{"n": 250, "core_s": c, "rss_mb": 200.0} for c in (3.0, 4.0, 5.0)], 4 / 3)
+def test_a_rule_measured_at_one_grain_count_takes_its_twins_shape_or_an_upper_bound(cost_model):
+    # the virgin confinement fitted at two sizes: 2.5 s start-up + 1e-3 n^(4/3)
     fitted = cost_model.fit_law([{"n": n, "core_s": 2.5 + 1e-3 * n ** (4 / 3), "rss_mb": 100.0 + 0.004 * n}
                                  for n in (100, 1000)], 4 / 3)
-    laws = {"comminuted_confine": law, "confine": fitted}
+    # its comminuted twin and a rule without a twin, each measured at 250 grains only
+    one_size = [{"n": 250, "core_s": c, "rss_mb": 200.0} for c in (3.0, 4.0, 5.0)]
+    laws = {"confine": fitted, "comminuted_confine": cost_model.fit_law(one_size, 4 / 3),
+            "partition_periodic_probes": cost_model.fit_law(one_size, 4 / 3)}
     cost_model.pool_single_size(laws)
-    big = cost_model.job_estimate(job("comminuted_confine", ["a"], n=250 * 1000), laws["comminuted_confine"])
-    assert big["core_s"] == pytest.approx(2.5 + 1.5 * 1000 ** (4 / 3))
-    assert big["rss_mb"] == pytest.approx(200.0 + 0.004 * 250 * 1000)
+    twin_at = lambda n: 2.5 + 1e-3 * n ** (4 / 3)  # noqa: E731
+    big = 250 * 1000
+    comminuted = cost_model.job_estimate(job("comminuted_confine", ["a"], n=big), laws["comminuted_confine"])
+    # the twin's law, scaled so that it gives the measured median (4 s) at 250 grains
+    assert comminuted["core_s"] == pytest.approx(4.0 / twin_at(250) * twin_at(big))
+    assert comminuted["rss_mb"] == pytest.approx(200.0 + 0.004 * big)
+    alone = cost_model.job_estimate(job("partition_periodic_probes", ["b"], n=big), laws["partition_periodic_probes"])
+    assert alone["core_s"] == pytest.approx(4.0 * 1000 ** (4 / 3))  # all of it scales: an upper bound
