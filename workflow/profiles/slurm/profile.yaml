@@ -1,10 +1,12 @@
 # Cluster runs through the Snakemake SLURM executor plugin:
 #   snakemake --profile workflow/profiles/slurm --configfile inputs/studies/paper.yaml
-# Resources per rule live here (not in the rules), as the Snakemake docs advise.  Runtimes and
-# memory of the LAMMPS rules: twice the largest job's wall time and 1.5 times its memory from the
-# cost model (python benchmarks/cost_model.py: laws fitted to the demo run's benchmark files,
-# extrapolated to 5e6 grains), capped at two days; a job that outlives its limit is resubmitted
-# (retries) and resumes from its checkpoints or probe ledger in <output>.work/.  The LAMMPS
+# Resources per rule live here (not in the rules), as the Snakemake docs advise.  Runtimes of
+# the LAMMPS rules: twice the largest job's wall time from the cost model (python
+# benchmarks/cost_model.py: laws fitted to the demo run's benchmark files, extrapolated to 5e6
+# grains), capped at two days; a job that outlives its limit is resubmitted (retries) and
+# resumes from its checkpoints or probe ledger in <output>.work/.  Memory stays at 2 GB per
+# rank: at the demo's n <= 1e3 a job's peak memory is the interpreter's ~190 MB, so its growth
+# with n is not measured there (a 1e4/1e5 run of the scaling study would measure it).  The LAMMPS
 # rules of large realizations ask for MPI tasks (resources.tasks, set in the rule from the
 # study's mpi section); the plugin maps tasks to --ntasks and runs them with srun.
 executor: slurm
@@ -28,39 +30,39 @@ set-resources:
   confine:
     mpi: "srun"
     mem_mb_per_cpu: 2000
-    runtime: 1231
+    runtime: 1843
   subc_confine:
     mpi: "srun"
-    mem_mb_per_cpu: 4300
-    runtime: 1090
+    mem_mb_per_cpu: 2000
+    runtime: 1015
   moduli_probes:
     mpi: "srun"
-    mem_mb_per_cpu: 6400
-    runtime: 1251
+    mem_mb_per_cpu: 2000
+    runtime: 1554
   comminuted_source:  # the comminuted ensembles reuse the rules above under these names
     mem_mb: 16000
     runtime: 240
   comminuted_confine:
     mpi: "srun"
-    mem_mb_per_cpu: 6400
-    runtime: 869
+    mem_mb_per_cpu: 2000
+    runtime: 1610
   comminuted_subc_confine:
     mpi: "srun"
-    mem_mb_per_cpu: 6400
-    runtime: 151
+    mem_mb_per_cpu: 2000
+    runtime: 682
   comminuted_moduli_probes:
     mpi: "srun"
-    mem_mb_per_cpu: 6400
-    runtime: 2880
+    mem_mb_per_cpu: 2000
+    runtime: 1525
   isotropic_path:
     mem_mb: 4000
-    runtime: 1999
+    runtime: 2880
   ctc_path:
     mem_mb: 4000
     runtime: 60
   internal_porosity_path:
     mem_mb: 4000
-    runtime: 265
+    runtime: 205
   hep_bulk_calibration:
     runtime: 120
   hep_realization_calibration:
