@@ -273,15 +273,16 @@ class Checkpoint:
 
 
 class Ledger:
-    """The finished pieces of a job (one moduli probe, one subdomain, one path level), each
-    committed atomically to ``<workdir>/ledger.json`` the moment it ends.
+    """The finished pieces of a job made of independent pieces (one moduli probe, one partition
+    subdomain), each committed atomically to ``<workdir>/ledger.json`` the moment it ends.
 
     A job killed at any point and run again takes every finished piece from the ledger and
     computes only the rest; with pieces that each start from a file on disk (a probe from the
     settled restart, a subdomain from its data file) the resumed job's output is the
     uninterrupted one bit for bit.  ``key`` is the fingerprint of the job's inputs: a ledger
     written for other inputs is ignored (and overwritten by the first new piece).  Values are
-    JSON-ready dicts (:func:`json_ready` turns numpy arrays and scalars into lists and floats).
+    JSON-ready dicts (:func:`dem.state.json_ready` turns numpy arrays and scalars into lists and
+    floats).
     Files a piece needs to survive a kill (e.g. the settled restart the probes start from) go
     in :meth:`file`; :func:`clear_workdir` removes the folder once the job's outputs are written.
     """
