@@ -1,6 +1,6 @@
 """A finite-strain path killed after a checkpoint and resumed follows the uninterrupted path bit
 for bit (dem.paths.PeriodicPath: a checkpoint at the end of every isotropic stage and, in the
-axial stage of a CTC, every numerics.checkpoint_seconds; the running path continues from each
+axial stage of a CTC, every dem.run.checkpoint_interval steps; the running path continues from each
 checkpoint it writes through the commands a resumed job sends).
 
 Three paths from one 150-grain cell confined to 1 MPa: isotropic load-unload-reload without
@@ -144,7 +144,7 @@ def test_resumed_crushing_path_is_the_uninterrupted_one(tmp_path, eglin, confine
     scene = scene_copy("isotropic_crushing")
     scene["crushing"]["d_min"] = 0.2e-3  # fewer, larger fragments: a small, quick run
     scene["crushing"]["check_interval"] = 400
-    # the stage ends only: wall-time checkpoints would fall on other steps in every run
+    # the stage ends only (the step interval of 1e9 nominal seconds is never reached)
     scene["numerics"]["checkpoint_seconds"] = 1.0e9
 
     def drive(path):

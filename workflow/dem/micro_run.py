@@ -438,7 +438,7 @@ def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_
     the restart is read, without which a restart can come back with wrong contact forces
     (dem.engine.restart_commands).  dump_dir: folder of the scene's dump series (None: none).
     workdir: the job's work folder (the rule's ``<state>.work``): a checkpoint every
-    numerics.checkpoint_seconds, and a job killed after one resumes from it with the
+    dem.run.checkpoint_interval steps, and a job killed after one resumes from it with the
     uninterrupted trajectory bit for bit (MicroRun, "checkpoints"); the caller removes the
     folder (dem.run.clear_workdir) once its outputs are written.  None: no checkpoints.
     Returns (MicroRun still open, final history row).  The caller writes outputs and closes.
