@@ -1,4 +1,5 @@
 """Shared test fixtures: project paths and the Eglin sand material card."""
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -109,3 +110,29 @@ def hep_demo_params(hep_library):
     power exponents > 1 (4.9 and 6.25), void closure at 600 MPa."""
     return hep_library.replace(K_0=800e6, P_1=10e6, K_1=300e6, mu_2=0.2, P_2=150e6, K_2=2500e6,
                                mu_c=0.3, P_c=600e6, K_c=15000e6)
+
+
+class CheckpointKill(KeyboardInterrupt):
+    """The stand-in for a SIGKILL right after a checkpoint is on disk."""
+
+
+@contextmanager
+def killed_after_checkpoint(kill_after=None, record=lambda state: state["step"]):
+    """Record ``record(state)`` of every checkpoint (dem.run.Checkpoint) written inside the
+    block, in the list it yields; with kill_after = K, raise CheckpointKill right after the
+    K-th is committed: what a SIGKILL anywhere before the next checkpoint leaves behind."""
+    from dem.run import Checkpoint
+
+    saves, original = [], Checkpoint.save
+
+    def save(self, engine, state):
+        original(self, engine, state)
+        saves.append(record(state))
+        if kill_after is not None and len(saves) == kill_after:
+            raise CheckpointKill("killed after a checkpoint")
+
+    Checkpoint.save = save
+    try:
+        yield saves
+    finally:
+        Checkpoint.save = original

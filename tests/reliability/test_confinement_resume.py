@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import scene_copy
+from conftest import killed_after_checkpoint, scene_copy
 
 # columns that measure the run's own wall clock, not the packing
 CLOCK_COLUMNS = {"wall_time_s"}
@@ -26,23 +26,11 @@ def _grains(material, n_grains, seed):
 
 def _confine(grains, material, scene, workdir, kill_after=None):
     """Confine to 1 MPa; with kill_after=K the run dies right after its K-th checkpoint."""
-    from dem import confine as module
+    from dem.confine import confine
 
-    saves = []
-    original = module.Checkpoint.save
-
-    def save(self, engine, state):
-        original(self, engine, state)
-        saves.append(state["step"])
-        if kill_after is not None and len(saves) == kill_after:
-            raise KeyboardInterrupt("killed after a checkpoint")
-
-    module.Checkpoint.save = save
-    try:
-        return module.confine(grains, material, scene, 1.0e6, {"youngs_modulus": 2, "friction": 2}, seed=11,
-                              workdir=workdir, progress=lambda m: None), saves
-    finally:
-        module.Checkpoint.save = original
+    with killed_after_checkpoint(kill_after) as saves:
+        return confine(grains, material, scene, 1.0e6, {"youngs_modulus": 2, "friction": 2}, seed=11,
+                       workdir=workdir, progress=lambda m: None), saves
 
 
 def _same(a, b):

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import periodic_confined_restart, scene_copy
+from conftest import CheckpointKill as Killed, killed_after_checkpoint, periodic_confined_restart, scene_copy
 
 BINS = {"youngs_modulus": 2, "friction": 2}
 SIGMA_C = 1.0e6  # Pa, the confinement every path starts from
@@ -31,36 +31,19 @@ def confined(tmp_path_factory, eglin, periodic_scene):
     return periodic_confined_restart(tmp_path_factory.mktemp("confined"), eglin, periodic_scene, 150, SIGMA_C, BINS)
 
 
-class Killed(KeyboardInterrupt):
-    """The stand-in for a SIGKILL right after a checkpoint is on disk."""
-
-
 def _drive(confined, eglin, scene, workdir, drive, kill_after=None, energy_every=None):
     """Run ``drive(path)`` on a PeriodicPath checkpointing into ``workdir``; with kill_after=K
     the job dies right after its K-th checkpoint.  Returns (result, crushing books, steps of
     the checkpoints written)."""
-    from dem import run as run_module
     from dem.paths import PeriodicPath
 
     restart, state = confined
-    saves = []
-    original = run_module.Checkpoint.save
-
-    def save(self, engine, saved):
-        original(self, engine, saved)
-        saves.append(saved["step"])
-        if kill_after is not None and len(saves) == kill_after:
-            raise Killed("killed after a checkpoint")
-
-    run_module.Checkpoint.save = save
-    try:
+    with killed_after_checkpoint(kill_after) as saves:
         with PeriodicPath(restart, scene, eglin, state, seed=4, progress=lambda m: None, workdir=workdir,
                           path_inputs={"test": scene["name"]}, energy_every=energy_every) as path:
             result = drive(path)
             books = None if path.crushing is None else path.crushing.checkpoint_state()
-        return result, books, saves
-    finally:
-        run_module.Checkpoint.save = original
+    return result, books, saves
 
 
 def _same(a, b):
@@ -181,7 +164,6 @@ def test_rule_resumes_its_own_checkpoint_only_and_clears_the_work_folder(root, t
     it resumes (the first level is not run again: the killed job's checkpoint is on disk) and
     removes the folder once the outputs are written; a checkpoint of other levels (another
     fingerprint) is ignored, and that run equals a run with no work folder left behind."""
-    from dem import run as run_module
     from dem.paths import run_path_rule
     from dem.state import write_state
 
@@ -193,20 +175,9 @@ def test_rule_resumes_its_own_checkpoint_only_and_clears_the_work_folder(root, t
 
     def rule(name, levels, kill_after=None):
         outputs = {"history": tmp_path / f"{name}.csv", "summary": tmp_path / f"{name}_summary.csv"}
-        saves, original = [], run_module.Checkpoint.save
-
-        def save(self, engine, saved):
-            original(self, engine, saved)
-            saves.append(saved["stages_done"])
-            if kill_after is not None and len(saves) == kill_after:
-                raise Killed("killed after a checkpoint")
-
-        run_module.Checkpoint.save = save
-        try:
+        with killed_after_checkpoint(kill_after, record=lambda state: state["stages_done"]) as saves:
             result = run_path_rule(state_path, restart, {"study": "test", "seed": 3}, material, scene, 0, outputs,
                                    tmp_path / f"{name}.log", levels_Pa=levels, unload_levels_Pa=[])
-        finally:
-            run_module.Checkpoint.save = original
         return result, saves, outputs
 
     with pytest.raises(Killed):

@@ -15,7 +15,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import ROOT, scene_copy
+from conftest import ROOT, killed_after_checkpoint, scene_copy
 
 SIGMA_C = 1.0e6  # Pa
 N_GRAINS = 150
@@ -52,26 +52,13 @@ def _subc(box, scene, folder, kill_after=None, sigma_c=SIGMA_C):
     """The rule's SUBC confinement at sigma_c (Pa) into ``folder``; with kill_after=K the job
     dies right after its K-th checkpoint.  Returns (outputs, (step, Cundall damping) of each
     checkpoint this job wrote)."""
-    from dem import run as run_module
     from dem.stages import run_subc_confinement_rule
 
-    saves = []
-    original = run_module.Checkpoint.save
-
-    def save(self, engine, state):
-        original(self, engine, state)
-        saves.append((state["step"], state["damping"]))
-        if kill_after is not None and len(saves) == kill_after:
-            raise KeyboardInterrupt("killed after a checkpoint")
-
     outputs = _outputs(folder)
-    run_module.Checkpoint.save = save
-    try:
+    with killed_after_checkpoint(kill_after, record=lambda state: (state["step"], state["damping"])) as saves:
         run_subc_confinement_rule(str(box[0]), str(box[1]), {"study": "subc-resume", "seed": 5},
                                   ROOT / "inputs/materials/eglin_sand.yaml", scene, sigma_c, outputs,
                                   str(folder / "r0.log"))
-    finally:
-        run_module.Checkpoint.save = original
     return outputs, saves
 
 
