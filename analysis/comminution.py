@@ -292,6 +292,16 @@ def comminuted_comparison_figure(table: pd.DataFrame, path, kind: str = "secant"
     return save_figure(fig, path)
 
 
+def tables_by_level(virgin, comminuted, levels_Pa) -> dict:
+    """A gathering rule's inputs as the outputs functions take them: {None: the virgin
+    ensemble's tables, level (Pa): the tables of the ensembles comminuted at that level}.
+    comminuted and levels_Pa: one entry per comminuted table, in the same order."""
+    tables = {None: list(virgin)}
+    for level, path in zip(levels_Pa, comminuted):
+        tables.setdefault(level, []).append(path)
+    return tables
+
+
 def comminuted_comparison_outputs(probe_csvs: dict, seed: int, table_path, figure_path) -> pd.DataFrame:
     """Rule entry point: {level_Pa or None (virgin): probe CSV paths} -> the comparison table
     (written to ``table_path``) and its figure (``figure_path``)."""
