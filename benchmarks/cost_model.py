@@ -189,12 +189,13 @@ def job_estimate(job: dict, law: dict | None) -> dict:
     return {"core_s": core_s, "wall_s": core_s / job_cores(job), "rss_mb": rss}
 
 
-def critical_path(jobs: list[dict], wall: list[float]) -> tuple[float, list[int]]:
-    """The longest chain of dependent jobs by wall time: (its length in s, its job indices)."""
+def job_dependencies(jobs: list[dict]) -> tuple[list[list[int]], list[list[int]], list[int]]:
+    """The job graph of dry-run jobs by index: (parents of each job, sorted; children of each
+    job; a topological order, parents before children).  Raises RuntimeError on a cycle."""
     producer = {path: i for i, job in enumerate(jobs) for path in job["output"]}
     parents = [sorted({producer[p] for p in job["input"] if p in producer and producer[p] != i})
                for i, job in enumerate(jobs)]
-    children = defaultdict(list)
+    children = [[] for _ in jobs]
     indegree = [len(p) for p in parents]
     for i, ps in enumerate(parents):
         for p in ps:
@@ -209,6 +210,12 @@ def critical_path(jobs: list[dict], wall: list[float]) -> tuple[float, list[int]
                 ready.append(c)
     if len(order) != len(jobs):
         raise RuntimeError("the job graph has a cycle")
+    return parents, children, order
+
+
+def critical_path(jobs: list[dict], wall: list[float]) -> tuple[float, list[int]]:
+    """The longest chain of dependent jobs by wall time: (its length in s, its job indices)."""
+    parents, _, order = job_dependencies(jobs)
     finish, before = [0.0] * len(jobs), [None] * len(jobs)
     for i in order:
         start = 0.0

@@ -89,6 +89,20 @@ def fcc_block_data(work, radius, density, cells):
     return data, bounds
 
 
+def benchmark_module(name):
+    """The script benchmarks/<name>.py as a module (benchmarks/ on sys.path: the scripts import
+    one another)."""
+    import importlib.util
+    import sys
+
+    if str(ROOT / "benchmarks") not in sys.path:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+    spec = importlib.util.spec_from_file_location(name, ROOT / f"benchmarks/{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def scene_copy(name):
     """A deep copy of the validated scene inputs/scenes/<name>.yaml, free to modify."""
     import copy

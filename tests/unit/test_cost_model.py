@@ -1,21 +1,15 @@
 """The cost model of benchmarks/cost_model.py: its laws, its job keys and its critical path,
 on hand-made jobs whose answers are known."""
-import importlib.util
 import math
 
 import pytest
 
-from conftest import ROOT
+from conftest import benchmark_module
 
 
 @pytest.fixture(scope="module")
 def cost_model():
-    import sys
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("cost_model", ROOT / "benchmarks/cost_model.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_module("cost_model")
 
 
 def job(rule, outputs, inputs=(), tasks=1, threads=1, **wildcards):

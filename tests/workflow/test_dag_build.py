@@ -3,19 +3,15 @@ asks for; its wall and CPU time go to the benchmark table benchmarks/out/dag_bui
 (benchmarks/dag_build.py), where the time target of the DAG build is followed (not asserted
 here: the machine may be shared)."""
 import csv
-import importlib.util
 import math
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, benchmark_module
 
 
 def dag_build():
-    spec = importlib.util.spec_from_file_location("dag_build", ROOT / "benchmarks/dag_build.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_module("dag_build")
 
 
 @pytest.mark.slow
