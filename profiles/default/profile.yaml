@@ -12,6 +12,9 @@ show-failed-logs: true
 # another pass, and every finished job starts one more such chain: under the default limit
 # (100/1s) a run of N jobs ends with ~N passes a second, which made the main process cost
 # about 12 % of the ci study's CPU time.  The same average rate (100 jobs a second) counted
-# over a minute: one timer a minute per chain.  (A workflow-profile key: it applies to cluster
-# runs as well, where it allows bursts of up to 6000 submissions a minute.)
-max-jobs-per-timespan: "6000/1m"
+# over 10 s: one timer per chain every 10 s.  Not a minute: the timer is not a daemon thread,
+# so Snakemake exits only when the last one fires; under "6000/1m" every local run sat idle for
+# a minute after its last job (60 two-second jobs on 2 cores: 134 s wall under 6000/1m, 77 s
+# under 1000/10s, 75 s under 100/1s; main-process CPU 3.8, 3.9 and 4.6 s).  (A workflow-profile
+# key: it applies to cluster runs as well, where it allows bursts of 1000 submissions in 10 s.)
+max-jobs-per-timespan: "1000/10s"
