@@ -39,3 +39,17 @@ def test_the_schedule_waits_for_the_longest_chain(run_times):
     assert run_times.greedy_schedule(jobs, [10.0] * 6, cores=2) == pytest.approx(30.0)
     # one core: the sum
     assert run_times.greedy_schedule(jobs, [10.0] * 6, cores=1) == pytest.approx(60.0)
+
+
+def test_the_main_process_cpu_leaves_its_children_out(tmp_path):
+    # the parent burns 0.3 CPU s and then waits for a child that burns 1 CPU s: the parent's
+    # figure holds its own 0.3 s plus its interpreter's start-up (well under 0.5 s), not the
+    # child's second (CPU time, not wall: the machine's load does not enter)
+    main_process = benchmark_module("main_process")
+    burn = "import time\nt = time.process_time()\nwhile time.process_time() - t < {}: pass\n"
+    parent = (burn.format(0.3) + "import subprocess, sys\n"
+              f"subprocess.run([sys.executable, '-c', {burn.format(1.0)!r}], check=True)\n")
+    import sys
+    row = main_process.main_process_cpu([sys.executable, "-c", parent], tmp_path / "log")
+    assert row["returncode"] == 0
+    assert 0.3 <= row["main_cpu_s"] < 0.8
