@@ -29,16 +29,16 @@ def test_every_study_dry_runs(study):
                  "partition_comparison"):
         assert f"rule {rule}:" in out.stdout or f"localrule {rule}:" in out.stdout, rule
     # every k of partition.k: its k^3 subdomains in ceil(k^3 / subdomains_per_job) jobs
-    jobs = {"demo": {2: 1, 3: 1}, "ci": {2: 1}, "paper": {8: 8, 17: 77}}[study]
+    jobs = {"demo": {2: 1}, "ci": {2: 1}, "paper": {8: 8, 17: 77}}[study]
     for k, count in jobs.items():
         outputs = [line for line in out.stdout.splitlines()
                    if line.strip().startswith("output:") and f"partition/k{k}/probes/b" in line]
         assert len(outputs) == count, (k, count)
         assert f"partition/k{k}/subdomains/s{k ** 3 - 1}.h5" in out.stdout
     # double-porosity variants (finite_strain.internal_porosity): one extra isotropic crushing
-    # path per non-zero value (demo, paper: 0.1 and 0.2), none in ci (0 only: the run itself)
+    # path per non-zero value (demo: 0.2; paper: 0.1 and 0.2), none in ci (0 only: the run itself)
     extra = out.stdout.count("rule internal_porosity_path:") + out.stdout.count("localrule internal_porosity_path:")
-    assert extra == {"demo": 2, "ci": 0, "paper": 2}[study]
+    assert extra == {"demo": 1, "ci": 0, "paper": 2}[study]
     assert "rule internal_porosity_variants:" in out.stdout or "localrule internal_porosity_variants:" in out.stdout
 
 
