@@ -58,6 +58,7 @@ import numpy as np
 import pandas as pd
 
 from dem.benchmark import confined_block
+from dem.boundary import for_scene
 from dem.boundary.alpha import alpha_caps
 from dem.boundary.micro import coupling_commands
 from dem.accuracy import timed as dem_timed
@@ -90,7 +91,8 @@ def bare_engine(restart, scene, types) -> Engine:
     num = scene["numerics"]
     drop = set(coupling_commands("subc"))
     eng = Engine(None)
-    eng.run_commands([c for c in restart_commands(restart, "subc", scene["effects"], num, 1.0e-6, types=types)
+    eng.run_commands([c for c in restart_commands(restart, for_scene(dict(scene, boundary="subc")), scene["effects"],
+                                                  num, 1.0e-6, types=types)
                       if c not in drop])
     r = eng.gather("radius", 1)
     skin = num["neighbor_skin"] * 2.0 * float(r.mean())

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from dem.boundary import for_scene
 from dem.contact import contact_model
 from dem.engine import AtomTypes, Engine, setup_commands, write_data_file
 
@@ -27,7 +28,7 @@ def _two_grain_engine(tmp_path, radii, youngs, gap, velocities=None, restitution
     data = tmp_path / "two.data"
     write_data_file(data, pos, np.asarray(radii, float), np.array([1, 2]), DENSITY, bounds, 2)
     engine = Engine(str(tmp_path / "log.lammps"))
-    cmds = setup_commands("kubc", bounds, str(data), types, effects, {"damping": 0.0}, 1e-9, 1e-4,
+    cmds = setup_commands(for_scene({"boundary": "kubc"}), bounds, str(data), types, effects, {"damping": 0.0}, 1e-9, 1e-4,
                           contact=contact_model(scene, types))
     engine.run_commands(cmds)
     if velocities is not None:

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from dem.boundary import Periodic
 from dem.confine import confine
 from dem.crushing import brazilian_tensile_stress, grain_stress
 from dem.engine import AtomTypes, Engine, rayleigh_time_step, setup_commands, write_data_file
@@ -43,7 +44,7 @@ def test_pair_local_layout_on_two_grains(tmp_path):
                     bounds, 1)
     engine = Engine()
     try:
-        engine.run_commands(setup_commands("periodic", bounds, str(tmp_path / "two.data"), types, ["friction"],
+        engine.run_commands(setup_commands(Periodic(), bounds, str(tmp_path / "two.data"), types, ["friction"],
                                            {}, 1.0e-9, 2.0e-5))
         engine.run_commands(["set atom 1 vx 0.0 vy 0.3 vz 0.1",
                              "compute pl all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius",
@@ -361,7 +362,7 @@ def _squeeze_small_grain(tmp_path, eglin, limit_rule):
     scene = {"name": "squeeze", "crushing": {"d_min": 0.1e-3, "check_interval": 10, "limit_rule": limit_rule}}
     engine = Engine()
     try:
-        engine.run_commands(setup_commands("periodic", bounds, str(tmp_path / "three.data"), types, ["friction"],
+        engine.run_commands(setup_commands(Periodic(), bounds, str(tmp_path / "three.data"), types, ["friction"],
                                            {}, 1.0e-9, 2.0e-5))
         frag = Fragmentation(engine, eglin, crushing_settings(scene), state,
                              {"dt_safety": 0.2, "mass_scaling_quantile": 0.0})

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import fcc_block_data, scene_copy
+from dem.boundary import Periodic
 from dem.config import ConfigError, validate
 from dem.contact import contact_model, effective_radius
 from dem.dump_series import (CONTACT_COLUMNS, GRAIN_COLUMNS, dump_commands, install_dump_series, read_dump_frame,
@@ -46,7 +47,7 @@ def _periodic_engine(work, scene, log=None):
     types = _types()
     dt = rayleigh_time_step(RADIUS, DENSITY, YOUNGS, POISSON, scene["numerics"]["dt_safety"])
     engine = Engine(log)
-    engine.run_commands(setup_commands("periodic", bounds, str(data), types, scene["effects"], scene["numerics"],
+    engine.run_commands(setup_commands(Periodic(), bounds, str(data), types, scene["effects"], scene["numerics"],
                                        dt, 0.3 * 2.0 * RADIUS, contact=contact_model(scene, types)))
     return engine, types
 

@@ -10,6 +10,7 @@ A periodic cell has no edges, so the probes measure exactly that response.
 import numpy as np
 import pytest
 
+from dem.boundary import Periodic
 from dem.elasticity import isotropic_from_stiffness, stiffness_from_strain_probes
 from analysis.energy import effective_radius, hertz_effective_modulus, hertz_force
 from dem.config import validate
@@ -61,7 +62,7 @@ def probed(tmp_path_factory):
     write_data_file(data, pos, np.full(n, RADIUS), np.ones(n, dtype=int), DENSITY, bounds, 1)
     restart = tmp / "fcc.restart"
     with Engine(None) as eng:
-        eng.run_commands(setup_commands("periodic", bounds, str(data), types, (), scene["numerics"], 1e-8,
+        eng.run_commands(setup_commands(Periodic(), bounds, str(data), types, (), scene["numerics"], 1e-8,
                                         0.3 * 2 * RADIUS))
         eng.run(0)
         p0 = eng.compute_vector("pressure_virial", 3).mean()

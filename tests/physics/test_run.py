@@ -4,6 +4,7 @@ loop and its stop, reopening, checkpoints."""
 import numpy as np
 import pytest
 
+from dem.boundary import Periodic
 from dem.config import load_config
 from dem.contact import contact_model
 from dem.engine import AtomTypes, check_restart_read, rayleigh_time_step, setup_commands, write_data_file
@@ -34,7 +35,7 @@ def _cell(tmp_path, root, jitter=0.0, log=None):
     n = scene["numerics"]
     dt = rayleigh_time_step(RADIUS, DENSITY, YOUNGS, POISSON, n["dt_safety"])
     run = Run(scene, log)
-    run.start(setup_commands("periodic", bounds, str(data), types, scene["effects"], n, dt,
+    run.start(setup_commands(Periodic(), bounds, str(data), types, scene["effects"], n, dt,
                              n["neighbor_skin"] * 2 * RADIUS, contact=contact_model(scene, types)))
     run.watch("test cell", DENSITY, 2 * RADIUS, types, last_good_path=tmp_path / "last_good.h5")
     return run, types

@@ -102,6 +102,7 @@ def test_a_restart_read_that_does_not_match_names_the_file_and_its_rule():
 
 
 def test_a_restart_is_never_read_without_its_pair_model(periodic_scene):
+    from dem.boundary import Periodic
     from dem.engine import restart_commands
     with pytest.raises(ValueError, match="needs its atom types"):
-        restart_commands("cell.restart", "periodic", periodic_scene["effects"], periodic_scene["numerics"], 1e-6)
+        restart_commands("cell.restart", Periodic(), periodic_scene["effects"], periodic_scene["numerics"], 1e-6)

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from dem.boundary import Periodic, Walls, for_scene
 from dem.engine import AtomTypes, check_effects, rayleigh_time_step, setup_commands
 
 TYPES = AtomTypes(np.array([9e10, 1e11]), np.array([0.3, 0.4]), 0.17, 0.5)
@@ -10,7 +11,9 @@ NUMERICS = {"damping": 0.3}
 
 
 def emitted(boundary, effects, **kw):
-    return "\n".join(setup_commands(boundary, BOUNDS, "x.data", TYPES, effects, NUMERICS, 1e-9, 1e-4, **kw))
+    """The set-up commands of a scene with boundary ``boundary`` (its name) and ``effects``."""
+    return "\n".join(setup_commands(for_scene({"boundary": boundary}), BOUNDS, "x.data", TYPES, effects, NUMERICS,
+                                    1e-9, 1e-4, **kw))
 
 
 def test_every_type_pair_has_explicit_coefficients():
@@ -51,13 +54,13 @@ def test_walls_only_for_wall_boundary_and_periodic_flags():
 ])
 def test_contradictory_or_unknown_effects_are_refused(effects, message):
     with pytest.raises(ValueError, match=message) as err:
-        check_effects(effects, "periodic")
+        check_effects(effects, Periodic())
     assert "effects" in str(err.value)
 
 
 def test_crushing_refused_with_internal_compaction():
     with pytest.raises(ValueError, match="crushing"):
-        check_effects(["crushing"], "walls")
+        check_effects(["crushing"], Walls())
 
 
 def test_rayleigh_time_step_closed_form():
@@ -109,8 +112,8 @@ LINEAR = {"normal": "linear", "reference_radius_m": 2.0e-4, "reference_overlap":
 
 
 def walls_scene_commands(contact):
-    return setup_commands("walls", WALL_BOUNDS, "grains.data", TWO_TYPES, EFFECTS, NUMERICS, 1.25e-8, 1e-5,
-                          wall_friction=0.2, contact=contact)
+    return setup_commands(for_scene({"boundary": "walls", "wall_friction": 0.2}), WALL_BOUNDS, "grains.data",
+                          TWO_TYPES, EFFECTS, NUMERICS, 1.25e-8, 1e-5, contact=contact)
 
 
 @pytest.mark.parametrize("block", [None, {}, {"normal": "hertz"}])
@@ -168,7 +171,7 @@ def test_a_restart_issues_the_scenes_contact_law_again():
     from dem.engine import restart_commands
     linear = contact_model({"effects": list(EFFECTS), "contact": LINEAR}, TWO_TYPES)
     hertz = contact_model({"effects": list(EFFECTS)}, TWO_TYPES)
-    args = ("r.restart", "periodic", EFFECTS, NUMERICS, 1e-5)
+    args = ("r.restart", Periodic(), EFFECTS, NUMERICS, 1e-5)
     pairs = lambda cmds: [c for c in cmds if c.startswith("pair_coeff")]  # noqa: E731
     assert pairs(restart_commands(*args, types=hertz)) == pairs(restart_commands(*args, types=TWO_TYPES))
     assert pairs(restart_commands(*args, types=TWO_TYPES)) == [c for c in HERTZ_WALLS_BEFORE if c.startswith("pair_coeff")]

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from dem import health
+from dem.boundary import for_scene
 from dem.engine import AtomTypes, Engine, rayleigh_time_step, setup_commands, write_data_file
 from dem.state import read_state
 
@@ -138,7 +139,7 @@ def _two_grains(tmp_path, gap=1.0e-5, velocity=0.0):
     write_data_file(data, pos, np.full(2, radius), np.array([1, 1]), DENSITY, bounds, 1)
     engine = Engine(None)
     dt = rayleigh_time_step(radius, DENSITY, YOUNGS, NU, 0.2)
-    engine.run_commands(setup_commands("kubc", bounds, str(data), types, ("friction",), {"damping": 0.0}, dt, 1e-4))
+    engine.run_commands(setup_commands(for_scene({"boundary": "kubc"}), bounds, str(data), types, ("friction",), {"damping": 0.0}, dt, 1e-4))
     engine.run_commands(["group moving id 2", f"velocity moving set 0 {velocity:.10g} 0"])
     engine.run(0)
     return engine, types, radius

@@ -886,6 +886,7 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
     ('ok', or the first line of LAMMPS' message when it refuses the model; such a row has no
     timings).
     """
+    from dem.boundary import Periodic
     from dem.confine import confine
     from dem.engine import AtomTypes, Engine, mass_scaling, rayleigh_time_step, setup_commands, write_data_file
     from dem.micro_run import MicroRun, isotropic
@@ -910,7 +911,7 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
     rows, live = [], []  # live: (row, advance function, closer) of every model that set up
     try:
         for label, effects in EFFECT_VARIANTS.items():
-            cmds = setup_commands("periodic", bounds, str(data), types, effects, n, dt, skin, cohesion, rolling)
+            cmds = setup_commands(Periodic(), bounds, str(data), types, effects, n, dt, skin, cohesion, rolling)
             engine = Engine(None)
             try:
                 engine.run_commands(cmds)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.boundary import Periodic
 from dem.confine import confine
 from dem.engine import AtomTypes, Engine, mass_scaling, rayleigh_time_step, setup_commands, write_data_file
 from dem.material import Material
@@ -51,7 +52,7 @@ def dense_packing(material: Material, scene: dict, n: int, sigma_c: float, bins:
     data = workdir / "dense.data"
     write_data_file(data, arrays["position"], arrays["radius"], arrays["type"], densities[order],
                     arrays["box"], types_table.n_types)
-    cmds = setup_commands("periodic", arrays["box"], str(data), types_table, scene["effects"], scene["numerics"],
+    cmds = setup_commands(Periodic(), arrays["box"], str(data), types_table, scene["effects"], scene["numerics"],
                           dt, scene["numerics"]["neighbor_skin"] * float(np.mean(arrays["diameter"])))
     return cmds, row
 
@@ -155,7 +156,7 @@ def confined_block(material: Material, scene: dict, n: int, sigma_c: float, bins
     cell = workdir / "cell.data"
     write_data_file(cell, positions, radii, atype, densities, np.asarray(a["box"], dtype=float), types.n_types)
     with Engine(None) as eng:
-        eng.run_commands(setup_commands("periodic", np.asarray(a["box"], dtype=float), str(cell), types,
+        eng.run_commands(setup_commands(Periodic(), np.asarray(a["box"], dtype=float), str(cell), types,
                                         scene["effects"], num, dt, num["neighbor_skin"] * 2.0 * float(radii.mean())))
         if replicate > 1:
             eng.command(f"replicate {replicate} {replicate} {replicate}")

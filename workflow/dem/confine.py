@@ -35,10 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.boundary import for_scene
+from dem.boundary.walls import WallBox
 from dem.contact import contact_model
 from dem.dump_series import install_dump_series, series_dir
-from dem.engine import (AtomTypes, check_effects, mass_scaling, setup_commands, wall_commands,
-                        write_data_file)
+from dem.engine import AtomTypes, check_effects, mass_scaling, setup_commands, write_data_file
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
 from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir
@@ -80,44 +81,6 @@ def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: d
     return h.hexdigest()[:20]
 
 
-class WallBox:
-    """The six fixed plane walls of a box confinement (boundary 'walls') on a :class:`dem.run.Run`:
-    their fixes (:func:`dem.engine.wall_commands`), the stress they carry, their re-issue."""
-
-    def __init__(self, run: Run, types: AtomTypes, contact, wall_friction: float):
-        self.run, self.types, self.contact, self.wall_friction = run, types, contact, wall_friction
-
-    def commands(self, bounds: np.ndarray) -> list[str]:
-        """The wall fixes at ``bounds`` ((3,2) lo/hi, m)."""
-        return wall_commands(bounds, self.types, self.wall_friction, self.run.effects, self.contact)
-
-    def define_measures(self) -> None:
-        """Per-axis sums of the wall normal forces (``wall_sum_x`` ...), read by :meth:`stress`."""
-        cmds = []
-        for name in "xyz":
-            axis = "xyz".index(name) + 2
-            cmds += [f"variable wall_f{name} atom abs(f_wall_{name}[{axis}])",
-                     f"compute wall_sum_{name} all reduce sum v_wall_f{name}"]
-        self.run.engine.run_commands(cmds)
-
-    def stress(self, bounds: np.ndarray) -> np.ndarray:
-        """(6,) Pa, compression positive: the mean normal stress on each pair of walls at
-        ``bounds`` ((3,2) m); no shear (the walls are frictionless)."""
-        lengths = bounds[:, 1] - bounds[:, 0]
-        areas = np.array([lengths[1] * lengths[2], lengths[0] * lengths[2], lengths[0] * lengths[1]])
-        sums = np.array([self.run.engine.compute_scalar(f"wall_sum_{a}") for a in "xyz"])
-        return np.concatenate([sums / (2.0 * areas), np.zeros(3)])
-
-    def move_to(self, bounds: np.ndarray) -> None:
-        """Re-issue the walls at ``bounds`` ((3,2) m), and the Cundall damping after them (it
-        must see their forces)."""
-        for name in "xyz":
-            self.run.engine.command(f"unfix wall_{name}")
-        self.run.engine.run_commands(self.commands(bounds))
-        if "cundall_damping" in self.run.effects:
-            self.run.set_damping(self.run.numerics["damping"])
-
-
 class _Confinement:
     """One confinement run: a servo driving one :class:`dem.run.Run` (``run``), with the
     measurement commands it defined and its checkpoints."""
@@ -130,7 +93,7 @@ class _Confinement:
         if self.boundary not in ("walls", "periodic"):
             raise ValueError(f"scene '{scene['name']}' field 'boundary': confinement needs 'walls' or "
                              f"'periodic', got '{self.boundary}'")
-        check_effects(scene["effects"], self.boundary)  # before any file is touched; the Run keeps them
+        check_effects(scene["effects"], for_scene(scene))  # before any file is touched; the Run keeps them
         self.progress = progress
         self.radii_true = 0.5 * np.asarray(realization["diameter"], dtype=float)
         if len(self.radii_true) < 2:
@@ -171,9 +134,9 @@ class _Confinement:
             write_data_file(data_file, positions, radii0, types, self.densities, self.bounds, self.types.n_types)
             self.dt = self._time_step()
             self.run.start(setup_commands(
-                self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
+                self.run.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
                 self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
-                scene.get("wall_friction", 0.0), contact=self.contact))
+                contact=self.contact))
         self._define_measures()
         self._checkpoint_every = checkpoint_interval(self.numerics, len(self.radii_true), self.run.size)
         self._last_checkpoint_step = self.step
@@ -203,9 +166,8 @@ class _Confinement:
         self.run.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
         self.bounds = np.asarray(saved["bounds"])
         self.history = saved["history"]
-        walls = self.walls.commands(self.bounds) if self.walls is not None else None
         skin = self.numerics["neighbor_skin"] * self.d_mean
-        self.run.start_from_restart(self.checkpoint.restart, self.boundary, self.contact, skin, walls=walls)
+        self.run.start_from_restart(self.checkpoint.restart, self.contact, skin, bounds=self.bounds)
         self.run.set_ghost_cutoff(float(self.radii_true.max() * self.multiplier), skin)
         self.engine.command(f"timestep {self.dt:.10g}")
         # a restart carries the deform fix's own restart data; a fix of the same ID defined after

@@ -3,9 +3,12 @@
 Two layers:
 
 * pure functions that turn a material (as atom types), a scene and a geometry into the
-  list of LAMMPS commands a run needs (:func:`setup_commands`, :func:`pair_commands`,
-  :func:`wall_commands`; the contact law's arguments come from :mod:`dem.contact`).  They emit commands only for the effects the scene lists, so a
-  test can read the list without starting LAMMPS;
+  list of LAMMPS commands a run needs (:func:`setup_commands`, :func:`restart_commands`,
+  :func:`pair_commands`; the contact law's arguments come from :mod:`dem.contact`).  They
+  emit commands only for the effects the scene lists, so a test can read the list without
+  starting LAMMPS.  The boundary is an object handed in (the protocol of
+  :class:`dem.boundary.base.Boundary`: its flags, the effects it refuses, the commands it
+  installs); this module names no boundary kind and imports nothing of :mod:`dem.boundary`;
 * :class:`Engine`, a thin owner of one ``lammps.lammps`` instance that executes those
   commands, keeps every command it sent (``Engine.commands``), and offers the few
   extractions the confinement and boundary code needs, in SI units.
@@ -108,9 +111,8 @@ def pair_commands(types: AtomTypes | ContactModel, effects: tuple[str, ...], coh
     that takes atom types to issue the pair model, :func:`restart_commands` included, issues the
     scene's law when handed the scene's contact model.
     """
-    if isinstance(types, ContactModel):
-        types, contact = types.types, types
-    model = contact if contact is not None else HertzMindlin(types, effects, cohesion, rolling)
+    model = scene_contact(types, effects, cohesion, rolling, contact)
+    types = model.types
     cmds = ["pair_style granular"]
     for i in range(types.n_types):
         for j in range(i, types.n_types):
@@ -118,22 +120,13 @@ def pair_commands(types: AtomTypes | ContactModel, effects: tuple[str, ...], coh
     return cmds
 
 
-def wall_commands(bounds: np.ndarray, types: AtomTypes, wall_friction: float,
-                  effects: tuple[str, ...], contact: ContactModel | None = None) -> list[str]:
-    """Six granular plane walls at ``bounds`` ((3,2) lo/hi in m), one fix per axis.
-
-    Walls are of the stiffest grain material (:meth:`dem.contact.ContactModel.wall_arguments`)
-    and carry the ``contacts`` per-atom array, from which the wall stresses are summed.  Wall
-    friction is its own scene knob (0 gives frictionless walls, the usual choice for compaction).
-    contact: the scene's contact model; None: Hertz–Mindlin over ``types`` and ``effects``.
-    """
-    model = contact if contact is not None else HertzMindlin(types, effects)
-    args = model.wall_arguments(wall_friction)
-    cmds = []
-    for axis, name in enumerate("xyz"):
-        lo, hi = bounds[axis]
-        cmds.append(f"fix wall_{name} all wall/gran granular {args} {name}plane {lo:.12g} {hi:.12g} contacts")
-    return cmds
+def scene_contact(types: AtomTypes | ContactModel, effects, cohesion: dict | None = None,
+                  rolling: dict | None = None, contact: ContactModel | None = None) -> ContactModel:
+    """The contact model the command builders issue: ``contact``, or ``types`` when that is a
+    ContactModel, or else Hertz–Mindlin over ``types``, ``effects``, cohesion and rolling."""
+    if isinstance(types, ContactModel):
+        return types
+    return contact if contact is not None else HertzMindlin(types, tuple(effects), cohesion, rolling)
 
 
 def cundall_command(gamma: float) -> str:
@@ -157,9 +150,11 @@ def mass_scaling(radii: np.ndarray, density: float, quantile: float) -> tuple[np
     return density * np.maximum(1.0, (r_q / radii) ** 2), r_q
 
 
-def check_effects(effects, boundary: str) -> tuple[str, ...]:
+def check_effects(effects, boundary=None) -> tuple[str, ...]:
     """Validate a scene's effect list against each other and the boundary; return it as a tuple.
 
+    boundary: the scene's boundary (:class:`dem.boundary.base.Boundary`), which refuses the
+    effects it cannot carry; None: the effects among themselves only.
     Raises ValueError naming the field ``effects`` for unknown or contradictory entries.
     """
     effects = tuple(effects)
@@ -171,52 +166,45 @@ def check_effects(effects, boundary: str) -> tuple[str, ...]:
     if "rolling" in effects and "friction" not in effects:
         raise ValueError("scene field 'effects': 'rolling' resistance needs 'friction' "
                          "(rolling friction is defined relative to a sliding contact)")
-    if "crushing" in effects and boundary == "walls":
-        raise ValueError("scene field 'effects': 'crushing' is not supported with boundary 'walls' "
-                         "(box confinement uses internal compaction, which rescales radii); use 'periodic'")
+    if boundary is not None:
+        boundary.check_effects(effects)
     return effects
 
 
-def setup_commands(boundary: str, bounds: np.ndarray, data_file: str, types: AtomTypes,
+def setup_commands(boundary, bounds: np.ndarray, data_file: str, types: AtomTypes,
                    effects, numerics: dict, time_step: float, neighbor_skin: float,
                    cohesion: dict | None = None, rolling: dict | None = None,
-                   wall_friction: float = 0.0, thermo_every: int = 1000,
-                   kinematic_axes=(False, False, False), contact: ContactModel | None = None) -> list[str]:
+                   thermo_every: int = 1000, contact: ContactModel | None = None) -> list[str]:
     """All commands that set up a granular model, in order.
 
-    boundary: 'walls' (fixed plane walls, non-periodic box), 'periodic', or a micro-boundary
-    ('subc', 'kubc', 'mubc', free box); bounds: (3,2) box lo/hi in m; data_file: LAMMPS data
-    file with the grains (atom_style sphere: id type diameter density x y z); contact: the
-    scene's contact model (:func:`dem.contact.contact_model`; None: Hertz–Mindlin).
+    boundary: the scene's boundary (:class:`dem.boundary.base.Boundary`, e.g.
+    ``dem.boundary.for_scene(scene)``): its flags and the commands it installs at ``bounds``;
+    bounds: (3,2) box lo/hi in m; data_file: LAMMPS data file with the grains (atom_style
+    sphere: id type diameter density x y z); contact: the scene's contact model
+    (:func:`dem.contact.contact_model`; None: Hertz–Mindlin).
     """
     effects = check_effects(effects, boundary)
+    model = scene_contact(types, effects, cohesion, rolling, contact)
     cmds = [
         "units si",
         "atom_style sphere 1",  # radii may change (internal compaction, fragments)
-        f"boundary {BOUNDARY_FLAGS[boundary]}",
+        f"boundary {boundary.flags}",
         "newton off",
         "comm_modify vel yes",
         "atom_modify map array",
         f"read_data {data_file}",
     ]
-    cmds += pair_commands(types, effects, cohesion, rolling, contact)
+    cmds += pair_commands(model, effects)
     cmds.append(f"timestep {time_step:.10g}")
-    walls = wall_commands(bounds, types, wall_friction, effects, contact) if boundary == "walls" else None
-    cmds += model_commands(boundary, effects, numerics, neighbor_skin, thermo_every, kinematic_axes, walls)
+    cmds += model_commands(boundary.commands(bounds, model), effects, numerics, neighbor_skin, thermo_every)
     return cmds
 
 
-# Non-periodic models are shrink-wrapped with a minimum (m): granular walls allow it, and a
-# restart of a walled box can then continue under a micro-boundary (LAMMPS cannot change the
-# boundary flags of a model read from a restart).
-BOUNDARY_FLAGS = {"walls": "m m m", "periodic": "p p p", "subc": "m m m", "kubc": "m m m", "mubc": "m m m"}
-
-
-def model_commands(boundary: str, effects, numerics: dict, neighbor_skin: float, thermo_every: int = 1000,
-                   kinematic_axes=(False, False, False), walls: list[str] | None = None) -> list[str]:
+def model_commands(boundary_commands: list[str], effects, numerics: dict, neighbor_skin: float,
+                   thermo_every: int = 1000) -> list[str]:
     """Everything after the grains and the pair model exist: neighbour settings, integrator,
-    walls (``walls``: the commands of :func:`wall_commands`, boundary 'walls' only),
-    micro-boundary coupling, damping, and the measurement computes.
+    the boundary's commands (``boundary_commands``: :meth:`dem.boundary.base.Boundary.commands`),
+    damping, and the measurement computes.
 
     The damping fix comes after every force fix (walls, boundary tractions): Cundall damping
     must see those forces to damp them.
@@ -227,11 +215,7 @@ def model_commands(boundary: str, effects, numerics: dict, neighbor_skin: float,
     effects = tuple(effects)
     cmds = [f"neighbor {neighbor_skin:.10g} bin", "neigh_modify delay 0 every 1 check yes",
             "fix integrate all nve/sphere"]
-    if walls:
-        cmds += walls
-    if boundary in ("subc", "kubc", "mubc"):
-        from dem.boundary.micro import coupling_commands
-        cmds += coupling_commands(boundary, kinematic_axes)
+    cmds += boundary_commands
     if "cundall_damping" in effects:
         cmds.append(cundall_command(numerics["damping"]))
     cmds += MEASURE_COMMANDS + [
@@ -264,15 +248,15 @@ def ghost_cutoff_command(radius_max: float, neighbor_skin: float) -> str:
     return f"comm_modify vel yes cutoff {2.0 * radius_max + neighbor_skin:.10g}"
 
 
-def restart_commands(restart_file: str, boundary: str, effects, numerics: dict, neighbor_skin: float,
-                     kinematic_axes=(False, False, False), walls: list[str] | None = None,
-                     types: AtomTypes | None = None, cohesion: dict | None = None,
-                     rolling: dict | None = None) -> list[str]:
+def restart_commands(restart_file: str, boundary, effects, numerics: dict, neighbor_skin: float,
+                     types: AtomTypes | ContactModel | None = None, cohesion: dict | None = None,
+                     rolling: dict | None = None, bounds: np.ndarray | None = None) -> list[str]:
     """Commands that continue a model from a LAMMPS restart (contact history kept) under a new
-    boundary: the restart restores atoms, pair model and time step; walls and fixes are not kept.
-    The restart's boundary flags must match the new boundary's (walls and micro-boundaries
-    share 'm m m'; a periodic restart continues periodic only).  Follow these commands with
-    :func:`ghost_cutoff_command` once the radii are known, before the first run."""
+    boundary (:class:`dem.boundary.base.Boundary`, its commands installed at ``bounds``, (3,2)
+    m, where it needs them): the restart restores atoms, pair model and time step; fixes are
+    not kept.  The restart's boundary flags must match the new boundary's (LAMMPS keeps those
+    of the restart).  Follow these commands with :func:`ghost_cutoff_command` once the radii
+    are known, before the first run."""
     effects = check_effects(effects, boundary)
     # The pair model is always issued again.  pair granular read back from a restart of this
     # LAMMPS build has no pairwise cutoff: the log says "master list distance cutoff = 0" and
@@ -286,9 +270,9 @@ def restart_commands(restart_file: str, boundary: str, effects, numerics: dict, 
         raise ValueError(f"restart {restart_file}: a model read from a restart needs its atom types "
                          "(dem.engine.AtomTypes, e.g. AtomTypes.from_state of the state written beside it) "
                          "to issue the pair model again")
-    pair = pair_commands(types, effects, cohesion, rolling)
-    return ["atom_modify map array", f"read_restart {restart_file}", *pair, "comm_modify vel yes"] + \
-        model_commands(boundary, effects, numerics, neighbor_skin, kinematic_axes=kinematic_axes, walls=walls)
+    model = scene_contact(types, effects, cohesion, rolling)
+    return ["atom_modify map array", f"read_restart {restart_file}", *pair_commands(model, effects),
+            "comm_modify vel yes"] + model_commands(boundary.commands(bounds, model), effects, numerics, neighbor_skin)
 
 
 class RestartMismatch(RuntimeError):

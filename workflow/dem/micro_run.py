@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.boundary import for_scene
 from dem.boundary.micro import BoundaryCoupling, boundary_settings
 from dem.contact import contact_model
 from dem.dump_series import install_dump_series
@@ -125,7 +126,7 @@ class MicroRun(ClosedOnExit):
             # neighbour skin is relative to the mean diameter; read it from the restart first
             # the pair model issued again after read_restart: the scene's contact law over the types
             contact = contact_model(s, self.types) if self.types is not None else None
-            self.run.start_from_restart(restart_file, self.kind, contact, 1.0e-6, self.kinematic_axes)
+            self.run.start_from_restart(restart_file, contact, 1.0e-6)
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
         self.run.set_neighbor_skin(n["neighbor_skin"] * self.d_mean)
@@ -217,10 +218,9 @@ class MicroRun(ClosedOnExit):
         """
         radii = _data_file_radii(data_file)
         skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
-        cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
+        cmds = setup_commands(for_scene(scene), np.asarray(bounds, dtype=float), str(data_file), types,
                               scene["effects"], scene["numerics"], time_step, skin,
                               scene.get("cohesion"), scene.get("rolling"),
-                              kinematic_axes=boundary_settings(scene).kinematic_axes,
                               contact=contact_model(scene, types))
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,

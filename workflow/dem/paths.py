@@ -427,7 +427,7 @@ class PeriodicPath(ClosedOnExit):
             return
         # the pair model is issued again after read_restart (dem.engine.restart_commands says why),
         # the scene's contact law over the state's types
-        self.run.start_from_restart(restart_path, "periodic", self.contact, numerics["neighbor_skin"] * self.d_mean)
+        self.run.start_from_restart(restart_path, self.contact, numerics["neighbor_skin"] * self.d_mean)
         self._define_measures()
         self.dt = float(self.engine.lmp.extract_global("dt"))
         self.box0 = self.engine.box()
@@ -527,7 +527,7 @@ class PeriodicPath(ClosedOnExit):
         own, so that a piece of state a checkpoint failed to hold shows as a resumed job that
         differs from the uninterrupted one (tests/reliability/test_path_resume.py)."""
         skin = self.numerics["neighbor_skin"] * self.d_mean
-        self.run.start_from_restart(self.checkpoint.restart, "periodic", self.contact, skin)
+        self.run.start_from_restart(self.checkpoint.restart, self.contact, skin)
         self._define_measures()
         if resume:
             self._take_up(saved)

@@ -89,7 +89,7 @@ class PeriodicCell(ClosedOnExit):
         skin = scene["numerics"]["neighbor_skin"] * self.d_mean
         self.run = Run(scene, log_path)
         # the pair model issued again after read_restart is the scene's contact law over the types
-        self.run.start_from_restart(restart_file, "periodic", contact_model(scene, types), skin)
+        self.run.start_from_restart(restart_file, contact_model(scene, types), skin)
         # shear probes tilt the cell; a restart of a probe state is triclinic already
         if not self.run.triclinic:
             self.engine.command("change_box all triclinic")

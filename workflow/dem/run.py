@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.boundary import for_scene
 from dem.engine import ClosedOnExit, Engine, check_effects, cundall_command, ghost_cutoff_command, restart_commands
 from dem.health import RunHealth
 from dem.state import atomic_path, json_ready, mpi_rank
@@ -47,7 +48,8 @@ class Run(ClosedOnExit):
     scene: validated scene (``boundary``, ``effects``, ``numerics``, ``equilibrium``);
     log_path: LAMMPS log, or None; append_log: continue that log (a resumed run);
     commands: the command record to continue (see :class:`dem.engine.Engine`).
-    ``step`` counts the time steps this run advanced; ``gamma`` is the Cundall damping
+    ``boundary`` is the scene's boundary (:func:`dem.boundary.for_scene`), under which
+    :meth:`start_from_restart` continues a model.  ``step`` counts the time steps this run advanced; ``gamma`` is the Cundall damping
     coefficient in force (None: the scene has no ``cundall_damping``); ``needs_setup``: the
     next run must re-initialise LAMMPS.  ``health`` is None until :meth:`watch`.
     """
@@ -55,7 +57,8 @@ class Run(ClosedOnExit):
     def __init__(self, scene: dict, log_path=None, *, append_log: bool = False, commands: list | None = None):
         self.scene = scene
         self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
-        self.effects = check_effects(scene["effects"], scene["boundary"])
+        self.boundary = for_scene(scene)
+        self.effects = check_effects(scene["effects"], self.boundary)
         self.log_path = log_path
         self.engine = Engine(log_path, commands=[] if commands is None else commands, append_log=append_log)
         self.gamma = self.numerics["damping"] if "cundall_damping" in self.effects else None
@@ -68,17 +71,16 @@ class Run(ClosedOnExit):
         """A fresh model from its set-up commands (:func:`dem.engine.setup_commands`)."""
         self.engine.run_commands(setup)
 
-    def start_from_restart(self, restart_file, boundary: str, contact, neighbor_skin: float,
-                           kinematic_axes=(False, False, False), walls: list[str] | None = None) -> None:
-        """Continue the model of ``restart_file`` (contact history kept) under ``boundary``.
+    def start_from_restart(self, restart_file, contact, neighbor_skin: float, bounds=None) -> None:
+        """Continue the model of ``restart_file`` (contact history kept) under the run's
+        :attr:`boundary`, its commands installed at ``bounds`` ((3,2) m; the walls need them).
 
         contact: the scene's dem.contact.ContactModel (or AtomTypes), whose pair model is issued
-        again after read_restart; neighbor_skin: m; kinematic_axes, walls: as
-        :func:`dem.engine.restart_commands`.  Set the ghost cutoff (:meth:`set_ghost_cutoff`)
-        before the first run.
+        again after read_restart; neighbor_skin: m (:func:`dem.engine.restart_commands`).  Set
+        the ghost cutoff (:meth:`set_ghost_cutoff`) before the first run.
         """
-        self.engine.run_commands(restart_commands(str(restart_file), boundary, self.effects, self.numerics,
-                                                  neighbor_skin, kinematic_axes, walls=walls, types=contact))
+        self.engine.run_commands(restart_commands(str(restart_file), self.boundary, self.effects, self.numerics,
+                                                  neighbor_skin, types=contact, bounds=bounds))
 
     def set_neighbor_skin(self, skin: float) -> None:
         """Neighbour skin, m (binned neighbour lists)."""

@@ -1,1 +1,45 @@
-"""Micro-boundaries: alpha-shape surface tracking and SUBC/KUBC/MUBC coupling."""
+"""Boundaries of a granular model: one type per boundary, one file each, one protocol.
+
+* :mod:`dem.boundary.base` — the protocol (:class:`Boundary`: name, LAMMPS boundary flags,
+  the effects it refuses, the commands it installs);
+* :mod:`dem.boundary.walls` — six plane walls of a box confinement (:class:`Walls`, and
+  :class:`dem.boundary.walls.WallBox`, the walls on a running model);
+* :mod:`dem.boundary.periodic` — the periodic cell (:class:`Periodic`);
+* :mod:`dem.boundary.micro` — micro-boundaries SUBC / KUBC / MUBC on the alpha-shape surface
+  of a free aggregate (:class:`MicroBoundary`, and
+  :class:`dem.boundary.micro.BoundaryCoupling`, the live coupling); the surface itself is
+  :mod:`dem.boundary.alpha`.
+
+:func:`for_scene` is the one place that maps a scene's ``boundary`` string to its type; every
+other module passes the object.  The LAMMPS layer (:mod:`dem.engine`) knows no boundary: it
+asks the object it is handed for its flags, refused effects and commands.
+"""
+from __future__ import annotations
+
+from dem.boundary.base import Boundary
+from dem.boundary.micro import MicroBoundary
+from dem.boundary.periodic import Periodic
+from dem.boundary.walls import Walls
+
+#: every boundary type; a scene's ``boundary`` names one of their ``names`` (the schema enum
+#: of workflow/schemas/scene.schema.yaml lists the same)
+BOUNDARY_TYPES: tuple[type[Boundary], ...] = (Walls, Periodic, MicroBoundary)
+
+#: every scene ``boundary`` value, in the order of BOUNDARY_TYPES
+BOUNDARY_NAMES: tuple[str, ...] = tuple(name for kind in BOUNDARY_TYPES for name in kind.names)
+
+
+def for_scene(scene: dict) -> Boundary:
+    """The boundary of ``scene`` (a validated scene, or one built in code: its ``boundary`` and
+    that boundary's own fields, e.g. ``wall_friction``, ``boundary_settings``).
+
+    Raises ValueError naming the scene and the field ``boundary`` for an unknown boundary.
+    """
+    name = scene.get("boundary")
+    for kind in BOUNDARY_TYPES:
+        if name in kind.names:
+            return kind.from_scene(scene)
+    raise ValueError(f"scene '{scene.get('name')}' field 'boundary': one of {list(BOUNDARY_NAMES)}, got '{name}'")
+
+
+__all__ = ["BOUNDARY_NAMES", "BOUNDARY_TYPES", "Boundary", "MicroBoundary", "Periodic", "Walls", "for_scene"]

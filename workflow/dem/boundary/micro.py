@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem.boundary.alpha import DEFAULT_ALPHA_RADIUS_FACTOR, AlphaCaps, alpha_caps, alpha_from_radius_factor
+from dem.boundary.base import Boundary
 from dem.config import schema_defaults
 
 KINDS = ("subc", "kubc", "mubc")
@@ -68,20 +69,35 @@ CAPS_FIELDS = {"ids": (np.int64, 0), "area": (float, 3), "centroid": (float, 3),
 
 
 @dataclass(frozen=True)
-class BoundarySettings:
-    """The micro-boundary a scene asks for (scene fields ``boundary`` and ``boundary_settings``).
+class MicroBoundary(Boundary):
+    """The micro-boundary a scene asks for (scene fields ``boundary`` and ``boundary_settings``;
+    built by :func:`boundary_settings`): a free aggregate (non-periodic box) whose boundary
+    grains carry the coupling of :func:`coupling_commands`, run by :class:`BoundaryCoupling`.
 
-    kind: 'subc' | 'kubc' | 'mubc'.  kinematic_axes: (3,) bools, directions x, y, z whose
-    velocity the boundary prescribes (SUBC none, KUBC all, MUBC one or two).
-    alpha_radius_factor: sqrt(alpha) / rbar of the alpha-shape probe (dimensionless).
+    kind: 'subc' | 'kubc' | 'mubc' (the boundary's name).  kinematic_axes: (3,) bools,
+    directions x, y, z whose velocity the boundary prescribes (SUBC none, KUBC all, MUBC one or
+    two).  alpha_radius_factor: sqrt(alpha) / rbar of the alpha-shape probe (dimensionless).
     """
 
     kind: str
     kinematic_axes: tuple
     alpha_radius_factor: float
+    names = KINDS
+
+    @property
+    def name(self) -> str:
+        return self.kind
+
+    @classmethod
+    def from_scene(cls, scene: dict) -> "MicroBoundary":
+        return boundary_settings(scene)
+
+    def commands(self, bounds, contact) -> list[str]:
+        """The coupling's fixes (:func:`coupling_commands`); bounds and contact are not used."""
+        return coupling_commands(self.kind, self.kinematic_axes)
 
 
-def boundary_settings(scene: dict) -> BoundarySettings:
+def boundary_settings(scene: dict) -> MicroBoundary:
     """The micro-boundary of ``scene`` (a validated scene, or one built in code: the schema's
     defaults fill a missing ``boundary_settings``).  ValueError naming the scene and the field
     for a boundary that is not a micro-boundary or kinematic axes that do not fit the kind (the
@@ -105,7 +121,7 @@ def boundary_settings(scene: dict) -> BoundarySettings:
     factor = float(settings["alpha_radius_factor"])
     if not (np.isfinite(factor) and factor > 0):
         raise ValueError(f"scene '{name}' field 'boundary_settings.alpha_radius_factor': a positive number, got {factor}")
-    return BoundarySettings(kind, axes, factor)
+    return MicroBoundary(kind, axes, factor)
 
 
 def check_mubc_axes(kinematic_axes, where: str = "MUBC") -> None:
@@ -117,7 +133,8 @@ def check_mubc_axes(kinematic_axes, where: str = "MUBC") -> None:
 
 
 def coupling_commands(kind: str, kinematic_axes=(False, False, False)) -> list[str]:
-    """LAMMPS commands that install the coupling of boundary ``kind`` (before any damping fix).
+    """LAMMPS commands that install the coupling of boundary ``kind`` (after the integrator,
+    before any damping fix: :meth:`MicroBoundary.commands`).
 
     kinematic_axes: MUBC only, (3,) bools — directions x, y, z with prescribed velocity.
     """
