@@ -5,11 +5,14 @@ included, since they hide cycles as well as module-level ones do):
   ``analysis`` may import ``dem``;
 * neither library imports the stage layer (the rule entry points);
 * no import cycle among the modules of ``dem`` and ``analysis``;
-* no private name (``from x import _y``) imported from another module.
+* no private name (``from x import _y``) imported from another module;
+* the LAMMPS layer (``dem.engine``) imports nothing of ``dem.boundary`` and names no boundary
+  kind: it is handed the boundary as an object (dem.boundary.base.Boundary).
 """
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -65,13 +68,23 @@ def imports_of(module: str) -> list[tuple[str, list[str], int]]:
     return [(t, names, line) for t, names, line in found if t.split(".")[0] in PACKAGES]
 
 
+def parent_packages(module: str) -> list[str]:
+    """The packages an import of ``module`` initialises first (``a.b.c``: ``a``, ``a.b``)."""
+    parts = module.split(".")
+    return [".".join(parts[:k]) for k in range(1, len(parts))]
+
+
 def import_graph() -> dict[str, set[str]]:
     """Module -> the modules of the two libraries it imports (packages resolved to their
-    ``__init__`` module; an import of ``a.b.c`` also runs ``a`` and ``a.b``, which are
-    package inits without imports of their own here, so only the named module counts)."""
+    ``__init__`` module).  An import of ``a.b.c`` also runs the inits of ``a`` and ``a.b``
+    (``dem.boundary``'s imports its boundary types), so those count too, except the packages
+    the importer itself lives in: they are initialised before any of their modules."""
     graph = {}
     for module in MODULES:
-        graph[module] = {t for t, _, _ in imports_of(module) if t in MODULES and t != module}
+        own = set(parent_packages(module))
+        targets = {t for t, _, _ in imports_of(module) if t in MODULES}
+        targets |= {p for t in targets for p in parent_packages(t) if p in MODULES and p not in own}
+        graph[module] = targets - {module}
     return graph
 
 
@@ -141,3 +154,35 @@ def test_cycle_finder_finds_a_cycle():
     ring = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     assert cycles(ring) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def docstring_nodes(tree: ast.AST) -> set[int]:
+    """ids of the docstring constants of a module and of its classes and functions."""
+    owners = (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)
+    return {id(node.body[0].value) for node in ast.walk(tree) if isinstance(node, owners) and node.body
+            and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)}
+
+
+def test_the_engine_knows_no_boundary():
+    """dem.engine takes the boundary as an object: it imports nothing of dem.boundary (at any
+    depth) and none of its strings, docstrings aside, names a boundary kind of the scene schema
+    (a branch on the kind, a table of kinds)."""
+    from dem.boundary import BOUNDARY_NAMES
+    imported = [f"line {line}: {target}" for target, _, line in imports_of("dem.engine")
+                if target == "dem.boundary" or target.startswith("dem.boundary.")]
+    assert not imported, "dem.engine imports the boundary package: " + "; ".join(imported)
+    tree = ast.parse(MODULES["dem.engine"].read_text())
+    docs = docstring_nodes(tree)
+    kind = re.compile(r"\b(" + "|".join(BOUNDARY_NAMES) + r")\b", re.IGNORECASE)
+    named = [f"line {node.lineno}: {node.value!r}" for node in ast.walk(tree)
+             if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs
+             and kind.search(node.value)]
+    assert not named, "dem.engine names a boundary kind: " + "; ".join(named)
+
+
+def test_the_graph_counts_package_inits():
+    # an import of dem.boundary.micro runs dem.boundary's init (which imports every boundary
+    # type); a module outside the package that imports a boundary module depends on it
+    graph = import_graph()
+    assert "dem.boundary" in graph["dem.micro_run"]
+    assert "dem.boundary" not in graph["dem.boundary.micro"]  # its own package: initialised first
