@@ -53,7 +53,7 @@ def test_restart_reads_back_the_contact_forces_it_was_written_with(tmp_path, roo
     assert np.all(written[:3] > 0)  # compressed lattice: the contacts carry load
     skin = _scene(root)["numerics"]["neighbor_skin"] * 2 * RADIUS
     with Run(_scene(root)) as again:
-        again.start_from_restart(tmp_path / "cell.restart", "periodic", contact_model(_scene(root), types), skin)
+        again.start_from_restart(tmp_path / "cell.restart", contact_model(_scene(root), types), skin)
         again.set_ghost_cutoff(RADIUS, skin)
         again.engine.run(0)
         # summation order only (dem.engine.RESTART_VIRIAL_RTOL): raises on a lost contact

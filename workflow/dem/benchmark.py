@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.boundary import Periodic
+from dem.boundary import Periodic, check_boundary
 from dem.confine import confine
 from dem.engine import AtomTypes, Engine, mass_scaling, rayleigh_time_step, setup_commands, write_data_file
 from dem.material import Material
@@ -36,9 +36,7 @@ def dense_packing(material: Material, scene: dict, n: int, sigma_c: float, bins:
     row = {"case": "confinement", "n_grains": n, "steps": confined.summary["steps"], "wall_time_s": t_confine,
            "atom_steps_per_s": n * confined.summary["steps"] / t_confine,
            "note": f"periodic confinement to {sigma_c / 1e6:g} MPa from a loose placement"}
-    if scene["boundary"] != "periodic":
-        raise ValueError(f"scene '{scene['name']}' field 'boundary': the dense packing is a periodic cell, "
-                         f"got '{scene['boundary']}'")
+    check_boundary(scene, Periodic.names, "the dense packing (a periodic cell) needs")
     arrays = confined.arrays
     # the confinement's own types, grain densities and initial time step (a periodic cell keeps
     # the sampled radii: mass scaling and the Rayleigh time follow them)

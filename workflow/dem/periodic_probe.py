@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.boundary import Periodic, check_boundary
 from dem.contact import contact_model
 from dem.engine import AtomTypes, ClosedOnExit
 from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_fingerprint,
@@ -80,9 +81,7 @@ class PeriodicCell(ClosedOnExit):
 
     def __init__(self, restart_file, scene: dict, types: AtomTypes, radius, log_path=None,
                  density: float = math.nan, reference_stress: float | None = None):
-        if scene.get("boundary") != "periodic":
-            raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic-cell probe needs "
-                             f"'periodic', got '{scene.get('boundary')}'")
+        check_boundary(scene, Periodic.names, "a periodic-cell probe needs")
         self.scene = scene
         radius = np.asarray(radius, dtype=float)
         self.d_mean = float(2.0 * radius.mean())

@@ -60,6 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.boundary import check_boundary
 from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compliance, isotropic_from_stiffness,
                             stiffness_from_strain_probes)
 from dem.engine import RestartMismatch, check_restart_read
@@ -218,9 +219,7 @@ def probe_fingerprint(source, scenes, sigma_c: float, density: float, probes, ty
 
 
 def check_probe_scene(scene: dict, boundary: str) -> dict:
-    if scene.get("boundary") != boundary:
-        raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a {boundary.upper()} probe needs "
-                         f"'{boundary}', got '{scene.get('boundary')}'")
+    check_boundary(scene, (boundary,), f"a {boundary.upper()} probe needs")
     n = scene["numerics"]
     for key in ("probe_strain", "probe_ramp_steps", "probe_substeps", "probe_hold_steps"):
         if key not in n:
@@ -500,9 +499,7 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
     scenes = [scene] if isinstance(scene, dict) else list(scene)
     by_boundary = {}
     for sc in scenes:
-        if sc.get("boundary") not in BOUNDARIES:
-            raise ValueError(f"scene '{sc.get('name')}' field 'boundary': probes need 'kubc' or 'subc', "
-                             f"got '{sc.get('boundary')}'")
+        check_boundary(sc, BOUNDARIES, "probes need")
         if sc["boundary"] in by_boundary:
             raise ValueError(f"two probe scenes with boundary '{sc['boundary']}'")
         by_boundary[sc["boundary"]] = sc

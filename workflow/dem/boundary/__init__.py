@@ -11,7 +11,8 @@
   :mod:`dem.boundary.alpha`.
 
 :func:`for_scene` is the one place that maps a scene's ``boundary`` string to its type; every
-other module passes the object.  The LAMMPS layer (:mod:`dem.engine`) knows no boundary: it
+other module passes the object; a driver that runs only under some boundaries checks the
+scene with :func:`check_boundary`.  The LAMMPS layer (:mod:`dem.engine`) knows no boundary: it
 asks the object it is handed for its flags, refused effects and commands.
 """
 from __future__ import annotations
@@ -42,4 +43,14 @@ def for_scene(scene: dict) -> Boundary:
     raise ValueError(f"scene '{scene.get('name')}' field 'boundary': one of {list(BOUNDARY_NAMES)}, got '{name}'")
 
 
-__all__ = ["BOUNDARY_NAMES", "BOUNDARY_TYPES", "Boundary", "MicroBoundary", "Periodic", "Walls", "for_scene"]
+def check_boundary(scene: dict, names, what: str) -> None:
+    """ValueError unless the boundary of ``scene`` is one of ``names`` (boundary names, e.g.
+    ``Periodic.names``): a driver that runs only under some boundaries says so, naming the
+    scene, the field, ``what`` needs it (e.g. "a KUBC probe needs") and what it got."""
+    if scene.get("boundary") not in names:
+        wanted = " or ".join(f"'{n}'" for n in names)
+        raise ValueError(f"scene '{scene.get('name')}' field 'boundary': {what} {wanted}, got '{scene.get('boundary')}'")
+
+
+__all__ = ["BOUNDARY_NAMES", "BOUNDARY_TYPES", "Boundary", "MicroBoundary", "Periodic", "Walls", "check_boundary",
+           "for_scene"]

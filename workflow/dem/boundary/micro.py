@@ -20,6 +20,14 @@ grains through re-neighbouring, sorting and migration between MPI ranks:
   ``fix store/force`` (defined before the freeze) keeps the contact force on each boundary
   grain, whose negative is the force the boundary applies (Love–Weber stress under KUBC).
 
+The boundary type (dem.boundary.base protocol) is :class:`MicroBoundary`, built from the
+scene by :func:`boundary_settings` (through :func:`dem.boundary.for_scene`): non-periodic
+flags ``m m m``, every effect carried, and the coupling's fixes (:func:`coupling_commands`) as
+the commands it installs.  The live coupling of a running model is :class:`BoundaryCoupling`:
+its per-chunk update (:meth:`BoundaryCoupling.maybe_update`), the boundary reactions and the
+enclosed volume it measures, and what a checkpoint keeps of it (:meth:`BoundaryCoupling.books`,
+:meth:`BoundaryCoupling.restore`).
+
 Scene fields (workflow/schemas/scene.schema.yaml, read by :func:`boundary_settings`):
 ``boundary`` (subc | kubc | mubc) and ``boundary_settings`` with ``kinematic_axes`` (MUBC
 only: one or two of x, y, z; e.g. [x, y] with L = 0 is the oedometric test of
