@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import yaml
 
-from dem.boundary import BOUNDARY_NAMES, MicroBoundary, Periodic, Walls, for_scene
+from dem.boundary import BOUNDARY_NAMES, MicroBoundary, Periodic, Walls, check_boundary, for_scene
 from dem.boundary.micro import coupling_commands
 from dem.contact import HertzMindlin
 from dem.engine import AtomTypes, restart_commands, setup_commands
@@ -29,6 +29,12 @@ def test_every_schema_boundary_has_its_type():
 def test_an_unknown_boundary_names_the_scene_and_field():
     with pytest.raises(ValueError, match=r"scene 'box' field 'boundary'.*'ring'"):
         for_scene({"name": "box", "boundary": "ring"})
+
+
+def test_a_driver_refuses_a_boundary_it_does_not_run_under():
+    check_boundary({"name": "cell", "boundary": "periodic"}, Periodic.names, "a periodic-cell probe needs")
+    with pytest.raises(ValueError, match=r"scene 'box' field 'boundary': probes need 'kubc' or 'subc', got 'walls'"):
+        check_boundary({"name": "box", "boundary": "walls"}, ("kubc", "subc"), "probes need")
 
 
 def test_flags_a_restart_can_continue_under():
