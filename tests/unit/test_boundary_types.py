@@ -72,3 +72,9 @@ def test_a_restart_installs_the_boundary_as_a_fresh_model_does():
     assert not any("wall/gran" in c or "boundary_" in c
                    for c in setup_commands(Periodic(), BOUNDS, "g.data", TYPES, EFFECTS, NUMERICS, 1e-8, 1e-5))
 
+
+
+def test_a_boundary_name_where_its_object_belongs_is_refused():
+    # callers written before boundaries were types pass the name; the builders say so
+    with pytest.raises(TypeError, match="boundary object"):
+        setup_commands("periodic", BOUNDS, "g.data", TYPES, EFFECTS, NUMERICS, 1e-8, 1e-5)

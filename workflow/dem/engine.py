@@ -157,6 +157,10 @@ def check_effects(effects, boundary=None) -> tuple[str, ...]:
     effects it cannot carry; None: the effects among themselves only.
     Raises ValueError naming the field ``effects`` for unknown or contradictory entries.
     """
+    if isinstance(boundary, str):
+        # a caller of the builders from before boundaries were types
+        raise TypeError(f"the command builders take the scene's boundary object (dem.boundary.for_scene), "
+                        f"not its name {boundary!r}")
     effects = tuple(effects)
     unknown = [e for e in effects if e not in KNOWN_EFFECTS]
     if unknown:

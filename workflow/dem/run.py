@@ -79,6 +79,9 @@ class Run(ClosedOnExit):
         again after read_restart; neighbor_skin: m (:func:`dem.engine.restart_commands`).  Set
         the ghost cutoff (:meth:`set_ghost_cutoff`) before the first run.
         """
+        if isinstance(contact, str):
+            raise TypeError(f"Run.start_from_restart(restart_file, contact, neighbor_skin, bounds): the run continues "
+                            f"under its scene's boundary (Run.boundary), not under a name ({contact!r})")
         self.engine.run_commands(restart_commands(str(restart_file), self.boundary, self.effects, self.numerics,
                                                   neighbor_skin, types=contact, bounds=bounds))
 
