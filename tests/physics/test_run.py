@@ -4,6 +4,7 @@ loop and its stop, reopening, checkpoints."""
 import numpy as np
 import pytest
 
+from dem.boundary import Periodic
 from dem.config import load_config
 from dem.contact import contact_model
 from dem.engine import AtomTypes, check_restart_read, rayleigh_time_step, setup_commands, write_data_file
@@ -34,7 +35,7 @@ def _cell(tmp_path, root, jitter=0.0, log=None):
     n = scene["numerics"]
     dt = rayleigh_time_step(RADIUS, DENSITY, YOUNGS, POISSON, n["dt_safety"])
     run = Run(scene, log)
-    run.start(setup_commands("periodic", bounds, str(data), types, scene["effects"], n, dt,
+    run.start(setup_commands(Periodic(), bounds, str(data), types, scene["effects"], n, dt,
                              n["neighbor_skin"] * 2 * RADIUS, contact=contact_model(scene, types)))
     run.watch("test cell", DENSITY, 2 * RADIUS, types, last_good_path=tmp_path / "last_good.h5")
     return run, types
@@ -52,7 +53,7 @@ def test_restart_reads_back_the_contact_forces_it_was_written_with(tmp_path, roo
     assert np.all(written[:3] > 0)  # compressed lattice: the contacts carry load
     skin = _scene(root)["numerics"]["neighbor_skin"] * 2 * RADIUS
     with Run(_scene(root)) as again:
-        again.start_from_restart(tmp_path / "cell.restart", "periodic", contact_model(_scene(root), types), skin)
+        again.start_from_restart(tmp_path / "cell.restart", contact_model(_scene(root), types), skin)
         again.set_ghost_cutoff(RADIUS, skin)
         again.engine.run(0)
         # summation order only (dem.engine.RESTART_VIRIAL_RTOL): raises on a lost contact

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.boundary import Periodic, check_boundary
 from dem.contact import contact_model
 from dem.engine import AtomTypes, ClosedOnExit
 from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_fingerprint,
@@ -80,16 +81,14 @@ class PeriodicCell(ClosedOnExit):
 
     def __init__(self, restart_file, scene: dict, types: AtomTypes, radius, log_path=None,
                  density: float = math.nan, reference_stress: float | None = None):
-        if scene.get("boundary") != "periodic":
-            raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic-cell probe needs "
-                             f"'periodic', got '{scene.get('boundary')}'")
+        check_boundary(scene, Periodic.names, "a periodic-cell probe needs")
         self.scene = scene
         radius = np.asarray(radius, dtype=float)
         self.d_mean = float(2.0 * radius.mean())
         skin = scene["numerics"]["neighbor_skin"] * self.d_mean
         self.run = Run(scene, log_path)
         # the pair model issued again after read_restart is the scene's contact law over the types
-        self.run.start_from_restart(restart_file, "periodic", contact_model(scene, types), skin)
+        self.run.start_from_restart(restart_file, contact_model(scene, types), skin)
         # shear probes tilt the cell; a restart of a probe state is triclinic already
         if not self.run.triclinic:
             self.engine.command("change_box all triclinic")
