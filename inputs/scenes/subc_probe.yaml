@@ -21,6 +21,13 @@ numerics:
   probe_ramp_steps: 200
   probe_substeps: 4
   probe_hold_steps: 1000
+  # ramp and hold of each half in wave transits of the window at the effective-medium P-wave
+  # speed (dem.probes.probe_schedule), where longer than the step counts above: about
+  # 150-215 steps per transit at n <= 300 (ci, 1 MPa), ~350 at 1e3, ~700 at 1e4, ~1400 at 1e5,
+  # so the step counts rule up to ~2e3 grains (the probes the step counts were tuned on keep
+  # their length) and a 1e5 window keeps 2 transits of hold instead of 0.7
+  probe_ramp_transits: 0.4
+  probe_hold_transits: 2.0
 equilibrium:
   stress_tolerance: 0.005
   # the ratio is averaged over grains in contact; under SUBC the few grains with one or two

@@ -12,8 +12,9 @@ interior is in equilibrium, and measures
 * the strain: from the cell matrix h (columns: the cell's edge vectors, m),
   F = h h_ref^-1, exact for a periodic cell.
 
-Probe set, directions, sizes (scene ``numerics.probe_strain``), ramp lengths (the scene's
-inertial-number bound, :func:`dem.probes.ramp_steps`), the two halves (secant: confined state
+Probe set, directions, sizes (scene ``numerics.probe_strain``), ramp and hold lengths (the
+scene's step counts, inertial-number bound and wave transits of the cell,
+:func:`dem.probes.probe_schedule`; the cell's edge is V^(1/3)), the two halves (secant: confined state
 to the probe end; tangent: second half) and the equilibrium test are those of the KUBC probe,
 so the two are compared like with like.  A shear probe ij is applied as a tilt of the cell
 (simple shear of engineering strain probe_strain: LAMMPS cells are upper-triangular), whose
@@ -40,7 +41,7 @@ import numpy as np
 from dem.contact import contact_model
 from dem.engine import AtomTypes, ClosedOnExit
 from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_fingerprint,
-                        probe_result_from_json, probe_result_to_json, probe_rows, ramp_steps, solid_volume,
+                        probe_result_from_json, probe_result_to_json, probe_rows, probe_schedule, solid_volume,
                         strain_direction)
 from dem.run import Ledger, Run, clear_workdir
 from dem.state import atomic_path
@@ -83,7 +84,7 @@ class PeriodicCell(ClosedOnExit):
         if scene.get("boundary") != "periodic":
             raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic-cell probe needs "
                              f"'periodic', got '{scene.get('boundary')}'")
-        self.scene = scene
+        self.scene, self.types = scene, types
         radius = np.asarray(radius, dtype=float)
         self.d_mean = float(2.0 * radius.mean())
         skin = scene["numerics"]["neighbor_skin"] * self.d_mean
@@ -196,13 +197,14 @@ def periodic_probe(start, name: str, sigma_c: float, density: float, size: float
         half = 0.5 * size * strain_direction(name)
         states = [run.snapshot(run.unbalanced_ratio())]
         steps0 = run.step
+        schedule = probe_schedule(run, 0.5 * size, sigma_c, density)
         for k in (1, 2):
-            run.deform(tilt_increment(half), ramp_steps(run, 0.5 * size, sigma_c, density))
+            run.deform(tilt_increment(half), schedule.ramp)
             # a minimum hold lets the increment's wave cross the cell before the first check
-            run.advance(int(n["probe_hold_steps"]))
+            run.advance(schedule.hold)
             states.append(run.snapshot(run.equilibrate(tolerance, f"probe {name} half {k}")))
         return ProbeResult(name, "periodic", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, solid_volume(run), run.health.summary())
+                           run.engine.natoms, solid_volume(run), run.health.summary(), schedule)
     finally:
         run.close()
 

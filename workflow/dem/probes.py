@@ -45,8 +45,18 @@ Scene numerics used (defaults in workflow/schemas/scene.schema.yaml): ``probe_st
 (eps_p, default 1e-4), ``probe_ramp_steps`` (minimum steps of each half's ramp; the ramp is
 lengthened when its strain rate would exceed the quasi-static rate
 I sqrt(sigma_c / rho) / d_mean of the scene's inertial number I), ``probe_substeps`` (SUBC
-sub-increments per half), ``probe_hold_steps`` (steps held after each ramp before the
-equilibrium checks start).
+sub-increments per half), ``probe_hold_steps`` (minimum steps held after each ramp before the
+equilibrium checks start), ``probe_ramp_transits`` and ``probe_hold_transits`` (ramp and hold
+of each half in wave transits of the window, :func:`probe_schedule`).
+
+Probe length and the window's size.  A step count fixed whatever the size covers fewer wave
+transits of a larger window (the transit time grows with its edge L), so the ramp would load
+a large window faster than its interior can follow and the hold would end before the
+increment's wave has crossed it.  Each half's ramp and hold are therefore at least a scene
+number of transits t_transit = L / c_p (L = V^(1/3), c_p the packing's P-wave speed,
+:func:`effective_medium_p_wave_speed`), and at least the scene's step counts, which rule at
+the small sizes the step counts were tuned on.  Every row records c_p, t_transit, the ramp and
+hold steps and each probe's length in transits (``probe_<name>_transits``).
 """
 from __future__ import annotations
 
@@ -55,11 +65,12 @@ import json
 import math
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from dem.contact import hertz_effective_modulus, pair_youngs_modulus
 from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compliance, isotropic_from_stiffness,
                             stiffness_from_strain_probes)
 from dem.engine import RestartMismatch, check_restart_read
@@ -149,6 +160,15 @@ class ProbeResult:
     n_grains: int = 0
     solid_volume: float = 0.0
     health: dict = field(default_factory=dict)   # RunHealth.summary() of the probe's run
+    schedule: "ProbeSchedule | None" = None      # ramp and hold of each half (:func:`probe_schedule`)
+
+    @property
+    def transits(self) -> float:
+        """The probe's length (both halves, equilibrium checks included) in wave transits of the
+        window; NaN for a result without a schedule (one assembled by hand)."""
+        if self.schedule is None:
+            return math.nan
+        return self.steps * self.schedule.time_step / self.schedule.transit_time
 
     def strain(self, a: int, b: int) -> np.ndarray:
         """Measured strain increment from state a to state b (indices into ``states``)."""
@@ -172,7 +192,8 @@ def probe_result_to_json(result: ProbeResult) -> dict:
     return {"name": result.name, "boundary": result.boundary, "states": states,
             "prescribed": np.asarray(result.prescribed, dtype=float).tolist(), "steps": int(result.steps),
             "wall_s": float(result.wall_s), "n_grains": int(result.n_grains),
-            "solid_volume": float(result.solid_volume), "health": json_ready(result.health)}
+            "solid_volume": float(result.solid_volume), "health": json_ready(result.health),
+            "schedule": None if result.schedule is None else asdict(result.schedule)}
 
 
 def probe_result_from_json(piece: dict) -> ProbeResult:
@@ -181,7 +202,8 @@ def probe_result_from_json(piece: dict) -> ProbeResult:
                          float(s["unbalanced"])) for s in piece["states"]]
     return ProbeResult(piece["name"], piece["boundary"], states, np.array(piece["prescribed"], dtype=float),
                        int(piece["steps"]), float(piece["wall_s"]), int(piece["n_grains"]),
-                       float(piece["solid_volume"]), dict(piece["health"]))
+                       float(piece["solid_volume"]), dict(piece["health"]),
+                       None if piece["schedule"] is None else ProbeSchedule(**piece["schedule"]))
 
 
 def probe_fingerprint(source, scenes, sigma_c: float, density: float, probes, types=None, moduli: dict | None = None,
@@ -222,7 +244,8 @@ def check_probe_scene(scene: dict, boundary: str) -> dict:
         raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a {boundary.upper()} probe needs "
                          f"'{boundary}', got '{scene.get('boundary')}'")
     n = scene["numerics"]
-    for key in ("probe_strain", "probe_ramp_steps", "probe_substeps", "probe_hold_steps"):
+    for key in ("probe_strain", "probe_ramp_steps", "probe_substeps", "probe_hold_steps", "probe_ramp_transits",
+                "probe_hold_transits"):
         if key not in n:
             raise ValueError(f"scene '{scene.get('name')}' field 'numerics.{key}' is missing "
                              "(load the scene with dem.config.load_config to fill the defaults)")
@@ -233,23 +256,107 @@ def check_probe_scene(scene: dict, boundary: str) -> dict:
 
 
 def ramp_steps(run: MicroRun, strain: float, sigma_c: float, density: float) -> int:
-    """Steps of one half's ramp: the scene minimum, or longer if the strain rate would exceed
-    the quasi-static rate of the scene's inertial number."""
+    """Steps of one half's ramp by the scene's step count and inertial number: the scene
+    minimum, or longer if the strain rate would exceed the quasi-static rate of the scene's
+    inertial number (:func:`probe_schedule` adds the window's transit time)."""
     n = run.scene["numerics"]
     rate_qs = n["inertial_number"] * math.sqrt(sigma_c / density) / run.d_mean
     return max(int(n["probe_ramp_steps"]), int(math.ceil(abs(strain) / (rate_qs * run.time_step))))
 
 
-def hold_and_equilibrate(run: MicroRun, label: str, tolerance=None) -> dict:
-    """After a load increment: hold ``numerics.probe_hold_steps``, then equilibrate to
-    ``tolerance`` (default the scene's); the equilibrium record (:meth:`MicroRun.equilibrate`)."""
+def effective_medium_p_wave_speed(mean_stress: float, density: float, solid_fraction: float, coordination: float,
+                                  contact_modulus: float, poisson: float) -> float:
+    """P-wave speed c_p (m/s) of a confined packing of Hertz-Mindlin spheres, affine effective medium.
+
+    mean_stress: p, Pa (compression positive); density: grain density rho_s, kg/m^3;
+    solid_fraction: 1 - porosity; coordination: contacts per grain Z; contact_modulus: the
+    contacts' Hertz modulus E* (Pa, :func:`contact_modulus_of_packing`); poisson: the grains' nu.
+
+    Walton / Digby (derivation in tests/physics/test_emt_periodic.py): the bulk modulus of
+    Z (1 - phi) contacts per grain volume carrying p is K = [(Z (1 - phi) E*)^2 p / (18 pi^2)]^(1/3),
+    the affine shear modulus of Mindlin contacts G = 3 (5 - 4 nu) / (5 (2 - nu)) K; the P-wave
+    (constrained) modulus is M = K + 4 G / 3 and the packing's density rho_s (1 - phi), so
+
+        c_p = sqrt(M / (rho_s (1 - phi))).
+
+    The affine G is an upper bound (DEM shear moduli sit well below it, FACTS.md: 0.24 against
+    0.91 GPa at 5 MPa), so this c_p is an upper bound too, about 1.4 times a probe's own: a
+    transit of L / c_p is a lower bound of the real one, and the scene's transit counts are
+    counted in it.  It depends on the size only through Z and phi, which barely change with
+    n, so the probe length it gives grows with the window's edge as the real transit does.
+    """
+    if not (mean_stress > 0 and density > 0 and 0 < solid_fraction < 1 and coordination > 0 and contact_modulus > 0):
+        raise ValueError("effective_medium_p_wave_speed needs a positive stress, density, coordination and "
+                         f"contact modulus and a solid fraction in (0, 1); got p = {mean_stress} Pa, "
+                         f"rho = {density}, 1 - phi = {solid_fraction}, Z = {coordination}, E* = {contact_modulus} Pa")
+    bulk = ((coordination * solid_fraction * contact_modulus) ** 2 * mean_stress / (18.0 * math.pi ** 2)) ** (1.0 / 3.0)
+    shear = 3.0 * (5.0 - 4.0 * poisson) / (5.0 * (2.0 - poisson)) * bulk
+    return math.sqrt((bulk + 4.0 * shear / 3.0) / (density * solid_fraction))
+
+
+def contact_modulus_of_packing(types, type_of_grain) -> float:
+    """Hertz modulus E* (Pa) of a packing's contacts: <E*_IJ^(2/3)>^(3/2) over grain pairs drawn at
+    random (contacts do not select types), E*_IJ of the engine's pair model over the types.
+
+    types: dem.contact.AtomTypes; type_of_grain: (N,) LAMMPS types (1-based).  E* enters the
+    effective-medium moduli as E*^(2/3) (:func:`effective_medium_p_wave_speed`), hence the mean.
+    """
+    e = np.asarray(types.youngs_modulus, dtype=float)
+    fraction = np.bincount(np.asarray(type_of_grain, dtype=int) - 1, minlength=len(e)) / len(type_of_grain)
+    pair = np.array([[pair_youngs_modulus(a, b) for b in e] for a in e])
+    return float((fraction @ hertz_effective_modulus(pair, types.poisson_ratio) ** (2.0 / 3.0) @ fraction) ** 1.5)
+
+
+@dataclass(frozen=True)
+class ProbeSchedule:
+    """Steps of each half of a probe and the transit time they follow (:func:`probe_schedule`).
+
+    ramp, hold: steps of each half's ramp and of the hold after it (the equilibrium checks
+    follow); time_step: s; p_wave_speed: m/s; transit_time: s, the window's edge over it."""
+
+    ramp: int
+    hold: int
+    time_step: float
+    p_wave_speed: float
+    transit_time: float
+
+
+def probe_schedule(run, strain: float, sigma_c: float, density: float) -> ProbeSchedule:
+    """Ramp and hold of each half of a probe on ``run`` (a MicroRun or a periodic cell at its
+    start state, with ``types``): each at least its scene step count (:func:`ramp_steps` for the
+    ramp, ``numerics.probe_hold_steps`` for the hold) and at least ``numerics.probe_ramp_transits``
+    / ``numerics.probe_hold_transits`` wave transits of the window, t_transit = V^(1/3) / c_p.
+
+    c_p: :func:`effective_medium_p_wave_speed` at p = sigma_c (Pa, the probes' confinement),
+    the run's coordination and solid fraction (grain volumes over the window's volume) and the
+    grains' contact modulus; density: kg/m^3; strain: each half's strain (for the ramp's rate).
+    """
+    n = run.scene["numerics"]
+    if run.types is None:
+        raise ValueError(f"scene '{run.scene.get('name')}': the probe length follows the window's transit time, "
+                         "which needs the grains' moduli: start the run with its AtomTypes (types=...)")
+    volume = run.volume()
+    speed = effective_medium_p_wave_speed(sigma_c, density, solid_volume(run) / volume,
+                                          run.engine.compute_scalar("coordination"),
+                                          contact_modulus_of_packing(run.types, run.engine.gather("type", 1, int)),
+                                          run.types.poisson_ratio)
+    transit = float(np.cbrt(volume)) / speed
+    per_transit = transit / run.time_step
+    ramp = max(ramp_steps(run, strain, sigma_c, density), int(math.ceil(n["probe_ramp_transits"] * per_transit)))
+    hold = max(int(n["probe_hold_steps"]), int(math.ceil(n["probe_hold_transits"] * per_transit)))
+    return ProbeSchedule(ramp, hold, float(run.time_step), speed, transit)
+
+
+def hold_and_equilibrate(run: MicroRun, label: str, tolerance=None, hold: int | None = None) -> dict:
+    """After a load increment: hold ``hold`` steps (default ``numerics.probe_hold_steps``), then
+    equilibrate to ``tolerance`` (default the scene's); the equilibrium record (:meth:`MicroRun.equilibrate`)."""
     # a minimum hold lets the increment's wave cross the aggregate before the first check
-    run.advance(int(run.scene["numerics"]["probe_hold_steps"]))
+    run.advance(int(run.scene["numerics"]["probe_hold_steps"] if hold is None else hold))
     return run.equilibrate(tolerance=tolerance, label=label)
 
 
-def _finish_half(run: MicroRun, label: str, tolerance) -> ProbeState:
-    row = hold_and_equilibrate(run, label, tolerance)
+def _finish_half(run: MicroRun, label: str, tolerance, hold: int) -> ProbeState:
+    row = hold_and_equilibrate(run, label, tolerance, hold)
     return _snapshot(run, row["unbalanced_force_ratio"])
 
 
@@ -274,14 +381,14 @@ def kubc_probe(start, name: str, sigma_c: float, density: float, size: float | N
         half = 0.5 * size * strain_direction(name)
         states = [_start_state(run)]
         steps0 = run.step
+        schedule = probe_schedule(run, 0.5 * size, sigma_c, density)
         for k in (1, 2):
-            ramp = ramp_steps(run, 0.5 * size, sigma_c, density)
-            run.set_load(velocity_gradient=half / (ramp * run.time_step))
-            run.advance(ramp)
+            run.set_load(velocity_gradient=half / (schedule.ramp * run.time_step))
+            run.advance(schedule.ramp)
             run.set_load(velocity_gradient=np.zeros((3, 3)))
-            states.append(_finish_half(run, f"KUBC probe {name} half {k}", tolerance))
+            states.append(_finish_half(run, f"KUBC probe {name} half {k}", tolerance, schedule.hold))
         return ProbeResult(name, "kubc", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, solid_volume(run), run.health.summary())
+                           run.engine.natoms, solid_volume(run), run.health.summary(), schedule)
     finally:
         run.close()
 
@@ -309,14 +416,14 @@ def subc_probe(start, name: str, sigma_c: float, density: float, moduli: dict, s
         states = [_start_state(run)]
         steps0 = run.step
         subs = int(n["probe_substeps"])
+        schedule = probe_schedule(run, 0.5 * size, sigma_c, density)
         for k in (1, 2):
-            ramp = ramp_steps(run, 0.5 * size, sigma_c, density)
             for j in range(1, subs + 1):
                 run.set_load(stress=base + (k - 1 + j / subs) * half)
-                run.advance(max(1, ramp // subs))
-            states.append(_finish_half(run, f"SUBC probe {name} half {k}", tolerance))
+                run.advance(max(1, schedule.ramp // subs))
+            states.append(_finish_half(run, f"SUBC probe {name} half {k}", tolerance, schedule.hold))
         return ProbeResult(name, "subc", states, 2.0 * half, run.step - steps0, time.time() - t0,
-                           run.engine.natoms, solid_volume(run), run.health.summary())
+                           run.engine.natoms, solid_volume(run), run.health.summary(), schedule)
     finally:
         run.close()
 
@@ -388,6 +495,14 @@ def probe_rows(boundary: str, results: list[ProbeResult], confined: ProbeState, 
     for r in results:
         common[f"probe_{r.name}_s"] = r.wall_s
         common[f"probe_{r.name}_steps"] = r.steps
+    # every probe starts from the same state, so the first one's schedule is that of all
+    schedule = results[0].schedule
+    if schedule is not None:
+        common.update(p_wave_speed_m_s=schedule.p_wave_speed, transit_time_s=schedule.transit_time,
+                      ramp_steps=schedule.ramp, hold_steps=schedule.hold)
+    common["min_probe_transits"] = float(min(r.transits for r in results))
+    for r in results:
+        common[f"probe_{r.name}_transits"] = r.transits
     # run health: the worst value of each invariant over the probes (checks are summed)
     for key in sorted({k for r in results for k in r.health}):
         values = np.array([r.health[key] for r in results if key in r.health], float)

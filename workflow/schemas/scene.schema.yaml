@@ -111,6 +111,8 @@ properties:
       probe_ramp_steps: {type: integer, minimum: 1, default: 200}
       probe_substeps: {type: integer, minimum: 1, default: 4}
       probe_hold_steps: {type: integer, minimum: 0, default: 1000}
+      probe_ramp_transits: {type: number, minimum: 0, default: 0.4, description: "least length of each half's ramp of a moduli probe in wave transits of the window (dem.probes.probe_schedule); probe_ramp_steps rules where it is longer"}
+      probe_hold_transits: {type: number, minimum: 0, default: 2.0, description: "least hold after each half's ramp of a moduli probe in wave transits of the window, before the equilibrium checks (dem.probes.probe_schedule); probe_hold_steps rules where it is longer"}
       mubc_stress_increment: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.1, description: "an MUBC increment (dem.oedometric): compression added on the traction directions, as a fraction of the confinement sigma_c (sigma_ii = -(1 + this) sigma_c), applied in probe_substeps over probe_ramp_steps"}
   equilibrium:
     type: object
