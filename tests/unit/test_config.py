@@ -140,6 +140,25 @@ def test_config_overrides_go_on_top_of_the_files(tmp_path):
         load_study_files([base], {"sead": 11})
 
 
+def test_nested_config_overrides_are_numbers():
+    """Inside a mapping of --config (Snakemake's BaseLoader) every value is a string, '8' too."""
+    study = load_study_files([ROOT / "inputs/studies/ci.yaml"], {"ensembles": {"sizes": ["1000"], "realizations": "8"}})
+    assert study["ensembles"] == {"sizes": [1000], "realizations": 8}
+
+
+def test_realizations_per_size():
+    """ensembles.realizations: one count for all sizes, or one per size; a list of another length
+    is refused naming the file and the field."""
+    from dem.config import ensemble_realizations
+    scaling = load_study_files([ROOT / "inputs/studies/scaling.yaml"])
+    assert ensemble_realizations(scaling) == {1000: 8, 10000: 4, 100000: 2}
+    ci = load_study_files([ROOT / "inputs/studies/ci.yaml"])
+    assert ensemble_realizations(ci) == {150: 2, 300: 2}
+    with pytest.raises(ConfigError, match=r"scaling.yaml with --config .*field 'ensembles.realizations': "
+                                          r"a list of 2 counts for 3 sizes"):
+        load_study_files([ROOT / "inputs/studies/scaling.yaml"], {"ensembles": {"realizations": [8, 4]}})
+
+
 # ------------------------------------------------------------------ results on disk
 
 

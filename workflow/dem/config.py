@@ -143,10 +143,25 @@ def validate(instance: dict, kind: str, source: str) -> dict:
             # a rule between fields (if/then in the schema): its description says why
             allowed = f" ({rule['description']})"
         raise ConfigError(f"{source}: field '{field}': {message}{allowed}")
-    knob_error = next(_knob_errors(instance, source), None) if kind == "study" else None
-    if knob_error:
-        raise ConfigError(knob_error)
+    if kind == "study":
+        knob_error = next(_knob_errors(instance, source), None)
+        if knob_error:
+            raise ConfigError(knob_error)
+        ensemble_realizations(instance, source)
     return _fill_defaults(instance, schema)
+
+
+def ensemble_realizations(study: dict, source: str = "study") -> dict[int, int]:
+    """Realizations of each ensemble size {n: count} of a study: ``ensembles.realizations`` is
+    one count for every size or a list with one count per entry of ``ensembles.sizes``.
+    ConfigError naming ``source`` and the field when the list's length is not that of sizes."""
+    sizes, counts = study["ensembles"]["sizes"], study["ensembles"]["realizations"]
+    if isinstance(counts, int):
+        return {n: counts for n in sizes}
+    if len(counts) != len(sizes):
+        raise ConfigError(f"{source}: field 'ensembles.realizations': a list of {len(counts)} counts for "
+                          f"{len(sizes)} sizes {sizes} (give one count per size, or one count for all)")
+    return dict(zip(sizes, counts))
 
 
 def read_input(path, kind: str):
@@ -177,13 +192,20 @@ def _merge(base: dict, update: dict) -> dict:
     return base
 
 
+_INT = re.compile(r"^[-+]?[0-9]+$")
+
+
 def _yaml12_numbers(value):
-    """``value`` with every string that the project's loader reads as a float made a float:
-    Snakemake parses ``--config key=1e6`` with PyYAML's YAML 1.1 rules, where it is a string."""
+    """``value`` with every string that the project's loader reads as a number made one:
+    Snakemake parses ``--config key=1e6`` with PyYAML's YAML 1.1 rules, where it is a string,
+    and every value inside a mapping or list of ``--config`` (``ensembles={sizes: [1000]}``) with
+    its BaseLoader, where even ``1000`` is a string."""
     if isinstance(value, dict):
         return {k: _yaml12_numbers(v) for k, v in value.items()}
     if isinstance(value, list):
         return [_yaml12_numbers(v) for v in value]
+    if isinstance(value, str) and _INT.match(value):
+        return int(value)
     if isinstance(value, str) and _FLOAT.match(value):
         return float(value.replace("_", ""))
     return value

@@ -103,8 +103,8 @@ if COMM:
     rule comminuted_homogenization:
         localrule: True  # a gathering rule (Snakefile)
         input:
-            virgin=expand(f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv",
-                          sigma=sorted({sigma for _, _, sigma in _COMM_PAIRS}), n=COMM["sizes"], r=REALIZATIONS),
+            virgin=ensemble_paths(f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv", COMM["sizes"],
+                                  sigma=sorted({sigma for _, _, sigma in _COMM_PAIRS})),
             comminuted=[path for _, path in _COMM_PROBES],
         output:
             table=report(f"{RESULTS}/comminuted/comminuted_vs_virgin.csv",
@@ -130,8 +130,8 @@ if COMM:
     rule comminuted_ensemble_summary:
         localrule: True  # a gathering rule (Snakefile)
         input:
-            virgin=expand(f"{RESULTS}/confined/box/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
-                          sigma=sorted({sigma for _, _, sigma in _COMM_PAIRS}), n=COMM["sizes"], r=REALIZATIONS),
+            virgin=ensemble_paths(f"{RESULTS}/confined/box/{{sigma}}/n{{n}}/r{{r}}.summary.csv", COMM["sizes"],
+                                  sigma=sorted({sigma for _, _, sigma in _COMM_PAIRS})),
             comminuted=[path for _, path in _COMM_CONFINED],
         output:
             table=f"{RESULTS}/comminuted/confinement_summary.csv",

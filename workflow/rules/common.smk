@@ -1,7 +1,7 @@
 # Shared helpers: study validation, naming of results, wildcard constraints.
 import os
 
-from dem.config import ConfigError, config_hash, load_config, load_study_files
+from dem.config import ConfigError, config_hash, ensemble_realizations, load_config, load_study_files
 from dem.provenance import export_study_record, study_record
 
 # The study is read here, not from Snakemake's `config`: Snakemake reads --configfile with
@@ -28,7 +28,15 @@ RESULTS = f"results/{NAME}"
 LOGS = f"logs/{NAME}"
 BENCH = f"benchmarks/out/{NAME}"
 SIZES = STUDY["ensembles"]["sizes"]
-REALIZATIONS = list(range(STUDY["ensembles"]["realizations"]))
+# realization indices of each ensemble size (ensembles.realizations: one count or one per size)
+REALIZATIONS_OF = {n: list(range(count)) for n, count in ensemble_realizations(STUDY, STUDY_FILE).items()}
+
+
+def ensemble_paths(pattern, sizes=None, **wildcards):
+    """``pattern`` expanded over the ensembles: every size n of ``sizes`` (default all) with its own
+    realizations r, and every value of the other ``wildcards`` (lists, as for expand)."""
+    return [path for n in (SIZES if sizes is None else sizes)
+            for path in expand(pattern, n=n, r=REALIZATIONS_OF[n], **wildcards)]
 
 
 def pressure_label(pascal):

@@ -37,8 +37,8 @@ rule confine:
 rule ensemble_summary:
     localrule: True  # a gathering rule (Snakefile)
     input:
-        expand(f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
-               boundary=["box", "periodic"], sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
+        ensemble_paths(f"{RESULTS}/confined/{{boundary}}/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
+                       boundary=["box", "periodic"], sigma=PRESSURES),
     output:
         table=f"{RESULTS}/tables/confinement_summary.csv",
         statistics=f"{RESULTS}/tables/confinement_ensemble_statistics.csv",

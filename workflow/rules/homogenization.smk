@@ -34,7 +34,7 @@ HOMOG = f"{RESULTS}/homogenization"
 rule homogenization:
     localrule: True  # a gathering rule (Snakefile)
     input:
-        expand(f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv", sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
+        ensemble_paths(f"{RESULTS}/probes/{{sigma}}/n{{n}}/r{{r}}.csv", sigma=PRESSURES),
     output:
         moduli=f"{HOMOG}/moduli.csv",
         removed=f"{HOMOG}/grubbs_removed.csv",

@@ -39,10 +39,8 @@ rule subc_confine:
 rule subc_summary:
     localrule: True  # a gathering rule (Snakefile)
     input:
-        summaries=expand(f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.summary.csv",
-                         sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
-        histories=expand(f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.history.csv",
-                         sigma=PRESSURES, n=SIZES, r=REALIZATIONS),
+        summaries=ensemble_paths(f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.summary.csv", sigma=PRESSURES),
+        histories=ensemble_paths(f"{RESULTS}/micro/subc/{{sigma}}/n{{n}}/r{{r}}.history.csv", sigma=PRESSURES),
     output:
         table=f"{RESULTS}/tables/subc_confinement_summary.csv",
         figure=report(f"{RESULTS}/figures/subc_confinement_histories.png",

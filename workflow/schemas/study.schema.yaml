@@ -31,7 +31,13 @@ properties:
         items: {type: integer, minimum: 2}
         minItems: 1
         uniqueItems: true
-      realizations: {type: integer, minimum: 1}
+      realizations:
+        description: >
+          realizations of each size: one count for every size, or a list of counts, one per
+          entry of sizes (dem.config.ensemble_realizations), e.g. fewer at the costly sizes
+        oneOf:
+          - {type: integer, minimum: 1}
+          - {type: array, items: {type: integer, minimum: 1}, minItems: 1}
   confinements_Pa:
     type: array
     items: {type: number, exclusiveMinimum: 0}
