@@ -22,10 +22,12 @@ numerics:
   probe_substeps: 4
   probe_hold_steps: 1000
   # ramp and hold of each half in wave transits of the window at the effective-medium P-wave
-  # speed (dem.probes.probe_schedule), where longer than the step counts above: about
-  # 150-215 steps per transit at n <= 300 (ci, 1 MPa), ~350 at 1e3, ~700 at 1e4, ~1400 at 1e5,
-  # so the step counts rule up to ~2e3 grains (the probes the step counts were tuned on keep
-  # their length) and a 1e5 window keeps 2 transits of hold instead of 0.7
+  # speed (dem.probes.probe_schedule), where longer than the step counts above.  Measured:
+  # 150-215 steps per transit at n = 150-300 (ci, 1 MPa), 230-260 at 1e3 (5 MPa; ~1.3x that
+  # at 1 MPa, c_p ~ p^1/6), so ~520 at 1e4 and ~1100 at 1e5 (~ the window's edge): the step
+  # counts rule up to ~1e4 grains, the sizes they were tuned on keep their probes exactly (the
+  # demo's 1 MPa 1e3 probes with a 1.6x margin), and a 1e5 window keeps 2 transits of hold
+  # where 1000 steps would be 0.9
   probe_ramp_transits: 0.4
   probe_hold_transits: 2.0
 equilibrium:
