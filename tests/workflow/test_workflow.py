@@ -18,6 +18,21 @@ def snakemake(*args, cwd=ROOT, timeout=3600):
                           timeout=timeout)
 
 
+def test_the_scaling_study_probes_each_size_with_its_own_realizations():
+    """inputs/studies/scaling.yaml: ensembles.realizations [8, 4, 2] for sizes 1e3, 1e4, 1e5 gives
+    that many probe jobs of each size, and its homogenization target needs nothing else."""
+    out = snakemake("-n", "-F", "--cores", "1", "homogenization", "subc_summary",
+                    "--configfile", "inputs/studies/scaling.yaml")
+    assert out.returncode == 0, out.stderr[-3000:]
+    for n, count in {1000: 8, 10000: 4, 100000: 2}.items():
+        outputs = {line.split()[1] for line in out.stdout.splitlines()
+                   if line.strip().startswith("output:") and f"results/scaling/probes/5MPa/n{n}/" in line}
+        assert outputs == {f"results/scaling/probes/5MPa/n{n}/r{r}.csv" for r in range(count)}, (n, sorted(outputs))
+    assert "/confined/periodic/" not in out.stdout
+    for rule in ("isotropic_path", "hep_bulk_calibration", "accuracy_run"):
+        assert f"rule {rule}:" not in out.stdout, rule
+
+
 @pytest.mark.parametrize("study", ["demo", "ci", "paper"])
 def test_every_study_dry_runs(study):
     out = snakemake("-n", "-F", "--cores", "1", "--configfile", f"inputs/studies/{study}.yaml")
