@@ -33,10 +33,16 @@ REALIZATIONS_OF = {n: list(range(count)) for n, count in ensemble_realizations(S
 
 
 def ensemble_paths(pattern, sizes=None, **wildcards):
-    """``pattern`` expanded over the ensembles: every size n of ``sizes`` (default all) with its own
-    realizations r, and every value of the other ``wildcards`` (lists, as for expand)."""
-    return [path for n in (SIZES if sizes is None else sizes)
-            for path in expand(pattern, n=n, r=REALIZATIONS_OF[n], **wildcards)]
+    """``pattern`` expanded over the ensembles: every value of the other ``wildcards`` (lists, in
+    expand's order: the first varies slowest), then every size n of ``sizes`` (default all), then
+    its own realizations r; the order of expand(pattern, **wildcards, n=..., r=...) when every
+    size has the same count, so gathering rules read their inputs in the same order."""
+    import itertools
+
+    names = list(wildcards)
+    return [pattern.format(**dict(zip(names, values)), n=n, r=r)
+            for values in itertools.product(*wildcards.values())
+            for n in (SIZES if sizes is None else sizes) for r in REALIZATIONS_OF[n]]
 
 
 def pressure_label(pascal):
