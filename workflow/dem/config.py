@@ -139,9 +139,10 @@ def validate(instance: dict, kind: str, source: str) -> dict:
             allowed = f" (allowed: {rule['type']})"
         elif "items" in rule and isinstance(rule.get("items"), dict) and "enum" in rule["items"]:
             allowed = f" (allowed: {rule['items']['enum']})"
-        elif {"then", "else"} & set(err.schema_path) and "description" in rule:
-            # a rule between fields (if/then in the schema): its description says why
-            allowed = f" ({rule['description']})"
+        elif ({"then", "else"} & set(err.schema_path) or err.validator == "oneOf") and "description" in rule:
+            # a rule between fields (if/then in the schema), or one of several forms: its
+            # description says why or which
+            allowed = f" ({rule['description'].strip()})"
         raise ConfigError(f"{source}: field '{field}': {message}{allowed}")
     if kind == "study":
         knob_error = next(_knob_errors(instance, source), None)

@@ -33,8 +33,8 @@ properties:
         uniqueItems: true
       realizations:
         description: >
-          realizations of each size: one count for every size, or a list of counts, one per
-          entry of sizes (dem.config.ensemble_realizations), e.g. fewer at the costly sizes
+          realizations of each size: an integer >= 1 for every size, or a list of integers,
+          one per entry of sizes (dem.config.ensemble_realizations), e.g. fewer at the costly sizes
         oneOf:
           - {type: integer, minimum: 1}
           - {type: array, items: {type: integer, minimum: 1}, minItems: 1}
