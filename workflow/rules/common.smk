@@ -1,7 +1,7 @@
 # Shared helpers: study validation, naming of results, wildcard constraints.
 import os
 
-from dem.config import ConfigError, config_hash, load_config, load_study_files
+from dem.config import ConfigError, config_hash, ensemble_realizations, load_config, load_study_files
 from dem.provenance import export_study_record, study_record
 
 # The study is read here, not from Snakemake's `config`: Snakemake reads --configfile with
@@ -28,7 +28,21 @@ RESULTS = f"results/{NAME}"
 LOGS = f"logs/{NAME}"
 BENCH = f"benchmarks/out/{NAME}"
 SIZES = STUDY["ensembles"]["sizes"]
-REALIZATIONS = list(range(STUDY["ensembles"]["realizations"]))
+# realization indices of each ensemble size (ensembles.realizations: one count or one per size)
+REALIZATIONS_OF = {n: list(range(count)) for n, count in ensemble_realizations(STUDY, STUDY_FILE).items()}
+
+
+def ensemble_paths(pattern, sizes=None, **wildcards):
+    """``pattern`` expanded over the ensembles: every value of the other ``wildcards`` (lists, in
+    expand's order: the first varies slowest), then every size n of ``sizes`` (default all), then
+    its own realizations r; the order of expand(pattern, **wildcards, n=..., r=...) when every
+    size has the same count, so gathering rules read their inputs in the same order."""
+    import itertools
+
+    names = list(wildcards)
+    return [pattern.format(**dict(zip(names, values)), n=n, r=r)
+            for values in itertools.product(*wildcards.values())
+            for n in (SIZES if sizes is None else sizes) for r in REALIZATIONS_OF[n]]
 
 
 def pressure_label(pascal):
