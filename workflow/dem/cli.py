@@ -9,8 +9,11 @@ only rank 0 writes files.
         --sigma-c 5e6 --study demo --seed 1 --bins 3 3 --realization-index 0 \\
         --state out.h5 --restart out.restart --summary out.csv --history out.csv --log out.log
 
-``subc-confine`` and ``moduli-probes`` take the inputs and outputs of their rules the same way
-(``--help`` lists them).  ``--tasks N`` makes the run stop unless LAMMPS runs on N ranks: a
+``subc-confine``, ``moduli-probes``, ``path`` (isotropic and CTC paths, with or without
+crushing and the energy audit), ``periodic-probes`` and ``subdomain-probes`` (partition) take
+the inputs and outputs of their rules the same way (``--help`` lists them); a scene the
+workflow has already validated (or altered, as the internal-porosity variants are) comes as
+JSON text (``--scene``), exactly as the rule holds it.  ``--tasks N`` makes the run stop unless LAMMPS runs on N ranks: a
 launcher that does not reach the mpich wheel's MPI starts N serial copies instead.
 
 The study reaches a command as the few values the run uses (``--study`` name, ``--seed``,
@@ -67,6 +70,48 @@ def _moduli_probes(args) -> None:
                            args.realization_index, args.output, args.log)
 
 
+def _path(args) -> None:
+    from dem.paths import run_path_rule
+    kwargs = {"energy_every": args.energy_every}
+    if args.levels is not None:
+        kwargs.update(levels_Pa=args.levels, unload_levels_Pa=args.unload or [])
+    if args.sigma_c is not None:
+        kwargs.update(sigma_c=args.sigma_c, axial_strain=args.axial_strain)
+    run_path_rule(args.state, args.restart, {"study": args.study, "seed": args.seed}, args.material_file,
+                  args.scene, args.realization_index,
+                  {"history": args.history, "summary": args.summary, "psd": args.psd}, args.log, **kwargs)
+
+
+def _periodic_probes(args) -> None:
+    from dem.periodic_probe import run_periodic_probes_rule
+    run_periodic_probes_rule(args.state, args.restart, {"study": args.study, "seed": args.seed}, args.material_file,
+                             args.scene, args.sigma_c, args.realization_index, args.output, args.log)
+
+
+def _subdomain_probes(args) -> None:
+    from dem.partition import run_subdomain_probes_rule
+    run_subdomain_probes_rule(args.states, {"study": args.study, "seed": args.seed}, args.material_file,
+                              args.probe_scenes, args.output, args.log)
+
+
+def _json_argument(text: str):
+    """A scene (or list of scenes) given as JSON text: the workflow's validated scene, exactly."""
+    import json
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"not JSON ({err})") from err
+
+
+def _optional_int(text: str):
+    """An integer, or 'None'/'none' for none (a Snakemake param that is None)."""
+    return None if text.lower() == "none" else int(text)
+
+
+def _optional_float(text: str):
+    return None if text.lower() == "none" else float(text)
+
+
 def _replicated(args) -> None:
     import json
 
@@ -110,7 +155,34 @@ def main(argv=None) -> int:
     m.add_argument("--sigma-c", type=float, required=True, help="confinement (Pa)")
     m.add_argument("--realization-index", type=int, required=True)
     m.set_defaults(func=_moduli_probes)
-    for command in (c, s, m):
+    pa = sub.add_parser("path", help="a finite-strain path (isotropic or CTC, as the scene says) of a confined cell")
+    for name in ("state", "restart", "material-file", "study", "history", "summary", "psd", "log"):
+        pa.add_argument(f"--{name}", required=True)
+    pa.add_argument("--scene", type=_json_argument, required=True, help="the path scene as JSON")
+    pa.add_argument("--seed", type=int, required=True)
+    pa.add_argument("--realization-index", type=int, required=True)
+    pa.add_argument("--levels", type=float, nargs="+", default=None, help="isotropic: pressure levels (Pa)")
+    pa.add_argument("--unload", type=float, nargs="*", default=None, help="isotropic: unload levels (Pa)")
+    pa.add_argument("--sigma-c", type=float, default=None, help="CTC: confinement (Pa)")
+    pa.add_argument("--axial-strain", type=_optional_float, default=None, help="CTC: axial strain")
+    pa.add_argument("--energy-every", type=_optional_int, default=None, help="energy audit interval (steps)")
+    pa.set_defaults(func=_path)
+    pp = sub.add_parser("periodic-probes", help="strain probes of one confined periodic cell")
+    for name in ("state", "restart", "material-file", "study", "output", "log"):
+        pp.add_argument(f"--{name}", required=True)
+    pp.add_argument("--scene", type=_json_argument, required=True, help="the periodic probe scene as JSON")
+    pp.add_argument("--seed", type=int, required=True)
+    pp.add_argument("--sigma-c", type=float, required=True, help="confinement (Pa)")
+    pp.add_argument("--realization-index", type=int, required=True)
+    pp.set_defaults(func=_periodic_probes)
+    sp = sub.add_parser("subdomain-probes", help="a batch of partition subdomains held at sigma_c and probed")
+    for name in ("material-file", "study", "output", "log"):
+        sp.add_argument(f"--{name}", required=True)
+    sp.add_argument("--states", nargs="+", required=True, help="subdomain state HDF5 files")
+    sp.add_argument("--probe-scenes", type=_json_argument, required=True, help="[KUBC, SUBC] probe scenes as JSON")
+    sp.add_argument("--seed", type=int, required=True)
+    sp.set_defaults(func=_subdomain_probes)
+    for command in (c, s, m, pa, pp, sp):
         command.add_argument("--tasks", type=int, default=None,
                              help="MPI ranks the job was given; the run stops unless LAMMPS runs on that many")
         command.add_argument("--study-file", action="append", default=None, metavar="PATH",
@@ -120,12 +192,16 @@ def main(argv=None) -> int:
     if getattr(args, "study_file", None):
         _export_study_files(args)
     if getattr(args, "tasks", None) is not None:
+        import os
+
         from dem.engine import check_world_size
+        from dem.run import TASKS_ENV
         try:
             check_world_size(args.tasks)
         except RuntimeError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
+        os.environ[TASKS_ENV] = str(args.tasks)  # every dem.run.Run of the job checks its world too
     args.func(args)
     return 0
 

@@ -36,6 +36,7 @@ from dem.contact import (AtomTypes, ContactModel, HertzMindlin, pair_friction,  
 KNOWN_EFFECTS = ("friction", "rolling", "cohesion", "cundall_damping", "crushing")
 
 _LAMMPS_MODULE = None
+_MPI_LIBRARY = None  # the MPI library LAMMPS is linked to (ctypes), for Engine.all_rows
 
 
 def _mpich_library_candidates() -> list[str]:
@@ -53,7 +54,7 @@ def load_lammps():
 
     Raises ImportError with the searched locations when the library cannot be found.
     """
-    global _LAMMPS_MODULE
+    global _LAMMPS_MODULE, _MPI_LIBRARY
     if _LAMMPS_MODULE is not None:
         return _LAMMPS_MODULE
     # ``import lammps`` succeeds without MPI; the shared library is only opened when the
@@ -63,10 +64,10 @@ def load_lammps():
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     candidates = _mpich_library_candidates()
     if candidates:
-        ctypes.CDLL(candidates[0], mode=ctypes.RTLD_GLOBAL)
+        _MPI_LIBRARY = ctypes.CDLL(candidates[0], mode=ctypes.RTLD_GLOBAL)
     else:
         try:
-            ctypes.CDLL("libmpi.so.12", mode=ctypes.RTLD_GLOBAL)
+            _MPI_LIBRARY = ctypes.CDLL("libmpi.so.12", mode=ctypes.RTLD_GLOBAL)
         except OSError as err:
             raise ImportError(
                 "lammps needs libmpi.so.12 from the 'mpich' wheel; none found under "
@@ -87,7 +88,12 @@ def check_world_size(tasks: int) -> None:
     lmp = load_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     size = int(lmp.extract_setting("world_size"))
     lmp.close()
-    if size != int(tasks):
+    require_world_size(size, tasks)
+
+
+def require_world_size(size: int, tasks: int) -> None:
+    """Raise RuntimeError unless the LAMMPS world of ``size`` ranks is the ``tasks`` the job was given."""
+    if int(size) != int(tasks):
         raise RuntimeError(
             f"LAMMPS runs on {size} MPI rank(s), but the job was given {tasks} task(s): the launcher does not "
             "start one MPI job with the mpich wheel's library (check resources.mpi of the rule or the profile, "
@@ -338,6 +344,19 @@ def write_data_file(path: str | Path, positions: np.ndarray, radii: np.ndarray, 
         np.savetxt(fh, table, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
 
 
+# per-atom properties as Engine.all_atoms reads them: three columns, integers
+VECTOR_ATOM_PROPERTIES = ("x", "v", "f", "omega", "torque")
+INTEGER_ATOM_PROPERTIES = ("id", "type", "image", "mask")
+# MPICH's handles of the MPI types (mpi.h of the mpich wheel), for Engine.all_rows
+MPICH_INT, MPICH_DOUBLE = 0x4c000405, 0x4c00080b
+
+
+def check_mpi(code: int, call: str) -> None:
+    """Raise RuntimeError when an MPI call returned an error code (MPI_SUCCESS is 0)."""
+    if code != 0:
+        raise RuntimeError(f"{call} failed with MPI error code {code}")
+
+
 # --------------------------------------------------------------------------------------
 # The engine
 # --------------------------------------------------------------------------------------
@@ -454,6 +473,47 @@ class Engine(ClosedOnExit):
     def gather_fix_peratom(self, fix_id: str, ncols: int) -> np.ndarray:
         """A fix's per-atom array of all atoms ordered by atom id, (N, ncols)."""
         return self.gather_peratom(f"f_{fix_id}", ncols)
+
+    @property
+    def world_size(self) -> int:
+        """Number of MPI ranks LAMMPS runs on."""
+        return int(self.lmp.extract_setting("world_size"))
+
+    def all_atoms(self, name: str) -> np.ndarray:
+        """A per-atom property (``id``, ``type``, ``radius``, ``rmass``: (N,); ``x``, ``v``,
+        ``omega``, ``f``, ``torque``: (N,3)) of every grain, on every MPI rank: the ranks'
+        local atoms concatenated in rank order, the same order for every property read while
+        nothing moves.  Unlike :meth:`gather` it needs no consecutive ids (fragments leave
+        gaps).  On one rank it is the local array itself (a view: writes reach LAMMPS)."""
+        nlocal = self.lmp.extract_global("nlocal")
+        if self.world_size == 1:
+            return self.lmp.numpy.extract_atom(name)[:nlocal]
+        ncols = 3 if name in VECTOR_ATOM_PROPERTIES else 1
+        integer = name in INTEGER_ATOM_PROPERTIES
+        data = np.ctypeslib.as_array(self.lmp.gather_concat(name, 0 if integer else 1, ncols)).copy()
+        return data.reshape(-1, ncols) if ncols > 1 else data
+
+    def all_rows(self, rows: np.ndarray) -> np.ndarray:
+        """The rows of a rank-local (n_local, k) float array (e.g. a local compute's contacts,
+        which each rank holds for its own atoms) from every rank, concatenated in rank order,
+        on every rank: (n, k).  Collective: every rank calls it, with or without rows.  On one
+        rank it is ``rows`` itself."""
+        if self.world_size == 1:
+            return rows
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        ncols = rows.shape[1]
+        comm = ctypes.c_int(self.lmp.lib.lammps_get_mpi_comm(self.lmp.lmp))  # MPICH: MPI_Comm is an int
+        counts = np.zeros(self.world_size, dtype=np.intc)
+        mine = ctypes.c_int(rows.size)
+        as_void = ctypes.c_void_p
+        check_mpi(_MPI_LIBRARY.MPI_Allgather(ctypes.byref(mine), 1, MPICH_INT, as_void(counts.ctypes.data), 1,
+                                             MPICH_INT, comm), "MPI_Allgather")
+        offsets = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intc)
+        out = np.empty(int(counts.sum()), dtype=np.float64)
+        check_mpi(_MPI_LIBRARY.MPI_Allgatherv(as_void(rows.ctypes.data), mine, MPICH_DOUBLE, as_void(out.ctypes.data),
+                                              as_void(counts.ctypes.data), as_void(offsets.ctypes.data), MPICH_DOUBLE,
+                                              comm), "MPI_Allgatherv")
+        return out.reshape(-1, ncols)
 
     def compute_scalar(self, compute_id: str) -> float:
         return float(self.lmp.extract_compute(compute_id, 0, 0))

@@ -199,7 +199,7 @@ def crushed_mass_fraction(initial_ids, initial_diameters, current_ids, *,
 class Fragmentation:
     """Breakage checks and grain replacement on a running periodic model.
 
-    engine: dem.engine.Engine (serial) holding the model; material: dem.material.Material;
+    engine: dem.engine.Engine holding the model (any number of MPI ranks); material: dem.material.Material;
     settings: :func:`crushing_settings`; state: arrays of the model's grains ordered by id with
     ``id`` (N,), ``radius`` (N,) m, ``survival_draw`` (N,) in (0, 1], ``type_youngs_modulus``;
     numerics: the scene's numerics (dt_safety, mass_scaling_quantile).
@@ -207,8 +207,6 @@ class Fragmentation:
 
     def __init__(self, engine, material, settings: dict, state: dict, numerics: dict, *, seed: int = 0,
                  progress=None, contact: ContactModel | None = None):
-        if int(engine.lmp.extract_setting("world_size")) != 1:
-            raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
         self.engine, self.material, self.settings = engine, material, settings
         self.numerics, self.seed = numerics, int(seed)
         self.progress = progress or (lambda msg: None)
@@ -223,7 +221,7 @@ class Fragmentation:
         draw = np.asarray(state["survival_draw"], dtype=float)
         if ids.shape != radius.shape or ids.shape != draw.shape:
             raise ValueError("state arrays 'id', 'radius', 'survival_draw' must have equal length")
-        live = self._local("id").astype(np.int64)
+        live = self._all("id").astype(np.int64)
         if set(live.tolist()) != set(ids.tolist()):
             raise ValueError("state 'id' must list exactly the grains of the running model")
         # the pair model's time step (default Hertz-Mindlin over the state's types)
@@ -279,8 +277,6 @@ class Fragmentation:
         checkpoint's restart (which carries the inertial masses and the time step, so nothing
         is rewritten); call :meth:`attach` before the next run.  The other arguments as
         :class:`Fragmentation`."""
-        if int(engine.lmp.extract_setting("world_size")) != 1:
-            raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
         self = cls.__new__(cls)
         self.material, self.settings, self.numerics, self.seed = material, settings, numerics, int(seed)
         self.progress = progress or (lambda msg: None)
@@ -297,7 +293,7 @@ class Fragmentation:
         self.events = list(saved["events"])
         self._books = None
         self.engine = engine  # its computes are defined by attach(), once the caller's are
-        if set(self._local("id").astype(np.int64).tolist()) != set(np.flatnonzero(self.book_mass > 0).tolist()):
+        if set(self._all("id").astype(np.int64).tolist()) != set(np.flatnonzero(self.book_mass > 0).tolist()):
             raise ValueError("crushing checkpoint: its books do not list the grains of the model read from "
                              "its restart")
         return self
@@ -311,10 +307,17 @@ class Fragmentation:
             "compute crush_ids all property/local patom1 patom2 cutoff radius",
         ])
 
-    # -- local arrays ---------------------------------------------------------------------
+    # -- atom arrays ----------------------------------------------------------------------
+    # Under MPI every rank reads every grain (_all, dem.engine.Engine.all_atoms) and every
+    # contact (Engine.all_rows), so all ranks find the same broken grains and plan the same
+    # fragments; create_atoms puts each fragment on the rank that owns its position, which
+    # alone writes its radius, mass and velocities (_local: this rank's atoms).
     def _local(self, name):
         nlocal = self.engine.lmp.extract_global("nlocal")
         return self.engine.lmp.numpy.extract_atom(name)[:nlocal]
+
+    def _all(self, name):
+        return self.engine.all_atoms(name)
 
     def _grow(self, max_id: int):
         if max_id + 1 > self.strength.size:
@@ -350,17 +353,22 @@ class Fragmentation:
         pairs = lmp.numpy.extract_compute("crush_pairs", 2, 2)
         tags = lmp.numpy.extract_compute("crush_ids", 2, 2)
         if pairs is None or tags is None or len(np.atleast_2d(pairs)) == 0:
+            rows = np.zeros((0, 11))
+        else:
+            # ids (exact as floats) and the pair data in one array: one gather across ranks
+            rows = np.column_stack([np.atleast_2d(np.array(tags, dtype=float)), np.atleast_2d(np.array(pairs, dtype=float))])
+        rows = self.engine.all_rows(rows)
+        if rows.shape[0] == 0:
             return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3))
-        pairs = np.atleast_2d(np.array(pairs, dtype=float))
-        tags = np.atleast_2d(np.array(tags)).astype(np.int64)
-        force = pairs[:, 0:3] + pairs[:, 3:6]
-        branch = -pairs[:, 6:9]
+        tags = rows[:, 0:2].astype(np.int64)
+        force = rows[:, 2:5] + rows[:, 5:8]
+        branch = -rows[:, 8:11]
         return tags, force, branch
 
     def broken_grains(self):
         """(ids of broken grains (nb,), major principal directions (nb,3), grains checked in full)."""
-        ids_local = self._local("id").astype(np.int64)
-        radius = np.array(self._local("radius"), dtype=float)
+        ids_local = self._all("id").astype(np.int64)
+        radius = np.array(self._all("radius"), dtype=float)
         tags, force, branch = self.contacts()
         if tags.shape[0] == 0:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 3)), 0
@@ -368,7 +376,7 @@ class Fragmentation:
         index[ids_local] = np.arange(ids_local.size)
         i, j = index[tags[:, 0]], index[tags[:, 1]]
         if np.any(i < 0) or np.any(j < 0):
-            raise RuntimeError("a contact names a grain that is not a local atom (crushing is serial only)")
+            raise RuntimeError("a contact names a grain that is not in the model")
         strength = self.strength[ids_local]
         finite = np.where(np.isfinite(strength), strength, np.finfo(float).max)
         broken, direction, n_checked = find_broken(i, j, force, branch, radius, finite)
@@ -393,11 +401,11 @@ class Fragmentation:
         """Replace grains ``parent_ids`` (nb,) by their fragments, fracture axes along ``directions`` (nb,3)."""
         box = self.engine.box()
         lo, length = box[:, 0], box[:, 1] - box[:, 0]
-        ids_local = self._local("id").astype(np.int64)
+        ids_local = self._all("id").astype(np.int64)
         where = {int(t): k for k, t in enumerate(ids_local)}
-        x, v = self._local("x"), self._local("v")
-        omega, radius = self._local("omega"), self._local("radius")
-        types = self._local("type")
+        x, v = self._all("x"), self._all("v")
+        omega, radius = self._all("omega"), self._all("radius")
+        types = self._all("type")
         new_ids, new_types, new_x, new_v, new_omega, new_r, new_mass, new_draw = [], [], [], [], [], [], [], []
         mass_before = self.book_total()
         for parent, axis in zip(np.asarray(parent_ids, dtype=np.int64), np.asarray(directions, dtype=float)):
@@ -490,39 +498,44 @@ class Fragmentation:
         # create_atoms would hand it out again: filler atoms take the free numbers first (created
         # and deleted before any force evaluation), so ids are still never reused.
         first = int(ids[0])
-        present = int(self._local("id").max())
+        present = int(self._all("id").max())
         fillers = list(range(present + 1, first))
         self.engine.run_commands([f"create_atoms 1 single {lo[0]:.17g} {lo[1]:.17g} {lo[2]:.17g} units box remap yes"
                                   for _ in fillers])
         self.engine.run_commands([f"create_atoms {int(t)} single {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} units box remap yes"
                                   for t, p in zip(types_new, x_new)])
-        # radius, mass, velocity and spin of the new atoms (create_atoms gives defaults)
-        ids_local = self._local("id").astype(np.int64)
-        if self.engine.natoms != natoms_before + len(fillers) + n_new or ids_local.max() != self.max_id:
+        # radius, mass, velocity and spin of the new atoms (create_atoms gives defaults), each
+        # set by the rank that owns it; every fragment id must be on exactly one rank
+        all_ids = self._all("id").astype(np.int64)
+        if self.engine.natoms != natoms_before + len(fillers) + n_new or all_ids.max() != self.max_id:
             raise RuntimeError(f"LAMMPS did not create the {n_new} fragments with ids up to {self.max_id}")
+        if np.count_nonzero(np.isin(all_ids, ids)) != n_new:
+            raise RuntimeError("a fragment id is missing or held twice after create_atoms")
+        ids_local = self._local("id").astype(np.int64)
         pos_new = np.full(self.strength.size, -1, dtype=np.int64)
         pos_new[ids_local] = np.arange(ids_local.size)
         rows = pos_new[ids]
-        if np.any(rows < 0):
-            raise RuntimeError("a fragment id is missing after create_atoms")
-        gap = self._local("x")[rows] - x_new
+        mine = rows >= 0
+        rows = rows[mine]
+        gap = self._local("x")[rows] - x_new[mine]
         gap -= length * np.round(gap / length)
-        if np.max(np.abs(gap)) > 1e-9 * float(length.min()):
+        if gap.size and np.max(np.abs(gap)) > 1e-9 * float(length.min()):
             raise RuntimeError("fragments were not numbered in the order they were created")
-        self._local("radius")[rows] = r_new
-        self._local("rmass")[rows] = self.book_mass[ids]
-        self._local("v")[rows] = np.concatenate(new_v)
-        self._local("omega")[rows] = np.concatenate(new_omega)
+        self._local("radius")[rows] = r_new[mine]
+        self._local("rmass")[rows] = self.book_mass[ids[mine]]
+        self._local("v")[rows] = np.concatenate(new_v)[mine]
+        self._local("omega")[rows] = np.concatenate(new_omega)[mine]
         return fillers
 
     def apply_mass_scaling(self) -> None:
         """Inertial masses from book masses by the mass-scaling rule on the current radii; new time step."""
-        ids = self._local("id").astype(np.int64)
-        radius = np.array(self._local("radius"), dtype=float)
+        ids = self._all("id").astype(np.int64)
+        radius = np.array(self._all("radius"), dtype=float)
         book = self.book_mass[ids]
         rho_book = book / (4.0 / 3.0 * math.pi * radius ** 3)
         q = float(self.numerics.get("mass_scaling_quantile", 0.0))
         factor = np.ones_like(radius)
+        r_q = None
         if q > 0:
             r_q = float(np.quantile(radius, q))
             factor = np.maximum(1.0, (r_q / radius) ** 2)
@@ -531,8 +544,11 @@ class Fragmentation:
         # chaotic, so rewriting them would send a run in which nothing breaks on another
         # trajectory than the same scene without crushing.
         self._books = None
+        # each rank writes its own atoms' masses (on one rank: all, target = book * factor)
         rmass = self._local("rmass")
-        target = book * factor
+        radius_local = np.array(self._local("radius"), dtype=float)
+        factor_local = np.ones_like(radius_local) if r_q is None else np.maximum(1.0, (r_q / radius_local) ** 2)
+        target = self.book_mass[self._local("id").astype(np.int64)] * factor_local
         changed = np.abs(target - rmass) > 1e-12 * target
         rmass[changed] = target[changed]
         rho = rho_book * factor
@@ -543,18 +559,18 @@ class Fragmentation:
     # -- books ----------------------------------------------------------------------------
     def book_total(self) -> float:
         """Physical mass of the grains in the model (kg)."""
-        return float(self.book_mass[self._local("id").astype(np.int64)].sum())
+        return float(self.book_mass[self._all("id").astype(np.int64)].sum())
 
     def solid_volume(self) -> float:
         """Solid volume of the grains in the model (m^3): sphere volumes times one minus each
         grain's internal porosity (the initial grains' phi_int until they break, 0 for fragments)."""
-        ids = self._local("id").astype(np.int64)
-        radius = np.array(self._local("radius"), dtype=float)
+        ids = self._all("id").astype(np.int64)
+        radius = np.array(self._all("radius"), dtype=float)
         return float(np.sum(4.0 / 3.0 * math.pi * radius ** 3 * (1.0 - self.internal_porosity[ids])))
 
     def crushed_mass_fraction(self) -> float:
         """Fraction of the initial mass in initial grains that have broken (book masses)."""
-        return crushed_mass_fraction(self.initial_ids, self.initial_diameters, self._local("id").astype(np.int64),
+        return crushed_mass_fraction(self.initial_ids, self.initial_diameters, self._all("id").astype(np.int64),
                                      initial_masses=self.book_mass_initial())
 
     def book_mass_initial(self) -> np.ndarray:
@@ -569,7 +585,7 @@ class Fragmentation:
         breaks (benchmarks/crush_up.py --overhead)."""
         if self._books is None:
             self._books = {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
-                           "simulated_mass_kg": float(np.sum(self._local("rmass"))),
+                           "simulated_mass_kg": float(np.sum(self._all("rmass"))),
                            "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
                            "unresolved_mass_kg": self.unresolved_mass, "dust_mass_kg": self.dust_mass,
                            "n_dust": self.n_dust, "solid_volume_m3": self.solid_volume(),
@@ -579,9 +595,9 @@ class Fragmentation:
 
     def psd_snapshot(self, stage: str, p_target: float, p: float) -> dict:
         """Diameters (m) and book masses (kg) of the current grains, (n,) each, with labels."""
-        ids = self._local("id").astype(np.int64)
+        ids = self._all("id").astype(np.int64)
         return {"stage": stage, "target_pressure_Pa": float(p_target), "mean_stress_Pa": float(p),
-                "id": ids.copy(), "diameter": 2.0 * np.array(self._local("radius"), dtype=float),
+                "id": ids.copy(), "diameter": 2.0 * np.array(self._all("radius"), dtype=float),
                 "mass": self.book_mass[ids].copy(), "unresolved_mass_kg": self.unresolved_mass,
                 "dust_mass_kg": self.dust_mass,
                 "crushed_mass_fraction": self.crushed_mass_fraction()}

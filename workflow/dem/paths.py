@@ -48,7 +48,9 @@ Resumable: with a work folder (``PeriodicPath(..., workdir=...)``; the rule's is
 :func:`dem.run.checkpoint_interval` steps within one, continues from it as a killed and rerun job does,
 and so resumes bit for bit (the "checkpoints" section of :class:`PeriodicPath`).
 
-Serial only (one MPI rank): the crushing replacement works on the local atom arrays.
+Under MPI every rank runs the same path; the crushing, the energy audit and the records read
+every rank's grains and contacts (:meth:`dem.engine.Engine.all_atoms`, ``all_rows``), and
+only rank 0 writes files.
 """
 from __future__ import annotations
 
@@ -222,13 +224,19 @@ class EnergyAudit:
 
     def _contacts(self, ids, pos, vel, omega, radius, types, rate, mass):
         nrows = int(self.lmp.extract_compute("audit_pairs", 2, 4))
+        # ids (exact as floats) and pair data of every rank's contacts, on every rank
+        rows = np.zeros((0, 10))
+        if nrows:
+            rows = np.column_stack([np.array(self.lmp.numpy.extract_compute("audit_ids", 2, 2)).reshape(nrows, 2),
+                                    np.array(self.lmp.numpy.extract_compute("audit_pairs", 2, 2)).reshape(nrows, -1)])
+        rows = self.path.engine.all_rows(rows)
+        nrows = rows.shape[0]
         zero = {"normal_elastic_W": 0.0, "viscous_normal_W": 0.0, "tangential_W": 0.0, "sliding_W": 0.0,
                 "viscous_tangential_W": 0.0,
                 "stored_normal_J": 0.0, "stored_tangential_J": 0.0}
         if nrows == 0:
             return zero
-        pairs = np.array(self.lmp.numpy.extract_compute("audit_pairs", 2, 2)).reshape(nrows, -1)
-        atoms = np.array(self.lmp.numpy.extract_compute("audit_ids", 2, 2)).reshape(nrows, 2).astype(np.int64)
+        pairs, atoms = rows[:, 2:], rows[:, :2].astype(np.int64)
         lookup = np.full(int(ids.max()) + 1, -1, dtype=np.int64)
         lookup[ids] = np.arange(len(ids))
         i, j = lookup[atoms[:, 0]], lookup[atoms[:, 1]]
@@ -261,8 +269,8 @@ class EnergyAudit:
     def _measure(self, rate=None) -> dict:
         """Energies, powers, stress and cell of the model now; rate: the cell's rate of
         deformation (3,3) 1/s (default: from the cell change since the last sample)."""
-        lmp, nlocal = self.lmp, self.lmp.extract_global("nlocal")
-        get = lambda name: np.array(lmp.numpy.extract_atom(name)[:nlocal])  # noqa: E731
+        lmp = self.lmp
+        get = lambda name: np.array(self.path.engine.all_atoms(name))  # noqa: E731  (every grain, every rank)
         ids = get("id").astype(np.int64)
         pos, vel, omega = get("x"), get("v"), get("omega")
         force, torque, radius, types = get("f"), get("torque"), get("radius"), get("type")
@@ -658,8 +666,9 @@ class PeriodicPath(ClosedOnExit):
         return np.array([self.engine.lmp.extract_fix("path_stress", 0, 1, k) for k in range(6)])
 
     def _local(self, name):
-        nlocal = self.engine.lmp.extract_global("nlocal")
-        return self.engine.lmp.numpy.extract_atom(name)[:nlocal]
+        """A per-atom array of every grain (:meth:`dem.engine.Engine.all_atoms`; under MPI, of
+        all ranks' atoms)."""
+        return self.engine.all_atoms(name)
 
     def record(self, stage: str, sigma_c: float | None = None, unbalanced: float = math.nan) -> dict:
         sigma = self.stress()
@@ -719,7 +728,7 @@ class PeriodicPath(ClosedOnExit):
         return ctc_path(self, sigma_c, axial_strain)
 
     def state_arrays(self) -> dict:
-        """Current grains ordered by id (serial; works when ids have gaps after crushing):
+        """Current grains ordered by id (works when ids have gaps after crushing):
         ``id``, ``type`` (N,), ``position``, ``velocity``, ``angular_velocity`` (N,3) in m, m/s,
         rad/s, ``radius`` (N,) m, ``mass`` (N,) kg (inertial, with mass scaling), ``box`` (3,2) m,
         and with crushing ``book_mass`` (N,) kg and ``strength`` (N,) Pa."""

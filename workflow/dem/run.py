@@ -22,23 +22,38 @@ coupling, a deform fix, crushing).  What the Run does for all of them:
   command record and the log (:meth:`Run.reopen`, a checkpoint's continuation);
 * keep checkpoints (:class:`Checkpoint`: a restart and the driver's state, committed
   atomically; :meth:`Run.save_checkpoint`);
-* know its MPI rank and world size (:attr:`Run.rank`, :attr:`Run.size`).
+* know its MPI rank and world size (:attr:`Run.rank`, :attr:`Run.size`), and stop at once when
+  that world is not the task count the job was given (:func:`check_tasks`).
 """
 from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
-from dem.engine import ClosedOnExit, Engine, check_effects, cundall_command, ghost_cutoff_command, restart_commands
+from dem.engine import (ClosedOnExit, Engine, check_effects, cundall_command, ghost_cutoff_command, require_world_size,
+                        restart_commands)
 from dem.health import RunHealth
 from dem.state import atomic_path, json_ready, mpi_rank
 
 # a progress line at most this often (s of wall time): the log shows the run is alive
 PROGRESS_SECONDS = 5.0
+# the MPI task count the job was given (``python -m dem.cli ... --tasks N`` sets it from the
+# rule's resources.tasks): every Run stops unless LAMMPS' world has that many ranks
+TASKS_ENV = "DEM_MPI_TASKS"
+
+
+def check_tasks(size: int) -> None:
+    """Raise RuntimeError (dem.engine.require_world_size) unless a LAMMPS world of ``size`` ranks
+    is the task count in the environment (:data:`TASKS_ENV`; none set: no check).  A launcher
+    that does not reach the mpich wheel's MPI starts N serial copies, each of world size 1."""
+    tasks = os.environ.get(TASKS_ENV)
+    if tasks:
+        require_world_size(size, int(tasks))
 
 
 class Run(ClosedOnExit):
@@ -58,6 +73,11 @@ class Run(ClosedOnExit):
         self.effects = check_effects(scene["effects"], scene["boundary"])
         self.log_path = log_path
         self.engine = Engine(log_path, commands=[] if commands is None else commands, append_log=append_log)
+        try:
+            check_tasks(self.engine.world_size)
+        except RuntimeError:
+            self.engine.close()
+            raise
         self.gamma = self.numerics["damping"] if "cundall_damping" in self.effects else None
         self.step = 0
         self.needs_setup = True

@@ -1,4 +1,5 @@
 # Shared helpers: study validation, naming of results, wildcard constraints.
+import json
 import os
 
 from dem.config import ConfigError, config_hash, load_config, load_study_files
@@ -47,6 +48,12 @@ def mpi_tasks(n):
     """MPI ranks for a LAMMPS run of n grains: the study's mpi.tasks from mpi.min_grains on."""
     mpi = STUDY["mpi"]
     return mpi["tasks"] if n >= mpi["min_grains"] else 1
+
+
+def as_json(value):
+    """A validated scene (or list of scenes) as JSON text for a dem.cli argument (--scene):
+    the command reads back exactly the dict the rule holds."""
+    return json.dumps(value)
 
 
 def study_subset(*keys):

@@ -61,7 +61,7 @@ rule isotropic_path:
     params:
         study=study_subset("seed"),
         material_path=STUDY["material"],
-        scene=lambda wc: SCENES[wc.iso_scene],
+        scene=lambda wc: as_json(SCENES[wc.iso_scene]),
         levels=lambda wc: isotropic_levels(int(wc.n)),
         unload=lambda wc: [] if int(wc.n) in FS_COMMINUTION else FS["unload_levels_Pa"],
         energy_every=lambda wc: audit_every(wc.n, wc.r),  # the audited runs: FS_AUDITED
@@ -69,8 +69,15 @@ rule isotropic_path:
         f"{LOGS}/paths/{{iso_scene}}/n{{n}}/r{{r}}.log",
     benchmark:
         f"{BENCH}/paths/{{iso_scene}}/n{{n}}/r{{r}}.tsv"
-    script:
-        "../scripts/path.py"
+    resources:
+        mpi="mpiexec",
+        tasks=lambda wc: mpi_tasks(int(wc.n)),
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli path --tasks {resources.tasks}"
+        " --state {input.state} --restart {input.restart} --study {params.study[study]} --seed {params.study[seed]}"
+        " --material-file {params.material_path} --scene {params.scene:q} --realization-index {wildcards.r}"
+        " --levels {params.levels} --unload {params.unload} --energy-every {params.energy_every}"
+        " --history {output.history} --summary {output.summary} --psd {output.psd} --log {log}"
 
 
 rule ctc_path:
@@ -84,7 +91,7 @@ rule ctc_path:
     params:
         study=study_subset("seed"),
         material_path=STUDY["material"],
-        scene=lambda wc: SCENES[wc.ctc_scene],
+        scene=lambda wc: as_json(SCENES[wc.ctc_scene]),
         sigma_c=lambda wc: pressure_from_label(wc.sigma),
         axial_strain=FS["axial_strain"],
         # with crushing too: the audit books each replacement (dissipated_crushing_J) on any path
@@ -93,8 +100,15 @@ rule ctc_path:
         f"{LOGS}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.log",
     benchmark:
         f"{BENCH}/paths/{{ctc_scene}}/{{sigma}}/n{{n}}/r{{r}}.tsv"
-    script:
-        "../scripts/path.py"
+    resources:
+        mpi="mpiexec",
+        tasks=lambda wc: mpi_tasks(int(wc.n)),
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli path --tasks {resources.tasks}"
+        " --state {input.state} --restart {input.restart} --study {params.study[study]} --seed {params.study[seed]}"
+        " --material-file {params.material_path} --scene {params.scene:q} --realization-index {wildcards.r}"
+        " --sigma-c {params.sigma_c} --axial-strain {params.axial_strain} --energy-every {params.energy_every}"
+        " --history {output.history} --summary {output.summary} --psd {output.psd} --log {log}"
 
 
 rule finite_strain_curves:
@@ -265,7 +279,7 @@ rule internal_porosity_path:
     params:
         study=study_subset("seed"),
         material_path=STUDY["material"],
-        scene=lambda wc: scene_with_internal_porosity(wc.phi),
+        scene=lambda wc: as_json(scene_with_internal_porosity(wc.phi)),
         levels=lambda wc: isotropic_levels(int(wc.n)),
         unload=lambda wc: [] if int(wc.n) in FS_COMMINUTION else FS["unload_levels_Pa"],
         energy_every=lambda wc: audit_every(wc.n, wc.r),
@@ -273,8 +287,15 @@ rule internal_porosity_path:
         f"{LOGS}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.log",
     benchmark:
         f"{BENCH}/paths/internal_porosity/phi{{phi}}/n{{n}}/r{{r}}.tsv"
-    script:
-        "../scripts/path.py"
+    resources:
+        mpi="mpiexec",
+        tasks=lambda wc: mpi_tasks(int(wc.n)),
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli path --tasks {resources.tasks}"
+        " --state {input.state} --restart {input.restart} --study {params.study[study]} --seed {params.study[seed]}"
+        " --material-file {params.material_path} --scene {params.scene:q} --realization-index {wildcards.r}"
+        " --levels {params.levels} --unload {params.unload} --energy-every {params.energy_every}"
+        " --history {output.history} --summary {output.summary} --psd {output.psd} --log {log}"
 
 
 INTERNAL_POROSITY_OUTPUTS = []

@@ -75,13 +75,18 @@ if PART:
             study=study_subset("seed"),
             material_path=STUDY["material"],
             # KUBC first: its secant moduli size the SUBC stress increments (dem.probes)
-            probe_scenes=[SCENES["kubc_probe"], SCENES["subc_probe"]],
+            probe_scenes=as_json([SCENES["kubc_probe"], SCENES["subc_probe"]]),
         log:
             f"{LOGS}/partition/k{{k}}/subdomain_probes_b{{b}}.log",
         benchmark:
             f"{BENCH}/partition/k{{k}}/subdomain_probes_b{{b}}.tsv"
-        script:
-            "../scripts/partition_subdomain_probes.py"
+        resources:
+            mpi="mpiexec",
+            tasks=lambda wc: mpi_tasks(PART_CELL_N[int(wc.k)]),  # a subdomain holds about PART_CELL_N grains
+        shell:
+            "{resources.mpi} -n {resources.tasks} python -m dem.cli subdomain-probes --tasks {resources.tasks}"
+            " --states {params.states} --study {params.study[study]} --seed {params.study[seed]}"
+            " --material-file {params.material_path} --probe-scenes {params.probe_scenes:q} --output {output} --log {log}"
 
     rule partition_periodic_probes:
         input:
@@ -92,14 +97,20 @@ if PART:
         params:
             study=study_subset("seed"),
             material_path=STUDY["material"],
-            scene=SCENES["periodic_probe"],
+            scene=as_json(SCENES["periodic_probe"]),
             sigma_c=lambda wc: pressure_from_label(wc.sigma),
         log:
             f"{LOGS}/partition/periodic/{{sigma}}/n{{n}}/r{{r}}.log",
         benchmark:
             f"{BENCH}/partition/periodic/{{sigma}}/n{{n}}/r{{r}}.tsv"
-        script:
-            "../scripts/partition_periodic_probes.py"
+        resources:
+            mpi="mpiexec",
+            tasks=lambda wc: mpi_tasks(int(wc.n)),
+        shell:
+            "{resources.mpi} -n {resources.tasks} python -m dem.cli periodic-probes --tasks {resources.tasks}"
+            " --state {input.state} --restart {input.restart} --study {params.study[study]} --seed {params.study[seed]}"
+            " --material-file {params.material_path} --scene {params.scene:q} --sigma-c {params.sigma_c}"
+            " --realization-index {wildcards.r} --output {output} --log {log}"
 
     rule partition_comparison:
         localrule: True  # a gathering rule (Snakefile)
