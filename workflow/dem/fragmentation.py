@@ -113,7 +113,11 @@ Tracked: grain count, crushed mass fraction (initial grains no longer present, b
 unresolved mass (of which dust from grains at the limit), PSD snapshots (diameters and book
 masses) on request.
 
-Serial only: the arrays handled are the local atoms of one rank.
+Under MPI every rank reads all grains and all contacts (dem.engine.Engine.all_atoms,
+``all_rows``), so every rank finds the same broken grains and plans the same fragments with
+the same ids; each fragment is created on the rank that owns its position, which alone sets
+its radius, mass, velocity and spin.  The books (masses, the mass-scaling quantile and time
+step) are taken over all grains.
 """
 from __future__ import annotations
 

@@ -208,14 +208,16 @@ class MicroRun(ClosedOnExit):
     @classmethod
     def from_data_file(cls, data_file, bounds, types, scene: dict, density: float, sigma_ref: float,
                        time_step: float, log_path=None, stress=None, velocity_gradient=None,
-                       progress=print, dump_dir=None) -> "MicroRun":
+                       progress=print, dump_dir=None, radii=None) -> "MicroRun":
         """A fresh model from a LAMMPS data file (dem.engine.write_data_file) under the scene's
         micro-boundary, with no contact history (e.g. a constructed lattice).
 
         bounds: (3,2) box lo/hi (m) of the data file; types: dem.engine.AtomTypes;
         time_step: s; stress (3,3) Pa and velocity_gradient (3,3) 1/s as for the constructor.
+        radii: (N,) m of the file's grains in its order, default read from the file (under MPI
+        give them: only rank 0 writes the file, and LAMMPS reads it there only).
         """
-        radii = _data_file_radii(data_file)
+        radii = _data_file_radii(data_file) if radii is None else np.asarray(radii, dtype=float)
         skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
         cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
                               scene["effects"], scene["numerics"], time_step, skin,

@@ -404,7 +404,9 @@ def probe_subdomain(subdomain_state_path, material, probe_scenes, log_path=None,
         t0 = time.time()
         with MicroRun.from_data_file(data, bounds, types, hold_scene, material.density, sigma_c,
                                      float(attrs["time_step_s"]), stress=isotropic(sigma_c), progress=progress,
-                                     log_path=f"{log_path}.hold" if log_path else None) as held:
+                                     log_path=f"{log_path}.hold" if log_path else None,
+                                     # the file's radii (written %.17g: the same numbers) on every rank
+                                     radii=sub.arrays["radius"]) as held:
             try:
                 final, status, detail = hold_at_confinement(held, sigma_c, f"hold subdomain {index} at sigma_c"), \
                     "settled", ""

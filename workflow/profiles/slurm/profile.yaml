@@ -55,14 +55,21 @@ set-resources:
     mem_mb_per_cpu: 2000
     runtime: 1525
   isotropic_path:
+    mpi: "srun"
     mem_mb: 4000
     runtime: 2880
   ctc_path:
+    mpi: "srun"
     mem_mb: 4000
     runtime: 60
   internal_porosity_path:
+    mpi: "srun"
     mem_mb: 4000
     runtime: 205
+  partition_periodic_probes:
+    mpi: "srun"
+  partition_subdomain_probes:
+    mpi: "srun"
   hep_bulk_calibration:
     runtime: 120
   hep_realization_calibration:
