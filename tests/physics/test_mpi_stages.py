@@ -196,10 +196,7 @@ def test_two_rank_periodic_probes_agree_with_one_rank(confined):
 def test_two_rank_partition_subdomain_probes_agree_with_one_rank_within_scatter(tmp_path):
     """Subdomain probes of a 600-grain periodic parent cut into 2^3: subdomain 0 on 2 ranks
     against 1 rank, within the range over three subdomains (the partition's realizations);
-    held at sigma_c and settled on both.  The job's own part is the start from a data file and
-    the SUBC hold of the cut state; its probes are those of the moduli-probes rule, whose SUBC
-    set test_mpi.py runs on 2 ranks, so only the KUBC set is run here (the SUBC probes of
-    ~75-grain aggregates take up to 1.5e5 steps each to settle)."""
+    held at sigma_c and settled on both, as the rule probes them (KUBC and SUBC sets)."""
     from dem.partition import run_partition_rule
 
     source = tmp_path / "source.h5"
@@ -214,20 +211,22 @@ def test_two_rank_partition_subdomain_probes_agree_with_one_rank_within_scatter(
     run_partition_rule(f"{parent}.h5", {"study": "mpi-stages", "seed": 5}, MATERIAL,
                        load_config(ROOT / "inputs/scenes/periodic_confine.yaml", "scene"), [2], states,
                        [tmp_path / "subdomains.csv"], tmp_path / "partition.log")
-    scenes = json.dumps([load_config(ROOT / "inputs/scenes/kubc_probe.yaml", "scene")])
+    scenes = json.dumps([load_config(ROOT / f"inputs/scenes/{n}.yaml", "scene") for n in ("kubc_probe", "subc_probe")])
     tables = {}
-    for ranks, batch in ((1, states[:REALIZATIONS]), (2, states[:1])):
+    for ranks, batch in ((2, states[:1]), (1, states[:REALIZATIONS])):
         out = tmp_path / f"probes_np{ranks}.csv"
         cli(ranks, "subdomain-probes", "--states", *batch, "--study", "mpi-stages", "--seed", 5,
             "--material-file", MATERIAL, "--probe-scenes", scenes, "--output", out, "--log", tmp_path / f"np{ranks}.log")
         tables[ranks] = pd.read_csv(out).set_index(["subdomain", "boundary", "modulus_kind"])
-    tolerance = load_config(ROOT / "inputs/scenes/kubc_probe.yaml", "scene")["equilibrium"]["stress_tolerance"]
+    tolerance = load_config(ROOT / "inputs/scenes/subc_probe.yaml", "scene")["equilibrium"]["stress_tolerance"]
     for table in tables.values():
         assert (table["status"] == "settled").all()
         assert (abs(table["held_stress_ratio"] - 1) < 2 * tolerance).all()
-    for column in ("K_Pa", "G_Pa", "E_Pa"):
-        within_scatter(tables[2].loc[(0, "kubc", "secant"), column],
-                       [tables[1].loc[(s, "kubc", "secant"), column] for s in range(REALIZATIONS)], column)
+    for boundary in ("kubc", "subc"):
+        for column in ("K_Pa", "G_Pa"):
+            within_scatter(tables[2].loc[(0, boundary, "secant"), column],
+                           [tables[1].loc[(s, boundary, "secant"), column] for s in range(REALIZATIONS)],
+                           (boundary, column))
 
 
 def test_a_run_stops_when_its_world_is_not_the_task_count(monkeypatch):

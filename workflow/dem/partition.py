@@ -38,7 +38,9 @@ above the SUBC scenes' 1e-2.  Those subdomains are reported (row ``status``), ne
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -369,7 +371,6 @@ def probe_subdomain(subdomain_state_path, material, probe_scenes, log_path=None,
     ``status_detail``: such rows are reported, and the comparison counts and excludes them
     (analysis.partition).
     """
-    import tempfile
     import time
 
     from dem.engine import AtomTypes
@@ -398,7 +399,7 @@ def probe_subdomain(subdomain_state_path, material, probe_scenes, log_path=None,
                     np.asarray(_json_attr(attrs["subdomain_origin_m"])), np.asarray(arrays["parent_index"]),
                     {name: arrays[name] for name in ("position", "radius", "type")})
     base = {**(base or {}), "sigma_c_Pa": sigma_c}
-    with tempfile.TemporaryDirectory(prefix="subdomain_") as tmp:
+    with scratch_folder(log_path) as tmp:
         data = f"{tmp}/subdomain.data"
         bounds = write_subdomain_data_file(sub, data, arrays["density"], types.n_types)
         t0 = time.time()
@@ -532,6 +533,29 @@ def run_subdomain_probes_rule(subdomain_state_paths, study: dict, material_path,
         write_table(output, rows)
         clear_workdir(workdir)
     return rows
+
+
+@contextmanager
+def scratch_folder(log_path):
+    """The folder of a subdomain's data file and held restart, removed at the end: beside the
+    log (``<log>.scratch``) when there is one, so that every MPI rank names the same files
+    (LAMMPS' read_data checks on every rank that its file can be read; rank 0 writes it before
+    the LAMMPS instance, whose creation all ranks pass together, exists); else a temporary one."""
+    import shutil
+    import tempfile
+
+    from dem.state import mpi_rank
+    if not log_path:
+        with tempfile.TemporaryDirectory(prefix="subdomain_") as tmp:
+            yield tmp
+        return
+    folder = Path(f"{log_path}.scratch")
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        yield str(folder)
+    finally:
+        if mpi_rank() == 0:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def _json_attr(value):
