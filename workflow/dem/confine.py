@@ -41,7 +41,7 @@ from dem.engine import (AtomTypes, check_effects, mass_scaling, setup_commands, 
                         write_data_file)
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
-from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir
+from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir, input_fingerprint
 
 GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts as a gas
 
@@ -67,17 +67,10 @@ def servo_strain_rate(error: float, p: float, sigma_c: float, numerics: dict, d_
 
 
 def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: dict, seed: int) -> str:
-    """Hash of everything a confinement depends on: a checkpoint resumes only the same run."""
-    import hashlib
-    h = hashlib.sha256()
-    for key in sorted(realization):
-        h.update(key.encode())
-        h.update(np.ascontiguousarray(realization[key]).tobytes())
-    # the health limits watch the run without changing it: a checkpoint survives raising one
-    # (nor does its dump series)
-    physics = {k: v for k, v in scene.items() if k not in ("health", "output")}
-    h.update(json.dumps([physics, float(sigma_c), property_bins, int(seed)], sort_keys=True, default=str).encode())
-    return h.hexdigest()[:20]
+    """Hash of everything a confinement depends on (dem.run.input_fingerprint): the realization's
+    arrays, the scene's physics, sigma_c (Pa), the property bins and the placement seed.  A
+    checkpoint resumes only the same run."""
+    return input_fingerprint(scene, float(sigma_c), property_bins, int(seed), arrays=[realization])
 
 
 class WallBox:

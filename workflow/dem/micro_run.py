@@ -28,7 +28,6 @@ implementation; fast boundaries are damped hard, quiet ones lightly).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
@@ -42,7 +41,7 @@ from dem.contact import contact_model
 from dem.dump_series import install_dump_series
 from dem.engine import ClosedOnExit, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
-from dem.run import Checkpoint, Run, checkpoint_interval
+from dem.run import Checkpoint, Run, checkpoint_interval, input_fingerprint, types_record
 from dem.state import json_ready
 
 
@@ -421,13 +420,7 @@ def subc_fingerprint(restart_file, scene: dict, sigma_c: float, density: float, 
     """Hash of everything a SUBC confinement depends on: the bytes of the box-confined restart,
     the scene's physics (its health limits and dump series watch the run without changing it),
     sigma_c (Pa), the density (kg/m^3) and the atom types.  A checkpoint resumes only the same run."""
-    h = hashlib.sha256(Path(restart_file).read_bytes())
-    physics = {k: v for k, v in scene.items() if k not in ("health", "output")}
-    kinds = None if types is None else [np.asarray(types.youngs_modulus, dtype=float).tolist(),
-                                        np.asarray(types.friction_coefficient, dtype=float).tolist(),
-                                        float(types.poisson_ratio), float(types.restitution)]
-    h.update(json.dumps([physics, float(sigma_c), float(density), kinds], sort_keys=True, default=str).encode())
-    return h.hexdigest()[:20]
+    return input_fingerprint(scene, float(sigma_c), float(density), types_record(types), files=[restart_file])
 
 
 def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print, *,

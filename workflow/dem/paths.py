@@ -52,7 +52,6 @@ Serial only (one MPI rank): the crushing replacement works on the local atom arr
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import sys
@@ -67,7 +66,7 @@ from dem.contact import contact_model, effective_radius, tangential_elastic_ener
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, ClosedOnExit
-from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir
+from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir, input_fingerprint
 from dem.state import json_ready
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
@@ -101,13 +100,7 @@ def path_fingerprint(restart_path, state: dict, scene: dict, seed: int, energy_e
     its health limits and dump series, which watch the run without changing it), the fragment
     seed, the energy-audit interval and ``path_inputs`` (JSON-ready: the levels, sigma_c,
     axial strain ... the caller will drive the path through)."""
-    h = hashlib.sha256(Path(restart_path).read_bytes())
-    for key in sorted(state):
-        h.update(key.encode())
-        h.update(np.ascontiguousarray(state[key]).tobytes())
-    physics = {k: v for k, v in scene.items() if k not in ("health", "output")}
-    h.update(json.dumps([physics, int(seed), energy_every, path_inputs], sort_keys=True, default=str).encode())
-    return h.hexdigest()[:20]
+    return input_fingerprint(scene, int(seed), energy_every, path_inputs, files=[restart_path], arrays=[state])
 
 
 @dataclass

@@ -50,8 +50,6 @@ equilibrium checks start).
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import tempfile
 import time
@@ -64,7 +62,7 @@ from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compli
                             stiffness_from_strain_probes)
 from dem.engine import RestartMismatch, check_restart_read
 from dem.micro_run import MicroRun, isotropic
-from dem.run import Ledger
+from dem.run import Ledger, input_fingerprint, types_record
 from dem.state import atomic_path, json_ready
 
 PROBES = ("11", "22", "33", "23", "13", "12", "iso")
@@ -195,26 +193,13 @@ def probe_fingerprint(source, scenes, sigma_c: float, density: float, probes, ty
     None; settle: whether the state is settled first; restart_virial: (6,) J the restart was
     written with; extra: any further JSON-ready input (e.g. a periodic cell's radii).
     """
-    h = hashlib.sha256()
-    if hasattr(source, "engine"):
-        arrays = source.engine.state_arrays()
-        for key in sorted(arrays):
-            h.update(key.encode())
-            h.update(np.ascontiguousarray(arrays[key]).tobytes())
-        h.update(np.ascontiguousarray(source.engine.contact_virial()).tobytes())
-    else:
-        with open(source, "rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
-                h.update(chunk)
+    live = hasattr(source, "engine")
+    files = [] if live else [source]
+    arrays = [source.engine.state_arrays(), source.engine.contact_virial()] if live else []
     scenes = [scenes] if isinstance(scenes, dict) else list(scenes)
-    physics = [{k: v for k, v in sc.items() if k not in ("health", "output")} for sc in scenes]
-    types_record = None if types is None else [np.asarray(types.youngs_modulus, dtype=float).tolist(),
-                                               np.asarray(types.friction_coefficient, dtype=float).tolist(),
-                                               float(types.poisson_ratio), float(types.restitution)]
     virial = None if restart_virial is None else np.asarray(restart_virial, dtype=float).tolist()
-    h.update(json.dumps([physics, float(sigma_c), float(density), list(probes), types_record, moduli, bool(settle),
-                         virial, extra], sort_keys=True, default=str).encode())
-    return h.hexdigest()[:20]
+    return input_fingerprint(scenes, float(sigma_c), float(density), list(probes), types_record(types), moduli,
+                             bool(settle), virial, extra, files=files, arrays=arrays)
 
 
 def check_probe_scene(scene: dict, boundary: str) -> dict:

@@ -23,9 +23,14 @@ coupling, a deform fix, crushing).  What the Run does for all of them:
 * keep checkpoints (:class:`Checkpoint`: a restart and the driver's state, committed
   atomically; :meth:`Run.save_checkpoint`);
 * know its MPI rank and world size (:attr:`Run.rank`, :attr:`Run.size`).
+
+A driver's checkpoint schedule (when it writes one, and continuing from it) is a
+:class:`CheckpointSchedule`; the key of a checkpoint or a ledger, the hash of a job's inputs, is
+:func:`input_fingerprint`.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -215,6 +220,53 @@ class Run(ClosedOnExit):
     def close(self) -> None:
         self.engine.close()
 
+
+
+# scene blocks that watch a run without changing it (run-health limits, dump series): a
+# checkpoint or ledger survives a change of them
+WATCH_BLOCKS = ("health", "output")
+
+
+def scene_physics(scene: dict) -> dict:
+    """The scene less its :data:`WATCH_BLOCKS`: what a run's result depends on."""
+    return {k: v for k, v in scene.items() if k not in WATCH_BLOCKS}
+
+
+def types_record(types) -> list | None:
+    """JSON-ready record of the atom types (dem.engine.AtomTypes or a ContactModel's types):
+    [E per type (Pa), friction per type, Poisson ratio, restitution]; None for None."""
+    if types is None:
+        return None
+    return [np.asarray(types.youngs_modulus, dtype=float).tolist(),
+            np.asarray(types.friction_coefficient, dtype=float).tolist(),
+            float(types.poisson_ratio), float(types.restitution)]
+
+
+def input_fingerprint(scenes, *inputs, files=(), arrays=()) -> str:
+    """Hash of everything a job depends on: the key of its :class:`Checkpoint` or :class:`Ledger`
+    (one of other inputs is ignored).  First 20 hex digits of a SHA-256 over, in this order:
+
+    files: paths whose bytes are hashed (e.g. the LAMMPS restart a job starts from);
+    arrays: each a dict of arrays (key and C-ordered bytes, keys sorted) or one array;
+    scenes and inputs: the JSON (sorted keys, ``str`` of what JSON does not know) of the list
+    [physics, *inputs], physics being :func:`scene_physics` of ``scenes`` (a scene dict), or the
+    list of them (a list of scenes).  inputs: JSON-ready values (stresses in Pa, seeds ...).
+    """
+    h = hashlib.sha256()
+    for path in files:
+        with open(path, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    for block in arrays:
+        if isinstance(block, dict):
+            for key in sorted(block):
+                h.update(key.encode())
+                h.update(np.ascontiguousarray(block[key]).tobytes())
+        else:
+            h.update(np.ascontiguousarray(block).tobytes())
+    physics = scene_physics(scenes) if isinstance(scenes, dict) else [scene_physics(s) for s in scenes]
+    h.update(json.dumps([physics, *inputs], sort_keys=True, default=str).encode())
+    return h.hexdigest()[:20]
 
 
 def checkpoint_interval(numerics: dict, n_grains: int, ranks: int = 1) -> int:
