@@ -41,7 +41,7 @@ from dem.engine import (AtomTypes, check_effects, mass_scaling, setup_commands, 
                         write_data_file)
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
-from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir, input_fingerprint
+from dem.run import Checkpoint, CheckpointSchedule, Run, clear_workdir, input_fingerprint
 
 GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts as a gas
 
@@ -147,6 +147,7 @@ class _Confinement:
         self.densities, self.r_time_step = mass_scaling(self.radii_true, material.density,
                                                         n["mass_scaling_quantile"])
         self.history: list[dict] = []
+        self.compaction = Compaction(self)
         workdir.mkdir(parents=True, exist_ok=True)
         self.checkpoint = Checkpoint(workdir, fingerprint(realization, scene, sigma_c, property_bins, seed))
         self.log_path = log_path
@@ -162,14 +163,13 @@ class _Confinement:
             self.bounds = np.array([[0.0, edge]] * 3)
             data_file = workdir / "initial.data"
             write_data_file(data_file, positions, radii0, types, self.densities, self.bounds, self.types.n_types)
-            self.dt = self._time_step()
+            self.dt = self.compaction.time_step()
             self.run.start(setup_commands(
                 self.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
                 self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
                 scene.get("wall_friction", 0.0), contact=self.contact))
         self._define_measures()
-        self._checkpoint_every = checkpoint_interval(self.numerics, len(self.radii_true), self.run.size)
-        self._last_checkpoint_step = self.step
+        self.schedule = CheckpointSchedule(self.run, self.checkpoint)  # from this step on
         self.run.watch(f"confine {self.boundary}", material.density, self.d_mean, self.contact,
                        last_good_path=workdir / "last_good.h5", start_step=self.step)
         if saved is not None:
@@ -201,19 +201,14 @@ class _Confinement:
         self.run.start_from_restart(self.checkpoint.restart, self.boundary, self.contact, skin, walls=walls)
         self.run.set_ghost_cutoff(float(self.radii_true.max() * self.multiplier), skin)
         self.engine.command(f"timestep {self.dt:.10g}")
-        # a restart carries the deform fix's own restart data; a fix of the same ID defined after
-        # read_restart would take it up and reset its box reference, so each continuation names
-        # its fix after its step
-        self._deform_id = f"deform_pressure_{self.step}"
-        self._deform_rate_max = None
+        self.compaction.continued(self.step)
         self.run.needs_setup = True
         self._continued_at = self.step
 
     def _maybe_checkpoint(self) -> bool:
         """Write a checkpoint when its step interval (dem.run.checkpoint_interval) has passed and
         continue from it; True when it did (the caller then starts the model as a resumed run does)."""
-        every = self._checkpoint_every
-        if every <= 0 or self.step - self._last_checkpoint_step < every or self.step == self._continued_at:
+        if not self.schedule.due(len(self.radii_true)) or self.step == self._continued_at:
             # (the state at the step a run continued from is that checkpoint already; writing
             # and reading it again would change a few forces in their last bit)
             return False
@@ -223,18 +218,11 @@ class _Confinement:
         state = json.loads(json.dumps({"step": self.step, "multiplier": self.multiplier, "dt": self.dt,
                                        "bounds": self.bounds.tolist(), "history": self.history,
                                        "health": self.health.books()}))
-        self.run.save_checkpoint(self.checkpoint, state)
-        self.run.reopen()
-        self._continue_from(state)
+        self.schedule.write(state, self._continue_from)
         self._define_measures()
-        self._last_checkpoint_step = self.step
         return True
 
     # -- measurement ----------------------------------------------------------------------
-    def _time_step(self) -> float:
-        return self.contact.time_step(self.r_time_step * self.multiplier, self.material.density,
-                                      self.numerics["dt_safety"])
-
     def _define_measures(self):
         """The walls' force sums and the scene's dump series (again on every engine)."""
         self.dumps = install_dump_series(self.engine, self.scene, self.dump_dir)
@@ -255,44 +243,7 @@ class _Confinement:
     def unbalanced_ratio(self) -> float:
         return self.run.unbalanced_ratio()
 
-    # -- control --------------------------------------------------------------------------
-    def _apply_rate(self, rate: float, rate_max: float, steps: int) -> bool:
-        """Set the compaction for the next chunk; True when the model changed (needs re-setup)."""
-        if self.boundary == "walls":
-            factor = math.exp(rate * steps * self.dt)
-            self.engine.scale_radii(factor)
-            self.multiplier *= factor
-            self.dt = self._time_step()
-            self.engine.command(f"timestep {self.dt:.10g}")
-            return True
-        if rate_max != self._deform_rate_max:
-            # fix deform/pressure runs the same proportional law every step:
-            # rate = gain |e| capped at max/rate, with gain = rate_max / band.
-            if self._deform_rate_max is not None:
-                self.engine.command(f"unfix {self._deform_id}")
-            gain = rate_max / self.numerics["servo_band"]
-            parts = " ".join(f"{a} pressure {self.sigma_c:.10g} {gain:.10g}" for a in "xyz")
-            self.engine.command(f"fix {self._deform_id} all deform/pressure 1 {parts} "
-                                f"normalize/pressure yes max/rate {rate_max:.10g} remap x")
-            self._deform_rate_max = rate_max
-            return True
-        return False
-
-    _deform_rate_max = None
-    _deform_id = "deform_pressure"
     _continued_at = None  # the step of the checkpoint this run last continued from
-
-    def _rescale_to_sampled_radii(self):
-        """Similarity transformation that restores the sampled radii (walls only)."""
-        s = 1.0 / self.multiplier
-        centre = self.bounds.mean(axis=1, keepdims=True)
-        self.bounds = centre + (self.bounds - centre) * s
-        self.engine.command(f"change_box all x scale {s:.15g} y scale {s:.15g} z scale {s:.15g} remap")
-        self.engine.scale_radii(s)
-        self.multiplier = 1.0
-        self.walls.move_to(self.bounds)
-        self.dt = self._time_step()
-        self.engine.command(f"timestep {self.dt:.10g}")
 
     def record(self, sigma, error, rate, unbalanced=math.nan):
         row = {"step": self.step, "time_step_s": self.dt, "mean_stress_Pa": float(sigma[:3].mean()),
@@ -336,7 +287,7 @@ class _Confinement:
                 if unbalanced < tol_u:
                     if self.boundary == "walls" and abs(self.multiplier - 1.0) > 1e-3:
                         self.record(sigma, error, 0.0, unbalanced)
-                        self._rescale_to_sampled_radii()
+                        self.compaction.rescale_to_sampled_radii()
                         self.run.advance(interval, setup=True)
                         continue
                     self.record(sigma, error, 0.0, unbalanced)
@@ -354,36 +305,105 @@ class _Confinement:
                 last_report = time.time()
                 self.progress(f"[confine {self.boundary}] step {self.step:>9d}  p = {p / 1e6:9.4f} MPa  "
                               f"error {error:+.2e}  unbalanced {unbalanced:.2e}  wall {last_report - t0:6.1f} s")
-            changed = self._apply_rate(rate, rate_max, interval)
+            changed = self.compaction.apply_rate(rate, rate_max, interval)
             self.run.advance(interval, setup=changed)
 
-    def summary(self) -> dict:
-        sigma = self.stress()
-        self._check_health(sigma, force=True)
-        volume = self.volume()
-        solid = (4.0 / 3.0) * math.pi * float(np.sum((self.radii_true * self.multiplier) ** 3))
-        box = self.engine.box()
-        row = {
-            "boundary": self.boundary,
-            "n_grains": int(len(self.radii_true)),
-            "sigma_c_Pa": self.sigma_c,
-            "mean_stress_Pa": float(sigma[:3].mean()),
-            "porosity": 1.0 - solid / volume,
-            "coordination_number": self.engine.compute_scalar("coordination"),
-            "window_size_m": float(np.mean(box[:, 1] - box[:, 0])),
-            "unbalanced_force_ratio": self.history[-1]["unbalanced_force_ratio"],
-            "steps": self.step,
-            "time_step_s": self.dt,
-            "radius_multiplier": self.multiplier,
-            "lost_atoms": len(self.radii_true) - self.engine.natoms,
-            "mass_scaling_quantile": self.numerics["mass_scaling_quantile"],
-            "added_mass_fraction": float(np.sum((self.densities - self.material.density) * self.radii_true ** 3)
-                                         / np.sum(self.material.density * self.radii_true ** 3)),
-        }
-        for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
-            row[f"stress_{name}_Pa"] = float(sigma[k])
-        row.update(self.health.summary())
-        return row
+
+def confinement_summary(conf: _Confinement) -> dict:
+    """The one-row summary of a finished confinement (after a final health check): stress
+    (Pa, compression positive), porosity, coordination, window size (m), steps, time step (s),
+    grains lost, the mass scaling and the run health's summary."""
+    sigma = conf.stress()
+    conf._check_health(sigma, force=True)
+    volume = conf.volume()
+    solid = (4.0 / 3.0) * math.pi * float(np.sum((conf.radii_true * conf.multiplier) ** 3))
+    box = conf.engine.box()
+    row = {
+        "boundary": conf.boundary,
+        "n_grains": int(len(conf.radii_true)),
+        "sigma_c_Pa": conf.sigma_c,
+        "mean_stress_Pa": float(sigma[:3].mean()),
+        "porosity": 1.0 - solid / volume,
+        "coordination_number": conf.engine.compute_scalar("coordination"),
+        "window_size_m": float(np.mean(box[:, 1] - box[:, 0])),
+        "unbalanced_force_ratio": conf.history[-1]["unbalanced_force_ratio"],
+        "steps": conf.step,
+        "time_step_s": conf.dt,
+        "radius_multiplier": conf.multiplier,
+        "lost_atoms": len(conf.radii_true) - conf.engine.natoms,
+        "mass_scaling_quantile": conf.numerics["mass_scaling_quantile"],
+        "added_mass_fraction": float(np.sum((conf.densities - conf.material.density) * conf.radii_true ** 3)
+                                     / np.sum(conf.material.density * conf.radii_true ** 3)),
+    }
+    for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
+        row[f"stress_{name}_Pa"] = float(sigma[k])
+    row.update(conf.health.summary())
+    return row
+
+
+class Compaction:
+    """The actuator of the confinement servo: how a strain rate compacts the packing (module
+    docstring).  ``walls``: internal compaction, every radius grown by exp(rate steps dt) (rate
+    1/s, positive compresses), the time step following the radii; ``periodic``: one
+    ``fix deform/pressure`` on the three normal stresses, re-issued when its rate cap changes.
+
+    conf: the confinement (its run, radius multiplier, time step ``dt`` s, walls and bounds).
+    ``deform_id``: the deform fix's ID; ``deform_rate_max``: the rate cap of the fix in place
+    (1/s; None: no fix on the current engine).
+    """
+
+    def __init__(self, conf: "_Confinement"):
+        self.conf = conf
+        self.deform_id, self.deform_rate_max = "deform_pressure", None
+
+    def continued(self, step: int) -> None:
+        """The model continues from the checkpoint at ``step`` on a new engine."""
+        # a restart carries the deform fix's own restart data; a fix of the same ID defined after
+        # read_restart would take it up and reset its box reference, so each continuation names
+        # its fix after its step
+        self.deform_id, self.deform_rate_max = f"deform_pressure_{step}", None
+
+    def time_step(self) -> float:
+        """The pair model's time step (s) at the current radius multiplier."""
+        c = self.conf
+        return c.contact.time_step(c.r_time_step * c.multiplier, c.material.density, c.numerics["dt_safety"])
+
+    def apply_rate(self, rate: float, rate_max: float, steps: int) -> bool:
+        """Set the compaction for the next chunk of ``steps`` at ``rate`` (1/s) capped at
+        ``rate_max``; True when the model changed (needs re-setup)."""
+        c = self.conf
+        if c.boundary == "walls":
+            factor = math.exp(rate * steps * c.dt)
+            c.engine.scale_radii(factor)
+            c.multiplier *= factor
+            c.dt = self.time_step()
+            c.engine.command(f"timestep {c.dt:.10g}")
+            return True
+        if rate_max != self.deform_rate_max:
+            # fix deform/pressure runs the same proportional law every step:
+            # rate = gain |e| capped at max/rate, with gain = rate_max / band.
+            if self.deform_rate_max is not None:
+                c.engine.command(f"unfix {self.deform_id}")
+            gain = rate_max / c.numerics["servo_band"]
+            parts = " ".join(f"{a} pressure {c.sigma_c:.10g} {gain:.10g}" for a in "xyz")
+            c.engine.command(f"fix {self.deform_id} all deform/pressure 1 {parts} "
+                             f"normalize/pressure yes max/rate {rate_max:.10g} remap x")
+            self.deform_rate_max = rate_max
+            return True
+        return False
+
+    def rescale_to_sampled_radii(self) -> None:
+        """Similarity transformation that restores the sampled radii (walls only)."""
+        c = self.conf
+        s = 1.0 / c.multiplier
+        centre = c.bounds.mean(axis=1, keepdims=True)
+        c.bounds = centre + (c.bounds - centre) * s
+        c.engine.command(f"change_box all x scale {s:.15g} y scale {s:.15g} z scale {s:.15g} remap")
+        c.engine.scale_radii(s)
+        c.multiplier = 1.0
+        c.walls.move_to(c.bounds)
+        c.dt = self.time_step()
+        c.engine.command(f"timestep {c.dt:.10g}")
 
 
 def confine(realization: dict, material: Material, scene: dict, sigma_c: float, property_bins: dict,
@@ -403,7 +423,7 @@ def confine(realization: dict, material: Material, scene: dict, sigma_c: float, 
     try:
         with run.health.guard():
             run.servo()
-        summary = run.summary()  # its final health check also stops on lost grains
+        summary = confinement_summary(run)  # its final health check also stops on lost grains
         summary["wall_time_s"] = time.time() - wall0
         state = run.engine.state_arrays()
         # what a read of the restart must give back (dem.engine.check_restart_read); the last

@@ -196,39 +196,45 @@ def crushed_mass_fraction(initial_ids, initial_diameters, current_ids, *,
     return float(np.sum(w[crushed]) / np.sum(w))
 
 
-class Fragmentation:
-    """Breakage checks and grain replacement on a running periodic model.
+def require_serial(engine) -> None:
+    """Crushing edits the local atom arrays: one MPI rank only."""
+    if int(engine.lmp.extract_setting("world_size")) != 1:
+        raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
 
-    engine: dem.engine.Engine (serial) holding the model; material: dem.material.Material;
-    settings: :func:`crushing_settings`; state: arrays of the model's grains ordered by id with
-    ``id`` (N,), ``radius`` (N,) m, ``survival_draw`` (N,) in (0, 1], ``type_youngs_modulus``;
-    numerics: the scene's numerics (dt_safety, mass_scaling_quantile).
+
+def local_atoms(engine, name):
+    """The local atoms' per-atom array ``name`` of ``engine`` (a LAMMPS view, first nlocal rows)."""
+    nlocal = engine.lmp.extract_global("nlocal")
+    return engine.lmp.numpy.extract_atom(name)[:nlocal]
+
+
+class CrushingBooks:
+    """The books of a crushing run, one entry per atom id (ids are never reused): strength
+    ``strength`` (Pa, compared with sigma_t; nan for deleted ids, +inf for unbreakable grains),
+    physical mass ``book_mass`` (kg), intra-granular pore fraction ``internal_porosity``, and
+    ``at_limit`` (no fragment of diameter >= d_min), each (max_id + 1,); the initial grains
+    (``initial_ids`` (N,), ``initial_diameters`` (N,) m, ``initial_mass`` kg); the unresolved
+    and dust masses (kg), the broken, dust and fragment counts and the replacement ``events``.
+    Their rules (strength from the Weibull statistics, the comminution limit) are the scene's
+    ``crushing`` settings (module docstring, steps 3 and 5).  What the books say of the model
+    (masses, solid volume, crushed fraction, PSD) is read on :attr:`engine`, the model they
+    describe (:class:`Fragmentation` holds it).
     """
 
-    def __init__(self, engine, material, settings: dict, state: dict, numerics: dict, *, seed: int = 0,
-                 progress=None, contact: ContactModel | None = None):
-        if int(engine.lmp.extract_setting("world_size")) != 1:
-            raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
-        self.engine, self.material, self.settings = engine, material, settings
-        self.numerics, self.seed = numerics, int(seed)
-        self.progress = progress or (lambda msg: None)
-        self.d_min = float(settings["d_min"])
-        self.check_interval = int(settings["check_interval"])
-        cs = material.crush_strength
-        self._weibull = (cs.sigma0, cs.reference_diameter, cs.weibull_modulus)
-        if "survival_draw" not in state:
-            raise ValueError("crushing needs the per-grain 'survival_draw' of the realization (state HDF5)")
-        ids = np.asarray(state["id"], dtype=np.int64)
-        radius = np.asarray(state["radius"], dtype=float)
-        draw = np.asarray(state["survival_draw"], dtype=float)
-        if ids.shape != radius.shape or ids.shape != draw.shape:
-            raise ValueError("state arrays 'id', 'radius', 'survival_draw' must have equal length")
-        live = self._local("id").astype(np.int64)
-        if set(live.tolist()) != set(ids.tolist()):
-            raise ValueError("state 'id' must list exactly the grains of the running model")
-        # the pair model's time step (default Hertz-Mindlin over the state's types)
-        self.contact = contact if contact is not None else HertzMindlin(
-            AtomTypes.from_state(state, material.poisson_ratio, material.restitution))
+    # What a checkpoint of a crushing run keeps besides the LAMMPS restart: the per-id books
+    # (strengths from the survival draws, book masses, internal porosities, limit flags), the
+    # next atom id, the mass, dust and fragment books, the event list, and the subclass's own
+    # STEP_BOOKS.  The fragment draws need no generator state: each parent's come from a
+    # generator seeded by (seed, CRUSH_STREAM, parent id), and the seed is part of the path's
+    # fingerprint.
+    ARRAY_BOOKS = ("strength", "book_mass", "internal_porosity", "at_limit", "initial_ids", "initial_diameters")
+    SCALAR_BOOKS = ("max_id", "initial_mass", "unresolved_mass", "dust_mass", "n_dust", "n_broken", "n_fragments")
+    STEP_BOOKS = ()
+
+    def __init__(self, material, settings: dict, ids: np.ndarray, radius: np.ndarray, draw: np.ndarray):
+        """Books of the grains ``ids`` (N,) of radius (N,) m and survival draw (N,) in (0, 1],
+        all of the material card's density and the settings' internal porosity."""
+        self._take_rules(material, settings)
         self.max_id = int(ids.max())
         size = self.max_id + 1
         self.strength = np.full(size, np.nan)       # Pa, in the units compared with sigma_t
@@ -247,74 +253,42 @@ class Fragmentation:
         self.n_broken = 0
         self.n_fragments = 0
         self.events: list[dict] = []
-        self.last_check = -1
-        self.n_checked_total = 0
-        self.attach(engine)
-        # the path scene's mass-scaling rule, on the book masses (the restart may come from a
-        # confinement with another quantile); sets the time step
-        self.apply_mass_scaling()
 
-    # -- checkpoints ----------------------------------------------------------------------
-    # What a checkpoint of a crushing run keeps besides the LAMMPS restart: the per-id books
-    # (strengths from the survival draws, book masses, internal porosities, limit flags), the
-    # next atom id, the mass, dust and fragment books, the event list and the check phase.
-    # The fragment draws need no generator state: each parent's come from a generator seeded
-    # by (seed, CRUSH_STREAM, parent id), and the seed is part of the path's fingerprint.
-    ARRAY_BOOKS = ("strength", "book_mass", "internal_porosity", "at_limit", "initial_ids", "initial_diameters")
-    SCALAR_BOOKS = ("max_id", "initial_mass", "unresolved_mass", "dust_mass", "n_dust", "n_broken", "n_fragments",
-                    "last_check", "n_checked_total", "time_step")
+    def _take_rules(self, material, settings: dict) -> None:
+        self.material, self.settings = material, settings
+        self.d_min = float(settings["d_min"])
+        cs = material.crush_strength
+        self._weibull = (cs.sigma0, cs.reference_diameter, cs.weibull_modulus)
 
     def checkpoint_state(self) -> dict:
         """The Python-side state of the crushing (JSON-ready once dem.run.json_ready has passed
-        over it; strengths hold nan for deleted ids and may hold inf): see :meth:`from_checkpoint`."""
-        out = {name: getattr(self, name) for name in self.ARRAY_BOOKS + self.SCALAR_BOOKS}
+        over it; strengths hold nan for deleted ids and may hold inf): see :meth:`restore_books`."""
+        out = {name: getattr(self, name) for name in self.ARRAY_BOOKS + self.SCALAR_BOOKS + self.STEP_BOOKS}
         out["events"] = list(self.events)
         return out
 
-    @classmethod
-    def from_checkpoint(cls, engine, material, settings: dict, numerics: dict, saved: dict, *, seed: int = 0,
-                        progress=None, contact: ContactModel | None = None) -> "Fragmentation":
-        """The crushing of a model continued from a checkpoint: ``saved`` is
-        :meth:`checkpoint_state` as written; ``engine`` holds the model read from the
-        checkpoint's restart (which carries the inertial masses and the time step, so nothing
-        is rewritten); call :meth:`attach` before the next run.  The other arguments as
-        :class:`Fragmentation`."""
-        if int(engine.lmp.extract_setting("world_size")) != 1:
-            raise ValueError("crushing runs on one MPI rank only (the replacement edits the local atom arrays)")
-        self = cls.__new__(cls)
-        self.material, self.settings, self.numerics, self.seed = material, settings, numerics, int(seed)
-        self.progress = progress or (lambda msg: None)
-        self.d_min = float(settings["d_min"])
-        self.check_interval = int(settings["check_interval"])
-        cs = material.crush_strength
-        self._weibull = (cs.sigma0, cs.reference_diameter, cs.weibull_modulus)
-        self.contact = contact
+    def restore_books(self, material, settings: dict, saved: dict) -> None:
+        """Take up the books of :meth:`checkpoint_state` as written (arrays from lists)."""
+        self._take_rules(material, settings)
         dtypes = {"at_limit": bool, "initial_ids": np.int64}
-        for name in cls.ARRAY_BOOKS:
+        for name in self.ARRAY_BOOKS:
             setattr(self, name, np.array(saved[name], dtype=dtypes.get(name, float)))
-        for name in cls.SCALAR_BOOKS:
+        for name in self.SCALAR_BOOKS + self.STEP_BOOKS:
             setattr(self, name, saved[name])
         self.events = list(saved["events"])
         self._books = None
-        self.engine = engine  # its computes are defined by attach(), once the caller's are
-        if set(self._local("id").astype(np.int64).tolist()) != set(np.flatnonzero(self.book_mass > 0).tolist()):
-            raise ValueError("crushing checkpoint: its books do not list the grains of the model read from "
-                             "its restart")
-        return self
 
-    def attach(self, engine) -> None:
-        """Work on ``engine`` (a new one after a checkpoint): define the two local computes."""
-        self.engine = engine
-        self._books = None
-        self.engine.run_commands([
-            "compute crush_pairs all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius",
-            "compute crush_ids all property/local patom1 patom2 cutoff radius",
-        ])
+    def book_fragments(self, ids: np.ndarray, radius: np.ndarray, mass: np.ndarray, draw: np.ndarray) -> None:
+        """Open the books of new fragments: ids (n,), radius (n,) m, book mass (n,) kg, survival
+        draw (n,); pore-free solid, strength and limit flag from their own diameters."""
+        self._grow(self.max_id)
+        self.book_mass[ids] = mass
+        self.internal_porosity[ids] = 0.0  # fragments are pore-free solid
+        self.at_limit[ids] = self._at_limit(2.0 * radius)
+        self.strength[ids] = self._strength(2.0 * radius, draw)
 
-    # -- local arrays ---------------------------------------------------------------------
     def _local(self, name):
-        nlocal = self.engine.lmp.extract_global("nlocal")
-        return self.engine.lmp.numpy.extract_atom(name)[:nlocal]
+        return local_atoms(self.engine, name)
 
     def _grow(self, max_id: int):
         if max_id + 1 > self.strength.size:
@@ -343,7 +317,122 @@ class Fragmentation:
             return out
         return np.where(self._at_limit(diameter, internal_porosity), UNBREAKABLE, out)
 
-    # -- contacts -------------------------------------------------------------------------
+    # -- books ----------------------------------------------------------------------------
+    def book_total(self) -> float:
+        """Physical mass of the grains in the model (kg)."""
+        return float(self.book_mass[self._local("id").astype(np.int64)].sum())
+
+    def solid_volume(self) -> float:
+        """Solid volume of the grains in the model (m^3): sphere volumes times one minus each
+        grain's internal porosity (the initial grains' phi_int until they break, 0 for fragments)."""
+        ids = self._local("id").astype(np.int64)
+        radius = np.array(self._local("radius"), dtype=float)
+        return float(np.sum(4.0 / 3.0 * math.pi * radius ** 3 * (1.0 - self.internal_porosity[ids])))
+
+    def crushed_mass_fraction(self) -> float:
+        """Fraction of the initial mass in initial grains that have broken (book masses)."""
+        return crushed_mass_fraction(self.initial_ids, self.initial_diameters, self._local("id").astype(np.int64),
+                                     initial_masses=self.book_mass_initial())
+
+    def book_mass_initial(self) -> np.ndarray:
+        return self.material.density * math.pi / 6.0 * self.initial_diameters ** 3
+
+    def books(self) -> dict:
+        """Crushing columns of a history row.
+
+        They change only when grains are replaced or masses rescaled (both reset the cache), so
+        a history row between replacements reads them from the cache: the crushed-mass fraction
+        is a set difference over all ids, the largest cost of a crushing run in which nothing
+        breaks (benchmarks/crush_up.py --overhead)."""
+        if self._books is None:
+            self._books = {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
+                           "simulated_mass_kg": float(np.sum(self._local("rmass"))),
+                           "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
+                           "unresolved_mass_kg": self.unresolved_mass, "dust_mass_kg": self.dust_mass,
+                           "n_dust": self.n_dust, "solid_volume_m3": self.solid_volume(),
+                           "mass_closure": (self.book_total() + self.unresolved_mass - self.initial_mass)
+                           / self.initial_mass}
+        return dict(self._books)
+
+    def psd_snapshot(self, stage: str, p_target: float, p: float) -> dict:
+        """Diameters (m) and book masses (kg) of the current grains, (n,) each, with labels."""
+        ids = self._local("id").astype(np.int64)
+        return {"stage": stage, "target_pressure_Pa": float(p_target), "mean_stress_Pa": float(p),
+                "id": ids.copy(), "diameter": 2.0 * np.array(self._local("radius"), dtype=float),
+                "mass": self.book_mass[ids].copy(), "unresolved_mass_kg": self.unresolved_mass,
+                "dust_mass_kg": self.dust_mass,
+                "crushed_mass_fraction": self.crushed_mass_fraction()}
+
+
+class Fragmentation(CrushingBooks):
+    """Breakage checks and grain replacement on a running periodic model, over its
+    :class:`CrushingBooks`; the fragments of a replacement are a :class:`FragmentBatch`.
+
+    engine: dem.engine.Engine (serial) holding the model; material: dem.material.Material;
+    settings: :func:`crushing_settings`; state: arrays of the model's grains ordered by id with
+    ``id`` (N,), ``radius`` (N,) m, ``survival_draw`` (N,) in (0, 1], ``type_youngs_modulus``;
+    numerics: the scene's numerics (dt_safety, mass_scaling_quantile).
+    """
+
+    STEP_BOOKS = ("last_check", "n_checked_total", "time_step")  # the check phase and the time step (s)
+
+    def __init__(self, engine, material, settings: dict, state: dict, numerics: dict, *, seed: int = 0,
+                 progress=None, contact: ContactModel | None = None):
+        require_serial(engine)
+        self.engine = engine
+        self.numerics, self.seed = numerics, int(seed)
+        self.progress = progress or (lambda msg: None)
+        self.check_interval = int(settings["check_interval"])
+        if "survival_draw" not in state:
+            raise ValueError("crushing needs the per-grain 'survival_draw' of the realization (state HDF5)")
+        ids = np.asarray(state["id"], dtype=np.int64)
+        radius = np.asarray(state["radius"], dtype=float)
+        draw = np.asarray(state["survival_draw"], dtype=float)
+        if ids.shape != radius.shape or ids.shape != draw.shape:
+            raise ValueError("state arrays 'id', 'radius', 'survival_draw' must have equal length")
+        live = self._local("id").astype(np.int64)
+        if set(live.tolist()) != set(ids.tolist()):
+            raise ValueError("state 'id' must list exactly the grains of the running model")
+        # the pair model's time step (default Hertz-Mindlin over the state's types)
+        self.contact = contact if contact is not None else HertzMindlin(
+            AtomTypes.from_state(state, material.poisson_ratio, material.restitution))
+        super().__init__(material, settings, ids, radius, draw)
+        self.last_check, self.n_checked_total = -1, 0  # no check yet
+        self.attach(engine)
+        # the path scene's mass-scaling rule, on the book masses (the restart may come from a
+        # confinement with another quantile); sets the time step
+        self.apply_mass_scaling()
+
+    @classmethod
+    def from_checkpoint(cls, engine, material, settings: dict, numerics: dict, saved: dict, *, seed: int = 0,
+                        progress=None, contact: ContactModel | None = None) -> "Fragmentation":
+        """The crushing of a model continued from a checkpoint: ``saved`` is
+        :meth:`checkpoint_state` as written; ``engine`` holds the model read from the
+        checkpoint's restart (which carries the inertial masses and the time step, so nothing
+        is rewritten); call :meth:`attach` before the next run.  The other arguments as
+        :class:`Fragmentation`."""
+        require_serial(engine)
+        self = cls.__new__(cls)
+        self.numerics, self.seed = numerics, int(seed)
+        self.progress = progress or (lambda msg: None)
+        self.check_interval = int(settings["check_interval"])
+        self.contact = contact
+        self.restore_books(material, settings, saved)
+        self.engine = engine  # its computes are defined by attach(), once the caller's are
+        if set(self._local("id").astype(np.int64).tolist()) != set(np.flatnonzero(self.book_mass > 0).tolist()):
+            raise ValueError("crushing checkpoint: its books do not list the grains of the model read from "
+                             "its restart")
+        return self
+
+    def attach(self, engine) -> None:
+        """Work on ``engine`` (a new one after a checkpoint): define the two local computes."""
+        self.engine = engine
+        self._books = None
+        self.engine.run_commands([
+            "compute crush_pairs all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius",
+            "compute crush_ids all property/local patom1 patom2 cutoff radius",
+        ])
+
     def contacts(self):
         """Current contacts: (ids (nc,2) int, force on the first grain (nc,3) N, branch x_2 - x_1 (nc,3) m)."""
         lmp = self.engine.lmp
@@ -395,10 +484,9 @@ class Fragmentation:
         lo, length = box[:, 0], box[:, 1] - box[:, 0]
         ids_local = self._local("id").astype(np.int64)
         where = {int(t): k for k, t in enumerate(ids_local)}
-        x, v = self._local("x"), self._local("v")
-        omega, radius = self._local("omega"), self._local("radius")
-        types = self._local("type")
-        new_ids, new_types, new_x, new_v, new_omega, new_r, new_mass, new_draw = [], [], [], [], [], [], [], []
+        radius = self._local("radius")
+        batch = FragmentBatch(self._local("x"), self._local("v"), self._local("omega"), self._local("type"),
+                              lo, length, self.seed, self.d_min, self.settings["density_rule"])
         mass_before = self.book_total()
         for parent, axis in zip(np.asarray(parent_ids, dtype=np.int64), np.asarray(directions, dtype=float)):
             k = where[int(parent)]
@@ -420,33 +508,18 @@ class Fragmentation:
                 self.events.append({**event, "n_fragments": 0, "solid_fraction": 0.0, "unresolved_mass_kg": m_parent,
                                     "dust": True})
                 continue
-            centres, radii = apollonian_packing(r_solid, 0.5 * self.d_min)
-            budget = comminution_limit(radii, r_solid, rho_solid, self.d_min, rule=self.settings["density_rule"])
-            rng = np.random.default_rng([self.seed, CRUSH_STREAM, int(parent)])
-            offsets = rotate_packing(centres[budget.keep], axis, spin=float(rng.uniform(0.0, 2.0 * math.pi)))
-            radii = radii[budget.keep]
-            n = radii.size
-            ids = self.max_id + 1 + np.arange(n, dtype=np.int64)
+            budget, n = batch.add(int(parent), k, axis, r_solid, rho_solid, first_id=self.max_id + 1)
             self.max_id += n
-            pos = lo + np.mod(x[k] + offsets - lo, length)  # wrapped into the periodic cell
-            new_ids.append(ids)
-            new_types.append(np.full(n, int(types[k])))
-            new_x.append(pos)
-            new_v.append(v[k] + np.cross(omega[k], offsets))
-            new_omega.append(np.repeat(omega[k][None, :], n, axis=0))
-            new_r.append(radii)
-            new_mass.append(budget.masses)
-            # open interval (0, 1]: -ln(P) finite in eq. 3.33
-            new_draw.append(1.0 - rng.random(n))
             self.unresolved_mass += budget.unresolved_mass
             self.events.append({**event, "n_fragments": n, "solid_fraction": budget.solid_fraction,
                                 "unresolved_mass_kg": budget.unresolved_mass, "dust": False})
         natoms_before = self.engine.natoms
-        n_new = sum(len(a) for a in new_ids)
+        n_new = batch.n
         fillers = []
         if n_new:
-            fillers = self._create_fragments(new_ids, new_types, new_x, new_v, new_omega, new_r, new_mass, new_draw,
-                                             lo, length)
+            fragments = batch.arrays()
+            self.book_fragments(fragments["ids"], fragments["radius"], fragments["mass"], fragments["draw"])
+            fillers = batch.create_atoms(self.engine, self.max_id)
         group = " ".join(str(int(p)) for p in [*parent_ids, *fillers])
         self.engine.run_commands([f"group crush_parents id {group}",
                                   "delete_atoms group crush_parents compress no",
@@ -465,55 +538,6 @@ class Fragmentation:
         self.apply_mass_scaling()
         self.progress(f"[crushing] {len(parent_ids)} grain(s) broke into {n_new} fragments; "
                       f"{self.engine.natoms} grains, dt = {self.time_step:.4g} s")
-
-    def _create_fragments(self, new_ids, new_types, new_x, new_v, new_omega, new_r, new_mass, new_draw,
-                          lo, length) -> list[int]:
-        """Create the planned fragments (lists of per-parent arrays) as LAMMPS atoms and set
-        their radius, book mass, velocity, spin and strength.  Returns the ids of the filler
-        atoms that took the numbers of deleted dust grains (to be deleted with the parents)."""
-        ids = np.concatenate(new_ids)
-        self._grow(self.max_id)
-        self.book_mass[ids] = np.concatenate(new_mass)
-        r_new = np.concatenate(new_r)
-        self.internal_porosity[ids] = 0.0  # fragments are pore-free solid
-        self.at_limit[ids] = self._at_limit(2.0 * r_new)
-        self.strength[ids] = self._strength(2.0 * r_new, np.concatenate(new_draw))
-        n_new = ids.size
-        natoms_before = self.engine.natoms
-        # The create_atoms command numbers new atoms from the largest id present; the parents
-        # are still present (deleted below), so that is the largest id ever used and ids run
-        # on as planned.  (The library call lammps_create_atoms with explicit ids leaves the
-        # atom map short of the new ids in this build and crashes.)
-        types_new = np.concatenate(new_types)
-        x_new = np.concatenate(new_x)
-        # A dust grain deleted with the largest id ever used leaves that number free, and
-        # create_atoms would hand it out again: filler atoms take the free numbers first (created
-        # and deleted before any force evaluation), so ids are still never reused.
-        first = int(ids[0])
-        present = int(self._local("id").max())
-        fillers = list(range(present + 1, first))
-        self.engine.run_commands([f"create_atoms 1 single {lo[0]:.17g} {lo[1]:.17g} {lo[2]:.17g} units box remap yes"
-                                  for _ in fillers])
-        self.engine.run_commands([f"create_atoms {int(t)} single {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} units box remap yes"
-                                  for t, p in zip(types_new, x_new)])
-        # radius, mass, velocity and spin of the new atoms (create_atoms gives defaults)
-        ids_local = self._local("id").astype(np.int64)
-        if self.engine.natoms != natoms_before + len(fillers) + n_new or ids_local.max() != self.max_id:
-            raise RuntimeError(f"LAMMPS did not create the {n_new} fragments with ids up to {self.max_id}")
-        pos_new = np.full(self.strength.size, -1, dtype=np.int64)
-        pos_new[ids_local] = np.arange(ids_local.size)
-        rows = pos_new[ids]
-        if np.any(rows < 0):
-            raise RuntimeError("a fragment id is missing after create_atoms")
-        gap = self._local("x")[rows] - x_new
-        gap -= length * np.round(gap / length)
-        if np.max(np.abs(gap)) > 1e-9 * float(length.min()):
-            raise RuntimeError("fragments were not numbered in the order they were created")
-        self._local("radius")[rows] = r_new
-        self._local("rmass")[rows] = self.book_mass[ids]
-        self._local("v")[rows] = np.concatenate(new_v)
-        self._local("omega")[rows] = np.concatenate(new_omega)
-        return fillers
 
     def apply_mass_scaling(self) -> None:
         """Inertial masses from book masses by the mass-scaling rule on the current radii; new time step."""
@@ -540,48 +564,95 @@ class Fragmentation:
         self.time_step = self.contact.time_step(float(radius[k]), float(rho[k]), self.numerics["dt_safety"])
         self.engine.command(f"timestep {self.time_step:.10g}")
 
-    # -- books ----------------------------------------------------------------------------
-    def book_total(self) -> float:
-        """Physical mass of the grains in the model (kg)."""
-        return float(self.book_mass[self._local("id").astype(np.int64)].sum())
 
-    def solid_volume(self) -> float:
-        """Solid volume of the grains in the model (m^3): sphere volumes times one minus each
-        grain's internal porosity (the initial grains' phi_int until they break, 0 for fragments)."""
-        ids = self._local("id").astype(np.int64)
-        radius = np.array(self._local("radius"), dtype=float)
-        return float(np.sum(4.0 / 3.0 * math.pi * radius ** 3 * (1.0 - self.internal_porosity[ids])))
+class FragmentBatch:
+    """The fragments of one replacement, planned parent by parent (:meth:`add`), then created
+    as LAMMPS atoms at once (:meth:`create_atoms`).
 
-    def crushed_mass_fraction(self) -> float:
-        """Fraction of the initial mass in initial grains that have broken (book masses)."""
-        return crushed_mass_fraction(self.initial_ids, self.initial_diameters, self._local("id").astype(np.int64),
-                                     initial_masses=self.book_mass_initial())
+    x, v, omega (n_local,3) in m, m/s, rad/s and types (n_local,): the local atoms before the
+    replacement; lo, length (3,) m: the periodic cell; seed: the run's fragment seed; d_min: the
+    comminution limit (m); density_rule: ``crushing.density_rule``.  Per parent, arrays of the
+    fragments' ``ids``, ``types``, positions ``x`` (m), velocities ``v`` (m/s), spins ``omega``
+    (rad/s), ``radius`` (m), book ``mass`` (kg) and survival ``draw``.
+    """
 
-    def book_mass_initial(self) -> np.ndarray:
-        return self.material.density * math.pi / 6.0 * self.initial_diameters ** 3
+    FIELDS = ("ids", "types", "x", "v", "omega", "radius", "mass", "draw")
 
-    def books(self) -> dict:
-        """Crushing columns of a history row.
+    def __init__(self, x, v, omega, types, lo, length, seed: int, d_min: float, density_rule: str):
+        self.x, self.v, self.omega, self.types = x, v, omega, types
+        self.lo, self.length = lo, length
+        self.seed, self.d_min, self.density_rule = seed, d_min, density_rule
+        self.parts = {name: [] for name in self.FIELDS}
 
-        They change only when grains are replaced or masses rescaled (both reset the cache), so
-        a history row between replacements reads them from the cache: the crushed-mass fraction
-        is a set difference over all ids, the largest cost of a crushing run in which nothing
-        breaks (benchmarks/crush_up.py --overhead)."""
-        if self._books is None:
-            self._books = {"crushed_mass_fraction": self.crushed_mass_fraction(), "n_broken": self.n_broken,
-                           "simulated_mass_kg": float(np.sum(self._local("rmass"))),
-                           "n_fragments": self.n_fragments, "book_mass_kg": self.book_total(),
-                           "unresolved_mass_kg": self.unresolved_mass, "dust_mass_kg": self.dust_mass,
-                           "n_dust": self.n_dust, "solid_volume_m3": self.solid_volume(),
-                           "mass_closure": (self.book_total() + self.unresolved_mass - self.initial_mass)
-                           / self.initial_mass}
-        return dict(self._books)
+    def add(self, parent: int, k: int, axis, r_solid: float, rho_solid: float, first_id: int):
+        """Plan the fragments of grain ``parent`` (local row ``k``): the Apollonian packing of its
+        solid sphere (radius ``r_solid`` m, density ``rho_solid`` kg/m^3) down to d_min, fracture
+        axis along ``axis`` (3,) with a random azimuth, ids from ``first_id`` on; the parent's
+        rigid motion and spin.  Returns (mass budget, dem.apollonian.comminution_limit; count)."""
+        centres, radii = apollonian_packing(r_solid, 0.5 * self.d_min)
+        budget = comminution_limit(radii, r_solid, rho_solid, self.d_min, rule=self.density_rule)
+        rng = np.random.default_rng([self.seed, CRUSH_STREAM, int(parent)])
+        offsets = rotate_packing(centres[budget.keep], axis, spin=float(rng.uniform(0.0, 2.0 * math.pi)))
+        radii = radii[budget.keep]
+        n = radii.size
+        part = self.parts
+        part["ids"].append(first_id + np.arange(n, dtype=np.int64))
+        part["types"].append(np.full(n, int(self.types[k])))
+        part["x"].append(self.lo + np.mod(self.x[k] + offsets - self.lo, self.length))  # wrapped into the cell
+        part["v"].append(self.v[k] + np.cross(self.omega[k], offsets))
+        part["omega"].append(np.repeat(self.omega[k][None, :], n, axis=0))
+        part["radius"].append(radii)
+        part["mass"].append(budget.masses)
+        # open interval (0, 1]: -ln(P) finite in eq. 3.33
+        part["draw"].append(1.0 - rng.random(n))
+        return budget, n
 
-    def psd_snapshot(self, stage: str, p_target: float, p: float) -> dict:
-        """Diameters (m) and book masses (kg) of the current grains, (n,) each, with labels."""
-        ids = self._local("id").astype(np.int64)
-        return {"stage": stage, "target_pressure_Pa": float(p_target), "mean_stress_Pa": float(p),
-                "id": ids.copy(), "diameter": 2.0 * np.array(self._local("radius"), dtype=float),
-                "mass": self.book_mass[ids].copy(), "unresolved_mass_kg": self.unresolved_mass,
-                "dust_mass_kg": self.dust_mass,
-                "crushed_mass_fraction": self.crushed_mass_fraction()}
+    @property
+    def n(self) -> int:
+        """Fragments planned."""
+        return sum(len(a) for a in self.parts["ids"])
+
+    def arrays(self) -> dict:
+        """The planned fragments, each field concatenated over the parents ((n,) or (n,3))."""
+        return {name: np.concatenate(self.parts[name]) for name in self.FIELDS}
+
+    def create_atoms(self, engine, max_id: int) -> list[int]:
+        """Create the planned fragments in ``engine`` and set their radius, mass (the book mass),
+        velocity and spin; ``max_id``: the last fragment's id.  Returns the ids of the filler
+        atoms that took the numbers of deleted dust grains (to be deleted with the parents)."""
+        new = self.arrays()
+        ids, x_new, lo, length = new["ids"], new["x"], self.lo, self.length
+        n_new = ids.size
+        natoms_before = engine.natoms
+        # The create_atoms command numbers new atoms from the largest id present; the parents
+        # are still present (deleted below), so that is the largest id ever used and ids run
+        # on as planned.  (The library call lammps_create_atoms with explicit ids leaves the
+        # atom map short of the new ids in this build and crashes.)
+        # A dust grain deleted with the largest id ever used leaves that number free, and
+        # create_atoms would hand it out again: filler atoms take the free numbers first (created
+        # and deleted before any force evaluation), so ids are still never reused.
+        first = int(ids[0])
+        present = int(local_atoms(engine, "id").max())
+        fillers = list(range(present + 1, first))
+        engine.run_commands([f"create_atoms 1 single {lo[0]:.17g} {lo[1]:.17g} {lo[2]:.17g} units box remap yes"
+                             for _ in fillers])
+        engine.run_commands([f"create_atoms {int(t)} single {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} units box remap yes"
+                             for t, p in zip(new["types"], x_new)])
+        # radius, mass, velocity and spin of the new atoms (create_atoms gives defaults)
+        ids_local = local_atoms(engine, "id").astype(np.int64)
+        if engine.natoms != natoms_before + len(fillers) + n_new or ids_local.max() != max_id:
+            raise RuntimeError(f"LAMMPS did not create the {n_new} fragments with ids up to {max_id}")
+        pos_new = np.full(max_id + 1, -1, dtype=np.int64)
+        pos_new[ids_local] = np.arange(ids_local.size)
+        rows = pos_new[ids]
+        if np.any(rows < 0):
+            raise RuntimeError("a fragment id is missing after create_atoms")
+        gap = local_atoms(engine, "x")[rows] - x_new
+        gap -= length * np.round(gap / length)
+        if np.max(np.abs(gap)) > 1e-9 * float(length.min()):
+            raise RuntimeError("fragments were not numbered in the order they were created")
+        local_atoms(engine, "radius")[rows] = new["radius"]
+        local_atoms(engine, "rmass")[rows] = new["mass"]
+        local_atoms(engine, "v")[rows] = new["v"]
+        local_atoms(engine, "omega")[rows] = new["omega"]
+        return fillers

@@ -41,7 +41,7 @@ from dem.contact import contact_model
 from dem.dump_series import install_dump_series
 from dem.engine import ClosedOnExit, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
-from dem.run import Checkpoint, Run, checkpoint_interval, input_fingerprint, types_record
+from dem.run import Checkpoint, CheckpointSchedule, Run, input_fingerprint, types_record
 from dem.state import json_ready
 
 
@@ -58,8 +58,8 @@ class MicroRun(ClosedOnExit):
     (see :meth:`from_data_file`); restart_file is then only a label and may be None.
     checkpoint: a dem.run.Checkpoint (work folder and fingerprint of the run's inputs): the run
     continues from the checkpoint it holds, if any, and :meth:`equilibrate` writes one every
-    :func:`dem.run.checkpoint_interval` steps (see "checkpoints" below; :func:`subc_confine`).
-    None (the probes): no checkpoints.
+    :func:`dem.run.checkpoint_interval` steps (:class:`MicroCheckpoints`; :func:`subc_confine`).
+    None (the probes): no checkpoints.  Its measures are those of :class:`AggregateMeasures`.
     """
 
     restart_file: str
@@ -86,12 +86,10 @@ class MicroRun(ClosedOnExit):
         if saved is not None and self.setup is not None:
             raise ValueError("a MicroRun continues from a checkpoint only when it starts from a restart")
         self.run = Run(s, self.log_path, append_log=saved is not None)
-        self.resumed_at = None  # the step of the checkpoint this job resumed from (None: a fresh start)
-        self._equilibrate_from = None  # the step the equilibration in progress at that checkpoint began
+        self.checkpoints = MicroCheckpoints(self, self.checkpoint)
+        self.stepping = MicroStepping(self)
         if saved is not None:
-            self._continue_from(saved)
-            self.resumed_at = self.step
-            self._equilibrate_from = saved["equilibrate_from"]
+            self.checkpoints.resume(saved)
             self.progress(f"[{self.kind} {s.get('name')}] resuming from the checkpoint at step {self.step}")
         else:
             self._start(self.restart_file)
@@ -103,7 +101,8 @@ class MicroRun(ClosedOnExit):
             self.engine.run(0)
             self.reference_positions = x
             self.reference_ids = self.coupling.caps.ids
-            self.grid = AncillaryGrid.from_reference(x, self.reference_ids)
+            self.measures = AggregateMeasures(self.run, self.coupling,
+                                              AncillaryGrid.from_reference(x, self.reference_ids))
             self.volume0 = self.coupling.caps.volume
             self.history: list[dict] = []
         # run health (dem.health): checked at every record; default state path beside the log
@@ -111,7 +110,7 @@ class MicroRun(ClosedOnExit):
                        last_good_path=self.health_path, start_step=self.step)
         if saved is not None:
             self.health.restore(saved["health"])
-        self._last_checkpoint_step = self.step
+        self.checkpoints.schedule.last_step = self.step
 
     def _start(self, restart_file) -> None:
         """Start the engine (from ``restart_file``, or from :attr:`setup`) with the coupling
@@ -139,65 +138,14 @@ class MicroRun(ClosedOnExit):
         # stops its grains, which changes the damping part of their contact forces)
         self.start_virial = self.engine.contact_virial()
 
-    # -- checkpoints ------------------------------------------------------------------------
-    # As in dem.confine: a checkpoint is taken between two checks of :meth:`equilibrate` (after
-    # an advance, before the unbalanced-force measurement), and the run then continues from the
-    # restart it has just written through the commands a resumed job sends (a new LAMMPS
-    # instance, read_restart, the coupling's fixes, run 0, the saved surface's tractions, the
-    # damping).  A job killed after a checkpoint and resumed so follows the uninterrupted
-    # trajectory bit for bit; continuing the model in memory would not (a restart read changes
-    # the summation order of a few contact forces, and the run carries that on).
-
-    def _checkpoint_state(self) -> dict:
-        """What the continuation needs besides the restart, as a resumed job reads it back
-        (JSON round-trips floats exactly)."""
-        state = {"step": self.step, "damping": self.gamma, "coupling": self.coupling.books(),
-                 "start_virial": self.start_virial, "reference_positions": self.reference_positions,
-                 "reference_ids": self.reference_ids, "volume0": self.volume0, "history": self.history,
-                 "equilibrate_from": self._equilibrate_from, "health": self.health.books()}
-        return json.loads(json.dumps(json_ready(state)))
-
-    def _continue_from(self, saved: dict) -> None:
-        """Continue from the checkpoint's restart (:attr:`checkpoint`) and its Python-side state
-        (:meth:`_checkpoint_state`) on the run's current engine (a new one)."""
-        self._start(self.checkpoint.restart)
-        self.run.step = int(saved["step"])
-        self.start_virial = np.asarray(saved["start_virial"], dtype=float)
-        self.coupling.restore(saved["coupling"])
-        if saved["damping"] is not None:
-            # the restart's model has the scene's damping; re-issued after the coupling's fixes
-            self.run.set_damping(float(saved["damping"]))
-        self.dumps = install_dump_series(self.engine, self.scene, self.dump_dir)
-        self.engine.run(0)
-        self.reference_positions = np.asarray(saved["reference_positions"], dtype=float).reshape(-1, 3)
-        self.reference_ids = np.asarray(saved["reference_ids"], dtype=np.int64)
-        self.grid = AncillaryGrid.from_reference(self.reference_positions, self.reference_ids)
-        self.volume0 = float(saved["volume0"])
-        self.history = saved["history"]
-        self.run.needs_setup = True
-
-    def _maybe_checkpoint(self) -> bool:
-        """Write a checkpoint when :attr:`checkpoint` is set and its step interval
-        (:func:`dem.run.checkpoint_interval`) has passed, and continue from it; True when it did."""
-        if self.checkpoint is None:
-            return False
-        every = checkpoint_interval(self.scene["numerics"], self.engine.natoms, self.run.size)
-        if every <= 0 or self.step - self._last_checkpoint_step < every:
-            return False
-        self._check_health(force=True)  # a checkpoint holds a state that passed
-        state = self._checkpoint_state()
-        self.checkpoint.workdir.mkdir(parents=True, exist_ok=True)
-        self.run.save_checkpoint(self.checkpoint, state)
-        self.run.reopen()
-        self._continue_from(state)
-        self._last_checkpoint_step = self.step
-        return True
-
     # the run's engine, step counter, damping and health (dem.run.Run), as the probe drivers read them
     engine = property(lambda self: self.run.engine)
     step = property(lambda self: self.run.step)
     health = property(lambda self: self.run.health)
     effects = property(lambda self: self.run.effects)
+    time_step = property(lambda self: self.run.time_step, doc="The model's time step (s).")
+    # the step of the checkpoint this job resumed from (None: a fresh start)
+    resumed_at = property(lambda self: self.checkpoints.resumed_at)
 
     @property
     def gamma(self) -> float | None:
@@ -214,22 +162,11 @@ class MicroRun(ClosedOnExit):
         bounds: (3,2) box lo/hi (m) of the data file; types: dem.engine.AtomTypes;
         time_step: s; stress (3,3) Pa and velocity_gradient (3,3) 1/s as for the constructor.
         """
-        radii = _data_file_radii(data_file)
-        skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
-        cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
-                              scene["effects"], scene["numerics"], time_step, skin,
-                              scene.get("cohesion"), scene.get("rolling"),
-                              kinematic_axes=boundary_settings(scene).kinematic_axes,
-                              contact=contact_model(scene, types))
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,
                    velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
-                   progress=progress, setup=cmds, types=types, dump_dir=dump_dir)
-
-    @property
-    def time_step(self) -> float:
-        """The model's time step (s)."""
-        return self.run.time_step
+                   progress=progress, setup=data_file_setup(data_file, bounds, types, scene, time_step),
+                   types=types, dump_dir=dump_dir)
 
     def write_restart(self, path) -> np.ndarray:
         """Write a LAMMPS restart and return its contact virial, (6,) J (:meth:`dem.run.Run.write_restart`)."""
@@ -244,98 +181,23 @@ class MicroRun(ClosedOnExit):
             self.coupling.velocity_gradient = np.asarray(velocity_gradient, dtype=float)
         self.coupling.update(self.step)
 
-    # -- measures -----------------------------------------------------------------------
-    def volume(self) -> float:
-        """Current enclosed volume V (m^3) of the alpha-shape surface at the last update."""
-        return float(self.coupling.caps.volume)
-
-    def contact_stress(self) -> np.ndarray:
-        """Contact-based average stress over the grains (3,3) Pa, tension positive.
-
-        sigma = (1/V) sum_p sum_c f_c (x) (x_c - x_p): every force on every grain times its
-        lever from the grain centre.  Grain-grain contacts give the pair virial
-        sum f_c (x) l_c (LAMMPS' pressure tensor times the box volume); a boundary grain q
-        also carries the boundary force f_q acting at its surface point x_q, lever x_q - x_q^c.
-        Without that term the average would refer to the volume enclosed by the boundary
-        grains' centres instead of the surface.  In static equilibrium this equals the
-        Love-Weber stress of the boundary forces exactly, so the two agree only as far as
-        the aggregate is in equilibrium.
-        """
-        p = self.engine.compute_vector("pressure_virial", 6)  # compression positive, box volume
-        box = self.engine.box()
-        v_box = float(np.prod(box[:, 1] - box[:, 0]))
-        xx, yy, zz, xy, xz, yz = -p * v_box
-        internal = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-        caps = self.coupling.caps
-        centres = self.engine.gather("x", 3)[caps.ids]
-        lever = np.einsum("qi,qj->ij", self.coupling.boundary_reaction(), caps.centroid - centres)
-        total = internal + 0.5 * (lever + lever.T)
-        return total / self.volume()
-
-    def love_weber_stress(self) -> np.ndarray:
-        caps = self.coupling.caps
-        return love_weber_stress(self.coupling.boundary_reaction(), caps.centroid, caps.volume).stress
-
-    def deformation_gradient(self) -> np.ndarray:
-        x, _ = self.coupling.positions()
-        return self.grid.deformation_gradient(x)
-
-    def unbalanced_ratio(self) -> float:
-        return self.run.unbalanced_ratio()
+    # -- measures: those of AggregateMeasures on the current surface (stresses (3,3) Pa, tension
+    # positive; V m^3; F (3,3)), and the unbalanced-force ratio of the Run
+    volume = property(lambda self: self.measures.volume)
+    contact_stress = property(lambda self: self.measures.contact_stress)
+    love_weber_stress = property(lambda self: self.measures.love_weber_stress)
+    deformation_gradient = property(lambda self: self.measures.deformation_gradient)
+    unbalanced_ratio = property(lambda self: self.run.unbalanced_ratio)
 
     # -- running ------------------------------------------------------------------------
-    def _adapt_damping(self) -> None:
-        n = self.scene["numerics"]
-        if self.gamma is None or not n.get("adaptive_damping", False):
-            return
-        v = self.engine.gather("v", 3)[self.coupling.caps.ids]
-        box = self.engine.box()
-        gamma = adaptive_damping(float(np.linalg.norm(v, axis=1).mean()), float(np.mean(box[:, 1] - box[:, 0])),
-                                 self.d_mean, self.sigma_ref, self.density, n)
-        if abs(gamma - self.gamma) > 0.05 * self.gamma:
-            self.run.set_damping(gamma)
-
-    def remove_rigid_motion(self) -> None:
-        """SUBC: remove the aggregate's rigid-body translation and rotation (velocities only).
-
-        A free aggregate under self-equilibrated tractions (sum sigma.A_q = 0, no moment) has
-        no restoring force against rigid motion, and Cundall damping, which acts grain by
-        grain on the sign of each velocity component, does not conserve momentum: the
-        centre-of-mass velocity random-walks (tenths of a m/s after 1e4 steps at 5 MPa),
-        moves the grains past the boundary skin and keeps the unbalanced force from falling.
-        Rigid motion does not change any measure (stress, F up to a rotation, V), so it is
-        removed before every chunk.  Kinematic boundaries hold the aggregate themselves.
-        """
-        if self.kind == "subc":
-            self.engine.command("velocity all zero linear")
-            self.engine.command("velocity all zero angular")
-
     def advance(self, steps: int) -> None:
-        """Advance ``steps`` time steps in chunks, keeping the boundary current."""
-        interval = self.scene["numerics"]["check_interval"]
-        done = 0
-        while done < steps:
-            chunk = min(interval, steps - done)
-            self.remove_rigid_motion()
-            updated = self.coupling.maybe_update(self.step)
-            self.dumps.surface(self.coupling.caps)
-            self._adapt_damping()
-            self.run.advance(chunk, setup=updated and self.coupling.needs_setup_after_update)
-            done += chunk
-        self.coupling.maybe_update(self.step)
+        """Advance ``steps`` time steps in chunks, keeping the boundary current (:class:`MicroStepping`)."""
+        self.stepping.advance(steps)
 
     def record(self, **extra) -> dict:
-        sigma = self.contact_stress()
-        f = self.deformation_gradient()
-        row = {"step": self.step, "volume_m3": self.volume(), "n_boundary": int(self.coupling.caps.n_boundary),
-               "boundary_updates": self.coupling.n_updates, "kinetic_energy_J": self.engine.compute_scalar("kinetic"),
-               "damping": self.gamma if self.gamma is not None else 0.0,
-               "mean_stress_Pa": float(-np.trace(sigma) / 3.0)}
-        for i, a in enumerate("xyz"):
-            for j, b in enumerate("xyz"):
-                if j >= i:
-                    row[f"stress_{a}{b}_Pa"] = float(sigma[i, j])
-                row[f"F_{a}{b}"] = float(f[i, j])
+        """A history row of the current state (stress tensor tension positive, mean stress
+        compression positive, Pa; F; V m^3) plus ``extra``; appended and health-checked."""
+        row, f = self.measures.row(self.step, self.gamma)
         row.update(extra)
         self.history.append(row)
         self._check_health(row["mean_stress_Pa"], f)
@@ -358,19 +220,16 @@ class MicroRun(ClosedOnExit):
         """Advance until the unbalanced-force ratio is below the scene tolerance; returns the
         last history row.  Raises RuntimeError naming the limit when max_steps (scene default)
         pass first.  With a :attr:`checkpoint`, a checkpoint after any advance when its step
-        interval has passed; a run resumed from one inside an equilibration
-        goes on with it (its first call here: the steps before the checkpoint count)."""
+        interval has passed; a run resumed from one inside an equilibration goes on with it
+        (:meth:`MicroCheckpoints.equilibration_steps`)."""
         t0 = time.time()
         if max_steps is None:
             max_steps = self.scene["equilibrium"]["max_steps"]
-        if self._equilibrate_from is not None and self.resumed_at is not None and self.step == self.resumed_at:
-            max_steps -= self.step - self._equilibrate_from
-        else:
-            self._equilibrate_from = self.step
+        max_steps = self.checkpoints.equilibration_steps(max_steps)
 
         def advance(steps):
             self.advance(steps)
-            self._maybe_checkpoint()
+            self.checkpoints.maybe_write()
 
         def report(ratio, row):
             self.progress(f"[{self.kind} {label}] step {self.step:>8d}  p = {row['mean_stress_Pa'] / 1e6:8.4f} MPa  "
@@ -380,14 +239,229 @@ class MicroRun(ClosedOnExit):
                                       advance, tolerance, max_steps, what=f"{self.kind} {label}",
                                       hint="raise equilibrium.max_steps or lower numerics.inertial_number",
                                       report=report)
-        self._equilibrate_from = None
+        self.checkpoints.equilibrate_from = None
         return row
 
-    def state_arrays(self) -> dict:
-        return self.run.state_arrays()
+    # the grains by id and the box (dem.run.Run.state_arrays); closing the run's engine
+    state_arrays = property(lambda self: self.run.state_arrays)
+    close = property(lambda self: self.run.close)
 
-    def close(self) -> None:
-        self.run.close()
+
+class MicroStepping:
+    """How a :class:`MicroRun` advances: in chunks of the scene's ``numerics.check_interval``,
+    before each one the SUBC rigid motion removed, the boundary refreshed (its skin or interval
+    rule), the surface dump written and the Cundall damping adapted to the boundary speed
+    (``numerics.adaptive_damping``, :func:`adaptive_damping`).  micro: the MicroRun."""
+
+    def __init__(self, micro: MicroRun):
+        self.micro = micro
+
+    def adapt_damping(self) -> None:
+        """The Cundall coefficient of :func:`adaptive_damping` at the boundary grains' mean
+        speed, re-issued when it moved by more than 5 %."""
+        m = self.micro
+        n = m.scene["numerics"]
+        if m.gamma is None or not n.get("adaptive_damping", False):
+            return
+        v = m.engine.gather("v", 3)[m.coupling.caps.ids]
+        box = m.engine.box()
+        gamma = adaptive_damping(float(np.linalg.norm(v, axis=1).mean()), float(np.mean(box[:, 1] - box[:, 0])),
+                                 m.d_mean, m.sigma_ref, m.density, n)
+        if abs(gamma - m.gamma) > 0.05 * m.gamma:
+            m.run.set_damping(gamma)
+
+    def remove_rigid_motion(self) -> None:
+        """SUBC: remove the aggregate's rigid-body translation and rotation (velocities only).
+
+        A free aggregate under self-equilibrated tractions (sum sigma.A_q = 0, no moment) has
+        no restoring force against rigid motion, and Cundall damping, which acts grain by
+        grain on the sign of each velocity component, does not conserve momentum: the
+        centre-of-mass velocity random-walks (tenths of a m/s after 1e4 steps at 5 MPa),
+        moves the grains past the boundary skin and keeps the unbalanced force from falling.
+        Rigid motion does not change any measure (stress, F up to a rotation, V), so it is
+        removed before every chunk.  Kinematic boundaries hold the aggregate themselves.
+        """
+        if self.micro.kind == "subc":
+            self.micro.engine.command("velocity all zero linear")
+            self.micro.engine.command("velocity all zero angular")
+
+    def advance(self, steps: int) -> None:
+        """Advance ``steps`` time steps in chunks, keeping the boundary current."""
+        m = self.micro
+        interval = m.scene["numerics"]["check_interval"]
+        done = 0
+        while done < steps:
+            chunk = min(interval, steps - done)
+            self.remove_rigid_motion()
+            updated = m.coupling.maybe_update(m.step)
+            m.dumps.surface(m.coupling.caps)
+            self.adapt_damping()
+            m.run.advance(chunk, setup=updated and m.coupling.needs_setup_after_update)
+            done += chunk
+        m.coupling.maybe_update(m.step)
+
+
+class MicroCheckpoints:
+    """The checkpoint books of a :class:`MicroRun`: what a checkpoint holds besides the LAMMPS
+    restart, the continuation from one, and an equilibration resumed inside.
+
+    As in dem.confine: a checkpoint is taken between two checks of :meth:`MicroRun.equilibrate`
+    (after an advance, before the unbalanced-force measurement), and the run then continues from
+    the restart it has just written through the commands a resumed job sends (a new LAMMPS
+    instance, read_restart, the coupling's fixes, run 0, the saved surface's tractions, the
+    damping).  A job killed after a checkpoint and resumed so follows the uninterrupted
+    trajectory bit for bit; continuing the model in memory would not (a restart read changes
+    the summation order of a few contact forces, and the run carries that on).
+
+    micro: the MicroRun; checkpoint: its dem.run.Checkpoint, or None (no checkpoints).
+    ``resumed_at``: the step of the checkpoint this job resumed from (None: a fresh start);
+    ``equilibrate_from``: the step the equilibration in progress at that checkpoint began.
+    """
+
+    def __init__(self, micro: MicroRun, checkpoint):
+        self.micro = micro
+        self.schedule = CheckpointSchedule(micro.run, checkpoint)
+        self.resumed_at = None
+        self.equilibrate_from = None
+
+    def resume(self, saved: dict) -> None:
+        """Start the MicroRun from a checkpoint a killed job left (``saved``, as loaded)."""
+        self.continue_from(saved)
+        self.resumed_at = self.micro.step
+        self.equilibrate_from = saved["equilibrate_from"]
+
+    def state(self) -> dict:
+        """What the continuation needs besides the restart, as a resumed job reads it back
+        (JSON round-trips floats exactly)."""
+        m = self.micro
+        state = {"step": m.step, "damping": m.gamma, "coupling": m.coupling.books(),
+                 "start_virial": m.start_virial, "reference_positions": m.reference_positions,
+                 "reference_ids": m.reference_ids, "volume0": m.volume0, "history": m.history,
+                 "equilibrate_from": self.equilibrate_from, "health": m.health.books()}
+        return json.loads(json.dumps(json_ready(state)))
+
+    def continue_from(self, saved: dict) -> None:
+        """Continue from the checkpoint's restart and its Python-side state (:meth:`state`) on
+        the run's current engine (a new one)."""
+        m = self.micro
+        m._start(self.schedule.checkpoint.restart)
+        m.run.step = int(saved["step"])
+        m.start_virial = np.asarray(saved["start_virial"], dtype=float)
+        m.coupling.restore(saved["coupling"])
+        if saved["damping"] is not None:
+            # the restart's model has the scene's damping; re-issued after the coupling's fixes
+            m.run.set_damping(float(saved["damping"]))
+        m.dumps = install_dump_series(m.engine, m.scene, m.dump_dir)
+        m.engine.run(0)
+        m.reference_positions = np.asarray(saved["reference_positions"], dtype=float).reshape(-1, 3)
+        m.reference_ids = np.asarray(saved["reference_ids"], dtype=np.int64)
+        m.measures = AggregateMeasures(m.run, m.coupling,
+                                       AncillaryGrid.from_reference(m.reference_positions, m.reference_ids))
+        m.volume0 = float(saved["volume0"])
+        m.history = saved["history"]
+        m.run.needs_setup = True
+
+    def maybe_write(self) -> bool:
+        """Write a checkpoint when its step interval (:func:`dem.run.checkpoint_interval`) has
+        passed, and continue from it; True when it did."""
+        m = self.micro
+        if not self.schedule.due(m.engine.natoms):
+            return False
+        m._check_health(force=True)  # a checkpoint holds a state that passed
+        self.schedule.write(self.state(), self.continue_from)
+        return True
+
+    def equilibration_steps(self, max_steps: int) -> int:
+        """The step budget of an equilibration starting now: ``max_steps``, less the steps done
+        before the checkpoint when this is the first call of a job resumed inside one."""
+        m = self.micro
+        if self.equilibrate_from is not None and self.resumed_at is not None and m.step == self.resumed_at:
+            return max_steps - (m.step - self.equilibrate_from)
+        self.equilibrate_from = m.step
+        return max_steps
+
+
+class AggregateMeasures:
+    """What a :class:`MicroRun` measures on its aggregate, on the run's current engine.
+
+    run: the dem.run.Run; coupling: its dem.boundary.micro.BoundaryCoupling (surface caps,
+    boundary reactions); grid: the dem.measure.AncillaryGrid fitted to the reference surface.
+    Stress tensors (3,3) Pa, tension positive.
+    """
+
+    def __init__(self, run: Run, coupling: BoundaryCoupling, grid: AncillaryGrid):
+        self.run, self.coupling, self.grid = run, coupling, grid
+
+    def volume(self) -> float:
+        """Current enclosed volume V (m^3) of the alpha-shape surface at the last update."""
+        return float(self.coupling.caps.volume)
+
+    def contact_stress(self) -> np.ndarray:
+        """Contact-based average stress over the grains (3,3) Pa, tension positive.
+
+        sigma = (1/V) sum_p sum_c f_c (x) (x_c - x_p): every force on every grain times its
+        lever from the grain centre.  Grain-grain contacts give the pair virial
+        sum f_c (x) l_c (LAMMPS' pressure tensor times the box volume); a boundary grain q
+        also carries the boundary force f_q acting at its surface point x_q, lever x_q - x_q^c.
+        Without that term the average would refer to the volume enclosed by the boundary
+        grains' centres instead of the surface.  In static equilibrium this equals the
+        Love-Weber stress of the boundary forces exactly, so the two agree only as far as
+        the aggregate is in equilibrium.
+        """
+        engine = self.run.engine
+        p = engine.compute_vector("pressure_virial", 6)  # compression positive, box volume
+        box = engine.box()
+        v_box = float(np.prod(box[:, 1] - box[:, 0]))
+        xx, yy, zz, xy, xz, yz = -p * v_box
+        internal = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        caps = self.coupling.caps
+        centres = engine.gather("x", 3)[caps.ids]
+        lever = np.einsum("qi,qj->ij", self.coupling.boundary_reaction(), caps.centroid - centres)
+        total = internal + 0.5 * (lever + lever.T)
+        return total / self.volume()
+
+    def love_weber_stress(self) -> np.ndarray:
+        """(1/V) sum_q f_q (x) x_q of the boundary forces at their surface points (eq. 4.48), (3,3) Pa."""
+        caps = self.coupling.caps
+        return love_weber_stress(self.coupling.boundary_reaction(), caps.centroid, caps.volume).stress
+
+    def deformation_gradient(self) -> np.ndarray:
+        """F (3,3) of the boundary grains' current positions against the reference surface."""
+        x, _ = self.coupling.positions()
+        return self.grid.deformation_gradient(x)
+
+    def row(self, step: int, gamma: float | None) -> tuple[dict, np.ndarray]:
+        """(history row at ``step``, F (3,3)): V (m^3), boundary grains and updates, kinetic
+        energy (J), the Cundall coefficient ``gamma`` (0 when None), the stress tensor (Pa,
+        tension positive), its mean ``mean_stress_Pa`` (compression positive) and F."""
+        sigma = self.contact_stress()
+        f = self.deformation_gradient()
+        caps = self.coupling.caps
+        row = {"step": step, "volume_m3": self.volume(), "n_boundary": int(caps.n_boundary),
+               "boundary_updates": self.coupling.n_updates,
+               "kinetic_energy_J": self.run.engine.compute_scalar("kinetic"),
+               "damping": gamma if gamma is not None else 0.0,
+               "mean_stress_Pa": float(-np.trace(sigma) / 3.0)}
+        for i, a in enumerate("xyz"):
+            for j, b in enumerate("xyz"):
+                if j >= i:
+                    row[f"stress_{a}{b}_Pa"] = float(sigma[i, j])
+                row[f"F_{a}{b}"] = float(f[i, j])
+        return row, f
+
+
+def data_file_setup(data_file, bounds, types, scene: dict, time_step: float) -> list[str]:
+    """The LAMMPS set-up commands of a fresh model from a data file (dem.engine.write_data_file)
+    under the scene's micro-boundary (:meth:`MicroRun.from_data_file`): bounds (3,2) m, types
+    dem.engine.AtomTypes, time_step s; neighbour skin from the data file's radii."""
+    radii = _data_file_radii(data_file)
+    skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
+    cmds = setup_commands(scene["boundary"], np.asarray(bounds, dtype=float), str(data_file), types,
+                          scene["effects"], scene["numerics"], time_step, skin,
+                          scene.get("cohesion"), scene.get("rolling"),
+                          kinematic_axes=boundary_settings(scene).kinematic_axes,
+                          contact=contact_model(scene, types))
+    return cmds
 
 
 

@@ -287,6 +287,39 @@ def checkpoint_interval(numerics: dict, n_grains: int, ranks: int = 1) -> int:
     return max(1, math.ceil(seconds * float(numerics["checkpoint_throughput"]) * max(1, ranks) / max(1, n_grains)))
 
 
+class CheckpointSchedule:
+    """When a driver of a :class:`Run` writes its :class:`Checkpoint`, and its continuation.
+
+    run: the driver's Run; checkpoint: the Checkpoint of its work folder, or None (no
+    checkpoints: never :meth:`due`).  ``last_step``: the step of the last checkpoint written or
+    resumed from (the driver sets it on a resume); the interval counts from it.
+    """
+
+    def __init__(self, run: Run, checkpoint: "Checkpoint | None"):
+        self.run, self.checkpoint = run, checkpoint
+        self.last_step = run.step
+
+    def due(self, n_grains: int) -> bool:
+        """:func:`checkpoint_interval` steps (for ``n_grains`` on the run's ranks) have passed
+        since :attr:`last_step`."""
+        if self.checkpoint is None:
+            return False
+        every = checkpoint_interval(self.run.numerics, n_grains, self.run.size)
+        return every > 0 and self.run.step - self.last_step >= every
+
+    def write(self, state: dict, continue_from) -> None:
+        """Commit ``state`` (JSON-ready, with its ``step``) and the run's restart, then continue
+        as a resumed job does: a new engine (:meth:`Run.reopen`) on which
+        ``continue_from(state)`` reads the restart back.  A continuation from the file just
+        written, not the model in memory: a read restart sums a few contact forces in another
+        order, so only then does a killed and resumed job follow the uninterrupted one."""
+        self.checkpoint.workdir.mkdir(parents=True, exist_ok=True)
+        self.run.save_checkpoint(self.checkpoint, state)
+        self.run.reopen()
+        continue_from(state)
+        self.last_step = self.run.step
+
+
 class Checkpoint:
     """A LAMMPS restart plus the driver's Python-side state (e.g. a servo's), in a run's work folder.
 
