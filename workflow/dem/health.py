@@ -211,6 +211,31 @@ def contact_time_step_ratio(time_step: float, radii: np.ndarray, masses: np.ndar
 # The monitor
 # --------------------------------------------------------------------------------------
 
+def gather_grains(engine) -> dict:
+    """Every grain of ``engine``'s model (any rank), ordered by id (gaps in the ids allowed):
+    ``id``, ``type``, ``image`` (N,), ``position`` (N,3) m, ``velocity`` (N,3) m/s,
+    ``angular_velocity`` (N,3) rad/s, ``radius`` (N,) m, ``mass`` (N,) kg, ``box`` (3,2) m."""
+    def concat(name, kind, ncols):
+        arr = np.ctypeslib.as_array(engine.lmp.gather_concat(name, kind, ncols)).copy()
+        return arr.reshape(-1, ncols) if ncols > 1 else arr
+
+    ids = concat("id", 0, 1).astype(np.int64)
+    order = np.argsort(ids)
+    out = {"id": ids[order]}
+    for key, name, kind, n in (("type", "type", 0, 1), ("position", "x", 1, 3), ("velocity", "v", 1, 3),
+                               ("angular_velocity", "omega", 1, 3), ("radius", "radius", 1, 1),
+                               ("mass", "rmass", 1, 1), ("image", "image", 0, 1)):
+        out[key] = concat(name, kind, n)[order]
+    out["box"] = engine.box()
+    return out
+
+
+def simulated_time(engine) -> float:
+    """Simulated time of ``engine``'s model (s), across changes of the time step."""
+    g = engine.lmp.extract_global
+    return float(g("atime")) + (int(g("ntimestep")) - int(g("atimestep"))) * float(g("dt"))
+
+
 class RunHealth:
     """Health checks of one run on one :class:`dem.engine.Engine`.
 
@@ -251,30 +276,9 @@ class RunHealth:
         p = Path(log_path)
         return p.with_name(f"{p.stem}.last_good.h5")
 
-    # -- reading the model -------------------------------------------------------------
-    def _concat(self, name, kind, ncols):
-        data = self.engine.lmp.gather_concat(name, kind, ncols)
-        arr = np.ctypeslib.as_array(data).copy()
-        return arr.reshape(-1, ncols) if ncols > 1 else arr
-
-    def _grains(self) -> dict:
-        """Every grain of the model (any rank), ordered by id; works with gaps in the ids."""
-        ids = self._concat("id", 0, 1).astype(np.int64)
-        order = np.argsort(ids)
-        out = {"id": ids[order]}
-        for key, name, kind, n in (("type", "type", 0, 1), ("position", "x", 1, 3), ("velocity", "v", 1, 3),
-                                   ("angular_velocity", "omega", 1, 3), ("radius", "radius", 1, 1),
-                                   ("mass", "rmass", 1, 1), ("image", "image", 0, 1)):
-            out[key] = self._concat(name, kind, n)[order]
-        out["box"] = self.engine.box()
-        return out
-
-    def _time(self) -> float:
-        g = self.engine.lmp.extract_global
-        return float(g("atime")) + (int(g("ntimestep")) - int(g("atimestep"))) * float(g("dt"))
-
     def _snapshot(self, step, values, grains=None) -> dict:
-        return {"step": int(step), "values": dict(values), "grains": grains if grains is not None else self._grains()}
+        return {"step": int(step), "values": dict(values),
+                "grains": grains if grains is not None else gather_grains(self.engine)}
 
     # -- checking ----------------------------------------------------------------------
     def track_rate(self, mean_stress: float, reference_stress: float, cell) -> None:
@@ -285,7 +289,7 @@ class RunHealth:
         ``gas_stress_fraction`` of the reference stress): a confinement servo drives a gas
         faster, by design, and decides so at the start of each interval.
         """
-        now = self._time()
+        now = simulated_time(self.engine)
         cell = np.asarray(cell, dtype=float)
         if cell.ndim == 1:
             cell = np.diag(cell)
@@ -302,7 +306,7 @@ class RunHealth:
                 grains: dict | None = None) -> dict:
         """The five invariants now (see the module docstring); nan where not defined.  The
         inertial number is the largest since the last measure (:meth:`track_rate`)."""
-        grains = self._grains() if grains is None else grains
+        grains = gather_grains(self.engine) if grains is None else grains
         periodic = tuple(bool(p) for p in self.engine.lmp.extract_box()[5])
         values = {"lost_atoms": lost_atoms(self.expected_atoms, self.engine.natoms),
                   "overlap_ratio": max_overlap_ratio(grains["position"], grains["radius"], grains["box"], periodic),
@@ -342,7 +346,7 @@ class RunHealth:
         if self._last_step is not None and (step == self._last_step or (
                 not force and step - self._last_step < self.limits["check_every"])):
             return None  # checked at this step already, or not due
-        grains = self._grains()
+        grains = gather_grains(self.engine)
         values = self.measure(mean_stress, reference_stress, volume, grains)
         self._last_step = step
         self.n_checks += 1

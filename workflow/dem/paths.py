@@ -46,7 +46,7 @@ Measures (one history row every ``record_every`` steps, and at every stage end):
 Resumable: with a work folder (``PeriodicPath(..., workdir=...)``; the rule's is
 ``<history>.work``) a path writes a checkpoint at the end of every stage and every
 :func:`dem.run.checkpoint_interval` steps within one, continues from it as a killed and rerun job does,
-and so resumes bit for bit (the "checkpoints" section of :class:`PeriodicPath`).
+and so resumes bit for bit (:class:`PathCheckpoints`).
 
 Serial only (one MPI rank): the crushing replacement works on the local atom arrays.
 """
@@ -66,7 +66,7 @@ from dem.contact import contact_model, effective_radius, tangential_elastic_ener
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, ClosedOnExit
-from dem.run import Checkpoint, Run, checkpoint_interval, clear_workdir, input_fingerprint
+from dem.run import Checkpoint, CheckpointSchedule, Run, clear_workdir, input_fingerprint
 from dem.state import json_ready
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
@@ -103,6 +103,27 @@ def path_fingerprint(restart_path, state: dict, scene: dict, seed: int, energy_e
     return input_fingerprint(scene, int(seed), energy_every, path_inputs, files=[restart_path], arrays=[state])
 
 
+def check_path_inputs(scene: dict, state: dict, energy_every) -> None:
+    """Raise ValueError, naming the field, when the inputs of a :class:`PeriodicPath` cannot
+    make one: a scene not 'periodic', a state without the arrays of a confined state, a
+    ``path_settings.record_every`` below one step, a bad ``energy_every`` (steps) or one asked
+    of a scene with energies the audit does not book."""
+    if scene["boundary"] != "periodic":
+        raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
+                         f"'periodic', got '{scene['boundary']}'")
+    for key in ("id", "radius", "type_youngs_modulus", "type_friction"):
+        if key not in state:
+            raise ValueError(f"state must hold '{key}' (the arrays of the confined state)")
+    if int(path_settings(scene)["record_every"]) < 1:
+        raise ValueError("path_settings.record_every must be a positive number of steps")
+    if energy_every is not None:
+        if {"cohesion", "rolling"} & set(scene["effects"]):
+            raise ValueError("energy_every: the energy audit books the normal and tangential springs only; "
+                             "the scene's 'cohesion'/'rolling' energies are not measured")
+        if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
+            raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
+
+
 @dataclass
 class PathResult:
     """History table (one row per record), PSD snapshots (with crushing) and a summary row."""
@@ -111,6 +132,58 @@ class PathResult:
     psd_snapshots: list = field(default_factory=list)
     summary: dict = field(default_factory=dict)
     commands: list = field(default_factory=list)
+
+
+# relative distance to the Coulomb limit that counts as sliding (EnergyAudit): pair/local
+# re-evaluates a contact with the end-of-step velocities, so the damping part of F_n differs
+# from the one the pair model capped F_t with, and a sliding contact reads up to about 1 % below
+# the limit
+SLIDING_TOLERANCE = 1e-2
+
+
+def audit_contacts(lmp, contact, frictional: bool, ids, vel, omega, radius, types, rate, mass) -> dict:
+    """The contact terms of an :class:`EnergyAudit` sample, from its ``audit_pairs`` and
+    ``audit_ids`` local computes: powers (W) of the normal elastic, viscous normal,
+    tangential, sliding and viscous tangential forces, and the stored normal and tangential
+    spring energies (J).  contact: the pair model (dem.contact); frictional: the scene has
+    friction; ids, radius (m), types, mass (kg) (n,) and vel (m/s), omega (rad/s) (n,3) of the
+    local atoms; rate: the cell's rate of deformation (3,3) 1/s."""
+    nrows = int(lmp.extract_compute("audit_pairs", 2, 4))
+    zero = {"normal_elastic_W": 0.0, "viscous_normal_W": 0.0, "tangential_W": 0.0, "sliding_W": 0.0,
+            "viscous_tangential_W": 0.0,
+            "stored_normal_J": 0.0, "stored_tangential_J": 0.0}
+    if nrows == 0:
+        return zero
+    pairs = np.array(lmp.numpy.extract_compute("audit_pairs", 2, 2)).reshape(nrows, -1)
+    atoms = np.array(lmp.numpy.extract_compute("audit_ids", 2, 2)).reshape(nrows, 2).astype(np.int64)
+    lookup = np.full(int(ids.max()) + 1, -1, dtype=np.int64)
+    lookup[ids] = np.arange(len(ids))
+    i, j = lookup[atoms[:, 0]], lookup[atoms[:, 1]]
+    dist, fn, ft, branch = pairs[:, 0], pairs[:, 1], pairs[:, 2:5], pairs[:, 5:8]
+    ti, tj = types[i] - 1, types[j] - 1
+    r_star = effective_radius(radius[i], radius[j])
+    overlap = radius[i] + radius[j] - dist
+    f_h = contact.normal_force(overlap, ti, tj, r_star)
+    rel = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], rate)
+    out = contact_powers(branch, fn, ft, rel, f_h)
+    k_t = contact.tangential_stiffness(overlap, ti, tj, r_star)
+    out["stored_normal_J"] = float(np.sum(contact.normal_energy(overlap, ti, tj, r_star)))
+    out["stored_tangential_J"] = float(np.sum(tangential_elastic_energy(ft, k_t))) if frictional else 0.0
+    limit = contact.friction[ti, tj] * np.clip(fn, 0.0, None)
+    sliding = np.linalg.norm(ft, axis=1) >= (1.0 - SLIDING_TOLERANCE) * limit
+    sliding &= limit > 0
+    out["sliding_W"] = float(-np.sum(np.einsum("ij,ij->i", ft[sliding], rel[sliding])))
+    # tangential damping of the sticking contacts: -eta_t v_t (v_t without the cell's
+    # affine motion, as the pair model sees it) working on the full relative motion
+    stick = ~sliding & (overlap > 0) & frictional
+    m_star = mass[i] * mass[j] / (mass[i] + mass[j])
+    eta_t = contact.tangential_damping(m_star, overlap, ti, tj, r_star)
+    rel_pec = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], None)
+    nrm = branch / dist[:, None]
+    vt_pec = rel_pec - np.einsum("ij,ij->i", rel_pec, nrm)[:, None] * nrm
+    vt_full = rel - np.einsum("ij,ij->i", rel, nrm)[:, None] * nrm
+    out["viscous_tangential_W"] = float(np.sum((eta_t * np.einsum("ij,ij->i", vt_pec, vt_full))[stick]))
+    return out
 
 
 class EnergyAudit:
@@ -142,7 +215,7 @@ class EnergyAudit:
       taken as the remainder of the books; the closure therefore does not test
       ``stored_tangential_J`` (it cancels).  Two further columns split that sum:
       ``sliding_work_J`` (friction: the tangential power of the contacts at the Coulomb limit,
-      |F_t| >= (1 - SLIDING_TOLERANCE) mu F_n) and ``viscous_tangential_J`` (tangential damping
+      |F_t| >= (1 - :data:`SLIDING_TOLERANCE`) mu F_n) and ``viscous_tangential_J`` (tangential damping
       of the other contacts, eta_t v_t . v_rel with the pair model's eta_t,
       :meth:`dem.contact.ContactModel.tangential_damping`); with them every tangential term
       is measured on its own (``dem.energy_books.closure(..., split_tangential=True)``), at the
@@ -167,11 +240,6 @@ class EnergyAudit:
     sampling error falls with ``every`` (1: every step).  A replacement restarts the
     trapezoid: the interval after it starts from the post-replacement sample.
     """
-
-    # relative distance to the Coulomb limit that counts as sliding: pair/local re-evaluates a
-    # contact with the end-of-step velocities, so the damping part of F_n differs from the one
-    # the pair model capped F_t with, and a sliding contact reads up to about 1 % below the limit
-    SLIDING_TOLERANCE = 1e-2
 
     def __init__(self, path: "PeriodicPath", every: int, attach: bool = True):
         self.path, self.every = path, every
@@ -213,51 +281,13 @@ class EnergyAudit:
         if saved["origin"] is not None:
             self.origin = dict(saved["origin"])
 
-    def _contacts(self, ids, pos, vel, omega, radius, types, rate, mass):
-        nrows = int(self.lmp.extract_compute("audit_pairs", 2, 4))
-        zero = {"normal_elastic_W": 0.0, "viscous_normal_W": 0.0, "tangential_W": 0.0, "sliding_W": 0.0,
-                "viscous_tangential_W": 0.0,
-                "stored_normal_J": 0.0, "stored_tangential_J": 0.0}
-        if nrows == 0:
-            return zero
-        pairs = np.array(self.lmp.numpy.extract_compute("audit_pairs", 2, 2)).reshape(nrows, -1)
-        atoms = np.array(self.lmp.numpy.extract_compute("audit_ids", 2, 2)).reshape(nrows, 2).astype(np.int64)
-        lookup = np.full(int(ids.max()) + 1, -1, dtype=np.int64)
-        lookup[ids] = np.arange(len(ids))
-        i, j = lookup[atoms[:, 0]], lookup[atoms[:, 1]]
-        dist, fn, ft, branch = pairs[:, 0], pairs[:, 1], pairs[:, 2:5], pairs[:, 5:8]
-        ti, tj = types[i] - 1, types[j] - 1
-        r_star = effective_radius(radius[i], radius[j])
-        overlap = radius[i] + radius[j] - dist
-        f_h = self.contact.normal_force(overlap, ti, tj, r_star)
-        rel = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], rate)
-        out = contact_powers(branch, fn, ft, rel, f_h)
-        k_t = self.contact.tangential_stiffness(overlap, ti, tj, r_star)
-        out["stored_normal_J"] = float(np.sum(self.contact.normal_energy(overlap, ti, tj, r_star)))
-        out["stored_tangential_J"] = float(np.sum(tangential_elastic_energy(ft, k_t))) if self.frictional else 0.0
-        limit = self.contact.friction[ti, tj] * np.clip(fn, 0.0, None)
-        sliding = np.linalg.norm(ft, axis=1) >= (1.0 - self.SLIDING_TOLERANCE) * limit
-        sliding &= limit > 0
-        out["sliding_W"] = float(-np.sum(np.einsum("ij,ij->i", ft[sliding], rel[sliding])))
-        # tangential damping of the sticking contacts: -eta_t v_t (v_t without the cell's
-        # affine motion, as the pair model sees it) working on the full relative motion
-        stick = ~sliding & (overlap > 0) & self.frictional
-        m_star = mass[i] * mass[j] / (mass[i] + mass[j])
-        eta_t = self.contact.tangential_damping(m_star, overlap, ti, tj, r_star)
-        rel_pec = contact_relative_velocity(branch, radius[i], radius[j], vel[i], vel[j], omega[i], omega[j], None)
-        nrm = branch / dist[:, None]
-        vt_pec = rel_pec - np.einsum("ij,ij->i", rel_pec, nrm)[:, None] * nrm
-        vt_full = rel - np.einsum("ij,ij->i", rel, nrm)[:, None] * nrm
-        out["viscous_tangential_W"] = float(np.sum((eta_t * np.einsum("ij,ij->i", vt_pec, vt_full))[stick]))
-        return out
-
     def _measure(self, rate=None) -> dict:
         """Energies, powers, stress and cell of the model now; rate: the cell's rate of
         deformation (3,3) 1/s (default: from the cell change since the last sample)."""
         lmp, nlocal = self.lmp, self.lmp.extract_global("nlocal")
         get = lambda name: np.array(lmp.numpy.extract_atom(name)[:nlocal])  # noqa: E731
         ids = get("id").astype(np.int64)
-        pos, vel, omega = get("x"), get("v"), get("omega")
+        vel, omega = get("v"), get("omega")
         force, torque, radius, types = get("f"), get("torque"), get("radius"), get("type")
         box = self.path.engine.box()
         length = box[:, 1] - box[:, 0]
@@ -268,7 +298,8 @@ class EnergyAudit:
                 rate = np.zeros((3, 3))
             else:
                 rate = np.diag(np.log(length / self.previous["length"]) / (dt * self._previous_gap()))
-        now = self._contacts(ids, pos, vel, omega, radius, types, rate, get("rmass"))
+        now = audit_contacts(self.lmp, self.contact, self.frictional, ids, vel, omega, radius, types, rate,
+                             get("rmass"))
         now["cundall_W"] = cundall_power(force, vel, self.gamma, torque, omega) if self.gamma > 0 else 0.0
         now["sigma"], now["length"], now["step"] = sigma, length, int(lmp.extract_global("ntimestep"))
         now["rate"] = rate
@@ -364,7 +395,7 @@ class PeriodicPath(ClosedOnExit):
         the columns of :data:`dem.energy_books.BOOK_COLUMNS` and ``dissipated_crushing_J``
         (see :class:`EnergyAudit`; with crushing it books each replacement).
     dump_dir : folder of the scene's dump series (:mod:`dem.dump_series`); None: none.
-    workdir : work folder of the path's checkpoints (see "checkpoints" below; the rule's is
+    workdir : work folder of the path's checkpoints (:class:`PathCheckpoints`; the rule's is
         ``<history>.work``, removed with dem.run.clear_workdir once the outputs are written);
         None: no checkpoints.  A checkpoint there of the same inputs is resumed from: the path
         methods (:meth:`isotropic`, :meth:`ctc`) then skip the stages it had finished.
@@ -375,16 +406,11 @@ class PeriodicPath(ClosedOnExit):
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
                  log_path=None, progress=None, energy_every: int | None = None, health_path=None, dump_dir=None,
                  workdir=None, path_inputs=None):
-        if scene["boundary"] != "periodic":
-            raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
-                             f"'periodic', got '{scene['boundary']}'")
+        check_path_inputs(scene, state, energy_every)
         self.scene, self.material = scene, material
         self.settings = path_settings(scene)
-        effects, numerics = tuple(scene["effects"]), scene["numerics"]
+        numerics = scene["numerics"]
         self.progress = progress or (lambda msg: print(msg, file=sys.stdout, flush=True))
-        for key in ("id", "radius", "type_youngs_modulus", "type_friction"):
-            if key not in state:
-                raise ValueError(f"state must hold '{key}' (the arrays of the confined state)")
         radius = np.asarray(state["radius"], dtype=float)
         self.d_mean = float(2.0 * radius.mean())
         self.types = AtomTypes(np.asarray(state["type_youngs_modulus"], dtype=float),
@@ -392,17 +418,9 @@ class PeriodicPath(ClosedOnExit):
                                material.poisson_ratio, material.restitution)
         self.contact = contact_model(scene, self.types)
         self.record_every = int(self.settings["record_every"])
-        if self.record_every < 1:
-            raise ValueError("path_settings.record_every must be a positive number of steps")
-        if energy_every is not None:
-            if {"cohesion", "rolling"} & set(effects):
-                raise ValueError("energy_every: the energy audit books the normal and tangential springs only; "
-                                 "the scene's 'cohesion'/'rolling' energies are not measured")
-            if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
-                raise ValueError(f"energy_every must be a positive number of steps, got {energy_every!r}")
         self.seed, self.energy_every, self.dump_dir = int(seed), energy_every, dump_dir
         self.health_path = health_path
-        # checkpoints (see "checkpoints" below): only with a work folder
+        # checkpoints (PathCheckpoints): only with a work folder
         self.checkpoint = None
         saved = None
         if workdir is not None:
@@ -410,11 +428,13 @@ class PeriodicPath(ClosedOnExit):
             key = path_fingerprint(restart_path, state, scene, seed, energy_every, path_inputs)
             self.checkpoint = Checkpoint(Path(workdir), key)
             saved = self.checkpoint.load()
-        self._last_checkpoint_step = 0  # the step schedule of dem.run.checkpoint_interval
         self.run = Run(scene, log_path, append_log=saved is not None)
+        self.deform = CellDeform(self.run)
+        self.checkpoints = PathCheckpoints(self, self.checkpoint)
+        self.records, self.stepping = PathRecords(self), PathStepping(self)
         if saved is not None:
             self._continue_from(saved, resume=True)
-            self._last_checkpoint_step = self.step
+            self.checkpoints.schedule.last_step = self.step
             self.progress(f"[{scene.get('name')} path] resuming from the checkpoint at step {self.step} "
                           f"({self.stages_done} stage(s) done)")
             return
@@ -432,9 +452,6 @@ class PeriodicPath(ClosedOnExit):
         self.stages_done = 0         # stages of the path finished (isotropic_path, ctc_path)
         self.stage_start = None      # step at which the running isotropic stage began
         self.shear_started = False   # CTC: the axial stage has begun
-        self._deform_spec = None
-        self._deform_target = None
-        self._deform_start = 0
         self.crushing = None
         if "crushing" in self.effects:
             from dem.fragmentation import Fragmentation, crushing_settings
@@ -461,58 +478,6 @@ class PeriodicPath(ClosedOnExit):
         self.run.watch(f"{self.scene.get('name')} path", self.material.density, self.d_mean, self.contact,
                        last_good_path=self.health_path, start_step=self.step)
 
-    # -- checkpoints ----------------------------------------------------------------------
-    # A checkpoint (dem.run.Checkpoint: a LAMMPS restart plus the state below, in the work
-    # folder) is written at the end of every stage (each loading, unloading and reloading level
-    # of an isotropic path; the isotropic stage of a CTC) and, within a stage (a long, crushing
-    # level; the axial stage of a CTC), at the first record step after every
-    # dem.run.checkpoint_interval steps (a schedule fixed by the inputs).  Only record steps
-    # qualify: the stress of a record is a fix ave/time average over the last record_every steps,
-    # which LAMMPS does not keep in a restart, so a checkpoint there holds the finished average
-    # (``stress``) and the next window starts afresh after it.  As in dem.confine, the run then
-    # continues from the checkpoint it has just written (a new LAMMPS instance, read_restart,
-    # the same fixes and computes, run 0), so a job killed after a checkpoint and resumed
-    # follows the same commands as the uninterrupted one, bit for bit.  The run health starts
-    # anew from its books at every continuation (its interval tracking is not in them).
-
-    def _checkpoint_state(self) -> dict:
-        """Everything of the path's Python side a continuation needs, as a resumed job reads it
-        back (JSON round-trips floats exactly, nan and inf included)."""
-        state = {"step": self.step, "time_s": self.time_s, "dt": self.dt, "stress": self.stress(),
-                 "box0": self.box0, "shear_length0": self.shear_length0, "history": self.history,
-                 "psd_snapshots": self.psd_snapshots, "stages_done": self.stages_done,
-                 "stage_start": self.stage_start,
-                 "shear_started": self.shear_started, "deform_spec": self._deform_spec,
-                 "deform_target": self._deform_target, "health_reference": self._health_reference,
-                 "health_atoms": self._health_atoms, "expected_atoms": self.health.expected_atoms,
-                 "health": self.health.books(),
-                 "crushing": None if self.crushing is None else self.crushing.checkpoint_state(),
-                 "audit": None if self.audit is None else self.audit.checkpoint_state()}
-        return json.loads(json.dumps(json_ready(state)))
-
-    def save_checkpoint(self) -> bool:
-        """Write a checkpoint now and continue from it; False (nothing written) without a work
-        folder or with numerics.checkpoint_seconds 0 (no checkpoints)."""
-        if self.checkpoint is None or self.numerics["checkpoint_seconds"] <= 0:
-            return False
-        box = self.engine.box()  # a checkpoint holds a state that passed the health check
-        self._check_health({"mean_stress_Pa": float(self.stress()[:3].mean()),
-                            "volume_m3": float(np.prod(box[:, 1] - box[:, 0]))}, force=True)
-        state = self._checkpoint_state()
-        self.run.save_checkpoint(self.checkpoint, state)
-        self.run.reopen()
-        self._continue_from(state)
-        self._last_checkpoint_step = self.step
-        return True
-
-    def checkpoint_due(self) -> bool:
-        """The step interval of dem.run.checkpoint_interval (for the grains there are now: a
-        crushing path grows) has passed since the last checkpoint."""
-        if self.checkpoint is None:
-            return False
-        every = checkpoint_interval(self.numerics, self.engine.natoms, self.run.size)
-        return every > 0 and self.step - self._last_checkpoint_step >= every
-
     def _continue_from(self, saved: dict, resume: bool = False) -> None:
         """Continue from the checkpoint's restart on the run's (new) engine, through the same
         commands whether a running path continues or a killed job resumes.  resume: take up the
@@ -523,12 +488,8 @@ class PeriodicPath(ClosedOnExit):
         self.run.start_from_restart(self.checkpoint.restart, "periodic", self.contact, skin)
         self._define_measures()
         if resume:
-            self._take_up(saved)
-        # the restart carries the deform fix's own restart data, which a fix of the same ID
-        # defined after read_restart would take up (and with it an old reference cell): each
-        # continuation names its fix after its step, defined afresh at the next run
-        self._deform_id, self._deform_defined = f"path_deform_{self.step}", False
-        self._deform_start = self.step
+            self.checkpoints.take_up(saved)
+        self.deform.continued(self.step)
         self._stress_held = (self.step, np.array(saved["stress"], dtype=float))
         if self.crushing is not None:
             self.crushing.attach(self.engine)  # its computes, and its cached books read afresh
@@ -543,33 +504,6 @@ class PeriodicPath(ClosedOnExit):
         self.engine.run(0)  # forces and computes of the model read back, before the first record
         self.run.needs_setup = True
 
-    def _take_up(self, saved: dict) -> None:
-        """The path's Python-side state from a checkpoint (:meth:`_checkpoint_state` as written)."""
-        self.run.step = int(saved["step"])
-        self.time_s, self.dt = saved["time_s"], saved["dt"]
-        self.box0 = np.array(saved["box0"], dtype=float)
-        self.length0 = self.box0[:, 1] - self.box0[:, 0]
-        self.shear_length0 = None if saved["shear_length0"] is None else np.array(saved["shear_length0"], dtype=float)
-        self.history = saved["history"]
-        self.psd_snapshots = [{**snap, "id": np.array(snap["id"], dtype=np.int64),
-                               "diameter": np.array(snap["diameter"], dtype=float),
-                               "mass": np.array(snap["mass"], dtype=float)} for snap in saved["psd_snapshots"]]
-        self.stages_done, self.shear_started = int(saved["stages_done"]), bool(saved["shear_started"])
-        self.stage_start = saved["stage_start"]
-        self._deform_spec = None if saved["deform_spec"] is None else tuple(saved["deform_spec"])
-        self._deform_target = saved["deform_target"]
-        self._health_reference, self._health_atoms = saved["health_reference"], int(saved["health_atoms"])
-        self.crushing = None
-        if saved["crushing"] is not None:
-            from dem.fragmentation import Fragmentation, crushing_settings
-            self.crushing = Fragmentation.from_checkpoint(self.engine, self.material, crushing_settings(self.scene),
-                                                          self.numerics, saved["crushing"], seed=self.seed,
-                                                          progress=self.progress, contact=self.contact)
-        self.audit = None
-        if saved["audit"] is not None:
-            self.audit = EnergyAudit(self, int(self.energy_every), attach=False)
-            self.audit.restore(saved["audit"])
-
     # the run's engine, step counter, health and scene parts (dem.run.Run)
     engine = property(lambda self: self.run.engine)
     step = property(lambda self: self.run.step)
@@ -582,121 +516,26 @@ class PeriodicPath(ClosedOnExit):
     def _ntimestep(self) -> int:
         return int(self.engine.lmp.extract_global("ntimestep"))
 
-    _deform_id = "path_deform"  # the deform fix's ID (a continuation names a new one)
-    _deform_defined = False     # the fix exists on the current engine
     _stress_held = None         # (step, (6,) Pa): the record stress a checkpoint kept at its step
-
-    def _align(self):
-        """Bring the step counter to a multiple of record_every (fix ave/time outputs there)."""
-        # at least one interval, so that the first record has a stress average (the cell is
-        # held fixed meanwhile: the confined state is at equilibrium)
-        rest = (-self._ntimestep()) % self.record_every or self.record_every
-        self.run.advance(rest, setup=True)
-        self.time_s += rest * self.dt
-
-    def _set_deform(self, spec: str, rate_cap: float):
-        """One fix deform/pressure (the only deform fix) with per-axis ``spec`` and rate cap."""
-        if self._deform_defined:
-            self.engine.command(f"unfix {self._deform_id}")
-        self.engine.command(f"fix {self._deform_id} all deform/pressure 1 {spec} normalize/pressure yes "
-                            f"max/rate {rate_cap:.10g} remap x")
-        self._deform_spec, self._deform_defined = (spec, rate_cap), True
-        self._deform_start = self._ntimestep()
-        self.run.needs_setup = True
-
-    def _run(self, steps: int):
-        """Advance ``steps``; a re-initialised run re-issues the deform fix first, because
-        fix deform takes its reference cell at initialisation and counts trate time from
-        the run's ``start`` step.  With the energy audit, in runs of ``audit.every`` steps, each
-        followed by a sample (their commands are not kept in Engine.commands: one per sample)."""
-        if self.run.needs_setup and self._deform_spec is not None:
-            self._set_deform(*self._deform_spec)
-        bounds = (self._deform_start, self._deform_start + RUN_HORIZON)
-        left = int(steps)
-        while left > 0:
-            n = left if self.audit is None else min(left, self.audit.every)
-            self.run.advance(n, bounds=bounds, record=self.audit is None)
-            self.time_s += n * self.dt
-            left -= n
-            if self.audit is not None:
-                self.audit.sample()
-
-    def _crushing_due(self) -> bool:
-        return self.crushing is not None and self.crushing.due(self.step)
-
-    def _crush(self) -> int:
-        """Breakage check (and replacement); True when grains were replaced (model changed)."""
-        n = self.crushing.check_and_replace(self.step)
-        if n:
-            self.dt = self.crushing.time_step
-            self.run.needs_setup = True
-            # the grain count the fragment books call for
-            self.health.expected_atoms = self._health_atoms + self.crushing.n_fragments - self.crushing.n_broken
-            if self.audit is not None:
-                self.audit.book_replacement()
-        return n
 
     def unbalanced_ratio(self) -> float:
         return self.run.unbalanced_ratio()
 
-    # -- measurement --------------------------------------------------------------------
-    def stress(self) -> np.ndarray:
-        """Contact-virial stress averaged over the last record_every steps (Pa, (6,), compression +)."""
-        if self._ntimestep() % self.record_every:
-            raise RuntimeError("stress average read off a record step")
-        if self._stress_held is not None and self._stress_held[0] == self.step:
-            # continued from a checkpoint at this step: the average of the window that ended
-            # here was kept by it (the fix on the new engine has not averaged anything yet)
-            return self._stress_held[1].copy()
-        return np.array([self.engine.lmp.extract_fix("path_stress", 0, 1, k) for k in range(6)])
+    # the records of the cell (PathRecords: stress (6,) Pa compression positive, history rows,
+    # health checks, the result) and its stepping (PathStepping: runs, audit samples, breakage)
+    stress = property(lambda self: self.records.stress)
+    record = property(lambda self: self.records.record)
+    _check_health = property(lambda self: self.records.check_health)
+    result = property(lambda self: self.records.result)
+    _align = property(lambda self: self.stepping.align)
+    _run = property(lambda self: self.stepping.run)
+    _crushing_due = property(lambda self: self.stepping.crushing_due)
+    _crush = property(lambda self: self.stepping.crush)
 
     def _local(self, name):
         nlocal = self.engine.lmp.extract_global("nlocal")
         return self.engine.lmp.numpy.extract_atom(name)[:nlocal]
 
-    def record(self, stage: str, sigma_c: float | None = None, unbalanced: float = math.nan) -> dict:
-        sigma = self.stress()
-        box = self.engine.box()
-        length = box[:, 1] - box[:, 0]
-        log_strain = np.log(length / self.length0)
-        volume = float(np.prod(length))
-        radius = self._local("radius")
-        solid = 4.0 / 3.0 * math.pi * float(np.sum(radius ** 3))
-        row = {"stage": stage, "step": self.step, "time_s": self.time_s, "time_step_s": self.dt,
-               "mean_stress_Pa": float(sigma[:3].mean()),
-               "q_Pa": float(sigma[2] - sigma[0]),
-               "q_lateral_mean_Pa": float(sigma[2] - 0.5 * (sigma[0] + sigma[1])),
-               "volumetric_strain": float(-log_strain.sum()), "axial_strain": float(-log_strain[2]),
-               "volume_m3": volume, "porosity": 1.0 - solid / volume,
-               "kinetic_energy_J": self.engine.compute_scalar("kinetic"),
-               "unbalanced_force_ratio": unbalanced, "n_grains": self.engine.natoms}
-        for k, name in enumerate(STRESS_NAMES):
-            row[f"stress_{name}_Pa"] = float(sigma[k])
-        for k, name in enumerate("xyz"):
-            row[f"log_strain_{name}"] = float(log_strain[k])
-        if self.shear_length0 is not None:
-            shear = np.log(length / self.shear_length0)
-            row["shear_axial_strain"] = float(-shear[2])
-            row["shear_volumetric_strain"] = float(-shear.sum())
-        if sigma_c is not None:
-            row["lateral_error_x"] = float(sigma[0] / sigma_c - 1.0)
-            row["lateral_error_y"] = float(sigma[1] / sigma_c - 1.0)
-        if self.crushing is not None:
-            row.update(self.crushing.books())
-            # inter- plus intra-granular pores (crushing.internal_porosity); = porosity when 0
-            row["total_porosity"] = 1.0 - row["solid_volume_m3"] / volume
-        if self.audit is not None:
-            row.update(self.audit.books())
-        self.history.append(row)
-        self._check_health(row)
-        return row
-
-    def _check_health(self, row: dict, force: bool = False) -> None:
-        """Run health at a record (dem.health), against the stress the stage drives to."""
-        reference = self._health_reference or row["mean_stress_Pa"]
-        box = self.engine.box()
-        self.health.check(self.step, row["mean_stress_Pa"], reference, row["volume_m3"], box[:, 1] - box[:, 0],
-                          force=force)
 
     # -- stages (drivers of the cell: isotropic_stage, isotropic_path, ctc_path) ---------
     def isotropic_stage(self, p_target: float, stage: str) -> dict:
@@ -728,28 +567,284 @@ class PeriodicPath(ClosedOnExit):
             out["strength"] = self.crushing.strength[out["id"]]
         return out
 
+    def close(self):
+        self.run.close()
+
+
+
+class PathRecords:
+    """The records of a :class:`PeriodicPath`: the stress of the cell averaged over each record
+    window (:meth:`stress`, (6,) Pa, compression positive), the history rows (:meth:`record`;
+    the module docstring lists the columns), the run-health check at each, and the
+    :class:`PathResult` (:meth:`result`).  path: the PeriodicPath.
+    """
+
+    def __init__(self, path: PeriodicPath):
+        self.path = path
+
+    def stress(self) -> np.ndarray:
+        """Contact-virial stress averaged over the last record_every steps (Pa, (6,), compression +)."""
+        p = self.path
+        if p._ntimestep() % p.record_every:
+            raise RuntimeError("stress average read off a record step")
+        if p._stress_held is not None and p._stress_held[0] == p.step:
+            # continued from a checkpoint at this step: the average of the window that ended
+            # here was kept by it (the fix on the new engine has not averaged anything yet)
+            return p._stress_held[1].copy()
+        return np.array([p.engine.lmp.extract_fix("path_stress", 0, 1, k) for k in range(6)])
+
+    def record(self, stage: str, sigma_c: float | None = None, unbalanced: float = math.nan) -> dict:
+        """The history row of the current (record) step of ``stage``; sigma_c (Pa): the lateral
+        stress of a CTC (its lateral errors); unbalanced: the ratio, when measured.  Appended
+        and health-checked."""
+        p = self.path
+        sigma = self.stress()
+        box = p.engine.box()
+        length = box[:, 1] - box[:, 0]
+        log_strain = np.log(length / p.length0)
+        volume = float(np.prod(length))
+        radius = p._local("radius")
+        solid = 4.0 / 3.0 * math.pi * float(np.sum(radius ** 3))
+        row = {"stage": stage, "step": p.step, "time_s": p.time_s, "time_step_s": p.dt,
+               "mean_stress_Pa": float(sigma[:3].mean()),
+               "q_Pa": float(sigma[2] - sigma[0]),
+               "q_lateral_mean_Pa": float(sigma[2] - 0.5 * (sigma[0] + sigma[1])),
+               "volumetric_strain": float(-log_strain.sum()), "axial_strain": float(-log_strain[2]),
+               "volume_m3": volume, "porosity": 1.0 - solid / volume,
+               "kinetic_energy_J": p.engine.compute_scalar("kinetic"),
+               "unbalanced_force_ratio": unbalanced, "n_grains": p.engine.natoms}
+        for k, name in enumerate(STRESS_NAMES):
+            row[f"stress_{name}_Pa"] = float(sigma[k])
+        for k, name in enumerate("xyz"):
+            row[f"log_strain_{name}"] = float(log_strain[k])
+        if p.shear_length0 is not None:
+            shear = np.log(length / p.shear_length0)
+            row["shear_axial_strain"] = float(-shear[2])
+            row["shear_volumetric_strain"] = float(-shear.sum())
+        if sigma_c is not None:
+            row["lateral_error_x"] = float(sigma[0] / sigma_c - 1.0)
+            row["lateral_error_y"] = float(sigma[1] / sigma_c - 1.0)
+        if p.crushing is not None:
+            row.update(p.crushing.books())
+            # inter- plus intra-granular pores (crushing.internal_porosity); = porosity when 0
+            row["total_porosity"] = 1.0 - row["solid_volume_m3"] / volume
+        if p.audit is not None:
+            row.update(p.audit.books())
+        p.history.append(row)
+        self.check_health(row)
+        return row
+
+    def check_health(self, row: dict, force: bool = False) -> None:
+        """Run health at a record (dem.health), against the stress the stage drives to."""
+        p = self.path
+        reference = p._health_reference or row["mean_stress_Pa"]
+        box = p.engine.box()
+        p.health.check(p.step, row["mean_stress_Pa"], reference, row["volume_m3"], box[:, 1] - box[:, 0],
+                       force=force)
+
     def result(self) -> PathResult:
-        if self.history:
-            self._check_health(self.history[-1], force=True)  # the final state is checked too
-        hist = pd.DataFrame(self.history)
-        summary = {"steps": self.step, "time_s": self.time_s, "n_grains": self.engine.natoms,
+        """The history table, PSD snapshots, summary row (crushing and energy books, run health)
+        and commands of the path so far; the final state is health-checked."""
+        p = self.path
+        if p.history:
+            self.check_health(p.history[-1], force=True)  # the final state is checked too
+        hist = pd.DataFrame(p.history)
+        summary = {"steps": p.step, "time_s": p.time_s, "n_grains": p.engine.natoms,
                    "final_mean_stress_Pa": float(hist["mean_stress_Pa"].iloc[-1]),
                    "final_volumetric_strain": float(hist["volumetric_strain"].iloc[-1])}
         if "lateral_error_x" in hist:
             shear = hist[hist["stage"] == "shear"]
             summary["max_lateral_error"] = float(np.max(np.abs(shear[["lateral_error_x", "lateral_error_y"]].to_numpy())))
             summary["final_q_Pa"] = float(shear["q_Pa"].iloc[-1])
-        if self.crushing is not None:
-            summary.update(self.crushing.books())
-        if self.audit is not None:
+        if p.crushing is not None:
+            summary.update(p.crushing.books())
+        if p.audit is not None:
             books = closure(hist)
             summary.update({f"energy_{k}": v for k, v in books.items()})
-        summary.update(self.health.summary())
-        return PathResult(hist, list(self.psd_snapshots), summary, list(self.engine.commands))
+        summary.update(p.health.summary())
+        return PathResult(hist, list(p.psd_snapshots), summary, list(p.engine.commands))
 
-    def close(self):
-        self.run.close()
 
+class PathStepping:
+    """How a :class:`PeriodicPath` advances: record-aligned runs under its deform fix
+    (:class:`CellDeform`), each followed by an energy-audit sample when it has one, and the
+    breakage checks with what a replacement changes (time step, the grain count the run health
+    expects, the audit's crushing books).  path: the PeriodicPath.
+    """
+
+    def __init__(self, path: PeriodicPath):
+        self.path = path
+
+    def align(self) -> None:
+        """Bring the step counter to a multiple of record_every (fix ave/time outputs there)."""
+        p = self.path
+        # at least one interval, so that the first record has a stress average (the cell is
+        # held fixed meanwhile: the confined state is at equilibrium)
+        rest = (-p._ntimestep()) % p.record_every or p.record_every
+        p.run.advance(rest, setup=True)
+        p.time_s += rest * p.dt
+
+    def run(self, steps: int) -> None:
+        """Advance ``steps``; a re-initialised run re-issues the deform fix first, because
+        fix deform takes its reference cell at initialisation and counts trate time from
+        the run's ``start`` step.  With the energy audit, in runs of ``audit.every`` steps, each
+        followed by a sample (their commands are not kept in Engine.commands: one per sample)."""
+        p = self.path
+        bounds = p.deform.before_run()
+        left = int(steps)
+        while left > 0:
+            n = left if p.audit is None else min(left, p.audit.every)
+            p.run.advance(n, bounds=bounds, record=p.audit is None)
+            p.time_s += n * p.dt
+            left -= n
+            if p.audit is not None:
+                p.audit.sample()
+
+    def crushing_due(self) -> bool:
+        """The crushing's check interval has passed (False without crushing)."""
+        p = self.path
+        return p.crushing is not None and p.crushing.due(p.step)
+
+    def crush(self) -> int:
+        """Breakage check (and replacement); True when grains were replaced (model changed)."""
+        p = self.path
+        n = p.crushing.check_and_replace(p.step)
+        if n:
+            p.dt = p.crushing.time_step
+            p.run.needs_setup = True
+            # the grain count the fragment books call for
+            p.health.expected_atoms = p._health_atoms + p.crushing.n_fragments - p.crushing.n_broken
+            if p.audit is not None:
+                p.audit.book_replacement()
+        return n
+
+
+class PathCheckpoints:
+    """The checkpoint books of a :class:`PeriodicPath`: what a checkpoint holds besides the
+    LAMMPS restart (:meth:`state`), taking it up in a resumed job (:meth:`take_up`), and when
+    one is written (:meth:`due`, :meth:`save`).
+
+    A checkpoint (dem.run.Checkpoint: a LAMMPS restart plus :meth:`state`, in the work
+    folder) is written at the end of every stage (each loading, unloading and reloading level
+    of an isotropic path; the isotropic stage of a CTC) and, within a stage (a long, crushing
+    level; the axial stage of a CTC), at the first record step after every
+    dem.run.checkpoint_interval steps (a schedule fixed by the inputs).  Only record steps
+    qualify: the stress of a record is a fix ave/time average over the last record_every steps,
+    which LAMMPS does not keep in a restart, so a checkpoint there holds the finished average
+    (``stress``) and the next window starts afresh after it.  As in dem.confine, the run then
+    continues from the checkpoint it has just written (a new LAMMPS instance, read_restart,
+    the same fixes and computes, run 0), so a job killed after a checkpoint and resumed
+    follows the same commands as the uninterrupted one, bit for bit.  The run health starts
+    anew from its books at every continuation (its interval tracking is not in them).
+
+    path: the PeriodicPath; checkpoint: its dem.run.Checkpoint, or None (no checkpoints).
+    """
+
+    def __init__(self, path: PeriodicPath, checkpoint):
+        self.path = path
+        self.schedule = CheckpointSchedule(path.run, checkpoint)
+
+    def state(self) -> dict:
+        """Everything of the path's Python side a continuation needs, as a resumed job reads it
+        back (JSON round-trips floats exactly, nan and inf included)."""
+        p = self.path
+        state = {"step": p.step, "time_s": p.time_s, "dt": p.dt, "stress": p.stress(),
+                 "box0": p.box0, "shear_length0": p.shear_length0, "history": p.history,
+                 "psd_snapshots": p.psd_snapshots, "stages_done": p.stages_done,
+                 "stage_start": p.stage_start,
+                 "shear_started": p.shear_started, "deform_spec": p.deform.spec,
+                 "deform_target": p.deform.target, "health_reference": p._health_reference,
+                 "health_atoms": p._health_atoms, "expected_atoms": p.health.expected_atoms,
+                 "health": p.health.books(),
+                 "crushing": None if p.crushing is None else p.crushing.checkpoint_state(),
+                 "audit": None if p.audit is None else p.audit.checkpoint_state()}
+        return json.loads(json.dumps(json_ready(state)))
+
+    def save(self) -> bool:
+        """Write a checkpoint now and continue from it; False (nothing written) without a work
+        folder or with numerics.checkpoint_seconds 0 (no checkpoints)."""
+        p = self.path
+        if self.schedule.checkpoint is None or p.numerics["checkpoint_seconds"] <= 0:
+            return False
+        box = p.engine.box()  # a checkpoint holds a state that passed the health check
+        p._check_health({"mean_stress_Pa": float(p.stress()[:3].mean()),
+                         "volume_m3": float(np.prod(box[:, 1] - box[:, 0]))}, force=True)
+        self.schedule.write(self.state(), p._continue_from)
+        return True
+
+    def due(self) -> bool:
+        """The step interval of dem.run.checkpoint_interval (for the grains there are now: a
+        crushing path grows) has passed since the last checkpoint."""
+        return self.schedule.due(self.path.engine.natoms)
+
+    def take_up(self, saved: dict) -> None:
+        """The path's Python-side state from a checkpoint (:meth:`state` as written)."""
+        p = self.path
+        p.run.step = int(saved["step"])
+        p.time_s, p.dt = saved["time_s"], saved["dt"]
+        p.box0 = np.array(saved["box0"], dtype=float)
+        p.length0 = p.box0[:, 1] - p.box0[:, 0]
+        p.shear_length0 = None if saved["shear_length0"] is None else np.array(saved["shear_length0"], dtype=float)
+        p.history = saved["history"]
+        p.psd_snapshots = [{**snap, "id": np.array(snap["id"], dtype=np.int64),
+                            "diameter": np.array(snap["diameter"], dtype=float),
+                            "mass": np.array(snap["mass"], dtype=float)} for snap in saved["psd_snapshots"]]
+        p.stages_done, p.shear_started = int(saved["stages_done"]), bool(saved["shear_started"])
+        p.stage_start = saved["stage_start"]
+        p.deform.spec = None if saved["deform_spec"] is None else tuple(saved["deform_spec"])
+        p.deform.target = saved["deform_target"]
+        p._health_reference, p._health_atoms = saved["health_reference"], int(saved["health_atoms"])
+        p.crushing = None
+        if saved["crushing"] is not None:
+            from dem.fragmentation import Fragmentation, crushing_settings
+            p.crushing = Fragmentation.from_checkpoint(p.engine, p.material, crushing_settings(p.scene),
+                                                       p.numerics, saved["crushing"], seed=p.seed,
+                                                       progress=p.progress, contact=p.contact)
+        p.audit = None
+        if saved["audit"] is not None:
+            p.audit = EnergyAudit(p, int(p.energy_every), attach=False)
+            p.audit.restore(saved["audit"])
+
+
+class CellDeform:
+    """The one ``fix deform/pressure`` of a :class:`PeriodicPath` (LAMMPS allows one
+    deform-type fix).  ``spec``: (per-axis spec, rate cap 1/s) of the fix in place, None before
+    the first; ``target``: the mean stress (Pa) an isotropic stage drives it to (None in the
+    axial stage); ``fix_id``: its ID; ``defined``: the fix exists on the current engine;
+    ``start``: the step it was defined at (fix deform's trate counts time from the run's start).
+    run: the path's dem.run.Run.
+    """
+
+    def __init__(self, run: Run):
+        self.run = run
+        self.spec, self.target = None, None
+        self.fix_id, self.defined, self.start = "path_deform", False, 0
+
+    def set(self, spec: str, rate_cap: float) -> None:
+        """One fix deform/pressure (the only deform fix) with per-axis ``spec`` and rate cap (1/s)."""
+        engine = self.run.engine
+        if self.defined:
+            engine.command(f"unfix {self.fix_id}")
+        engine.command(f"fix {self.fix_id} all deform/pressure 1 {spec} normalize/pressure yes "
+                       f"max/rate {rate_cap:.10g} remap x")
+        self.spec, self.defined = (spec, rate_cap), True
+        self.start = int(engine.lmp.extract_global("ntimestep"))
+        self.run.needs_setup = True
+
+    def continued(self, step: int) -> None:
+        """The model continues from the checkpoint at ``step`` on a new engine."""
+        # the restart carries the deform fix's own restart data, which a fix of the same ID
+        # defined after read_restart would take up (and with it an old reference cell): each
+        # continuation names its fix after its step, defined afresh at the next run
+        self.fix_id, self.defined = f"path_deform_{step}", False
+        self.start = step
+
+    def before_run(self) -> tuple[int, int]:
+        """The 'run ... start/stop' bounds of the next run; a run that re-initialises re-issues
+        the fix first, because fix deform takes its reference cell at initialisation."""
+        if self.run.needs_setup and self.spec is not None:
+            self.set(*self.spec)
+        return (self.start, self.start + RUN_HORIZON)
 
 
 # --------------------------------------------------------------------------------------
@@ -800,15 +895,15 @@ def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
                 f"in scene '{path.scene['name']}'")
         cap = rate_cap(path, p, p_target)
         spec = " ".join(f"{a} pressure {p_target:.10g} {cap / band:.10g}" for a in "xyz")
-        current = path._deform_spec
-        if current is None or path._deform_target != p_target or abs(cap / current[1] - 1.0) > RATE_REISSUE:
-            path._set_deform(spec, cap)
-            path._deform_target = p_target
+        current = path.deform.spec
+        if current is None or path.deform.target != p_target or abs(cap / current[1] - 1.0) > RATE_REISSUE:
+            path.deform.set(spec, cap)
+            path.deform.target = p_target
         path._run(path.record_every)
         if path._crushing_due():
             path._crush()
-        if path.checkpoint_due():
-            path.save_checkpoint()  # (the loop's next record reads the average it kept)
+        if path.checkpoints.due():
+            path.checkpoints.save()  # (the loop's next record reads the average it kept)
         if time.time() - last_report > 5.0:
             last_report = time.time()
             path.progress(f"[{stage}] step {path.step:>9d}  p = {p / 1e6:9.4f} MPa  error {error:+.2e}  "
@@ -835,7 +930,7 @@ def isotropic_path(path: "PeriodicPath", levels_Pa, unload_levels_Pa=(),
     for k, (target, name) in enumerate(stages[path.stages_done:], start=path.stages_done):
         isotropic_stage(path, target, name)
         path.stages_done = k + 1
-        path.save_checkpoint()
+        path.checkpoints.save()
     return path.result()
 
 
@@ -850,7 +945,7 @@ def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = 
     if path.stages_done == 0:
         isotropic_stage(path, float(sigma_c), "isotropic")
         path.stages_done = 1
-        path.save_checkpoint()
+        path.checkpoints.save()
     if not path.shear_started:
         box = path.engine.box()
         path.shear_length0 = box[:, 1] - box[:, 0]
@@ -860,8 +955,8 @@ def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = 
         gain = cap / path.settings["lateral_servo_band"]
         spec = (f"x pressure {sigma_c:.10g} {gain:.10g} y pressure {sigma_c:.10g} {gain:.10g} "
                 f"z trate {-rate:.10g}")
-        path._set_deform(spec, cap)
-        path._deform_target = None
+        path.deform.set(spec, cap)
+        path.deform.target = None
         path.shear_started = True
         path.record("shear", sigma_c)
     t0, last_report = time.time(), time.time()
@@ -874,8 +969,8 @@ def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = 
             if path.crushing is not None:
                 path.psd_snapshots.append(path.crushing.psd_snapshot("shear", sigma_c, row["mean_stress_Pa"]))
             break
-        if path.checkpoint_due():
-            path.save_checkpoint()
+        if path.checkpoints.due():
+            path.checkpoints.save()
         if time.time() - last_report > 5.0:
             last_report = time.time()
             path.progress(f"[ctc {sigma_c / 1e6:.4g} MPa] axial strain {row['shear_axial_strain']:.4f}  "
