@@ -464,7 +464,6 @@ def data_file_setup(data_file, bounds, types, scene: dict, time_step: float) -> 
     return cmds
 
 
-
 def adaptive_damping(boundary_speed: float, size: float, d_mean: float, sigma_ref: float, density: float,
                      numerics: dict) -> float:
     """Cundall coefficient clamp((v_b / v_t)^4, damping_min, damping) for a mean boundary-grain

@@ -536,7 +536,6 @@ class PeriodicPath(ClosedOnExit):
         nlocal = self.engine.lmp.extract_global("nlocal")
         return self.engine.lmp.numpy.extract_atom(name)[:nlocal]
 
-
     # -- stages (drivers of the cell: isotropic_stage, isotropic_path, ctc_path) ---------
     def isotropic_stage(self, p_target: float, stage: str) -> dict:
         """:func:`isotropic_stage` of this cell."""
@@ -569,7 +568,6 @@ class PeriodicPath(ClosedOnExit):
 
     def close(self):
         self.run.close()
-
 
 
 class PathRecords:
