@@ -113,7 +113,9 @@ class WallBox:
 
 class _Confinement:
     """One confinement run: a servo driving one :class:`dem.run.Run` (``run``), with the
-    measurement commands it defined and its checkpoints."""
+    measurement commands it defined, its checkpoints (``schedule``, a dem.run.CheckpointSchedule)
+    and the actuator the servo drives (``compaction``, :class:`Compaction`); its summary row is
+    :func:`confinement_summary`."""
 
     def __init__(self, realization: dict, material: Material, scene: dict, sigma_c: float,
                  property_bins: dict, seed: int, workdir: Path, log_path, progress, dump_dir=None):

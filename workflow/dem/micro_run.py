@@ -18,7 +18,7 @@ Given a work folder (:func:`subc_confine`, the rule's ``<state>.work``), the run
 checkpoint (LAMMPS restart plus its Python-side state) every :func:`dem.run.checkpoint_interval`
 steps while it equilibrates (``numerics.checkpoint_seconds`` at the nominal throughput: a step
 schedule fixed by the inputs), and a job killed after one resumes from it on the trajectory
-of the uninterrupted run, bit for bit (MicroRun, "checkpoints").
+of the uninterrupted run, bit for bit (:class:`MicroCheckpoints`).
 
 Stress tensors are tension positive (Pa).  Adaptive damping (scene numerics
 ``adaptive_damping``): gamma = clamp((v_b / v_t)^4, damping_min, damping), with v_b the mean
@@ -505,7 +505,7 @@ def subc_confine(restart_file, scene: dict, sigma_c: float, density: float, log_
     (dem.engine.restart_commands).  dump_dir: folder of the scene's dump series (None: none).
     workdir: the job's work folder (the rule's ``<state>.work``): a checkpoint every
     dem.run.checkpoint_interval steps, and a job killed after one resumes from it with the
-    uninterrupted trajectory bit for bit (MicroRun, "checkpoints"); the caller removes the
+    uninterrupted trajectory bit for bit (:class:`MicroCheckpoints`); the caller removes the
     folder (dem.run.clear_workdir) once its outputs are written.  None: no checkpoints.
     Returns (MicroRun still open, final history row).  The caller writes outputs and closes.
     """
