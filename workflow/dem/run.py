@@ -24,9 +24,14 @@ coupling, a deform fix, crushing).  What the Run does for all of them:
   atomically; :meth:`Run.save_checkpoint`);
 * know its MPI rank and world size (:attr:`Run.rank`, :attr:`Run.size`), and stop at once when
   that world is not the task count the job was given (:func:`check_tasks`).
+
+A driver's checkpoint schedule (when it writes one, and continuing from it) is a
+:class:`CheckpointSchedule`; the key of a checkpoint or a ledger, the hash of a job's inputs, is
+:func:`input_fingerprint`.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -242,6 +247,53 @@ class Run(ClosedOnExit):
 
 
 
+# scene blocks that watch a run without changing it (run-health limits, dump series): a
+# checkpoint or ledger survives a change of them
+WATCH_BLOCKS = ("health", "output")
+
+
+def scene_physics(scene: dict) -> dict:
+    """The scene less its :data:`WATCH_BLOCKS`: what a run's result depends on."""
+    return {k: v for k, v in scene.items() if k not in WATCH_BLOCKS}
+
+
+def types_record(types) -> list | None:
+    """JSON-ready record of the atom types (dem.engine.AtomTypes or a ContactModel's types):
+    [E per type (Pa), friction per type, Poisson ratio, restitution]; None for None."""
+    if types is None:
+        return None
+    return [np.asarray(types.youngs_modulus, dtype=float).tolist(),
+            np.asarray(types.friction_coefficient, dtype=float).tolist(),
+            float(types.poisson_ratio), float(types.restitution)]
+
+
+def input_fingerprint(scenes, *inputs, files=(), arrays=()) -> str:
+    """Hash of everything a job depends on: the key of its :class:`Checkpoint` or :class:`Ledger`
+    (one of other inputs is ignored).  First 20 hex digits of a SHA-256 over, in this order:
+
+    files: paths whose bytes are hashed (e.g. the LAMMPS restart a job starts from);
+    arrays: each a dict of arrays (key and C-ordered bytes, keys sorted) or one array;
+    scenes and inputs: the JSON (sorted keys, ``str`` of what JSON does not know) of the list
+    [physics, *inputs], physics being :func:`scene_physics` of ``scenes`` (a scene dict), or the
+    list of them (a list of scenes).  inputs: JSON-ready values (stresses in Pa, seeds ...).
+    """
+    h = hashlib.sha256()
+    for path in files:
+        with open(path, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    for block in arrays:
+        if isinstance(block, dict):
+            for key in sorted(block):
+                h.update(key.encode())
+                h.update(np.ascontiguousarray(block[key]).tobytes())
+        else:
+            h.update(np.ascontiguousarray(block).tobytes())
+    physics = scene_physics(scenes) if isinstance(scenes, dict) else [scene_physics(s) for s in scenes]
+    h.update(json.dumps([physics, *inputs], sort_keys=True, default=str).encode())
+    return h.hexdigest()[:20]
+
+
 def checkpoint_interval(numerics: dict, n_grains: int, ranks: int = 1) -> int:
     """Time steps between checkpoints (0: none) of a run of ``n_grains`` on ``ranks`` MPI ranks.
 
@@ -258,6 +310,39 @@ def checkpoint_interval(numerics: dict, n_grains: int, ranks: int = 1) -> int:
     if seconds <= 0:
         return 0
     return max(1, math.ceil(seconds * float(numerics["checkpoint_throughput"]) * max(1, ranks) / max(1, n_grains)))
+
+
+class CheckpointSchedule:
+    """When a driver of a :class:`Run` writes its :class:`Checkpoint`, and its continuation.
+
+    run: the driver's Run; checkpoint: the Checkpoint of its work folder, or None (no
+    checkpoints: never :meth:`due`).  ``last_step``: the step of the last checkpoint written or
+    resumed from (the driver sets it on a resume); the interval counts from it.
+    """
+
+    def __init__(self, run: Run, checkpoint: "Checkpoint | None"):
+        self.run, self.checkpoint = run, checkpoint
+        self.last_step = run.step
+
+    def due(self, n_grains: int) -> bool:
+        """:func:`checkpoint_interval` steps (for ``n_grains`` on the run's ranks) have passed
+        since :attr:`last_step`."""
+        if self.checkpoint is None:
+            return False
+        every = checkpoint_interval(self.run.numerics, n_grains, self.run.size)
+        return every > 0 and self.run.step - self.last_step >= every
+
+    def write(self, state: dict, continue_from) -> None:
+        """Commit ``state`` (JSON-ready, with its ``step``) and the run's restart, then continue
+        as a resumed job does: a new engine (:meth:`Run.reopen`) on which
+        ``continue_from(state)`` reads the restart back.  A continuation from the file just
+        written, not the model in memory: a read restart sums a few contact forces in another
+        order, so only then does a killed and resumed job follow the uninterrupted one."""
+        self.checkpoint.workdir.mkdir(parents=True, exist_ok=True)
+        self.run.save_checkpoint(self.checkpoint, state)
+        self.run.reopen()
+        continue_from(state)
+        self.last_step = self.run.step
 
 
 class Checkpoint:
