@@ -200,6 +200,27 @@ def crushed_mass_fraction(initial_ids, initial_diameters, current_ids, *,
     return float(np.sum(w[crushed]) / np.sum(w))
 
 
+def crush_contacts(engine):
+    """Current contacts of every rank, from the ``crush_pairs`` and ``crush_ids`` local computes
+    (:meth:`Fragmentation.attach`): (ids (nc,2) int, force on the first grain (nc,3) N, branch
+    x_2 - x_1 (nc,3) m).  Collective under MPI: every rank calls it."""
+    lmp = engine.lmp
+    pairs = lmp.numpy.extract_compute("crush_pairs", 2, 2)
+    tags = lmp.numpy.extract_compute("crush_ids", 2, 2)
+    if pairs is None or tags is None or len(np.atleast_2d(pairs)) == 0:
+        rows = np.zeros((0, 11))
+    else:
+        # ids (exact as floats) and the pair data in one array: one gather across ranks
+        rows = np.column_stack([np.atleast_2d(np.array(tags, dtype=float)), np.atleast_2d(np.array(pairs, dtype=float))])
+    rows = engine.all_rows(rows)
+    if rows.shape[0] == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3))
+    tags = rows[:, 0:2].astype(np.int64)
+    force = rows[:, 2:5] + rows[:, 5:8]
+    branch = -rows[:, 8:11]
+    return tags, force, branch
+
+
 def local_atoms(engine, name):
     """The local atoms' per-atom array ``name`` of ``engine`` (a LAMMPS view, first nlocal rows)."""
     nlocal = engine.lmp.extract_global("nlocal")
@@ -438,22 +459,8 @@ class Fragmentation(CrushingBooks):
         ])
 
     def contacts(self):
-        """Current contacts: (ids (nc,2) int, force on the first grain (nc,3) N, branch x_2 - x_1 (nc,3) m)."""
-        lmp = self.engine.lmp
-        pairs = lmp.numpy.extract_compute("crush_pairs", 2, 2)
-        tags = lmp.numpy.extract_compute("crush_ids", 2, 2)
-        if pairs is None or tags is None or len(np.atleast_2d(pairs)) == 0:
-            rows = np.zeros((0, 11))
-        else:
-            # ids (exact as floats) and the pair data in one array: one gather across ranks
-            rows = np.column_stack([np.atleast_2d(np.array(tags, dtype=float)), np.atleast_2d(np.array(pairs, dtype=float))])
-        rows = self.engine.all_rows(rows)
-        if rows.shape[0] == 0:
-            return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3))
-        tags = rows[:, 0:2].astype(np.int64)
-        force = rows[:, 2:5] + rows[:, 5:8]
-        branch = -rows[:, 8:11]
-        return tags, force, branch
+        """Current contacts of every rank (:func:`crush_contacts`)."""
+        return crush_contacts(self.engine)
 
     def broken_grains(self):
         """(ids of broken grains (nb,), major principal directions (nb,3), grains checked in full)."""

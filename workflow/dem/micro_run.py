@@ -160,11 +160,8 @@ class MicroRun(ClosedOnExit):
         """A fresh model from a LAMMPS data file (dem.engine.write_data_file) under the scene's
         micro-boundary, with no contact history (e.g. a constructed lattice).
 
-        bounds: (3,2) box lo/hi (m) of the data file; types: dem.engine.AtomTypes;
-        time_step: s; stress (3,3) Pa and velocity_gradient (3,3) 1/s as for the constructor.
-        radii: (N,) m of the file's grains in its order, default read from the file (under MPI
-        give them: only rank 0 writes the file, so another rank may read it before it is complete).
-        """
+        bounds, types, time_step, radii: as :func:`data_file_setup`; stress (3,3) Pa and
+        velocity_gradient (3,3) 1/s as for the constructor."""
         return cls(str(data_file), scene, density, sigma_ref, log_path,
                    stress=np.zeros((3, 3)) if stress is None else stress,
                    velocity_gradient=np.zeros((3, 3)) if velocity_gradient is None else velocity_gradient,
@@ -456,8 +453,9 @@ class AggregateMeasures:
 def data_file_setup(data_file, bounds, types, scene: dict, time_step: float, radii=None) -> list[str]:
     """The LAMMPS set-up commands of a fresh model from a data file (dem.engine.write_data_file)
     under the scene's micro-boundary (:meth:`MicroRun.from_data_file`): bounds (3,2) m, types
-    dem.engine.AtomTypes, time_step s; neighbour skin from the grains' radii ((N,) m, default
-    read from the data file; under MPI give them, see :meth:`MicroRun.from_data_file`)."""
+    dem.engine.AtomTypes, time_step s; neighbour skin from the grains' radii ((N,) m in the
+    file's order, default read from the file; under MPI give them: only rank 0 writes the file,
+    so another rank may read it before it is complete)."""
     radii = _data_file_radii(data_file) if radii is None else np.asarray(radii, dtype=float)
     skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
     cmds = setup_commands(for_scene(scene), np.asarray(bounds, dtype=float), str(data_file), types,
