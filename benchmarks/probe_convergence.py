@@ -79,8 +79,8 @@ def probe_sets(restart, h5, scenes, sigma_c, material, factors, work: Path, base
         by = {(r["boundary"], r["modulus_kind"]): r for r in got}
         for (boundary, kind), r in by.items():
             rows.append({**base, "factor": factor, "boundary": boundary, "modulus_kind": kind,
-                         **{m: r[f"{m}_Pa"] for m in MODULI}, "steps": r["steps"], "ramp_steps": r["ramp_steps"],
-                         "hold_steps": r["hold_steps"], "transit_time_s": r["transit_time_s"],
+                         **{m: r[f"{m}_Pa"] for m in MODULI}, "steps": r["steps"], "ramp_steps": r["probe_ramp_steps"],
+                         "hold_steps": r["probe_hold_steps"], "transit_time_s": r["transit_time_s"],
                          "min_probe_transits": r["min_probe_transits"], "wall_s": time.time() - t0})
         for kind in ("secant", "tangent"):
             upper, lower = by[("kubc", kind)], by[("subc", kind)]

@@ -112,7 +112,7 @@ def test_moduli_converged_in_the_probe_step_count(confined, eglin):
         # the hold is the scene's (150 grains: ~130 steps per transit); the ramp may be the
         # inertial-number bound's (dem.probes.ramp_steps), the same at both lengths
         for r in rows:
-            assert r["hold_steps"] == 1000 * factor and r["ramp_steps"] >= 200 * factor
+            assert r["probe_hold_steps"] == 1000 * factor and r["probe_ramp_steps"] >= 200 * factor
     eps = PROBE_STRAIN
     tol = {b: s["equilibrium"]["unbalanced_force_tolerance"] for b, s in zip(("kubc", "subc"), scenes[1])}
     report = {}

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.boundary import for_scene
+from dem.boundary import Periodic, Walls, check_boundary, for_scene
 from dem.boundary.walls import WallBox
 from dem.contact import contact_model
 from dem.dump_series import install_dump_series, series_dir
@@ -84,10 +84,10 @@ class _Confinement:
                  property_bins: dict, seed: int, workdir: Path, log_path, progress, dump_dir=None):
         self.scene, self.sigma_c, self.material, self.dump_dir = scene, float(sigma_c), material, dump_dir
         self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
-        self.boundary = scene["boundary"]
-        if self.boundary not in ("walls", "periodic"):
-            raise ValueError(f"scene '{scene['name']}' field 'boundary': confinement needs 'walls' or "
-                             f"'periodic', got '{self.boundary}'")
+        check_boundary(scene, Walls.names + Periodic.names, "confinement needs")
+        self.boundary = scene["boundary"]  # its name, for the progress lines and the summary row
+        # walls compact by radius growth inside fixed walls, a periodic cell by deforming the cell
+        self.walled = isinstance(for_scene(scene), Walls)
         check_effects(scene["effects"], for_scene(scene))  # before any file is touched; the Run keeps them
         self.progress = progress
         self.radii_true = 0.5 * np.asarray(realization["diameter"], dtype=float)
@@ -102,7 +102,7 @@ class _Confinement:
         self.contact = contact_model(scene, self.types)
         rng = np.random.default_rng(seed)
         n = self.numerics
-        if self.boundary == "walls":
+        if self.walled:
             edge = cube_edge_for_solid_fraction(self.radii_true, n["target_solid_fraction"])
             self.multiplier = (n["initial_solid_fraction"] / n["target_solid_fraction"]) ** (1.0 / 3.0)
         else:
@@ -119,12 +119,12 @@ class _Confinement:
         saved = self.checkpoint.load()
         self.run = Run(scene, log_path, append_log=saved is not None)
         self.walls = (WallBox(self.run, self.types, self.contact, scene.get("wall_friction", 0.0))
-                      if self.boundary == "walls" else None)
+                      if self.walled else None)
         if saved is not None:
             self._continue_from(saved)
             self.progress(f"[confine {self.boundary}] resuming from the checkpoint at step {self.step}")
         else:
-            positions = random_sequential_placement(radii0, edge, rng, periodic=self.boundary == "periodic")
+            positions = random_sequential_placement(radii0, edge, rng, periodic=not self.walled)
             self.bounds = np.array([[0.0, edge]] * 3)
             data_file = workdir / "initial.data"
             write_data_file(data_file, positions, radii0, types, self.densities, self.bounds, self.types.n_types)
@@ -222,7 +222,7 @@ class _Confinement:
     def _check_health(self, sigma, force: bool = False) -> None:
         """Run health at this step (dem.health): walls measure the box of the walls and, for the
         strain rate, its size in grain radii (radius growth compacts like a shrinking box)."""
-        if self.boundary == "walls":
+        if self.walled:
             lengths = self.bounds[:, 1] - self.bounds[:, 0]
             cell = lengths / self.multiplier
         else:
@@ -249,7 +249,7 @@ class _Confinement:
             if converged:
                 unbalanced = self.unbalanced_ratio()
                 if unbalanced < tol_u:
-                    if self.boundary == "walls" and abs(self.multiplier - 1.0) > 1e-3:
+                    if self.walled and abs(self.multiplier - 1.0) > 1e-3:
                         self.record(sigma, error, 0.0, unbalanced)
                         self.compaction.rescale_to_sampled_radii()
                         self.run.advance(interval, setup=True)
@@ -336,7 +336,7 @@ class Compaction:
         """Set the compaction for the next chunk of ``steps`` at ``rate`` (1/s) capped at
         ``rate_max``; True when the model changed (needs re-setup)."""
         c = self.conf
-        if c.boundary == "walls":
+        if c.walled:
             factor = math.exp(rate * steps * c.dt)
             c.engine.scale_radii(factor)
             c.multiplier *= factor

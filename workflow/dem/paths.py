@@ -64,6 +64,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from dem.boundary import Periodic, check_boundary
 from dem.contact import contact_model, effective_radius, tangential_elastic_energy
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
@@ -110,9 +111,7 @@ def check_path_inputs(scene: dict, state: dict, energy_every) -> None:
     make one: a scene not 'periodic', a state without the arrays of a confined state, a
     ``path_settings.record_every`` below one step, a bad ``energy_every`` (steps) or one asked
     of a scene with energies the audit does not book."""
-    if scene["boundary"] != "periodic":
-        raise ValueError(f"scene '{scene.get('name')}' field 'boundary': a periodic path needs "
-                         f"'periodic', got '{scene['boundary']}'")
+    check_boundary(scene, Periodic.names, "a periodic path needs")
     for key in ("id", "radius", "type_youngs_modulus", "type_friction"):
         if key not in state:
             raise ValueError(f"state must hold '{key}' (the arrays of the confined state)")

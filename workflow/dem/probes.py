@@ -483,7 +483,7 @@ def probe_rows(boundary: str, results: list[ProbeResult], confined: ProbeState, 
     schedule = results[0].schedule
     if schedule is not None:
         common.update(p_wave_speed_m_s=schedule.p_wave_speed, transit_time_s=schedule.transit_time,
-                      ramp_steps=schedule.ramp, hold_steps=schedule.hold)
+                      probe_ramp_steps=schedule.ramp, probe_hold_steps=schedule.hold)
     common["min_probe_transits"] = float(min(r.transits for r in results))
     for r in results:
         common[f"probe_{r.name}_transits"] = r.transits
