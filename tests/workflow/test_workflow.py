@@ -234,12 +234,13 @@ def test_paper_study_dry_runs_on_the_slurm_profile_with_mpi_tasks():
     confinements, and as many SUBC confinements and probe sets as there are box confinements
     (2100 each); the comminuted ensembles of those sizes, 5 levels (each at its own
     confinement) x 3 sizes x 100 realizations, add 1500 each of box confinement, SUBC
-    confinement and probe sets.
+    confinement and probe sets; and the crush-up paths of Table 5.2's 1e5-grain comminuted PSD
+    (finite_strain.comminution_sizes: 10 realizations) are 10 isotropic paths.
     """
     out = snakemake("-n", "-F", "-p", "--profile", "workflow/profiles/slurm", "--configfile",
                     "inputs/studies/paper.yaml")
     assert out.returncode == 0, out.stderr[-3000:]
     text = out.stdout + out.stderr
-    assert text.count("mpi=srun, tasks=16") == 4200 + 1500 + 2 * (2100 + 1500)
+    assert text.count("mpi=srun, tasks=16") == 4200 + 1500 + 2 * (2100 + 1500) + 10
     for command in ("confine", "subc-confine", "moduli-probes"):
         assert f"srun -n 16 python -m dem.cli {command} --tasks 16" in text, command

@@ -314,13 +314,23 @@ def probe_schedule(run, strain: float, sigma_c: float, density: float) -> ProbeS
     c_p: :func:`effective_medium_p_wave_speed` at p = sigma_c (Pa, the probes' confinement),
     the run's coordination and solid fraction (grain volumes over the window's volume) and the
     grains' contact modulus; density: kg/m^3; strain: each half's strain (for the ramp's rate).
+    A window whose grains' volume is not below its own (a few tens of grains) has no transit
+    speed: its schedule is the scene's step counts, with c_p and t_transit NaN.
     """
     n = run.scene["numerics"]
     if run.types is None:
         raise ValueError(f"scene '{run.scene.get('name')}': the probe length follows the window's transit time, "
                          "which needs the grains' moduli: start the run with its AtomTypes (types=...)")
     volume = run.volume()
-    speed = effective_medium_p_wave_speed(sigma_c, density, solid_volume(run) / volume,
+    fraction = solid_volume(run) / volume
+    if not 0.0 < fraction < 1.0:
+        # A window of a few tens of grains (a partition's subdomain of ~30): nearly every grain
+        # is on the boundary, and the alpha-shape surface through them encloses less than their
+        # volume, so the window has no porosity and no effective medium.  Its transit is a few
+        # steps; the scene's step counts govern, as they do at every size below ~1e4 grains.
+        return ProbeSchedule(ramp_steps(run, strain, sigma_c, density), int(n["probe_hold_steps"]),
+                             float(run.time_step), math.nan, math.nan)
+    speed = effective_medium_p_wave_speed(sigma_c, density, fraction,
                                           run.engine.compute_scalar("coordination"),
                                           contact_modulus_of_packing(run.types, run.engine.gather("type", 1, int)),
                                           run.types.poisson_ratio)
