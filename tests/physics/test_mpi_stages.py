@@ -1,5 +1,6 @@
 """Every MPI stage kind on 2 ranks against 1 rank: periodic probes, isotropic and CTC paths,
-the crushing path, the energy audit and the partition subdomain probes, each run as its rule
+the crushing path, the energy audit, the partition subdomain probes and the accuracy sweep's
+runs, each run as its rule
 runs it (``mpiexec -n N python -m dem.cli <command> --tasks N``).
 
 Two ranks sum forces in another order, and a granular run carries that rounding to another
@@ -170,6 +171,32 @@ def test_two_rank_crushing_path_agrees_with_one_rank_and_conserves_mass(confined
         # mass of the confined state's grains
         held = float(np.sum(last["mass"])) + float(last.attrs["unresolved_mass_kg"])
         assert abs(held - initial) < 1e-9 * initial
+
+
+@pytest.mark.slow
+def test_two_rank_accuracy_runs_agree_with_one_rank_within_scatter(tmp_path):
+    """The accuracy sweep's runs under MPI (rule accuracy_ensemble_run, as the paper's 1e4-grain
+    sweep runs them): ensemble realization 0 confined on 2 ranks against realizations 0-2 on 1
+    rank.  Porosity and coordination number within the realization range, the mean stress at
+sigma_c within the stress tolerance; the
+    measurement written once (rank 0) and the run's work folder removed."""
+    settings = {"n_grains": N_GRAINS, "sigma_c_Pa": SIGMA_START, "seed": 5,
+                "property_bins": {"youngs_modulus": 2, "friction": 2}, "ensemble": {"n_grains": N_GRAINS}}
+    scene = scene_json("periodic_confine")
+    runs = {}
+    for index, ranks in [(0, 2), (0, 1), (1, 1), (2, 1)]:
+        out = tmp_path / f"e{index}_np{ranks}.json"
+        cli(ranks, "accuracy-ensemble", "--settings", json.dumps(settings), "--material-file", MATERIAL,
+            "--scene", scene, "--index", index, "--output", out, "--log", tmp_path / f"e{index}_np{ranks}.log")
+        assert not out.with_suffix(".work").exists(), "the work folder of a finished run is removed"
+        runs[(index, ranks)] = json.loads(out.read_text())
+    assert sorted(p.name for p in tmp_path.glob("*.json*")) == sorted(f"e{i}_np{r}.json" for i, r in runs)
+    parallel, serial = runs[(0, 2)], [runs[(i, 1)] for i in range(REALIZATIONS)]
+    for metric in ("porosity", "coordination_number"):
+        within_scatter(parallel[metric], [s[metric] for s in serial], metric)
+    # the servo ends each run at sigma_c within the scene's stress tolerance, on any rank count
+    tol = load_config(ROOT / "inputs/scenes/periodic_confine.yaml", "scene")["equilibrium"]["stress_tolerance"]
+    assert abs(parallel["mean_stress_Pa"] / SIGMA_START - 1) <= tol, parallel
 
 
 @pytest.mark.slow

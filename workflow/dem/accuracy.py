@@ -7,7 +7,8 @@ alone (every other field of the scene stays as it is) and the run is repeated fo
 in one process).  The unchanged scene is the default value of every knob swept on it: it is
 run once (``DEFAULT_RUN``) and shared.  SUBC and crushing runs continue one shared start (a
 box confinement, a periodic confinement: :func:`make_base`).  Each run records its CPU time
-(``time.process_time`` of its process, which runs LAMMPS in-process; serial), its wall time,
+(:func:`run_cpu_seconds`: the CPU time of its process, which runs LAMMPS in-process, times
+its MPI ranks), its wall time,
 its time steps, and the results that matter:
 
 * confinement (periodic cell or box): mean stress p (Pa), porosity n, coordination number Z;
@@ -62,12 +63,14 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from dem.config import ConfigError, schema_defaults, validate
+from dem.run import TASKS_ENV
 
 # Which end of a knob's range is the most accurate: 'min' or 'max'.
 TIGHTEST = {
@@ -243,11 +246,20 @@ def add_scatter(rows: list[dict], scatter: dict) -> list[dict]:
     return rows
 
 
+def run_cpu_seconds() -> float:
+    """CPU seconds of the run so far, over all its MPI ranks: this process's CPU time times the
+    ranks the job was given (:data:`dem.run.TASKS_ENV`; 1 when unset).  The ranks advance in
+    lock step and the MPI library spins while it waits, so every rank uses about the CPU of
+    this one; on one rank it is the process's own CPU time, exactly."""
+    return time.process_time() * int(os.environ.get(TASKS_ENV) or 1)
+
+
 def timed(fn):
-    """(fn(), CPU seconds of this process, wall seconds) of one call of ``fn``."""
-    c0, w0 = time.process_time(), time.perf_counter()
+    """(fn(), CPU seconds of the run over its ranks (:func:`run_cpu_seconds`), wall seconds)
+    of one call of ``fn``."""
+    c0, w0 = run_cpu_seconds(), time.perf_counter()
     out = fn()
-    return out, time.process_time() - c0, time.perf_counter() - w0
+    return out, run_cpu_seconds() - c0, time.perf_counter() - w0
 
 
 def _quiet(msg):
@@ -311,13 +323,13 @@ def subc_measurement(restart, box_state: dict, realization, material, scene, sig
         r, final = subc_confine(restart, scene, sigma_c, material.density, progress=_quiet, types=types)
         try:
             z = r.engine.compute_scalar("coordination")
-            confine_cpu = time.process_time() - c0
+            confine_cpu = run_cpu_seconds() - c0
             moduli = {} if probe_scenes is None else moduli_measurement(r, probe_scenes, sigma_c, material.density,
                                                                         types)
             return final, z, r.volume(), confine_cpu, moduli
         finally:
             r.close()
-    c0 = time.process_time()
+    c0 = run_cpu_seconds()
     (final, z, volume, confine_cpu, moduli), cpu, wall = timed(go)
     p = float(final["mean_stress_Pa"])
     return {"cpu_s": cpu, "wall_s": wall, "steps": int(final["step"]), "mean_stress_Pa": p,
@@ -340,7 +352,7 @@ def moduli_measurement(run, probe_scenes: dict, sigma_c: float, density: float, 
     probes 120 MPa).
     """
     from dem.probes import run_probes
-    c0 = time.process_time()
+    c0 = run_cpu_seconds()
     # the SUBC probe scene first: run_probes settles (under SUBC) to the first scene's tolerance,
     # and the SUBC scene's 1e-2 is what a SUBC aggregate of a hundred grains reaches (the KUBC
     # scene's 5e-3 was not: 9.7e-3 after 200 000 steps on one); KUBC still probes first
@@ -353,7 +365,7 @@ def moduli_measurement(run, probe_scenes: dict, sigma_c: float, density: float, 
                 out[f"{m}_{row['boundary']}_Pa"] = float(row[f"{m}_Pa"])
     for m in ("E", "G", "K"):
         out[f"{m}_bound_ratio"] = out[f"{m}_kubc_Pa"] / out[f"{m}_subc_Pa"]
-    out["probe_cpu_s"] = time.process_time() - c0
+    out["probe_cpu_s"] = run_cpu_seconds() - c0
     return out
 
 
@@ -728,8 +740,13 @@ def _work_folder(output) -> Path:
 
 
 def _clear(workdir: Path) -> None:
+    """Remove a run's work folder, on rank 0 only: under MPI another rank may still be on its
+    way out of the last collective LAMMPS command that wrote there."""
     import shutil
-    shutil.rmtree(workdir, ignore_errors=True)
+
+    from dem.state import mpi_rank
+    if mpi_rank() == 0:
+        shutil.rmtree(workdir, ignore_errors=True)
 
 
 def write_measurement(path, measurement: dict) -> None:

@@ -10,7 +10,9 @@ only rank 0 writes files.
         --state out.h5 --restart out.restart --summary out.csv --history out.csv --log out.log
 
 ``subc-confine``, ``moduli-probes``, ``path`` (isotropic and CTC paths, with or without
-crushing and the energy audit), ``periodic-probes`` and ``subdomain-probes`` (partition) take
+crushing and the energy audit), ``periodic-probes``, ``subdomain-probes`` (partition) and the
+accuracy sweep's ``accuracy-base``, ``accuracy-run``, ``accuracy-ensemble`` and
+``accuracy-scatter`` take
 the inputs and outputs of their rules the same way (``--help`` lists them); a scene the
 workflow has already validated (or altered, as the internal-porosity variants are) comes as
 JSON text (``--scene``), exactly as the rule holds it.  ``--tasks N`` makes the run stop unless LAMMPS runs on N ranks: a
@@ -92,6 +94,29 @@ def _subdomain_probes(args) -> None:
     from dem.partition import run_subdomain_probes_rule
     run_subdomain_probes_rule(args.states, {"study": args.study, "seed": args.seed}, args.material_file,
                               args.probe_scenes, args.output, args.log)
+
+
+def _accuracy_base(args) -> None:
+    from dem.accuracy import run_accuracy_base_rule
+    run_accuracy_base_rule(args.settings, args.material_file, args.scenes, args.kind, args.restart, args.state,
+                           args.log)
+
+
+def _accuracy_run(args) -> None:
+    from dem.accuracy import run_accuracy_run_rule
+    knob, value = args.knob
+    run_accuracy_run_rule(args.settings, args.material_file, args.scene, knob, value, args.base, args.output,
+                          args.log, args.probe_scenes)
+
+
+def _accuracy_ensemble(args) -> None:
+    from dem.accuracy import run_accuracy_ensemble_rule
+    run_accuracy_ensemble_rule(args.settings, args.material_file, args.scene, args.index, args.output, args.log)
+
+
+def _accuracy_scatter(args) -> None:
+    from dem.accuracy import run_accuracy_scatter_rule
+    run_accuracy_scatter_rule(args.settings, args.material_file, args.scenes, args.index, args.output, args.log)
 
 
 def _json_argument(text: str):
@@ -182,7 +207,36 @@ def main(argv=None) -> int:
     sp.add_argument("--probe-scenes", type=_json_argument, required=True, help="[KUBC, SUBC] probe scenes as JSON")
     sp.add_argument("--seed", type=int, required=True)
     sp.set_defaults(func=_subdomain_probes)
-    for command in (c, s, m, pa, pp, sp):
+    accuracy = []
+    for name, func, what in (("accuracy-base", _accuracy_base, "the shared start ('subc' or 'crushing') of the sweep"),
+                             ("accuracy-run", _accuracy_run, "one knob value (or the default run) of the sweep"),
+                             ("accuracy-ensemble", _accuracy_ensemble, "one realization of the ensemble-size sweep"),
+                             ("accuracy-scatter", _accuracy_scatter, "the SUBC default run of a scatter realization")):
+        a = sub.add_parser(name, help=f"accuracy sweep: {what}")
+        a.add_argument("--settings", type=_json_argument, required=True, help="the study's accuracy settings as JSON")
+        a.add_argument("--material-file", required=True)
+        a.add_argument("--log", required=True)
+        a.set_defaults(func=func)
+        accuracy.append(a)
+    accuracy[0].add_argument("--scenes", type=_json_argument, required=True, help="{'box'} or {'crushing'} scene, JSON")
+    accuracy[0].add_argument("--kind", choices=("subc", "crushing"), required=True)
+    for name in ("restart", "state"):
+        accuracy[0].add_argument(f"--{name}", required=True)
+    accuracy[1].add_argument("--scene", type=_json_argument, required=True, help="the swept scene as JSON")
+    accuracy[1].add_argument("--knob", type=_json_argument, required=True,
+                             help="[knob, value] as JSON ([null, null]: the default run)")
+    accuracy[1].add_argument("--probe-scenes", type=_json_argument, required=True,
+                             help="{'kubc_probe', 'subc_probe'} scenes as JSON, or null")
+    accuracy[1].add_argument("--base", type=_json_argument, required=True,
+                             help="[restart, state] of the shared start as JSON, or null")
+    accuracy[2].add_argument("--scene", type=_json_argument, required=True, help="the periodic scene as JSON")
+    accuracy[3].add_argument("--scenes", type=_json_argument, required=True,
+                             help="{'box', 'subc', 'kubc_probe', 'subc_probe'} scenes as JSON")
+    for a in accuracy[1:]:
+        a.add_argument("--output", required=True)
+    for a in accuracy[2:]:
+        a.add_argument("--index", type=int, required=True)
+    for command in (c, s, m, pa, pp, sp, *accuracy):
         command.add_argument("--tasks", type=int, default=None,
                              help="MPI ranks the job was given; the run stops unless LAMMPS runs on that many")
         command.add_argument("--study-file", action="append", default=None, metavar="PATH",

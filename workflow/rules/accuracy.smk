@@ -35,6 +35,11 @@ ACC_RUN_SETTINGS = {k: ACC[k] for k in ("n_grains", "sigma_c_Pa", "seed", "prope
 
 localrules: accuracy_study, accuracy
 
+# MPI ranks of the sweep's runs (from the study's mpi.min_grains, as every LAMMPS stage): the
+# reference realization's grains; the ensemble block's realizations may have their own count
+ACC_TASKS = mpi_tasks(int(ACC["n_grains"]))
+ACC_ENSEMBLE_TASKS = mpi_tasks(int((ACC.get("ensemble") or {}).get("n_grains", ACC["n_grains"])))
+
 
 rule accuracy_base:
     output:
@@ -43,15 +48,20 @@ rule accuracy_base:
     wildcard_constraints:
         kind="subc|crushing",
     params:
-        settings=ACC_RUN_SETTINGS,
+        settings=as_json(ACC_RUN_SETTINGS),
         material_path=STUDY["material"],
-        scenes=lambda w: {k: ACC_SCENES[k] for k in ({"subc": ["box"], "crushing": ["crushing"]}[w.kind])},
+        scenes=lambda w: as_json({k: ACC_SCENES[k] for k in ({"subc": ["box"], "crushing": ["crushing"]}[w.kind])}),
     log:
         f"{LOGS}/accuracy/base_{{kind}}.log",
     benchmark:
         f"{BENCH}/accuracy/base_{{kind}}.tsv"
-    script:
-        "../scripts/accuracy_base.py"
+    resources:
+        mpi="mpiexec",
+        tasks=ACC_TASKS,
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli accuracy-base --tasks {resources.tasks}"
+        " --settings {params.settings:q} --material-file {params.material_path} --scenes {params.scenes:q}"
+        " --kind {wildcards.kind} --restart {output.restart} --state {output.state} --log {log}"
 
 
 rule accuracy_run:
@@ -63,18 +73,26 @@ rule accuracy_run:
         scene="periodic|subc|crushing|box",
         run=r"default|[a-z_][a-z_0-9.]*=[-+.0-9e]+",
     params:
-        settings=ACC_RUN_SETTINGS,
+        settings=as_json(ACC_RUN_SETTINGS),
         material_path=STUDY["material"],
-        scene=lambda w: ACC_SCENES[w.scene],
-        knob=lambda w: ACC_RUNS[(w.scene, w.run)][0],
-        value=lambda w: ACC_RUNS[(w.scene, w.run)][1],
-        probe_scenes=lambda w: ACC_PROBE_SCENES if base_kind(ACC_SCENES[w.scene]) == "subc" else None,
+        scene=lambda w: as_json(ACC_SCENES[w.scene]),
+        # the knob and its value (null, null: the default run)
+        knob=lambda w: as_json(list(ACC_RUNS[(w.scene, w.run)])),
+        probe_scenes=lambda w: as_json(ACC_PROBE_SCENES if base_kind(ACC_SCENES[w.scene]) == "subc" else None),
+        # the shared start it continues ([restart, state]) or null
+        base=lambda w, input: as_json([input.restart, input.state] if "restart" in input.keys() else None),
     log:
         f"{LOGS}/accuracy/{{scene}}/{{run}}.log",
     benchmark:
         f"{BENCH}/accuracy/{{scene}}/{{run}}.tsv"
-    script:
-        "../scripts/accuracy_run.py"
+    resources:
+        mpi="mpiexec",
+        tasks=ACC_TASKS,
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli accuracy-run --tasks {resources.tasks}"
+        " --settings {params.settings:q} --material-file {params.material_path} --scene {params.scene:q}"
+        " --knob {params.knob:q} --probe-scenes {params.probe_scenes:q} --base {params.base:q}"
+        " --output {output} --log {log}"
 
 
 rule accuracy_ensemble_run:
@@ -83,15 +101,20 @@ rule accuracy_ensemble_run:
     wildcard_constraints:
         i=r"\d+",
     params:
-        settings={**ACC_RUN_SETTINGS, "ensemble": ACC.get("ensemble")},
+        settings=as_json({**ACC_RUN_SETTINGS, "ensemble": ACC.get("ensemble")}),
         material_path=STUDY["material"],
-        scene=ACC_SCENES["periodic"],
+        scene=as_json(ACC_SCENES["periodic"]),
     log:
         f"{LOGS}/accuracy/ensemble/{{i}}.log",
     benchmark:
         f"{BENCH}/accuracy/ensemble/{{i}}.tsv"
-    script:
-        "../scripts/accuracy_ensemble_run.py"
+    resources:
+        mpi="mpiexec",
+        tasks=ACC_ENSEMBLE_TASKS,
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli accuracy-ensemble --tasks {resources.tasks}"
+        " --settings {params.settings:q} --material-file {params.material_path} --scene {params.scene:q}"
+        " --index {wildcards.i} --output {output} --log {log}"
 
 
 rule accuracy_scatter_run:
@@ -100,15 +123,20 @@ rule accuracy_scatter_run:
     wildcard_constraints:
         i=r"\d+",
     params:
-        settings={**ACC_RUN_SETTINGS, "moduli": with_moduli(ACC)},
+        settings=as_json({**ACC_RUN_SETTINGS, "moduli": with_moduli(ACC)}),
         material_path=STUDY["material"],
-        scenes={k: ACC_SCENES[k] for k in ("box", "subc", "kubc_probe", "subc_probe")},
+        scenes=as_json({k: ACC_SCENES[k] for k in ("box", "subc", "kubc_probe", "subc_probe")}),
     log:
         f"{LOGS}/accuracy/scatter_subc/{{i}}.log",
     benchmark:
         f"{BENCH}/accuracy/scatter_subc/{{i}}.tsv"
-    script:
-        "../scripts/accuracy_scatter_run.py"
+    resources:
+        mpi="mpiexec",
+        tasks=ACC_TASKS,
+    shell:
+        "{resources.mpi} -n {resources.tasks} python -m dem.cli accuracy-scatter --tasks {resources.tasks}"
+        " --settings {params.settings:q} --material-file {params.material_path} --scenes {params.scenes:q}"
+        " --index {wildcards.i} --output {output} --log {log}"
 
 
 rule accuracy_study:
