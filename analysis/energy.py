@@ -5,9 +5,10 @@ Cundall damping, by the viscous (restitution) contact damping, by the tangential
 grains (``dissipated_crushing_J``: the elastic and kinetic energy the broken grains held minus
 what their fragments carry once inserted).
 
-Sign conventions: stresses are compression positive (the project's convention) and strains
-compression positive, so the work done *on* the cell by its boundary is
-``W = integral of V sum_i sigma_i d(-ln L_i)`` (positive when a compressed cell is shortened).
+Sign conventions (the project's, :mod:`dem.measure`): stresses and strains are tension
+positive, so the work done *on* the cell by its boundary is
+``W = integral of V sum_i sigma_i d(ln L_i)`` (positive when a compressed cell, sigma_i < 0,
+is shortened).
 Every dissipation is positive when energy leaves the mechanical books.
 
 The books close when ``W = dU_normal + dU_tangential + dK + D_cundall + D_viscous_normal +
@@ -38,10 +39,10 @@ from dem.energy_books import (BOOK_COLUMNS, CRUSHING_COLUMN, SPLIT_TANGENTIAL, b
 
 def boundary_work(history: pd.DataFrame) -> np.ndarray:
     """Boundary work (J, cumulative, one value per history row, 0 at the first) from the
-    cell's records: sum over record intervals of V sigma_i (-d ln L_i) for the normal
+    cell's records: sum over record intervals of V sigma_i d ln L_i for the normal
     components (the cell is loaded along its axes, so shear components do no work).
 
-    Uses ``stress_xx_Pa``.. (compression positive), ``log_strain_x``.. and ``volume_m3``.  The
+    Uses ``stress_xx_Pa``.. (tension positive), ``log_strain_x``.. and ``volume_m3``.  The
     stress of a row is the average over the steps since the previous row (dem.paths), so each
     interval uses that average stress times the interval's strain increment and the mean of
     the end volumes (trapezoidal in V; exact for a stress constant over the interval).
@@ -54,7 +55,7 @@ def boundary_work(history: pd.DataFrame) -> np.ndarray:
     strain = history[[f"log_strain_{a}" for a in "xyz"]].to_numpy(float)
     vol = history["volume_m3"].to_numpy(float)
     d = np.diff(strain, axis=0)
-    dw = 0.5 * (vol[1:] + vol[:-1]) * np.sum(sigma[1:] * (-d), axis=1)
+    dw = 0.5 * (vol[1:] + vol[:-1]) * np.sum(sigma[1:] * d, axis=1)
     return np.concatenate([[0.0], np.cumsum(dw)])
 
 

@@ -7,7 +7,8 @@ Ensembles", Figs 5.14-5.15): one CSV row per confined realization, written by th
 confinement stage, with columns ``boundary`` ('walls' | 'periodic'), ``n_grains``,
 ``sigma_c_Pa``, ``mean_stress_Pa``, ``porosity`` (-), ``coordination_number`` (-),
 ``window_size_m`` (mean box edge, m), ``unbalanced_force_ratio``, ``steps``,
-``time_step_s``, ``radius_multiplier``, ``lost_atoms``, ``stress_xx_Pa`` ... ``stress_yz_Pa``,
+``time_step_s``, ``radius_multiplier``, ``lost_atoms``, ``stress_xx_Pa`` ... ``stress_yz_Pa``
+(tension positive, :mod:`dem.measure`; ``mean_stress_Pa`` and ``sigma_c_Pa`` compression positive),
 ``wall_time_s``, ``lammps_version`` and, added by the workflow, ``realization`` (int) and
 ``study`` (str).
 

@@ -124,15 +124,15 @@ def test_read_dump_restores_the_state_of_its_step(periodic_run):
     assert np.array_equal(np.column_stack([columns[a] for a in "xyz"]), end["position"])
 
 
-def test_per_grain_stress_sums_to_minus_the_contact_virial(periodic_run):
-    """stress/atom (pair part) is the grain's share of -sum l (x) f: summed over the grains it is
-    the contact virial (J, compression positive) with the sign turned, to the rounding of a sum
-    of 108 terms of 17 printed digits."""
+def test_per_grain_stress_sums_to_the_contact_virial(periodic_run):
+    """stress/atom (pair part) is the grain's share of sum f (x) l: summed over the grains it is
+    the contact virial (J, tension positive, both), to the rounding of a sum of 108 terms of 17
+    printed digits."""
     virial = periodic_run["end"]["virial"]
     _, columns = _grains(periodic_run, STEPS)
     total = np.array([columns[c].sum() for c in STRESS])
-    assert virial[:3].min() > 0  # the lattice is compressed
-    np.testing.assert_allclose(-total, virial, rtol=0, atol=1e-12 * np.abs(virial).max())
+    assert virial[:3].max() < 0  # the lattice is compressed
+    np.testing.assert_allclose(total, virial, rtol=0, atol=1e-12 * np.abs(virial).max())
 
 
 def test_contact_rows_are_the_contacts_of_the_step(periodic_run):
@@ -171,7 +171,8 @@ def test_contact_rows_are_the_contacts_of_the_step(periodic_run):
 def test_contact_rows_at_rest_are_the_elastic_law_and_sum_to_the_contact_virial(periodic_run):
     """From rest (the first file, written before the first step) no damping acts, so the rows hold
     the whole contact force: the normal force is the Hertz law at the overlap r1 + r2 - |branch|,
-    and sum branch (x) (fn + ft) is the contact virial (J)."""
+    and -sum branch (x) (fn + ft) is the contact virial (J, tension positive: the force on id1
+    acts at a lever from its centre toward id2, against the branch)."""
     _, grains = _grains(periodic_run, 0)
     _, rows = _contacts(periodic_run, 0)
     i, j = rows["id1"] - 1, rows["id2"] - 1
@@ -186,7 +187,7 @@ def test_contact_rows_at_rest_are_the_elastic_law_and_sum_to_the_contact_virial(
     force = np.column_stack([rows[f"fn_{a}"] + rows[f"ft_{a}"] for a in "xyz"])
     virial = periodic_run["start"]["virial"]
     w = np.einsum("ci,cj->ij", branch, force)
-    np.testing.assert_allclose(w[VOIGT], virial, rtol=0, atol=1e-12 * np.abs(virial).max())
+    np.testing.assert_allclose(-w[VOIGT], virial, rtol=0, atol=1e-12 * np.abs(virial).max())
 
 
 def test_the_grain_dump_does_not_change_the_run(tmp_path, periodic_run):

@@ -107,11 +107,12 @@ def test_relative_velocity_of_rigid_motion_is_zero():
 
 
 def test_boundary_work_of_a_linear_cell():
-    # isotropic cell with constant stress s: W = integral s dV' with V' = -dV, i.e. s (V0 - V1)
+    # isotropic cell with constant pressure s (stress -s, tension positive): W = integral s dV'
+    # with V' = -dV, i.e. s (V0 - V1)
     s, v0 = 2.0e6, 1.0e-9
     eps = np.linspace(0.0, 0.01, 201)                     # log strain per axis (compression +)
     length = v0 ** (1 / 3) * np.exp(-eps)
-    hist = pd.DataFrame({"volume_m3": length ** 3, **{f"stress_{a}{a}_Pa": s for a in "xyz"},
+    hist = pd.DataFrame({"volume_m3": length ** 3, **{f"stress_{a}{a}_Pa": -s for a in "xyz"},
                          **{f"log_strain_{a}": np.log(length / length[0]) for a in "xyz"}})
     w = boundary_work(hist)
     # trapezoid in V of a smooth curve with 200 intervals: relative 1e-5

@@ -116,7 +116,7 @@ def test_two_rank_isotropic_path_agrees_with_one_rank_within_scatter(isotropic):
         target = {"load_5MPa": 5.0e6, "load_20MPa": 20.0e6}.get(stage)
         if target is not None:
             for axis in ("xx", "yy", "zz"):
-                assert abs(row[f"stress_{axis}_Pa"] / target - 1) < tol, (stage, axis)
+                assert abs(-row[f"stress_{axis}_Pa"] / target - 1) < tol, (stage, axis)  # tension positive
     assert parallel.n_grains == N_GRAINS
 
 

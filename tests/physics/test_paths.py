@@ -37,12 +37,13 @@ def test_ctc_lateral_stress_within_one_percent(root, eglin, confined):
     assert lateral.max() < 0.01
     # the same numbers from the stress columns (the error columns are not the only record)
     for axis in ("xx", "yy"):
-        assert np.all(np.abs(shear[f"stress_{axis}_Pa"] / SIGMA_C - 1.0) < 0.01)
+        assert np.all(np.abs(-shear[f"stress_{axis}_Pa"] / SIGMA_C - 1.0) < 0.01)  # tension positive
     assert shear["shear_axial_strain"].iloc[-1] >= 0.03
     q = shear["q_Pa"].to_numpy()
     assert q[-1] > 0.1 * SIGMA_C and q[-1] > q[0]
-    # q is the principal stress difference sigma_z - sigma_x of the recorded tensor
-    np.testing.assert_allclose(q, shear["stress_zz_Pa"] - shear["stress_xx_Pa"], rtol=0, atol=1e-6 * SIGMA_C)
+    # q is the axial minus the lateral compression, sigma_x - sigma_z of the recorded
+    # (tension-positive) tensor
+    np.testing.assert_allclose(q, shear["stress_xx_Pa"] - shear["stress_zz_Pa"], rtol=0, atol=1e-6 * SIGMA_C)
     # axial strain from the cell: -ln(Lz / Lz at the start of axial loading), and it grows
     assert np.all(np.diff(shear["shear_axial_strain"].to_numpy()) > 0)
 
@@ -65,7 +66,7 @@ def test_isotropic_unload_reload(root, eglin, confined):
     targets = [5.0e6, 20.0e6, 10.0e6, 20.0e6]
     for (_, row), target in zip(ends.iterrows(), targets):
         for axis in ("xx", "yy", "zz"):
-            assert abs(row[f"stress_{axis}_Pa"] / target - 1.0) < tol
+            assert abs(-row[f"stress_{axis}_Pa"] / target - 1.0) < tol  # tension positive
         assert row["unbalanced_force_ratio"] < scene["equilibrium"]["unbalanced_force_tolerance"]
     # F = diag(L/L0): volumetric log strain is ln(V0/V) exactly (rounding only)
     np.testing.assert_allclose(hist["volumetric_strain"], np.log(v0 / hist["volume_m3"]), rtol=0, atol=1e-12)

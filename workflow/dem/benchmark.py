@@ -78,7 +78,7 @@ def throughput_rows(material: Material, scene: dict, n: int, steps: int, sigma_c
         t0 = time.perf_counter()
         for _ in range(max(1, steps // interval)):
             eng.run(interval, setup=False)
-            eng.compute_vector("pressure_virial", 6)
+            eng.contact_stress()
         t_engine = time.perf_counter() - t0
     n_steps = max(1, steps // interval) * interval
     rows.append({"case": "engine", "n_grains": n, "steps": n_steps, "wall_time_s": t_engine,

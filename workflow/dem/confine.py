@@ -21,8 +21,9 @@ constraint).  Equilibrium: |e| below the stress tolerance and the unbalanced-for
 (mean resultant force on grains / mean contact normal force, measured without Cundall
 damping) below its tolerance.
 
-Sign convention: stress tensors here are compression positive (mean stress p = tr/3 > 0 in
-compression), as LAMMPS' pressure tensor is.
+Sign convention (:mod:`dem.measure`): stress tensors and the ``stress_xx_Pa`` ...
+``stress_yz_Pa`` columns are tension positive (negative diagonal under confinement); the mean
+stress p = ``mean_stress_Pa`` = -tr/3 and ``sigma_c`` are compression positive.
 """
 from __future__ import annotations
 
@@ -41,6 +42,7 @@ from dem.contact import contact_model
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, check_effects, mass_scaling, setup_commands, write_data_file
 from dem.material import Material, bin_atom_types
+from dem.measure import STRESS_COMPONENTS, mean_stress
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
 from dem.run import Checkpoint, CheckpointSchedule, Run, clear_workdir, input_fingerprint
 
@@ -194,11 +196,12 @@ class _Confinement:
             self.walls.define_measures()
 
     def stress(self) -> np.ndarray:
-        """Current stress (Pa, compression positive): (6,) xx yy zz xy xz yz; walls: the walls'
-        (:meth:`WallBox.stress`), periodic: the contact virial of the cell."""
+        """Current stress (Pa, tension positive): (6,) xx yy zz xy xz yz; walls: the walls'
+        (:meth:`WallBox.stress`), periodic: the contact stress of the cell
+        (:meth:`dem.engine.Engine.contact_stress`)."""
         if self.walls is not None:
             return self.walls.stress(self.bounds)
-        return self.engine.compute_vector("pressure_virial", 6)
+        return self.engine.contact_stress()
 
     def volume(self) -> float:
         box = self.engine.box()
@@ -210,11 +213,11 @@ class _Confinement:
     _continued_at = None  # the step of the checkpoint this run last continued from
 
     def record(self, sigma, error, rate, unbalanced=math.nan):
-        row = {"step": self.step, "time_step_s": self.dt, "mean_stress_Pa": float(sigma[:3].mean()),
+        row = {"step": self.step, "time_step_s": self.dt, "mean_stress_Pa": mean_stress(sigma),
                "stress_error": error, "strain_rate_per_s": rate, "radius_multiplier": self.multiplier,
                "volume_m3": self.volume(), "kinetic_energy_J": self.engine.compute_scalar("kinetic"),
                "unbalanced_force_ratio": unbalanced}
-        for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
+        for k, name in enumerate(STRESS_COMPONENTS):
             row[f"stress_{name}_Pa"] = float(sigma[k])
         self.history.append(row)
         self._check_health(sigma)
@@ -229,7 +232,7 @@ class _Confinement:
             box = self.engine.box()
             lengths = cell = box[:, 1] - box[:, 0]
         self.health.d_mean = self.d_mean * self.multiplier
-        self.health.check(self.step, float(sigma[:3].mean()), self.sigma_c, float(np.prod(lengths)), cell,
+        self.health.check(self.step, mean_stress(sigma), self.sigma_c, float(np.prod(lengths)), cell,
                           force=force)
 
     def servo(self) -> None:
@@ -242,7 +245,7 @@ class _Confinement:
             if self._maybe_checkpoint():
                 self.engine.run(0)  # what servo() of a resumed job starts with
             sigma = self.stress()
-            p = float(sigma[:3].mean())
+            p = mean_stress(sigma)
             error = (self.sigma_c - p) / self.sigma_c
             converged = abs(error) < tol_s
             unbalanced = math.nan
@@ -275,7 +278,7 @@ class _Confinement:
 
 def confinement_summary(conf: _Confinement) -> dict:
     """The one-row summary of a finished confinement (after a final health check): stress
-    (Pa, compression positive), porosity, coordination, window size (m), steps, time step (s),
+    (Pa, tension positive; its mean ``mean_stress_Pa`` compression positive), porosity, coordination, window size (m), steps, time step (s),
     grains lost, the mass scaling and the run health's summary."""
     sigma = conf.stress()
     conf._check_health(sigma, force=True)
@@ -286,7 +289,7 @@ def confinement_summary(conf: _Confinement) -> dict:
         "boundary": conf.boundary,
         "n_grains": int(len(conf.radii_true)),
         "sigma_c_Pa": conf.sigma_c,
-        "mean_stress_Pa": float(sigma[:3].mean()),
+        "mean_stress_Pa": mean_stress(sigma),
         "porosity": 1.0 - solid / volume,
         "coordination_number": conf.engine.compute_scalar("coordination"),
         "window_size_m": float(np.mean(box[:, 1] - box[:, 0])),
@@ -299,7 +302,7 @@ def confinement_summary(conf: _Confinement) -> dict:
         "added_mass_fraction": float(np.sum((conf.densities - conf.material.density) * conf.radii_true ** 3)
                                      / np.sum(conf.material.density * conf.radii_true ** 3)),
     }
-    for k, name in enumerate(("xx", "yy", "zz", "xy", "xz", "yz")):
+    for k, name in enumerate(STRESS_COMPONENTS):
         row[f"stress_{name}_Pa"] = float(sigma[k])
     row.update(conf.health.summary())
     return row

@@ -10,9 +10,10 @@ the run starts from:
   share of the contact virial from LAMMPS' ``compute stress/atom NULL pair``,
   s_p = -1/2 sum_c l_c (x) f_c over the grain's contacts c (l_c = x_p - x_other, f_c the
   force on p), in J = Pa m^3 (a stress times a volume: divide by a volume for a stress),
-  tension positive.  LAMMPS' stress/atom is the negative of the per-atom virial, so over all
-  grains sum_p s_p = -W with W the contact virial of
-  :meth:`dem.engine.Engine.contact_virial` (compression positive).  Order xx yy zz xy xz yz.
+  tension positive.  LAMMPS' stress/atom is the negative of its per-atom virial, so over all
+  grains sum_p s_p = W with W the contact virial of
+  :meth:`dem.engine.Engine.contact_virial` (tension positive too, :mod:`dem.measure`).  Order
+  xx yy zz xy xz yz.
 * ``contacts.<step>.dump`` — LAMMPS ``dump local`` of the grain-grain contacts (one row per
   contact, walls and micro-boundary tractions not included): ``id1 id2``, ``fn_x fn_y fn_z``
   the normal force on grain id1 (N, along the branch, pushing id1 away from id2),
@@ -20,7 +21,7 @@ the run starts from:
   x_id1 - x_id2 (m, the periodic image taken).  They are what pair granular's ``single()``
   gives to ``compute pair/local`` (its ``fx fy fz``, ``p1 p2 p3`` and ``p10 p11 p12``),
   evaluated after the step: for grains at rest (the first file of a run started from rest)
-  fn is the elastic law and sum_c branch (x) (fn + ft) is W exactly; in motion the damping
+  fn is the elastic law and -sum_c branch (x) (fn + ft) is W exactly; in motion the damping
   parts are those of the velocities at the step's end, not of the half-step velocities the
   step's own forces used, and ft is the stored spring not projected again on the contact plane
   (a normal part of |ft| times the turn of the normal in one step).

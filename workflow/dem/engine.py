@@ -513,13 +513,17 @@ class Engine(ClosedOnExit):
     def variable(self, name: str) -> float:
         return float(self.lmp.extract_variable(name))
 
+    def contact_stress(self) -> np.ndarray:
+        """(1/V_box) sum over grain contacts of f (x) l, (6,) Pa xx yy zz xy xz yz, tension positive
+        (:mod:`dem.measure`), from the last force evaluation: the pair part of LAMMPS' pressure
+        tensor (``compute pressure_virial``, compression positive, hence the sign)."""
+        return -self.compute_vector("pressure_virial", 6)
+
     def contact_virial(self) -> np.ndarray:
-        """Sum over grain contacts of f (x) l (J), (6,) xx yy zz xy xz yz, compression positive:
-        the pair virial of ``compute pressure_virial`` times the box volume, from the last force
-        evaluation (call after a run).  A restart read back must reproduce it (see
-        :func:`check_restart_read`)."""
+        """V_box times :meth:`contact_stress` (J, (6,), tension positive), the sum over grain contacts
+        of f (x) l; a restart read back must reproduce it (:func:`check_restart_read`)."""
         box = self.box()
-        return self.compute_vector("pressure_virial", 6) * float(np.prod(box[:, 1] - box[:, 0]))
+        return self.contact_stress() * float(np.prod(box[:, 1] - box[:, 0]))
 
     def unbalanced_force_ratio(self, cundall_gamma: float | None) -> float:
         """Mean resultant force on grains / mean contact normal force (the equilibrium measure).

@@ -18,6 +18,21 @@ Contents
 Conventions: tensors are (3, 3) numpy arrays (the strain/stress functions also take stacks
 (..., 3, 3)); a (x) b has components a_i b_j; tension is positive. Units SI: forces N,
 positions m, areas m^2, volumes m^3, stresses Pa, velocities m/s, L in 1/s.
+
+Sign convention (the project's, at every function and table interface)
+----------------------------------------------------------------------
+* Every tensor is tension positive: Cauchy stress (3,3) or its six components (6,) in the order
+  xx yy zz xy xz yz (``STRESS_COMPONENTS``), the contact virial sum_c f_c (x) l_c (J; V sigma), tractions
+  and boundary forces.  A compressed aggregate has a negative diagonal.  Table columns that
+  are tensor components (``stress_xx_Pa`` ... ``stress_yz_Pa``) follow it.
+* A scalar that is compression positive says so in its name: ``pressure_Pa``,
+  ``mean_stress_Pa`` = p = -tr(sigma)/3 (:func:`mean_stress`), ``sigma_c_Pa`` (the confining
+  stress), ``q_Pa`` (the deviator of a triaxial path, axial minus lateral compression), and
+  the axial/lateral/principal stresses of the continuum (HEP) and crushing criteria, which
+  follow the dissertation's compression-positive plots; their docstrings say so.
+* LAMMPS' pressure tensor (``compute pressure``) is compression positive; its values are
+  turned to this convention where they are read (:meth:`dem.engine.Engine.contact_stress`,
+  :meth:`dem.engine.Engine.contact_virial`, the path records of :mod:`dem.paths`).
 """
 
 from __future__ import annotations
@@ -29,6 +44,8 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 __all__ = [
+    "STRESS_COMPONENTS",
+    "mean_stress",
     "StressAverage",
     "love_weber_stress",
     "contact_stress",
@@ -49,6 +66,20 @@ __all__ = [
     "second_piola_kirchhoff",
     "biot_stress",
 ]
+
+
+STRESS_COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")  # the order of a (6,) tensor's components
+
+
+def mean_stress(stress) -> float:
+    """Mean stress p = -tr(sigma)/3 (Pa, compression positive) of a tension-positive stress,
+    given as its six components (6,) in ``STRESS_COMPONENTS`` order or as a (3, 3) tensor."""
+    s = np.asarray(stress, dtype=float)
+    normal = s[:3] if s.shape == (6,) else np.diagonal(s)
+    if normal.shape != (3,):
+        raise ValueError(f"stress must be (6,) or (3, 3), got shape {s.shape}")
+    # -(mean) rather than mean(-s): the same number either way (negation is exact)
+    return -float(normal.mean())
 
 
 # ----------------------------------------------------------------------------- input checks

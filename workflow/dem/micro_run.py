@@ -7,7 +7,7 @@ interval.  After every chunk it refreshes the boundary (skin or interval rule), 
 adapts the Cundall damping to the boundary speed, and can measure:
 
 * ``contact_stress`` — the contact-based volume average (1/V) sum_c f_c (x) l_c over all
-  contacts, from LAMMPS' pair virial (its pressure tensor times the box volume) divided by
+  contacts, from the contact virial (:meth:`dem.engine.Engine.contact_virial`) divided by
   the alpha-shape volume V;
 * ``love_weber_stress`` — (1/V) sum_q f_q (x) x_q from the forces the boundary applies
   (eq. 4.48), through :func:`dem.measure.love_weber_stress`;
@@ -20,7 +20,7 @@ steps while it equilibrates (``numerics.checkpoint_seconds`` at the nominal thro
 schedule fixed by the inputs), and a job killed after one resumes from it on the trajectory
 of the uninterrupted run, bit for bit (:class:`MicroCheckpoints`).
 
-Stress tensors are tension positive (Pa).  Adaptive damping (scene numerics
+Stress tensors are tension positive (Pa; the convention of :mod:`dem.measure`).  Adaptive damping (scene numerics
 ``adaptive_damping``): gamma = clamp((v_b / v_t)^4, damping_min, damping), with v_b the mean
 boundary-grain speed and v_t = I sqrt(sigma_c / rho) L / (2 d_mean) the boundary speed at the
 scene's inertial number I over an aggregate of size L (the rule of the reference
@@ -400,8 +400,8 @@ class AggregateMeasures:
         """Contact-based average stress over the grains (3,3) Pa, tension positive.
 
         sigma = (1/V) sum_p sum_c f_c (x) (x_c - x_p): every force on every grain times its
-        lever from the grain centre.  Grain-grain contacts give the pair virial
-        sum f_c (x) l_c (LAMMPS' pressure tensor times the box volume); a boundary grain q
+        lever from the grain centre.  Grain-grain contacts give the contact virial
+        sum f_c (x) l_c (:meth:`dem.engine.Engine.contact_virial`); a boundary grain q
         also carries the boundary force f_q acting at its surface point x_q, lever x_q - x_q^c.
         Without that term the average would refer to the volume enclosed by the boundary
         grains' centres instead of the surface.  In static equilibrium this equals the
@@ -409,10 +409,7 @@ class AggregateMeasures:
         the aggregate is in equilibrium.
         """
         engine = self.run.engine
-        p = engine.compute_vector("pressure_virial", 6)  # compression positive, box volume
-        box = engine.box()
-        v_box = float(np.prod(box[:, 1] - box[:, 0]))
-        xx, yy, zz, xy, xz, yz = -p * v_box
+        xx, yy, zz, xy, xz, yz = engine.contact_virial()
         internal = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
         caps = self.coupling.caps
         centres = engine.gather("x", 3)[caps.ids]

@@ -21,16 +21,18 @@ A :class:`PeriodicPath` continues a confined periodic state from its LAMMPS rest
 
 Measures (one history row every ``record_every`` steps, and at every stage end):
 
-* stress: the contact virial of the cell (``compute pressure ... virial``, compression
-  positive), *averaged over the steps since the last row* (``fix ave/time``, every step);
-  columns ``stress_xx_Pa`` ... ``stress_yz_Pa``, mean stress ``mean_stress_Pa`` = tr/3;
+* stress: the contact stress of the cell (``compute pressure ... virial``), *averaged over the
+  steps since the last row* (``fix ave/time``, every step); columns ``stress_xx_Pa`` ...
+  ``stress_yz_Pa``, tension positive (the convention of :mod:`dem.measure`: negative diagonal
+  under compression), mean stress ``mean_stress_Pa`` = -tr/3 (compression positive);
 * strain from the cell: F = diag(L / L0) with L0 the cell of the confined state read from the
   restart; log strains e_i = ln(L_i / L0_i); ``volumetric_strain`` = -sum e_i and
   ``axial_strain`` = -e_z (compression positive); in CTC also ``shear_axial_strain`` and
   ``shear_volumetric_strain`` from the cell at the start of axial loading;
-* ``q_Pa`` = sigma_zz - sigma_xx (principal stress difference; the cell is loaded along its
-  axes), ``q_lateral_mean_Pa`` = sigma_zz - (sigma_xx + sigma_yy)/2, and in CTC
-  ``lateral_error_x``/``_y`` = sigma_ii / sigma_c - 1 (chunk averages);
+* ``q_Pa`` = sigma_xx - sigma_zz, the axial minus the lateral compression (principal stress
+  difference, compression positive as the dissertation plots it; the cell is loaded along its
+  axes), ``q_lateral_mean_Pa`` = (sigma_xx + sigma_yy)/2 - sigma_zz, and in CTC
+  ``lateral_error_x``/``_y`` = -sigma_ii / sigma_c - 1 (chunk averages);
 * ``porosity`` = 1 - (sum of sphere volumes) / cell volume (with crushing under the
   ``keep_density`` rule the unresolved fines are not in it: they are off the DEM); with
   crushing also ``total_porosity``, which counts the intra-granular pores of grains with a
@@ -69,6 +71,7 @@ from dem.contact import contact_model, effective_radius, tangential_elastic_ener
 from dem.energy_books import closure, contact_powers, contact_relative_velocity, cundall_power
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, ClosedOnExit
+from dem.measure import STRESS_COMPONENTS, mean_stress
 from dem.run import Checkpoint, CheckpointSchedule, Run, clear_workdir, input_fingerprint
 from dem.state import json_ready
 
@@ -76,7 +79,6 @@ GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fracti
 RATE_REISSUE = 0.2          # re-issue the deform fix when the rate cap moved by this fraction
 RUN_HORIZON = 1_000_000_000  # 'run ... stop' bound: fix deform's trate counts time from 'start'
 
-STRESS_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
 
 PATH_SETTINGS_DEFAULTS = {
     "pressure_levels_Pa": [5.0e6, 20.0e6, 50.0e6, 100.0e6, 200.0e6, 400.0e6],
@@ -198,8 +200,8 @@ def audit_contacts(engine, contact, frictional: bool, ids, vel, omega, radius, t
 class EnergyAudit:
     """Energy books of a :class:`PeriodicPath`, every term measured on its own route.
 
-    * ``work_J``: boundary work of the cell, V sum_i sigma_i (-d ln L_i) per sampled interval
-      with the contact-virial stress (compression positive) trapezoidal between samples and
+    * ``work_J``: boundary work of the cell, V sum_i sigma_i d ln L_i per sampled interval
+      with the contact stress (tension positive) trapezoidal between samples and
       the mean volume (normal components: the cell is loaded along its axes);
     * ``stored_normal_J``: energy of the normal springs (the scene's contact model,
       :mod:`dem.contact`: Hertz (8/15) E* sqrt(R*) delta^{5/2}, linear k_n delta^2 / 2) summed
@@ -300,7 +302,7 @@ class EnergyAudit:
         force, torque, radius, types = get("f"), get("torque"), get("radius"), get("type")
         box = self.path.engine.box()
         length = box[:, 1] - box[:, 0]
-        sigma = np.array(self.path.engine.compute_vector("pressure_virial", 3))
+        sigma = self.path.engine.contact_stress()[:3]  # normal components, tension positive
         dt = float(lmp.extract_global("dt"))
         if rate is None:
             if self.previous is None:
@@ -324,7 +326,7 @@ class EnergyAudit:
         if prev is not None:
             span = (now["step"] - prev["step"]) * dt
             volume = 0.5 * (np.prod(length) + np.prod(prev["length"]))
-            strain = -np.log(length / prev["length"])
+            strain = np.log(length / prev["length"])  # tension positive, as sigma
             self.totals["work_J"] += volume * float(np.sum(0.5 * (sigma + prev["sigma"]) * strain))
             for key, power in (("dissipated_cundall_J", "cundall_W"), ("dissipated_viscous_normal_J", "viscous_normal_W"),
                                ("tangential_work_J", "tangential_W"), ("sliding_work_J", "sliding_W"),
@@ -530,7 +532,7 @@ class PeriodicPath(ClosedOnExit):
     def unbalanced_ratio(self) -> float:
         return self.run.unbalanced_ratio()
 
-    # the records of the cell (PathRecords: stress (6,) Pa compression positive, history rows,
+    # the records of the cell (PathRecords: stress (6,) Pa tension positive, history rows,
     # health checks, the result) and its stepping (PathStepping: runs, audit samples, breakage)
     stress = property(lambda self: self.records.stress)
     record = property(lambda self: self.records.record)
@@ -582,7 +584,7 @@ class PeriodicPath(ClosedOnExit):
 
 class PathRecords:
     """The records of a :class:`PeriodicPath`: the stress of the cell averaged over each record
-    window (:meth:`stress`, (6,) Pa, compression positive), the history rows (:meth:`record`;
+    window (:meth:`stress`, (6,) Pa, tension positive), the history rows (:meth:`record`;
     the module docstring lists the columns), the run-health check at each, and the
     :class:`PathResult` (:meth:`result`).  path: the PeriodicPath.
     """
@@ -591,7 +593,7 @@ class PathRecords:
         self.path = path
 
     def stress(self) -> np.ndarray:
-        """Contact-virial stress averaged over the last record_every steps (Pa, (6,), compression +)."""
+        """Contact stress averaged over the last record_every steps (Pa, (6,), tension positive)."""
         p = self.path
         if p._ntimestep() % p.record_every:
             raise RuntimeError("stress average read off a record step")
@@ -599,7 +601,8 @@ class PathRecords:
             # continued from a checkpoint at this step: the average of the window that ended
             # here was kept by it (the fix on the new engine has not averaged anything yet)
             return p._stress_held[1].copy()
-        return np.array([p.engine.lmp.extract_fix("path_stress", 0, 1, k) for k in range(6)])
+        # the fix averages LAMMPS' pressure tensor (compression positive)
+        return -np.array([p.engine.lmp.extract_fix("path_stress", 0, 1, k) for k in range(6)])
 
     def record(self, stage: str, sigma_c: float | None = None, unbalanced: float = math.nan) -> dict:
         """The history row of the current (record) step of ``stage``; sigma_c (Pa): the lateral
@@ -614,14 +617,14 @@ class PathRecords:
         radius = p._local("radius")
         solid = 4.0 / 3.0 * math.pi * float(np.sum(radius ** 3))
         row = {"stage": stage, "step": p.step, "time_s": p.time_s, "time_step_s": p.dt,
-               "mean_stress_Pa": float(sigma[:3].mean()),
-               "q_Pa": float(sigma[2] - sigma[0]),
-               "q_lateral_mean_Pa": float(sigma[2] - 0.5 * (sigma[0] + sigma[1])),
+               "mean_stress_Pa": mean_stress(sigma),
+               "q_Pa": float(sigma[0] - sigma[2]),
+               "q_lateral_mean_Pa": float(0.5 * (sigma[0] + sigma[1]) - sigma[2]),
                "volumetric_strain": float(-log_strain.sum()), "axial_strain": float(-log_strain[2]),
                "volume_m3": volume, "porosity": 1.0 - solid / volume,
                "kinetic_energy_J": p.engine.compute_scalar("kinetic"),
                "unbalanced_force_ratio": unbalanced, "n_grains": p.engine.natoms}
-        for k, name in enumerate(STRESS_NAMES):
+        for k, name in enumerate(STRESS_COMPONENTS):
             row[f"stress_{name}_Pa"] = float(sigma[k])
         for k, name in enumerate("xyz"):
             row[f"log_strain_{name}"] = float(log_strain[k])
@@ -630,8 +633,8 @@ class PathRecords:
             row["shear_axial_strain"] = float(-shear[2])
             row["shear_volumetric_strain"] = float(-shear.sum())
         if sigma_c is not None:
-            row["lateral_error_x"] = float(sigma[0] / sigma_c - 1.0)
-            row["lateral_error_y"] = float(sigma[1] / sigma_c - 1.0)
+            row["lateral_error_x"] = float(-sigma[0] / sigma_c - 1.0)
+            row["lateral_error_y"] = float(-sigma[1] / sigma_c - 1.0)
         if p.crushing is not None:
             row.update(p.crushing.books())
             # inter- plus intra-granular pores (crushing.internal_porosity); = porosity when 0
@@ -775,7 +778,7 @@ class PathCheckpoints:
         if self.schedule.checkpoint is None or p.numerics["checkpoint_seconds"] <= 0:
             return False
         box = p.engine.box()  # a checkpoint holds a state that passed the health check
-        p._check_health({"mean_stress_Pa": float(p.stress()[:3].mean()),
+        p._check_health({"mean_stress_Pa": mean_stress(p.stress()),
                          "volume_m3": float(np.prod(box[:, 1] - box[:, 0]))}, force=True)
         self.schedule.write(self.state(), p._continue_from)
         return True
@@ -885,7 +888,7 @@ def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
         error = (p_target - p) / p_target
         # every normal component within tolerance, not only their mean: a CTC starts
         # from this state with the lateral components held at p_target
-        worst = max(abs(p_target - row[f"stress_{a}_Pa"]) for a in ("xx", "yy", "zz")) / p_target
+        worst = max(abs(p_target + row[f"stress_{a}_Pa"]) for a in ("xx", "yy", "zz")) / p_target
         if worst < tol_s:
             unbalanced = path.unbalanced_ratio()
             if unbalanced < tol_u and not (path.crushing is not None and path._crush()):

@@ -7,7 +7,7 @@ grains are carried affinely with the cell, then relax), holds the cell fixed unt
 interior is in equilibrium, and measures
 
 * the stress: the contact virial of the cell, (1/V) sum_c f_c (x) l_c over every contact
-  (``compute pressure ... virial``; tension positive here, Pa).  A periodic cell has no
+  (:meth:`dem.engine.Engine.contact_stress`; tension positive, Pa).  A periodic cell has no
   boundary, so there is no boundary-force (Love-Weber) estimate;
 * the strain: from the cell matrix h (columns: the cell's edge vectors, m),
   F = h h_ref^-1, exact for a periodic cell.
@@ -130,7 +130,7 @@ class PeriodicCell(ClosedOnExit):
 
     def contact_stress(self) -> np.ndarray:
         """Contact-virial stress of the cell (3,3) Pa, tension positive."""
-        xx, yy, zz, xy, xz, yz = -self.engine.compute_vector("pressure_virial", 6)
+        xx, yy, zz, xy, xz, yz = self.engine.contact_stress()
         return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
     def unbalanced_ratio(self) -> float:

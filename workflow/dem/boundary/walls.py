@@ -9,7 +9,8 @@ non-periodic (``m m m``), so that its restart can continue under a micro-boundar
 Box confinement compacts by internal compaction, which rescales the radii: crushing (fragments
 of fixed size) is refused here, naming the scene field.
 
-Sign convention: wall stresses are compression positive (as LAMMPS' pressure tensor is).
+Sign convention (:mod:`dem.measure`): the wall stress is a tension-positive tensor (negative
+normal components: walls push on the grains).
 """
 from __future__ import annotations
 
@@ -82,12 +83,14 @@ class WallBox:
         self.run.engine.run_commands(cmds)
 
     def stress(self, bounds: np.ndarray) -> np.ndarray:
-        """(6,) Pa, compression positive: the mean normal stress on each pair of walls at
-        ``bounds`` ((3,2) m); no shear (the walls are frictionless)."""
+        """(6,) Pa, tension positive: the mean normal stress on each pair of walls at
+        ``bounds`` ((3,2) m), negative since walls only push; no shear (the walls are
+        frictionless)."""
         lengths = bounds[:, 1] - bounds[:, 0]
         areas = np.array([lengths[1] * lengths[2], lengths[0] * lengths[2], lengths[0] * lengths[1]])
         sums = np.array([self.run.engine.compute_scalar(f"wall_sum_{a}") for a in "xyz"])
-        return np.concatenate([sums / (2.0 * areas), np.zeros(3)])
+        # the sums are of |f|: a wall's force on the grains is compressive by construction
+        return np.concatenate([-sums / (2.0 * areas), np.zeros(3)])
 
     def move_to(self, bounds: np.ndarray) -> None:
         """Re-issue the walls at ``bounds`` ((3,2) m), and the Cundall damping after them (it
