@@ -3,7 +3,8 @@
 Dissertation ch. 3 "Mathematical Optimization Algorithms" (SOGA, MOGA) and ch. 6 (Tables
 6.1-6.3, Figs 6.9-6.22).
 
-Curve tables (pandas DataFrames, rows in path order, SI units, compression positive):
+Curve tables (pandas DataFrames, rows in path order, SI units; every stress a compression-
+positive scalar, :mod:`dem.measure`):
 
 * isotropic: ``volumetric_strain`` [-] = 1 - V/V0 from the state that plays rho0 (so
   ``mu = eps_v/(1 - eps_v)``), ``mean_stress_Pa`` [Pa]; unload-reload cycles are simply rows

@@ -5,7 +5,11 @@ Dissertation ch. 3, "Hybrid-Elastic-Plastic Models" (eqs. 3.35-3.62), ch. 6 (Tab
 Conventions (SI inside: Pa, kg/m^3, J/kg):
 
 * compression positive: pressure ``p`` > 0, principal stress ``sigma_i`` > 0 and principal
-  (logarithmic) strain ``eps_i = -ln(lambda_i)`` > 0 when the element is squeezed;
+  (logarithmic) strain ``eps_i = -ln(lambda_i)`` > 0 when the element is squeezed.  These are
+  scalars along fixed principal axes (the axial and lateral stresses the dissertation plots),
+  never a Cauchy tensor: the model takes and returns no tensor, so the project's tension-
+  positive tensors (:mod:`dem.measure`) meet it only through compression-positive scalar
+  columns (``mean_stress_Pa``, ``q_Pa``, ``confinement_Pa``);
 * compression ``mu = rho/rho0 - 1 = 1/J - 1`` (eq. 3.38), ``J = lambda_1 lambda_2 lambda_3``;
 * volumetric strain reported as ``1 - J = 1 - V/V0`` (engineering, compression positive),
   so ``mu = eps_v / (1 - eps_v)``;

@@ -113,14 +113,14 @@ def test_diametral_compression_love_stress_and_brazilian_factor():
     D = 2 * R
     stress = crushing.grain_stress(*_diametral(F, R))
     expected = np.zeros((3, 3))
-    expected[2, 2] = 6 * F / (math.pi * D ** 2)  # F D / V, V = pi D^3 / 6
+    expected[2, 2] = -6 * F / (math.pi * D ** 2)  # F D / V, V = pi D^3 / 6; compression: negative
     np.testing.assert_allclose(stress[0], expected, rtol=1e-12, atol=1e-12 * expected[2, 2])
     sigma_t = crushing.brazilian_tensile_stress(stress)[0]
     # sigma_t = sigma1 / 2 = (3/pi) F / D^2: the documented characteristic-stress factor.
     assert sigma_t / (F / D ** 2) == pytest.approx(3 / math.pi, rel=1e-12)
     assert crushing.characteristic_to_tensile(F / D ** 2) == pytest.approx(sigma_t, rel=1e-12)
-    # Grains 1 and 2 get one pole load each: sigma_zz = F (R) / V.
-    assert stress[1, 2, 2] == pytest.approx(F * R / (4 / 3 * math.pi * R ** 3), rel=1e-12)
+    # Grains 1 and 2 get one pole load each: sigma_zz = -F (R) / V (tension positive).
+    assert stress[1, 2, 2] == pytest.approx(-F * R / (4 / 3 * math.pi * R ** 3), rel=1e-12)
 
 
 def test_diametral_crush_force_under_criterion():
@@ -153,14 +153,15 @@ def _random_contacts(rng, n=60, nc=300):
 
 
 def test_love_stress_sums_to_contact_virial():
-    # sum_p V_p sigma_p = -sum_c sym(f_ij ⊗ (x_j - x_i)): the contact points cancel in pairs.
+    # sum_p V_p sigma_p = sum_c sym(f_ij ⊗ (x_j - x_i)) (tension positive: grain i's lever
+    # points to j, the force on j is -f_ij at a lever toward i): the contact points cancel in pairs.
     rng = np.random.default_rng(3)
     i, j, force, branch, radii, overlap = _random_contacts(rng)
     stress = crushing.grain_stress(i, j, force, branch, radii, overlap)
     volume = 4 / 3 * math.pi * radii ** 3
     lhs = np.einsum("p,pab->ab", volume, stress)
     virial = np.einsum("ca,cb->ab", force, branch)
-    rhs = -0.5 * (virial + virial.T)
+    rhs = 0.5 * (virial + virial.T)
     np.testing.assert_allclose(lhs, rhs, rtol=1e-12, atol=1e-12 * np.abs(rhs).max())
     # Overlap computed from the branch length gives the same answer.
     np.testing.assert_allclose(crushing.grain_stress(i, j, force, branch, radii), stress,
@@ -196,7 +197,8 @@ def test_principal_stresses_order_and_vectors():
     s = a + np.swapaxes(a, 1, 2)
     w, v = crushing.principal_stresses(s, vectors=True)
     assert np.all(np.diff(w, axis=1) <= 0)
-    np.testing.assert_allclose(np.einsum("nab,nbk->nak", s, v), v * w[:, None, :], atol=1e-12)
+    # compression-positive principal stresses: the eigenpairs of -s
+    np.testing.assert_allclose(np.einsum("nab,nbk->nak", -s, v), v * w[:, None, :], atol=1e-12)
 
 
 def test_criterion_input_errors():

@@ -12,17 +12,19 @@ fixed per grain at sampling time: sigma_q = sigma0 [(D0/D_q)^3 (-ln P_q)]^(1/m)
 sigma0 (D/D0)^(-3/m) (eq. 3.32, the size effect).
 
 Criterion. The stress in a grain is the Love average over the grain,
-sigma_p = -(1/V_p) sum_c sym(f_c ⊗ r_c), with f_c the force on the grain at contact c,
+sigma_p = (1/V_p) sum_c sym(f_c ⊗ r_c), with f_c the force on the grain at contact c,
 r_c the vector from the grain centre to the contact point and V_p = 4/3 pi R_p^3 the
-volume of the solid sphere (not a Voronoi or void-including cell volume). The sign
-makes compression positive, as in the dissertation: sigma1 >= sigma2 >= sigma3 are
-the principal stresses with sigma1 the major (most compressive) one. The grain breaks
+volume of the solid sphere (not a Voronoi or void-including cell volume); a tension-
+positive tensor, as every tensor of the project (:mod:`dem.measure`). The criterion
+speaks of principal stresses compression positive, as in the dissertation: sigma1 >=
+sigma2 >= sigma3 are the eigenvalues of -sigma_p, sigma1 the major (most compressive)
+one (:func:`principal_stresses`). The grain breaks
 when the Brazilian tensile stress sigma_t = (sigma1 - 3 sigma3) / 2 (eq. 3.34) reaches
 its strength.
 
 How sigma_t relates to the characteristic stress F/D^2. Under diametral compression
 (two equal, opposite point forces F on the poles, as in the single-grain crushing test
-that defines sigma = F/D^2) the Love stress is sigma_zz = F D / V = 6 F / (pi D^2),
+that defines sigma = F/D^2) the Love stress is sigma_zz = -F D / V = -6 F / (pi D^2),
 all other components 0, so sigma1 = 6 F/(pi D^2), sigma3 = 0 and
 
     sigma_t = sigma1 / 2 = (3/pi) F / D^2  ≈ 0.955 F / D^2.
@@ -210,9 +212,9 @@ def _accumulate(index, values, n):
 
 
 def grain_stress(i, j, force, branch, radii, overlap=None) -> np.ndarray:
-    """Love stress of every grain from a contact list, compression positive, Pa.
+    """Love stress of every grain from a contact list, tension positive, Pa.
 
-    sigma_p = -(1/V_p) sum_{c in p} sym(f_c ⊗ r_c), V_p = 4/3 pi R_p^3 (solid sphere).
+    sigma_p = (1/V_p) sum_{c in p} sym(f_c ⊗ r_c), V_p = 4/3 pi R_p^3 (solid sphere).
 
     Parameters
     ----------
@@ -256,13 +258,14 @@ def grain_stress(i, j, force, branch, radii, overlap=None) -> np.ndarray:
     moment = _accumulate(np.concatenate([i, j]), np.concatenate([fn, fn]) * arm[:, None, None], n)
     volume = 4.0 / 3.0 * math.pi * radii ** 3
     sym = 0.5 * (moment + np.swapaxes(moment, 1, 2))
-    return -sym / volume[:, None, None]
+    return sym / volume[:, None, None]
 
 
 def principal_stresses(stress, *, vectors: bool = False):
-    """Principal stresses in decreasing order sigma1 >= sigma2 >= sigma3.
+    """Principal stresses, compression positive, in decreasing order sigma1 >= sigma2 >= sigma3
+    (the eigenvalues of -stress: sigma1 the most compressive, as the dissertation orders them).
 
-    Parameters: stress (N, 3, 3) symmetric (or (3, 3)), compression positive, Pa.
+    Parameters: stress (N, 3, 3) symmetric (or (3, 3)), tension positive, Pa.
     Returns (N, 3) principal values; with ``vectors=True`` also (N, 3, 3) unit
     eigenvectors, column k belonging to value k (column 0: the major principal
     direction, along which the fragments' fracture axis is set).
@@ -270,16 +273,18 @@ def principal_stresses(stress, *, vectors: bool = False):
     s = np.asarray(stress, dtype=float)
     if s.shape[-2:] != (3, 3) or not np.all(np.isfinite(s)):
         raise ValueError(f"stress must be a finite (..., 3, 3) array, got shape {s.shape}")
+    # the criterion's principal stresses are compressions: those of -stress (negation is exact)
     if vectors:
-        w, v = np.linalg.eigh(s)
+        w, v = np.linalg.eigh(-s)
         return w[..., ::-1], v[..., ::-1]
-    return np.linalg.eigvalsh(s)[..., ::-1]
+    return np.linalg.eigvalsh(-s)[..., ::-1]
 
 
 def brazilian_tensile_stress(stress) -> np.ndarray:
-    """sigma_t = (sigma1 - 3 sigma3) / 2 (eq. 3.34), compression positive, Pa.
+    """sigma_t = (sigma1 - 3 sigma3) / 2 (eq. 3.34) of the compression-positive principal
+    stresses (:func:`principal_stresses`), Pa; positive when it loads the grain toward splitting.
 
-    Parameters: stress (N, 3, 3), compression positive. Returns (N,).
+    Parameters: stress (N, 3, 3), tension positive. Returns (N,).
     """
     w = principal_stresses(stress)
     return 0.5 * (w[..., 0] - 3.0 * w[..., 2])
@@ -305,7 +310,7 @@ def tensile_stress_bound(i, j, force, radii) -> np.ndarray:
 def broken_mask(stress, strength) -> np.ndarray:
     """Grains whose Brazilian tensile stress has reached their strength.
 
-    Parameters: stress (N, 3, 3) compression positive, Pa; strength (N,) Pa, in the
+    Parameters: stress (N, 3, 3) tension positive, Pa; strength (N,) Pa, in the
     units of sigma_t (pass ``characteristic_to_tensile(sigma_q)`` to reproduce the lab
     force, or sigma_q itself to compare directly as eq. 3.34 is stated).
     Returns a bool (N,) array, True where sigma_t >= strength.
