@@ -17,6 +17,7 @@ from dem.measure import (
     hencky_strain,
     jacobian,
     love_weber_stress,
+    mean_stress,
     polar_decomposition,
     second_piola_kirchhoff,
     triangle_area_vectors,
@@ -318,3 +319,14 @@ def test_stacked_tensors_and_bad_input():
         love_weber_stress(np.ones((2, 3)), np.ones((2, 3)), 0.0)
     with pytest.raises(ValueError, match="rows"):
         love_weber_stress(np.ones((2, 3)), np.ones((3, 3)), 1.0)
+
+
+def test_mean_stress_is_compression_positive_of_a_tension_positive_tensor():
+    """p = -tr(sigma)/3: an isotropic compression -p I (tension positive) gives +p, as a (3,3)
+    tensor and as its six components; a shear-only state gives 0; other shapes are refused."""
+    p = 2.5e6
+    assert mean_stress(-p * np.eye(3)) == p
+    assert mean_stress(np.array([-p, -p, -p, 1.0e5, 0.0, -3.0e4])) == p
+    assert mean_stress(np.array([[0.0, 1.0, 2.0], [1.0, 0.0, 3.0], [2.0, 3.0, 0.0]])) == 0.0
+    with pytest.raises(ValueError, match="shape"):
+        mean_stress(np.zeros(3))

@@ -278,8 +278,9 @@ class _Confinement:
 
 def confinement_summary(conf: _Confinement) -> dict:
     """The one-row summary of a finished confinement (after a final health check): stress
-    (Pa, tension positive; its mean ``mean_stress_Pa`` compression positive), porosity, coordination, window size (m), steps, time step (s),
-    grains lost, the mass scaling and the run health's summary."""
+    (Pa, tension positive; its mean ``mean_stress_Pa`` compression positive), porosity,
+    coordination, window size (m), steps, time step (s), grains lost, the mass scaling and the
+    run health's summary."""
     sigma = conf.stress()
     conf._check_health(sigma, force=True)
     volume = conf.volume()

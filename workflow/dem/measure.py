@@ -75,9 +75,9 @@ def mean_stress(stress) -> float:
     """Mean stress p = -tr(sigma)/3 (Pa, compression positive) of a tension-positive stress,
     given as its six components (6,) in ``STRESS_COMPONENTS`` order or as a (3, 3) tensor."""
     s = np.asarray(stress, dtype=float)
-    normal = s[:3] if s.shape == (6,) else np.diagonal(s)
-    if normal.shape != (3,):
+    if s.shape not in ((6,), (3, 3)):
         raise ValueError(f"stress must be (6,) or (3, 3), got shape {s.shape}")
+    normal = s[:3] if s.shape == (6,) else np.diagonal(s)
     # -(mean) rather than mean(-s): the same number either way (negation is exact)
     return -float(normal.mean())
 
