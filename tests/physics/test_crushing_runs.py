@@ -333,7 +333,7 @@ def test_internal_porosity_replacement_conserves_mass(root, eglin, low_pressure,
 
 def test_internal_porosity_settings():
     from dem.fragmentation import crushing_settings
-    assert crushing_settings({"name": "x", "crushing": {"d_min": 1e-4}})["internal_porosity"] == 0.0
+    assert crushing_settings({"name": "x", "crushing": {"d_min": 1e-4}}).internal_porosity == 0.0
     for bad in (-0.1, 1.0, "0.2"):
         with pytest.raises(ValueError, match="internal_porosity"):
             crushing_settings({"name": "x", "crushing": {"d_min": 1e-4, "internal_porosity": bad}})

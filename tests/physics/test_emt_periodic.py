@@ -72,7 +72,7 @@ BINS = {"youngs_modulus": 4, "friction": 4}
 def _hold_until_stationary(cell, window, drift):
     """Hold the cell until p changes by at most drift * p over `window` steps at equilibrium."""
     cell.equilibrate()
-    max_steps = cell.scene["equilibrium"]["max_steps"]
+    max_steps = cell.scene.equilibrium.max_steps
     while True:
         p0 = cell.mean_stress()
         cell.advance(window)

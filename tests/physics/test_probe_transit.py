@@ -9,6 +9,7 @@
   tolerance leaves in a probe (the tolerance below).
 """
 import copy
+import dataclasses
 import json
 import math
 
@@ -68,7 +69,8 @@ def test_schedule_takes_the_longer_of_steps_and_transits(confined, eglin):
         assert base.transit_time == pytest.approx(np.cbrt(run.volume()) / base.p_wave_speed, rel=1e-12)
         per_transit = base.transit_time / base.time_step
         # 150 grains: ~130 steps per transit, so 5 and 20 transits exceed 200 and 1000 steps
-        run.scene["numerics"].update(probe_ramp_transits=5.0, probe_hold_transits=20.0)
+        run.scene = dataclasses.replace(run.scene, numerics=dataclasses.replace(
+            run.scene.numerics, probe_ramp_transits=5.0, probe_hold_transits=20.0))
         long = probe_schedule(run, 5e-5, SIGMA_C, eglin.density)
         assert (long.ramp, long.hold) == (math.ceil(5.0 * per_transit), math.ceil(20.0 * per_transit))
         assert long.ramp > base.ramp and long.hold > base.hold

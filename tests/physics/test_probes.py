@@ -190,7 +190,7 @@ def test_fcc_bulk_modulus_subc(tmp_path, root):
     # where the cap forces press the edges in (measured 1.4x), far below any blow-up
     h = result.health
     assert h["health_checks"] >= 1 and h["health_max_lost_atoms"] == 0
-    assert h["health_max_time_step_ratio"] == pytest.approx(run.scene["numerics"]["dt_safety"], rel=1e-6)
+    assert h["health_max_time_step_ratio"] == pytest.approx(run.scene.numerics.dt_safety, rel=1e-6)
     assert delta / RADIUS * 0.99 <= h["health_max_overlap_ratio"] <= 2.0 * delta / RADIUS
     assert bulk_modulus_from_isotropic(result, "secant", "applied") == pytest.approx(k_expected, rel=0.05)
 

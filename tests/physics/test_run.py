@@ -85,8 +85,8 @@ def test_equilibrate_holds_to_the_tolerance_and_stops_loudly_at_max_steps(tmp_pa
         tolerance = 0.1 * first
         ratio, value = run.equilibrate(lambda r: checks.append(r) or len(checks), tolerance=tolerance)
         assert ratio < tolerance and value == len(checks) and checks[-1] == ratio
-        assert run.step == 10 * run.numerics["check_interval"] * (len(checks) - 1)
-        name = run.scene["name"]
+        assert run.step == 10 * run.numerics.check_interval * (len(checks) - 1)
+        name = run.scene.name
         with pytest.raises(RuntimeError, match=rf"test hold: no equilibrium after 1 steps.*raise it in scene '{name}'"):
             run.equilibrate(lambda r: None, tolerance=-1.0, max_steps=1, what="test hold", hint="raise it")
 

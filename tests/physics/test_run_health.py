@@ -2,6 +2,7 @@
 run with a bad setting stops with a message naming the scene field and keeps its last good
 state on disk (confinement, finite-strain path, micro-boundary run)."""
 import copy
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -124,7 +125,7 @@ def test_micro_run_measures_the_lattice_overlap_and_stops_below_it(tmp_path, roo
         assert run.health.summary()["health_max_time_step_ratio"] == pytest.approx(0.2, rel=1e-6)
     (tmp_path / "again").mkdir()
     run, delta, _, n = fcc._fcc_run(tmp_path / "again", root, "kubc", 2)
-    run.health.limits["max_overlap_ratio"] = 0.5 * delta / fcc.RADIUS
+    run.health.limits = dataclasses.replace(run.health.limits, max_overlap_ratio=0.5 * delta / fcc.RADIUS)
     with run, pytest.raises(HealthError) as err:
         run.record()
     assert err.value.field == "health.max_overlap_ratio"

@@ -68,6 +68,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.config import ConfigError, schema_defaults, validate
+from dem.scene import Scene
 
 # Which end of a knob's range is the most accurate: 'min' or 'max'.
 TIGHTEST = {
@@ -262,9 +263,10 @@ def _quiet(msg):
 def base_kind(scene: dict) -> str | None:
     """Which shared start a run of ``scene`` continues: 'subc' (a box restart), 'crushing' (a
     periodic confinement, restart and state) or None (a confinement from the realization)."""
-    if scene["boundary"] == "subc":
+    scene = Scene.of(scene)
+    if scene.boundary == "subc":
         return "subc"
-    if "crushing" in scene.get("effects", ()):
+    if "crushing" in scene.effects:
         return "crushing"
     return None
 
@@ -417,7 +419,7 @@ def measure(realization, material, scene, sigma_c, bins, seed, workdir, *, base=
     if kind is None:
         return confine_measurement(realization, material, scene, sigma_c, bins, seed, workdir)
     if base is None:
-        raise ValueError(f"scene '{scene.get('name')}': a '{kind}' run needs its base (restart, state)")
+        raise ValueError(f"scene '{Scene.of(scene).name}': a '{kind}' run needs its base (restart, state)")
     restart, state = base
     if kind == "subc":
         return subc_measurement(restart, state, realization, material, scene, sigma_c, probe_scenes=probe_scenes)
@@ -428,7 +430,7 @@ def measure(realization, material, scene, sigma_c, bins, seed, workdir, *, base=
 
 def knob_row(knob: str, value, scene: dict, measurement: dict, default) -> dict:
     """The table row of one value of a knob: knob, value, scene name, the measurement, is_default."""
-    return {"knob": knob, "value": value, "scene": scene.get("name"), "cpu_s": measurement["cpu_s"],
+    return {"knob": knob, "value": value, "scene": Scene.of(scene).name, "cpu_s": measurement["cpu_s"],
             "wall_s": measurement["wall_s"],
             **{k: v for k, v in measurement.items() if k not in ("cpu_s", "wall_s")}, "is_default": value == default}
 
@@ -661,7 +663,7 @@ def study_plan(settings: dict, scenes: dict) -> list[KnobPlan]:
             # every scene carries boundary_settings (schema defaults), but only a micro-boundary
             # run reads them: elsewhere the sweep would measure nothing
             raise ValueError(f"knob '{knob}' sets the micro-boundary and runs on a SUBC scene; scene '{name}' "
-                             f"has boundary '{scene.get('boundary')}' (set knob_scene '{knob}' to 'subc')")
+                             f"has boundary '{Scene.of(scene).boundary}' (set knob_scene '{knob}' to 'subc')")
         if base_kind(scene) == "subc" and "box" not in scenes:
             raise ValueError(f"knob '{knob}': scene '{name}' is SUBC and needs scenes['box'] (its box confinement)")
         if base_kind(scene) == "subc" and with_moduli(settings):
@@ -900,14 +902,14 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
     order = np.argsort(a["id"])
     radii, positions, atype = a["radius"][order], a["position"][order], a["type"][order]
     types = AtomTypes(a["type_youngs_modulus"], a["type_friction"], material.poisson_ratio, material.restitution)
-    n = scene["numerics"]
-    densities, r_dt = mass_scaling(radii, material.density, n["mass_scaling_quantile"])
+    n = Scene.of(scene).numerics
+    densities, r_dt = mass_scaling(radii, material.density, n.mass_scaling_quantile)
     dt = rayleigh_time_step(r_dt, material.density, float(types.youngs_modulus.max()), material.poisson_ratio,
-                            n["dt_safety"])
+                            n.dt_safety)
     bounds = np.asarray(a["box"], dtype=float)
     data = workdir / "packing.data"
     write_data_file(data, positions, radii, atype, densities, bounds, types.n_types)
-    skin = n["neighbor_skin"] * 2.0 * float(radii.mean())
+    skin = n.neighbor_skin * 2.0 * float(radii.mean())
     rows, live = [], []  # live: (row, advance function, closer) of every model that set up
     try:
         for label, effects in EFFECT_VARIANTS.items():
@@ -928,8 +930,9 @@ def effects_cost(material, realization: dict, scene: dict, sigma_c: float, prope
         if subc_scene is not None:
             run = MicroRun.from_data_file(data, bounds, types, subc_scene, material.density, sigma_c, dt,
                                           stress=isotropic(sigma_c), progress=_quiet)
-            row = {"variant": "subc_coupling+" + "+".join(subc_scene["effects"]),
-                   "effects": "+".join(subc_scene["effects"]), "status": "ok"}
+            subc_effects = Scene.of(subc_scene).effects
+            row = {"variant": "subc_coupling+" + "+".join(subc_effects),
+                   "effects": "+".join(subc_effects), "status": "ok"}
             rows.append(row)
             live.append((row, run.advance, run))
         for _, advance, _ in live:

@@ -16,6 +16,7 @@ from dem.boundary import Periodic, check_boundary
 from dem.confine import confine
 from dem.engine import AtomTypes, Engine, mass_scaling, rayleigh_time_step, setup_commands, write_data_file
 from dem.material import Material
+from dem.scene import Scene
 
 
 def _dense_packing(material: Material, scene: dict, n: int, sigma_c: float, bins: dict, seed: int, workdir: Path):
@@ -41,17 +42,17 @@ def dense_packing(material: Material, scene: dict, n: int, sigma_c: float, bins:
     # the confinement's own types, grain densities and initial time step (a periodic cell keeps
     # the sampled radii: mass scaling and the Rayleigh time follow them)
     types_table = AtomTypes.from_state(arrays, material.poisson_ratio, material.restitution)
-    num = scene["numerics"]
+    num = Scene.of(scene).numerics
     densities, r_dt = mass_scaling(0.5 * np.asarray(grains["diameter"], dtype=float), material.density,
-                                   num["mass_scaling_quantile"])
+                                   num.mass_scaling_quantile)
     dt = rayleigh_time_step(r_dt, material.density, float(types_table.youngs_modulus.max()), material.poisson_ratio,
-                            num["dt_safety"])
+                            num.dt_safety)
     order = arrays["id"] - 1
     data = workdir / "dense.data"
     write_data_file(data, arrays["position"], arrays["radius"], arrays["type"], densities[order],
                     arrays["box"], types_table.n_types)
-    cmds = setup_commands(Periodic(), arrays["box"], str(data), types_table, scene["effects"], scene["numerics"],
-                          dt, scene["numerics"]["neighbor_skin"] * float(np.mean(arrays["diameter"])))
+    cmds = setup_commands(Periodic(), arrays["box"], str(data), types_table, Scene.of(scene).effects, num,
+                          dt, num.neighbor_skin * float(np.mean(arrays["diameter"])))
     return cmds, row
 
 
@@ -61,7 +62,7 @@ def throughput_rows(material: Material, scene: dict, n: int, steps: int, sigma_c
     workdir = Path(workdir)
     cmds, confinement = dense_packing(material, scene, n, sigma_c, bins, seed, workdir)
     rows = [confinement]
-    interval = scene["numerics"]["check_interval"]
+    interval = Scene.of(scene).numerics.check_interval
 
     with Engine(str(workdir / "bare.lammps")) as bare:
         bare.run_commands(cmds)
@@ -147,15 +148,15 @@ def confined_block(material: Material, scene: dict, n: int, sigma_c: float, bins
     order = np.argsort(a["id"])
     radii, positions, atype = a["radius"][order], a["position"][order], a["type"][order]
     types = AtomTypes.from_state(a, material.poisson_ratio, material.restitution)
-    num = scene["numerics"]
-    densities, r_dt = mass_scaling(radii, material.density, num["mass_scaling_quantile"])
+    num = Scene.of(scene).numerics
+    densities, r_dt = mass_scaling(radii, material.density, num.mass_scaling_quantile)
     dt = rayleigh_time_step(r_dt, material.density, float(types.youngs_modulus.max()), material.poisson_ratio,
-                            num["dt_safety"])
+                            num.dt_safety)
     cell = workdir / "cell.data"
     write_data_file(cell, positions, radii, atype, densities, np.asarray(a["box"], dtype=float), types.n_types)
     with Engine(None) as eng:
         eng.run_commands(setup_commands(Periodic(), np.asarray(a["box"], dtype=float), str(cell), types,
-                                        scene["effects"], num, dt, num["neighbor_skin"] * 2.0 * float(radii.mean())))
+                                        Scene.of(scene).effects, num, dt, num.neighbor_skin * 2.0 * float(radii.mean())))
         if replicate > 1:
             eng.command(f"replicate {replicate} {replicate} {replicate}")
         eng.run(0)

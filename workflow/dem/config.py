@@ -9,6 +9,7 @@ allowed, before any job starts.  Every key is known: the schemas close every map
 from __future__ import annotations
 
 import difflib
+import functools
 import hashlib
 import json
 import re
@@ -46,7 +47,9 @@ class ConfigError(ValueError):
     """An input file does not satisfy its schema; the message names file, field and rule."""
 
 
+@functools.lru_cache(maxsize=None)
 def _schema(kind: str) -> dict:
+    """The parsed schema ``kind`` (read once per process; callers only read it)."""
     path = SCHEMA_DIR / f"{kind}.schema.yaml"
     if not path.exists():
         raise ConfigError(f"no schema named '{kind}' in {SCHEMA_DIR}")
@@ -240,3 +243,9 @@ def schema_defaults(block: dict, kind: str, field: str) -> dict:
     """``block`` (the top-level field ``field`` of a ``kind`` input, e.g. a scene's ``health``)
     with the schema's defaults filled in, for blocks built in code without validation."""
     return _fill_defaults(block, _schema(kind)["properties"][field])
+
+
+def scene_defaults(scene: dict) -> dict:
+    """``scene`` (a scene mapping, changed in place and returned) with the scene schema's
+    defaults filled at every depth, as :func:`validate` fills them (dem.scene.Scene.of)."""
+    return _fill_defaults(scene, _schema("scene"))

@@ -43,6 +43,7 @@ from dem.engine import AtomTypes, check_effects, mass_scaling, setup_commands, w
 from dem.material import Material, bin_atom_types
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
 from dem.run import Checkpoint, CheckpointSchedule, Run, clear_workdir, input_fingerprint
+from dem.scene import Scene
 
 GAS_STRESS_FRACTION = 0.01  # below this fraction of sigma_c the packing counts as a gas
 
@@ -62,9 +63,9 @@ class ConfinementResult:
 def servo_strain_rate(error: float, p: float, sigma_c: float, numerics: dict, d_mean: float,
                       density: float) -> tuple[float, float]:
     """(signed compaction strain rate, its cap) in 1/s (positive compresses) for a relative error."""
-    rate_qs = numerics["inertial_number"] * math.sqrt(sigma_c / density) / d_mean
-    rate_max = rate_qs * (numerics["gas_rate_factor"] if p < GAS_STRESS_FRACTION * sigma_c else 1.0)
-    return math.copysign(min(rate_max, rate_max * abs(error) / numerics["servo_band"]), error), rate_max
+    rate_qs = numerics.inertial_number * math.sqrt(sigma_c / density) / d_mean
+    rate_max = rate_qs * (numerics.gas_rate_factor if p < GAS_STRESS_FRACTION * sigma_c else 1.0)
+    return math.copysign(min(rate_max, rate_max * abs(error) / numerics.servo_band), error), rate_max
 
 
 def fingerprint(realization: dict, scene: dict, sigma_c: float, property_bins: dict, seed: int) -> str:
@@ -82,13 +83,14 @@ class _Confinement:
 
     def __init__(self, realization: dict, material: Material, scene: dict, sigma_c: float,
                  property_bins: dict, seed: int, workdir: Path, log_path, progress, dump_dir=None):
-        self.scene, self.sigma_c, self.material, self.dump_dir = scene, float(sigma_c), material, dump_dir
-        self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
+        self.scene = scene = Scene.of(scene)
+        self.sigma_c, self.material, self.dump_dir = float(sigma_c), material, dump_dir
+        self.numerics, self.equilibrium = scene.numerics, scene.equilibrium
         check_boundary(scene, Walls.names + Periodic.names, "confinement needs")
-        self.boundary = scene["boundary"]  # its name, for the progress lines and the summary row
+        self.boundary = scene.boundary  # its name, for the progress lines and the summary row
         # walls compact by radius growth inside fixed walls, a periodic cell by deforming the cell
         self.walled = isinstance(for_scene(scene), Walls)
-        check_effects(scene["effects"], for_scene(scene))  # before any file is touched; the Run keeps them
+        check_effects(scene.effects, for_scene(scene))  # before any file is touched; the Run keeps them
         self.progress = progress
         self.radii_true = 0.5 * np.asarray(realization["diameter"], dtype=float)
         if len(self.radii_true) < 2:
@@ -103,14 +105,14 @@ class _Confinement:
         rng = np.random.default_rng(seed)
         n = self.numerics
         if self.walled:
-            edge = cube_edge_for_solid_fraction(self.radii_true, n["target_solid_fraction"])
-            self.multiplier = (n["initial_solid_fraction"] / n["target_solid_fraction"]) ** (1.0 / 3.0)
+            edge = cube_edge_for_solid_fraction(self.radii_true, n.target_solid_fraction)
+            self.multiplier = (n.initial_solid_fraction / n.target_solid_fraction) ** (1.0 / 3.0)
         else:
-            edge = cube_edge_for_solid_fraction(self.radii_true, n["initial_solid_fraction"])
+            edge = cube_edge_for_solid_fraction(self.radii_true, n.initial_solid_fraction)
             self.multiplier = 1.0
         radii0 = self.radii_true * self.multiplier
         self.densities, self.r_time_step = mass_scaling(self.radii_true, material.density,
-                                                        n["mass_scaling_quantile"])
+                                                        n.mass_scaling_quantile)
         self.history: list[dict] = []
         self.compaction = Compaction(self)
         workdir.mkdir(parents=True, exist_ok=True)
@@ -118,7 +120,7 @@ class _Confinement:
         self.log_path = log_path
         saved = self.checkpoint.load()
         self.run = Run(scene, log_path, append_log=saved is not None)
-        self.walls = (WallBox(self.run, self.types, self.contact, scene.get("wall_friction", 0.0))
+        self.walls = (WallBox(self.run, self.types, self.contact, scene.wall_friction)
                       if self.walled else None)
         if saved is not None:
             self._continue_from(saved)
@@ -131,7 +133,7 @@ class _Confinement:
             self.dt = self.compaction.time_step()
             self.run.start(setup_commands(
                 self.run.boundary, self.bounds, str(data_file), self.types, self.effects, self.numerics,
-                self.dt, n["neighbor_skin"] * self.d_mean, scene.get("cohesion"), scene.get("rolling"),
+                self.dt, n.neighbor_skin * self.d_mean, scene.cohesion, scene.rolling,
                 contact=self.contact))
         self._define_measures()
         self.schedule = CheckpointSchedule(self.run, self.checkpoint)  # from this step on
@@ -161,7 +163,7 @@ class _Confinement:
         self.run.step, self.multiplier, self.dt = saved["step"], saved["multiplier"], saved["dt"]
         self.bounds = np.asarray(saved["bounds"])
         self.history = saved["history"]
-        skin = self.numerics["neighbor_skin"] * self.d_mean
+        skin = self.numerics.neighbor_skin * self.d_mean
         self.run.start_from_restart(self.checkpoint.restart, self.contact, skin, bounds=self.bounds)
         self.run.set_ghost_cutoff(float(self.radii_true.max() * self.multiplier), skin)
         self.engine.command(f"timestep {self.dt:.10g}")
@@ -234,8 +236,8 @@ class _Confinement:
 
     def servo(self) -> None:
         """The servo loop to equilibrium at sigma_c (the module docstring gives the law)."""
-        tol_s, tol_u = self.equilibrium["stress_tolerance"], self.equilibrium["unbalanced_force_tolerance"]
-        interval, max_steps = self.numerics["check_interval"], self.equilibrium["max_steps"]
+        tol_s, tol_u = self.equilibrium.stress_tolerance, self.equilibrium.unbalanced_force_tolerance
+        interval, max_steps = self.numerics.check_interval, self.equilibrium.max_steps
         self.engine.run(0)
         t0, last_report = time.time(), -1.0
         while True:
@@ -261,7 +263,7 @@ class _Confinement:
                     f"confinement of {len(self.radii_true)} grains to {self.sigma_c:.4g} Pa did not reach "
                     f"equilibrium in {max_steps} steps (stress error {error:+.3%}, unbalanced force ratio "
                     f"{unbalanced:.3g}); raise equilibrium.max_steps or numerics.inertial_number in scene "
-                    f"'{self.scene['name']}'")
+                    f"'{self.scene.name}'")
             rate, rate_max = servo_strain_rate(error, p, self.sigma_c, self.numerics, self.d_mean,
                                                self.material.density)
             self.record(sigma, error, rate, unbalanced)
@@ -295,7 +297,7 @@ def confinement_summary(conf: _Confinement) -> dict:
         "time_step_s": conf.dt,
         "radius_multiplier": conf.multiplier,
         "lost_atoms": len(conf.radii_true) - conf.engine.natoms,
-        "mass_scaling_quantile": conf.numerics["mass_scaling_quantile"],
+        "mass_scaling_quantile": conf.numerics.mass_scaling_quantile,
         "added_mass_fraction": float(np.sum((conf.densities - conf.material.density) * conf.radii_true ** 3)
                                      / np.sum(conf.material.density * conf.radii_true ** 3)),
     }
@@ -330,7 +332,7 @@ class Compaction:
     def time_step(self) -> float:
         """The pair model's time step (s) at the current radius multiplier."""
         c = self.conf
-        return c.contact.time_step(c.r_time_step * c.multiplier, c.material.density, c.numerics["dt_safety"])
+        return c.contact.time_step(c.r_time_step * c.multiplier, c.material.density, c.numerics.dt_safety)
 
     def apply_rate(self, rate: float, rate_max: float, steps: int) -> bool:
         """Set the compaction for the next chunk of ``steps`` at ``rate`` (1/s) capped at
@@ -348,7 +350,7 @@ class Compaction:
             # rate = gain |e| capped at max/rate, with gain = rate_max / band.
             if self.deform_rate_max is not None:
                 c.engine.command(f"unfix {self.deform_id}")
-            gain = rate_max / c.numerics["servo_band"]
+            gain = rate_max / c.numerics.servo_band
             parts = " ".join(f"{a} pressure {c.sigma_c:.10g} {gain:.10g}" for a in "xyz")
             c.engine.command(f"fix {self.deform_id} all deform/pressure 1 {parts} "
                              f"normalize/pressure yes max/rate {rate_max:.10g} remap x")

@@ -46,6 +46,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from dem.scene import Cohesion, Rolling, Scene
+
 #: eta_t / eta_n of every pair model: x_gamma,t of LAMMPS' tangential models
 TANGENTIAL_DAMPING_RATIO = 1.0
 
@@ -225,10 +227,10 @@ class ContactModel(ABC):
     #: value of the scene field ``contact.normal`` that selects this law
     law: ClassVar[str]
 
-    def __init__(self, types: AtomTypes, effects=("friction",), cohesion: dict | None = None,
-                 rolling: dict | None = None):
+    def __init__(self, types: AtomTypes, effects=("friction",), cohesion: Cohesion | dict | None = None,
+                 rolling: Rolling | dict | None = None):
         self.types, self.effects = types, tuple(effects)
-        self.cohesion, self.rolling = cohesion, rolling
+        self.cohesion, self.rolling = Cohesion.of(cohesion), Rolling.of(rolling)
         e, mu = types.youngs_modulus, types.friction_coefficient
         #: pair Young's modulus E_IJ (Pa) of every type pair (:func:`pair_youngs_modulus`)
         self.pair_youngs = _type_table(e, pair_youngs_modulus)
@@ -253,8 +255,8 @@ class ContactModel(ABC):
         wall_effects = tuple(e for e in self.effects if e in ("friction",))
         return self.arguments(e_wall, wall_friction, wall_effects, None, None)
 
-    def arguments(self, youngs: float, friction: float, effects, cohesion: dict | None,
-                  rolling: dict | None) -> str:
+    def arguments(self, youngs: float, friction: float, effects, cohesion: Cohesion | None,
+                  rolling: Rolling | None) -> str:
         """Arguments of one contact model (pair or wall) of pair Young's modulus ``youngs`` (Pa)
         and friction coefficient ``friction``: normal and damping (the law's), tangential (Coulomb
         friction when ``friction`` is listed and positive, otherwise frictionless), rolling."""
@@ -266,11 +268,11 @@ class ContactModel(ABC):
         parts = [normal, damping, tangential]
         if "rolling" in effects:
             parts.append(
-                f"rolling sds {rolling['stiffness']:.10g} {rolling['damping']:.10g} {rolling['friction']:.10g}")
+                f"rolling sds {rolling.stiffness:.10g} {rolling.damping:.10g} {rolling.friction:.10g}")
         return " ".join(parts)
 
     @abstractmethod
-    def normal_arguments(self, youngs: float, effects, cohesion: dict | None) -> tuple[str, str]:
+    def normal_arguments(self, youngs: float, effects, cohesion: Cohesion | None) -> tuple[str, str]:
         """(normal model, damping model) arguments for pair Young's modulus ``youngs``."""
 
     @abstractmethod
@@ -319,8 +321,8 @@ class HertzMindlin(ContactModel):
         if "cohesion" in effects:
             # LAMMPS refuses restitution-based damping with a cohesive normal model, so cohesion
             # scenes give a viscoelastic damping coefficient (eta_n0, 1/(s m)) of their own
-            return (f"dmt {youngs:.10g} {cohesion['viscoelastic_damping']:.10g} {poisson:.10g} "
-                    f"{cohesion['surface_energy']:.10g}"), "damping viscoelastic"
+            return (f"dmt {youngs:.10g} {cohesion.viscoelastic_damping:.10g} {poisson:.10g} "
+                    f"{cohesion.surface_energy:.10g}"), "damping viscoelastic"
         return f"hertz/material {youngs:.10g} {restitution:.10g} {poisson:.10g}", "damping coeff_restitution"
 
     def tangential_arguments(self, youngs, friction):
@@ -356,8 +358,8 @@ class Linear(ContactModel):
 
     law = "linear"
 
-    def __init__(self, types: AtomTypes, effects=("friction",), cohesion: dict | None = None,
-                 rolling: dict | None = None, *, reference_radius: float, reference_overlap: float):
+    def __init__(self, types: AtomTypes, effects=("friction",), cohesion: Cohesion | dict | None = None,
+                 rolling: Rolling | dict | None = None, *, reference_radius: float, reference_overlap: float):
         if "cohesion" in effects:
             raise ValueError("scene field 'contact.normal': the 'linear' law has no cohesive form "
                              "(DMT cohesion is Hertzian); use 'hertz' with the 'cohesion' effect")
@@ -414,22 +416,23 @@ class Linear(ContactModel):
 CONTACT_LAWS = {cls.law: cls for cls in (HertzMindlin, Linear)}
 
 
-def contact_model(scene: dict, types: AtomTypes) -> ContactModel:
+def contact_model(scene: Scene | dict, types: AtomTypes) -> ContactModel:
     """The contact model of a scene: its ``contact`` block (absent: Hertz–Mindlin), ``effects``,
     ``cohesion`` and ``rolling`` over ``types``.  Raises ValueError naming the scene field."""
-    block = scene.get("contact") or {}
-    law = block.get("normal", HertzMindlin.law)
+    scene = Scene.of(scene)
+    block = scene.contact
+    law = HertzMindlin.law if block is None else block.normal
     if law not in CONTACT_LAWS:
         raise ValueError(f"scene field 'contact.normal': unknown contact law {law!r}; allowed: {list(CONTACT_LAWS)}")
-    args = (types, tuple(scene.get("effects", ())), scene.get("cohesion"), scene.get("rolling"))
+    args = (types, scene.effects, scene.cohesion, scene.rolling)
     if law == Linear.law:
-        if (scene.get("numerics") or {}).get("mass_scaling_quantile", 0.0) > 0:
+        if scene.numerics.mass_scaling_quantile > 0:
             raise ValueError("scene field 'numerics.mass_scaling_quantile': mass scaling equalises R sqrt(rho) "
                              "(the Rayleigh time); the linear law's contact time follows sqrt(m): use 0")
-        missing = [k for k in ("reference_radius_m", "reference_overlap") if k not in block]
+        missing = [k for k in ("reference_radius_m", "reference_overlap") if getattr(block, k) is None]
         if missing:
             raise ValueError(f"scene field 'contact': the 'linear' law needs {missing} (its springs are the "
                              "Hertz-Mindlin stiffnesses at that reference state)")
-        return Linear(*args, reference_radius=float(block["reference_radius_m"]),
-                      reference_overlap=float(block["reference_overlap"]))
+        return Linear(*args, reference_radius=float(block.reference_radius_m),
+                      reference_overlap=float(block.reference_overlap))
     return HertzMindlin(*args)

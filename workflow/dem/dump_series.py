@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.config import schema_defaults
+from dem.scene import Scene
 from dem.state import mpi_rank
 
 #: Suffix of the series folder beside a rule's output (``r0.h5`` -> ``r0.dump/``).
@@ -77,9 +77,9 @@ def series_dir(output) -> Path:
     return output.with_name(output.name.split(".")[0] + SERIES_SUFFIX)
 
 
-def dump_every(scene: dict) -> int:
+def dump_every(scene) -> int:
     """The scene's ``output.dump_every`` (steps; 0: no series), its default from the schema."""
-    return int(schema_defaults(dict(scene.get("output") or {}), "scene", "output")["dump_every"])
+    return int(Scene.of(scene).output.dump_every)
 
 
 @dataclass
@@ -134,7 +134,7 @@ def dump_commands(every: int, directory) -> list[str]:
     ]
 
 
-def install_dump_series(engine, scene: dict, directory) -> DumpSeries:
+def install_dump_series(engine, scene, directory) -> DumpSeries:
     """Install the scene's dump series on ``engine`` (dem.engine.Engine), writing into
     ``directory`` (:func:`series_dir` of the rule's output; None: no series whatever the
     scene says).  Returns the :class:`DumpSeries` whose :meth:`DumpSeries.surface` a
@@ -142,7 +142,7 @@ def install_dump_series(engine, scene: dict, directory) -> DumpSeries:
     ``output.dump_every`` is not a non-negative number of steps."""
     every = dump_every(scene)
     if every < 0:
-        raise ValueError(f"scene '{scene.get('name')}' field 'output.dump_every': a number of steps >= 0, "
+        raise ValueError(f"scene '{Scene.of(scene).name}' field 'output.dump_every': a number of steps >= 0, "
                          f"got {every}")
     if not every or directory is None:
         return DumpSeries()

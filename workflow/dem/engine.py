@@ -34,6 +34,7 @@ import numpy as np
 # available here too (the LAMMPS layer is where they are emitted)
 from dem.contact import (AtomTypes, ContactModel, HertzMindlin, pair_friction,  # noqa: F401
                          pair_youngs_modulus, rayleigh_time_step)
+from dem.scene import Cohesion, Numerics, Rolling
 
 # Effects a scene may list and what each emits (see setup_commands).
 KNOWN_EFFECTS = ("friction", "rolling", "cohesion", "cundall_damping", "crushing")
@@ -107,8 +108,8 @@ def require_world_size(size: int, tasks: int) -> None:
 # Pure command builders
 # --------------------------------------------------------------------------------------
 
-def pair_commands(types: AtomTypes | ContactModel, effects: tuple[str, ...], cohesion: dict | None = None,
-                  rolling: dict | None = None, contact: ContactModel | None = None) -> list[str]:
+def pair_commands(types: AtomTypes | ContactModel, effects: tuple[str, ...], cohesion: Cohesion | dict | None = None,
+                  rolling: Rolling | dict | None = None, contact: ContactModel | None = None) -> list[str]:
     """``pair_style granular`` and one explicit ``pair_coeff`` for every type pair I <= J.
 
     contact: the scene's contact model (:func:`dem.contact.contact_model`, built over the same
@@ -126,8 +127,8 @@ def pair_commands(types: AtomTypes | ContactModel, effects: tuple[str, ...], coh
     return cmds
 
 
-def scene_contact(types: AtomTypes | ContactModel, effects, cohesion: dict | None = None,
-                  rolling: dict | None = None, contact: ContactModel | None = None) -> ContactModel:
+def scene_contact(types: AtomTypes | ContactModel, effects, cohesion: Cohesion | dict | None = None,
+                  rolling: Rolling | dict | None = None, contact: ContactModel | None = None) -> ContactModel:
     """The contact model the command builders issue: ``contact``, or ``types`` when that is a
     ContactModel, or else Hertz–Mindlin over ``types``, ``effects``, cohesion and rolling."""
     if isinstance(types, ContactModel):
@@ -182,15 +183,17 @@ def check_effects(effects, boundary=None) -> tuple[str, ...]:
 
 
 def setup_commands(boundary, bounds: np.ndarray, data_file: str, types: AtomTypes,
-                   effects, numerics: dict, time_step: float, neighbor_skin: float,
-                   cohesion: dict | None = None, rolling: dict | None = None,
+                   effects, numerics: Numerics | dict, time_step: float, neighbor_skin: float,
+                   cohesion: Cohesion | dict | None = None, rolling: Rolling | dict | None = None,
                    thermo_every: int = 1000, contact: ContactModel | None = None) -> list[str]:
     """All commands that set up a granular model, in order.
 
     boundary: the scene's boundary (:class:`dem.boundary.base.Boundary`, e.g.
     ``dem.boundary.for_scene(scene)``): its flags and the commands it installs at ``bounds``;
     bounds: (3,2) box lo/hi in m; data_file: LAMMPS data file with the grains (atom_style
-    sphere: id type diameter density x y z); contact: the scene's contact model
+    sphere: id type diameter density x y z); numerics: the scene's :class:`dem.scene.Numerics`
+    (or its mapping); cohesion, rolling: the scene's blocks (dem.scene.Cohesion, Rolling, or
+    their mappings; None: none); contact: the scene's contact model
     (:func:`dem.contact.contact_model`; None: Hertz–Mindlin).
     """
     effects = check_effects(effects, boundary)
@@ -210,7 +213,7 @@ def setup_commands(boundary, bounds: np.ndarray, data_file: str, types: AtomType
     return cmds
 
 
-def model_commands(boundary_commands: list[str], effects, numerics: dict, neighbor_skin: float,
+def model_commands(boundary_commands: list[str], effects, numerics: Numerics | dict, neighbor_skin: float,
                    thermo_every: int = 1000) -> list[str]:
     """Everything after the grains and the pair model exist: neighbour settings, integrator,
     the boundary's commands (``boundary_commands``: :meth:`dem.boundary.base.Boundary.commands`),
@@ -227,7 +230,7 @@ def model_commands(boundary_commands: list[str], effects, numerics: dict, neighb
             "fix integrate all nve/sphere"]
     cmds += boundary_commands
     if "cundall_damping" in effects:
-        cmds.append(cundall_command(numerics["damping"]))
+        cmds.append(cundall_command(Numerics.of(numerics).damping))
     cmds += MEASURE_COMMANDS + [
         f"thermo {thermo_every}",
         "thermo_style custom step atoms ke c_pressure_virial[1] c_pressure_virial[2] c_pressure_virial[3]",
@@ -258,9 +261,9 @@ def ghost_cutoff_command(radius_max: float, neighbor_skin: float) -> str:
     return f"comm_modify vel yes cutoff {2.0 * radius_max + neighbor_skin:.10g}"
 
 
-def restart_commands(restart_file: str, boundary, effects, numerics: dict, neighbor_skin: float,
-                     types: AtomTypes | ContactModel | None = None, cohesion: dict | None = None,
-                     rolling: dict | None = None, bounds: np.ndarray | None = None) -> list[str]:
+def restart_commands(restart_file: str, boundary, effects, numerics: Numerics | dict, neighbor_skin: float,
+                     types: AtomTypes | ContactModel | None = None, cohesion: Cohesion | dict | None = None,
+                     rolling: Rolling | dict | None = None, bounds: np.ndarray | None = None) -> list[str]:
     """Commands that continue a model from a LAMMPS restart (contact history kept) under a new
     boundary (:class:`dem.boundary.base.Boundary`, its commands installed at ``bounds``, (3,2)
     m, where it needs them): the restart restores atoms, pair model and time step; fixes are

@@ -121,6 +121,7 @@ step) are taken over all grains.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -128,6 +129,7 @@ import numpy as np
 from dem.apollonian import apollonian_packing, comminution_limit, first_generation_radius, rotate_packing
 from dem.crushing import characteristic_to_tensile, find_broken, weibull_strength
 from dem.contact import AtomTypes, ContactModel, HertzMindlin
+from dem.scene import Crushing, Numerics, Scene
 
 CRUSH_STREAM = 5  # random stream of the fragment draws (see dem.cloud.rng_for's convention)
 STRENGTH_RULES = ("tensile", "characteristic")
@@ -135,35 +137,32 @@ DENSITY_RULES = ("scale_density", "keep_density")
 LIMIT_RULES = ("dust", "unbreakable")
 UNBREAKABLE = np.inf
 
-CRUSHING_DEFAULTS = {"d_min": None, "check_interval": 1000, "strength_rule": "tensile",
-                     "density_rule": "scale_density", "internal_porosity": 0.0, "limit_rule": "dust"}
-
-
-def crushing_settings(scene: dict) -> dict:
-    """The scene's ``crushing`` object with defaults; raises ValueError on a bad entry."""
-    out = dict(CRUSHING_DEFAULTS)
-    out.update(scene.get("crushing") or {})
-    name = scene.get("name")
-    if out["d_min"] is None or not (float(out["d_min"]) > 0 and math.isfinite(float(out["d_min"]))):
+def crushing_settings(scene: Scene | dict) -> Crushing:
+    """The scene's ``crushing`` block (:class:`dem.scene.Crushing`, the schema's defaults filled,
+    ``internal_porosity`` a float); raises ValueError naming the field on a bad entry (a scene
+    built in code: a scene file is refused by the schema first)."""
+    scene = Scene.of(scene)
+    out = scene.crushing or Crushing.of({})
+    name = scene.name
+    if out.d_min is None or not (float(out.d_min) > 0 and math.isfinite(float(out.d_min))):
         raise ValueError(f"scene '{name}' field 'crushing.d_min': the comminution limit must be a positive "
-                         f"diameter in m, got {out['d_min']!r}")
-    if int(out["check_interval"]) < 1:
+                         f"diameter in m, got {out.d_min!r}")
+    if int(out.check_interval) < 1:
         raise ValueError(f"scene '{name}' field 'crushing.check_interval' must be >= 1 step")
-    if out["strength_rule"] not in STRENGTH_RULES:
+    if out.strength_rule not in STRENGTH_RULES:
         raise ValueError(f"scene '{name}' field 'crushing.strength_rule': allowed {list(STRENGTH_RULES)}, "
-                         f"got {out['strength_rule']!r}")
-    if out["density_rule"] not in DENSITY_RULES:
+                         f"got {out.strength_rule!r}")
+    if out.density_rule not in DENSITY_RULES:
         raise ValueError(f"scene '{name}' field 'crushing.density_rule': allowed {list(DENSITY_RULES)}, "
-                         f"got {out['density_rule']!r}")
-    if out["limit_rule"] not in LIMIT_RULES:
+                         f"got {out.density_rule!r}")
+    if out.limit_rule not in LIMIT_RULES:
         raise ValueError(f"scene '{name}' field 'crushing.limit_rule': allowed {list(LIMIT_RULES)}, "
-                         f"got {out['limit_rule']!r}")
-    phi = out["internal_porosity"]
+                         f"got {out.limit_rule!r}")
+    phi = out.internal_porosity
     if isinstance(phi, bool) or not isinstance(phi, (int, float)) or not 0.0 <= float(phi) < 1.0:
         raise ValueError(f"scene '{name}' field 'crushing.internal_porosity': the intra-granular pore fraction "
                          f"must lie in [0, 1), got {phi!r}")
-    out["internal_porosity"] = float(phi)
-    return out
+    return dataclasses.replace(out, internal_porosity=float(phi))
 
 
 def crushed_mass_fraction(initial_ids, initial_diameters, current_ids, *,
@@ -250,7 +249,7 @@ class CrushingBooks:
     SCALAR_BOOKS = ("max_id", "initial_mass", "unresolved_mass", "dust_mass", "n_dust", "n_broken", "n_fragments")
     STEP_BOOKS = ()
 
-    def __init__(self, material, settings: dict, ids: np.ndarray, radius: np.ndarray, draw: np.ndarray):
+    def __init__(self, material, settings: Crushing, ids: np.ndarray, radius: np.ndarray, draw: np.ndarray):
         """Books of the grains ``ids`` (N,) of radius (N,) m and survival draw (N,) in (0, 1],
         all of the material card's density and the settings' internal porosity."""
         self._take_rules(material, settings)
@@ -259,7 +258,7 @@ class CrushingBooks:
         self.strength = np.full(size, np.nan)       # Pa, in the units compared with sigma_t
         self.book_mass = np.zeros(size)              # kg, physical mass per id
         self.internal_porosity = np.zeros(size)      # intra-granular pore fraction per id
-        self.internal_porosity[ids] = settings["internal_porosity"]
+        self.internal_porosity[ids] = settings.internal_porosity
         self.at_limit = np.zeros(size, dtype=bool)    # no fragment of diameter >= d_min, per id
         self.at_limit[ids] = self._at_limit(2.0 * radius, self.internal_porosity[ids])
         self.strength[ids] = self._strength(2.0 * radius, draw, self.internal_porosity[ids])
@@ -273,9 +272,9 @@ class CrushingBooks:
         self.n_fragments = 0
         self.events: list[dict] = []
 
-    def _take_rules(self, material, settings: dict) -> None:
+    def _take_rules(self, material, settings: Crushing) -> None:
         self.material, self.settings = material, settings
-        self.d_min = float(settings["d_min"])
+        self.d_min = float(settings.d_min)
         cs = material.crush_strength
         self._weibull = (cs.sigma0, cs.reference_diameter, cs.weibull_modulus)
 
@@ -286,7 +285,7 @@ class CrushingBooks:
         out["events"] = list(self.events)
         return out
 
-    def restore_books(self, material, settings: dict, saved: dict) -> None:
+    def restore_books(self, material, settings: Crushing, saved: dict) -> None:
         """Take up the books of :meth:`checkpoint_state` as written (arrays from lists)."""
         self._take_rules(material, settings)
         dtypes = {"at_limit": bool, "initial_ids": np.int64}
@@ -339,8 +338,8 @@ class CrushingBooks:
         under 'unbreakable'."""
         diameter = np.asarray(diameter, dtype=float)
         sigma_q = weibull_strength(diameter, draw, *self._weibull)
-        out = characteristic_to_tensile(sigma_q) if self.settings["strength_rule"] == "tensile" else sigma_q
-        if self.settings["limit_rule"] == "dust":
+        out = characteristic_to_tensile(sigma_q) if self.settings.strength_rule == "tensile" else sigma_q
+        if self.settings.limit_rule == "dust":
             return out
         return np.where(self._at_limit(diameter, internal_porosity), UNBREAKABLE, out)
 
@@ -403,12 +402,12 @@ class Fragmentation(CrushingBooks):
 
     STEP_BOOKS = ("last_check", "n_checked_total", "time_step")  # the check phase and the time step (s)
 
-    def __init__(self, engine, material, settings: dict, state: dict, numerics: dict, *, seed: int = 0,
+    def __init__(self, engine, material, settings: Crushing, state: dict, numerics: Numerics, *, seed: int = 0,
                  progress=None, contact: ContactModel | None = None):
         self.engine = engine
-        self.numerics, self.seed = numerics, int(seed)
+        self.numerics, self.seed = Numerics.of(numerics), int(seed)
         self.progress = progress or (lambda msg: None)
-        self.check_interval = int(settings["check_interval"])
+        self.check_interval = int(settings.check_interval)
         if "survival_draw" not in state:
             raise ValueError("crushing needs the per-grain 'survival_draw' of the realization (state HDF5)")
         ids = np.asarray(state["id"], dtype=np.int64)
@@ -430,7 +429,7 @@ class Fragmentation(CrushingBooks):
         self.apply_mass_scaling()
 
     @classmethod
-    def from_checkpoint(cls, engine, material, settings: dict, numerics: dict, saved: dict, *, seed: int = 0,
+    def from_checkpoint(cls, engine, material, settings: Crushing, numerics: Numerics, saved: dict, *, seed: int = 0,
                         progress=None, contact: ContactModel | None = None) -> "Fragmentation":
         """The crushing of a model continued from a checkpoint: ``saved`` is
         :meth:`checkpoint_state` as written; ``engine`` holds the model read from the
@@ -438,9 +437,9 @@ class Fragmentation(CrushingBooks):
         is rewritten); call :meth:`attach` before the next run.  The other arguments as
         :class:`Fragmentation`."""
         self = cls.__new__(cls)
-        self.numerics, self.seed = numerics, int(seed)
+        self.numerics, self.seed = Numerics.of(numerics), int(seed)
         self.progress = progress or (lambda msg: None)
-        self.check_interval = int(settings["check_interval"])
+        self.check_interval = int(settings.check_interval)
         self.contact = contact
         self.restore_books(material, settings, saved)
         self.engine = engine  # its computes are defined by attach(), once the caller's are
@@ -502,7 +501,7 @@ class Fragmentation(CrushingBooks):
         where = {int(t): k for k, t in enumerate(ids_local)}
         radius = self._all("radius")
         batch = FragmentBatch(self._all("x"), self._all("v"), self._all("omega"), self._all("type"),
-                              lo, length, self.seed, self.d_min, self.settings["density_rule"])
+                              lo, length, self.seed, self.d_min, self.settings.density_rule)
         mass_before = self.book_total()
         for parent, axis in zip(np.asarray(parent_ids, dtype=np.int64), np.asarray(directions, dtype=float)):
             k = where[int(parent)]
@@ -561,7 +560,7 @@ class Fragmentation(CrushingBooks):
         radius = np.array(self._all("radius"), dtype=float)
         book = self.book_mass[ids]
         rho_book = book / (4.0 / 3.0 * math.pi * radius ** 3)
-        q = float(self.numerics.get("mass_scaling_quantile", 0.0))
+        q = float(self.numerics.mass_scaling_quantile)
         factor = np.ones_like(radius)
         r_q = None
         if q > 0:
@@ -581,7 +580,7 @@ class Fragmentation(CrushingBooks):
         rmass[changed] = target[changed]
         rho = rho_book * factor
         k = self.contact.critical_grain(radius, rho)
-        self.time_step = self.contact.time_step(float(radius[k]), float(rho[k]), self.numerics["dt_safety"])
+        self.time_step = self.contact.time_step(float(radius[k]), float(rho[k]), self.numerics.dt_safety)
         self.engine.command(f"timestep {self.time_step:.10g}")
 
 

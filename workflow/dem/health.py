@@ -47,6 +47,7 @@ together under MPI.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tempfile
@@ -56,6 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.engine import rayleigh_time_step
+from dem.scene import Scene
 
 # What each limit measures, how the value is printed, and what to change when it is crossed.
 LIMITS = {
@@ -99,11 +101,10 @@ class HealthError(RuntimeError):
         self.state_path, self.values = state_path, values
 
 
-def health_limits(scene: dict) -> dict:
-    """The scene's ``health`` block with the schema's defaults filled (scenes built in code
-    without validation get the same defaults as a scene file)."""
-    from dem.config import schema_defaults
-    return schema_defaults(dict(scene.get("health") or {}), "scene", "health")
+def health_limits(scene) -> dict:
+    """The scene's ``health`` block (:class:`dem.scene.Health`) as {limit name: value}, keyed as
+    :data:`LIMITS` (scenes built in code get the schema's defaults, as a scene file)."""
+    return dataclasses.asdict(Scene.of(scene).health)
 
 
 # --------------------------------------------------------------------------------------
@@ -250,10 +251,10 @@ class RunHealth:
     first good state).  ``d_mean`` may be updated as the grains change size.
     """
 
-    def __init__(self, engine, scene: dict, label: str, density: float, d_mean: float, types=None,
+    def __init__(self, engine, scene, label: str, density: float, d_mean: float, types=None,
                  last_good_path=None, expected_atoms: int | None = None, start_step: int = 0):
-        self.engine, self.scene, self.label = engine, scene, label
-        self.limits = health_limits(scene)
+        self.engine, self.scene, self.label = engine, Scene.of(scene), label
+        self.limits = self.scene.health  # typed limits; the checked ones by name (LIMITS)
         self.density, self.d_mean, self.types = float(density), float(d_mean), types
         if last_good_path is None:
             last_good_path = Path(tempfile.mkdtemp(prefix="run_health_")) / "last_good.h5"
@@ -293,7 +294,7 @@ class RunHealth:
         cell = np.asarray(cell, dtype=float)
         if cell.ndim == 1:
             cell = np.diag(cell)
-        loaded = mean_stress >= self.limits["gas_stress_fraction"] * reference_stress
+        loaded = mean_stress >= self.limits.gas_stress_fraction * reference_stress
         last = self._last_cell
         if last is not None and last[2] and loaded and now > last[0]:
             rate = cell_strain_rate(last[1], cell, now - last[0])
@@ -312,7 +313,7 @@ class RunHealth:
                   "overlap_ratio": max_overlap_ratio(grains["position"], grains["radius"], grains["box"], periodic),
                   "kinetic_energy_ratio": math.nan,
                   "inertial_number": self._inertial_pending, "time_step_ratio": math.nan}
-        if mean_stress >= self.limits["gas_stress_fraction"] * reference_stress:
+        if mean_stress >= self.limits.gas_stress_fraction * reference_stress:
             # a gas has no work scale: its kinetic energy grows with the box (v ~ rate x size)
             values["kinetic_energy_ratio"] = kinetic_energy_ratio(self.engine.compute_scalar("kinetic"),
                                                                   mean_stress, reference_stress, volume)
@@ -344,7 +345,7 @@ class RunHealth:
         if cell is not None:
             self.track_rate(mean_stress, reference_stress, cell)
         if self._last_step is not None and (step == self._last_step or (
-                not force and step - self._last_step < self.limits["check_every"])):
+                not force and step - self._last_step < self.limits.check_every)):
             return None  # checked at this step already, or not due
         grains = gather_grains(self.engine)
         values = self.measure(mean_stress, reference_stress, volume, grains)
@@ -354,7 +355,7 @@ class RunHealth:
             if not math.isnan(value) and not (value <= self.worst[key]):  # nan worst: first value
                 self.worst[key] = float(value)
         for name, key in MEASURE_OF.items():
-            if values[key] > self.limits[name]:  # nan compares False: not checked
+            if values[key] > getattr(self.limits, name):  # nan compares False: not checked
                 raise self.failure(name, values[key], step, values)
         self.good = self._snapshot(step, values, grains)
         return values
@@ -394,9 +395,9 @@ class RunHealth:
         """Write the last good state and return the HealthError for limit ``name`` crossed by ``value``."""
         from dem.state import write_state
         what, fmt, hint = LIMITS[name]
-        limit = self.limits[name]
+        limit = getattr(self.limits, name)
         field = f"health.{name}"
-        scene = self.scene.get("name", "?")
+        scene = self.scene.name or "?"
         good = self.good
         attrs = {"scene": scene, "run": self.label, "step": good["step"], "failed_step": int(step),
                  "failed_field": field, "failed_value": float(value), "limit": float(limit),

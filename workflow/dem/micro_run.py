@@ -43,6 +43,7 @@ from dem.dump_series import install_dump_series
 from dem.engine import ClosedOnExit, setup_commands
 from dem.measure import AncillaryGrid, love_weber_stress
 from dem.run import Checkpoint, CheckpointSchedule, Run, input_fingerprint, types_record
+from dem.scene import Numerics, Scene
 from dem.state import json_ready
 
 
@@ -64,7 +65,7 @@ class MicroRun(ClosedOnExit):
     """
 
     restart_file: str
-    scene: dict
+    scene: Scene  # a scene mapping given is made a Scene
     density: float
     sigma_ref: float
     log_path: str | None = None
@@ -78,7 +79,7 @@ class MicroRun(ClosedOnExit):
     checkpoint: object = None  # dem.run.Checkpoint of the run's work folder; None: no checkpoints
 
     def __post_init__(self):
-        s = self.scene
+        self.scene = s = Scene.of(self.scene)
         self.boundary_settings = boundary_settings(s)  # kind, kinematic axes, alpha: the scene only
         self.kind, self.kinematic_axes = self.boundary_settings.kind, self.boundary_settings.kinematic_axes
         if not self.sigma_ref > 0:
@@ -91,7 +92,7 @@ class MicroRun(ClosedOnExit):
         self.stepping = MicroStepping(self)
         if saved is not None:
             self.checkpoints.resume(saved)
-            self.progress(f"[{self.kind} {s.get('name')}] resuming from the checkpoint at step {self.step}")
+            self.progress(f"[{self.kind} {s.name}] resuming from the checkpoint at step {self.step}")
         else:
             self._start(self.restart_file)
             x, r = self.coupling.positions()
@@ -107,7 +108,7 @@ class MicroRun(ClosedOnExit):
             self.volume0 = self.coupling.caps.volume
             self.history: list[dict] = []
         # run health (dem.health): checked at every record; default state path beside the log
-        self.run.watch(f"{self.kind} {s.get('name')}", self.density, self.d_mean, self.types,
+        self.run.watch(f"{self.kind} {s.name}", self.density, self.d_mean, self.types,
                        last_good_path=self.health_path, start_step=self.step)
         if saved is not None:
             self.health.restore(saved["health"])
@@ -117,7 +118,7 @@ class MicroRun(ClosedOnExit):
         """Start the engine (from ``restart_file``, or from :attr:`setup`) with the coupling
         installed, set the neighbour skin and ghost cutoff, make the coupling, run 0 and keep
         the contact virial of the state as read (:attr:`start_virial`)."""
-        s, n = self.scene, self.scene["numerics"]
+        s, n = self.scene, self.scene.numerics
         if self.setup is not None:
             self.run.start(self.setup)
         else:
@@ -127,13 +128,13 @@ class MicroRun(ClosedOnExit):
             self.run.start_from_restart(restart_file, contact, 1.0e-6)
         radii_probe = self.engine.gather("radius", 1)
         self.d_mean = float(2.0 * radii_probe.mean())
-        self.run.set_neighbor_skin(n["neighbor_skin"] * self.d_mean)
-        self.run.set_ghost_cutoff(float(radii_probe.max()), n["neighbor_skin"] * self.d_mean)
+        self.run.set_neighbor_skin(n.neighbor_skin * self.d_mean)
+        self.run.set_ghost_cutoff(float(radii_probe.max()), n.neighbor_skin * self.d_mean)
         self.coupling = BoundaryCoupling(self.engine, self.kind, stress=self.stress,
                                          velocity_gradient=self.velocity_gradient,
                                          kinematic_axes=self.kinematic_axes,
                                          alpha_radius_factor=self.boundary_settings.alpha_radius_factor,
-                                         skin=n["boundary_skin"], every=n["boundary_every"])
+                                         skin=n.boundary_skin, every=n.boundary_every)
         self.engine.run(0)
         # the contact virial of the state as read, before the boundary sets any velocity (KUBC
         # stops its grains, which changes the damping part of their contact forces)
@@ -224,7 +225,7 @@ class MicroRun(ClosedOnExit):
         (:meth:`MicroCheckpoints.equilibration_steps`)."""
         t0 = time.time()
         if max_steps is None:
-            max_steps = self.scene["equilibrium"]["max_steps"]
+            max_steps = self.scene.equilibrium.max_steps
         max_steps = self.checkpoints.equilibration_steps(max_steps)
 
         def advance(steps):
@@ -260,8 +261,8 @@ class MicroStepping:
         """The Cundall coefficient of :func:`adaptive_damping` at the boundary grains' mean
         speed, re-issued when it moved by more than 5 %."""
         m = self.micro
-        n = m.scene["numerics"]
-        if m.gamma is None or not n.get("adaptive_damping", False):
+        n = m.scene.numerics
+        if m.gamma is None or not n.adaptive_damping:
             return
         v = m.engine.gather("v", 3)[m.coupling.caps.ids]
         box = m.engine.box()
@@ -288,7 +289,7 @@ class MicroStepping:
     def advance(self, steps: int) -> None:
         """Advance ``steps`` time steps in chunks, keeping the boundary current."""
         m = self.micro
-        interval = m.scene["numerics"]["check_interval"]
+        interval = m.scene.numerics.check_interval
         done = 0
         while done < steps:
             chunk = min(interval, steps - done)
@@ -450,30 +451,31 @@ class AggregateMeasures:
         return row, f
 
 
-def data_file_setup(data_file, bounds, types, scene: dict, time_step: float, radii=None) -> list[str]:
+def data_file_setup(data_file, bounds, types, scene: Scene | dict, time_step: float, radii=None) -> list[str]:
     """The LAMMPS set-up commands of a fresh model from a data file (dem.engine.write_data_file)
     under the scene's micro-boundary (:meth:`MicroRun.from_data_file`): bounds (3,2) m, types
     dem.engine.AtomTypes, time_step s; neighbour skin from the grains' radii ((N,) m in the
     file's order, default read from the file; under MPI give them: only rank 0 writes the file,
     so another rank may read it before it is complete)."""
+    scene = Scene.of(scene)
     radii = _data_file_radii(data_file) if radii is None else np.asarray(radii, dtype=float)
-    skin = scene["numerics"]["neighbor_skin"] * 2.0 * float(radii.mean())
+    skin = scene.numerics.neighbor_skin * 2.0 * float(radii.mean())
     cmds = setup_commands(for_scene(scene), np.asarray(bounds, dtype=float), str(data_file), types,
-                          scene["effects"], scene["numerics"], time_step, skin,
-                          scene.get("cohesion"), scene.get("rolling"),
+                          scene.effects, scene.numerics, time_step, skin,
+                          scene.cohesion, scene.rolling,
                           contact=contact_model(scene, types))
     return cmds
 
 
 def adaptive_damping(boundary_speed: float, size: float, d_mean: float, sigma_ref: float, density: float,
-                     numerics: dict) -> float:
+                     numerics: Numerics | dict) -> float:
     """Cundall coefficient clamp((v_b / v_t)^4, damping_min, damping) for a mean boundary-grain
     speed v_b (m/s) against v_t = I sqrt(sigma_ref / rho) size / (2 d_mean), the boundary speed
     at the scene's inertial number I over an aggregate of ``size`` (m); d_mean: m, sigma_ref: Pa,
     density: kg/m^3 (module docstring)."""
-    n = numerics
-    v_t = n["inertial_number"] * math.sqrt(sigma_ref / density) * size / (2.0 * d_mean)
-    return min(n["damping"], max(n["damping_min"], (boundary_speed / v_t) ** 4))
+    n = Numerics.of(numerics)
+    v_t = n.inertial_number * math.sqrt(sigma_ref / density) * size / (2.0 * d_mean)
+    return min(n.damping, max(n.damping_min, (boundary_speed / v_t) ** 4))
 
 
 def _data_file_radii(path) -> np.ndarray:

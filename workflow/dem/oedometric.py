@@ -24,16 +24,17 @@ import numpy as np
 from dem.boundary.micro import boundary_settings
 from dem.micro_run import MicroRun, isotropic
 from dem.probes import check_probe_scene, checked_start, hold_and_equilibrate
+from dem.scene import Scene
 
 
-def mubc_target_stress(scene: dict, sigma_c: float) -> np.ndarray:
+def mubc_target_stress(scene: Scene | dict, sigma_c: float) -> np.ndarray:
     """Applied Cauchy stress (3,3) Pa at the end of the increment: -sigma_c I with the traction
     directions compressed by the increment, -(1 + mubc_stress_increment) sigma_c.  The
     kinematic directions' entries are those of the confinement; the boundary carries no
     traction there (dem.boundary.micro.BoundaryCoupling.boundary_forces)."""
     traction = ~np.asarray(boundary_settings(scene).kinematic_axes, dtype=bool)
     stress = isotropic(sigma_c)
-    stress[traction, traction] *= 1.0 + float(scene["numerics"]["mubc_stress_increment"])
+    stress[traction, traction] *= 1.0 + float(Scene.of(scene).numerics.mubc_stress_increment)
     return stress
 
 
@@ -84,10 +85,10 @@ def mubc_increment(start, sigma_c: float, tolerance: float | None = None) -> Mub
         F0, contact0, step0, updates0 = run.deformation_gradient(), run.contact_stress(), run.step, \
             run.coupling.n_updates
         base, target = run.coupling.stress.copy(), mubc_target_stress(run.scene, sigma_c)
-        subs = int(n["probe_substeps"])
+        subs = int(n.probe_substeps)
         for j in range(1, subs + 1):
             run.set_load(stress=base + (j / subs) * (target - base), velocity_gradient=np.zeros((3, 3)))
-            run.advance(max(1, int(n["probe_ramp_steps"]) // subs))
+            run.advance(max(1, int(n.probe_ramp_steps) // subs))
         row = hold_and_equilibrate(run, "MUBC increment", tolerance)
         return MubcIncrement(run.coupling.stress.copy(), run.contact_stress(), run.love_weber_stress(), contact0,
                              run.deformation_gradient() @ np.linalg.inv(F0), float(row["unbalanced_force_ratio"]),

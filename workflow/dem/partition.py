@@ -233,6 +233,7 @@ def run_partition_rule(parent_state, study: dict, material_path, periodic_scene:
     from dem.engine import mass_scaling
     from dem.material import Material
     from dem.provenance import logging_to, provenance
+    from dem.scene import Scene
     from dem.tables import write_table
     from dem.state import read_state, write_state
 
@@ -247,7 +248,7 @@ def run_partition_rule(parent_state, study: dict, material_path, periodic_scene:
         material = Material.from_yaml(material_path)
         state = dict(state)
         state["density"], _ = mass_scaling(state["radius"], material.density,
-                                           periodic_scene["numerics"]["mass_scaling_quantile"])
+                                           Scene.of(periodic_scene).numerics.mass_scaling_quantile)
         start = 0
         for k, table in zip(ks, tables):
             subs = partition_state(state, k)
@@ -315,15 +316,15 @@ def hold_at_confinement(run, sigma_c: float, label: str) -> dict:
     """
     from dem.health import HealthError
 
-    eq, window = run.scene["equilibrium"], int(run.scene["numerics"]["probe_hold_steps"])
-    tol_s, drift, max_steps = float(eq["stress_tolerance"]), float(eq["hold_drift_tolerance"]), int(eq["max_steps"])
+    eq, window = run.scene.equilibrium, int(run.scene.numerics.probe_hold_steps)
+    tol_s, drift, max_steps = float(eq.stress_tolerance), float(eq.hold_drift_tolerance), int(eq.max_steps)
 
     def unsettled(why: str):
         row = run.history[-1] if run.history else {"mean_stress_Pa": float("nan"), "step": run.step,
                                                     "unbalanced_force_ratio": float("nan")}
         return HoldUnsettled(f"{label}: {why} after {run.step} steps (p = {row['mean_stress_Pa']:.4g} Pa, "
                              f"sigma_c {sigma_c:.4g} Pa, unbalanced {row.get('unbalanced_force_ratio', float('nan')):.3g}); "
-                             f"raise equilibrium.max_steps in scene '{run.scene['name']}'", row)
+                             f"raise equilibrium.max_steps in scene '{run.scene.name}'", row)
     try:
         row = run.equilibrate(max_steps=max_steps, label=label)
         while True:
@@ -377,16 +378,17 @@ def probe_subdomain(subdomain_state_path, material, probe_scenes, log_path=None,
     from dem.health import HealthError
     from dem.micro_run import MicroRun, isotropic
     from dem.probes import run_probes
+    from dem.scene import Scene
     from dem.state import read_state
 
-    scenes = [probe_scenes] if isinstance(probe_scenes, dict) else list(probe_scenes)
+    scenes = [Scene.of(sc) for sc in ([probe_scenes] if isinstance(probe_scenes, (dict, Scene)) else probe_scenes)]
     by_boundary = {}
     for sc in scenes:
-        if sc.get("boundary") not in ("kubc", "subc") or sc["boundary"] in by_boundary:
-            raise ValueError(f"scene '{sc.get('name')}' field 'boundary': subdomain probes need one 'kubc' "
-                             f"and/or one 'subc' scene, got {[s.get('boundary') for s in scenes]}")
-        by_boundary[sc["boundary"]] = sc
-    hold_scene = by_boundary.get("subc") or dict(scenes[0], boundary="subc")
+        if sc.boundary not in ("kubc", "subc") or sc.boundary in by_boundary:
+            raise ValueError(f"scene '{sc.name}' field 'boundary': subdomain probes need one 'kubc' "
+                             f"and/or one 'subc' scene, got {[s.boundary for s in scenes]}")
+        by_boundary[sc.boundary] = sc
+    hold_scene = by_boundary.get("subc") or Scene.of(dict(scenes[0].as_dict(), boundary="subc"))
     arrays, attrs = read_state(subdomain_state_path)
     index = [int(v) for v in np.atleast_1d(_json_attr(attrs["subdomain_index"]))]
     n = len(arrays["radius"])
@@ -462,11 +464,12 @@ def subdomain_key(subdomain_state_paths, study: dict, material_path, probe_scene
     from pathlib import Path
 
     from dem.config import config_hash
+    from dem.scene import Scene, scene_dict
 
     h = hashlib.sha256()
     for path in [*subdomain_state_paths, material_path]:
         h.update(Path(path).read_bytes())
-    scenes = [probe_scenes] if isinstance(probe_scenes, dict) else list(probe_scenes)
+    scenes = [scene_dict(sc) for sc in ([probe_scenes] if isinstance(probe_scenes, (dict, Scene)) else probe_scenes)]
     h.update(json.dumps([config_hash(sc) for sc in scenes] + [config_hash(dict(study))]).encode())
     return h.hexdigest()
 

@@ -70,6 +70,7 @@ from dem.energy_books import closure, contact_powers, contact_relative_velocity,
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, ClosedOnExit
 from dem.run import Checkpoint, CheckpointSchedule, Run, clear_workdir, input_fingerprint
+from dem.scene import PathSettings, Scene
 from dem.state import json_ready
 
 GAS_STRESS_FRACTION = 0.01  # the rate cap never uses a stress below this fraction of the target
@@ -78,23 +79,10 @@ RUN_HORIZON = 1_000_000_000  # 'run ... stop' bound: fix deform's trate counts t
 
 STRESS_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
 
-PATH_SETTINGS_DEFAULTS = {
-    "pressure_levels_Pa": [5.0e6, 20.0e6, 50.0e6, 100.0e6, 200.0e6, 400.0e6],
-    "unload_levels_Pa": [5.0e6, 20.0e6, 50.0e6, 100.0e6, 200.0e6, 400.0e6],
-    "unload_fraction": 0.5,
-    "confinements_Pa": [5.0e6, 20.0e6, 50.0e6, 100.0e6, 200.0e6, 400.0e6],
-    "axial_strain": 0.15,
-    "lateral_rate_factor": 4.0,
-    "lateral_servo_band": 0.02,
-    "record_every": 200,
-}
 
-
-def path_settings(scene: dict) -> dict:
-    """The scene's ``path_settings`` with defaults filled (see the scene schema)."""
-    out = dict(PATH_SETTINGS_DEFAULTS)
-    out.update(scene.get("path_settings") or {})
-    return out
+def path_settings(scene: Scene | dict) -> PathSettings:
+    """The scene's ``path_settings`` (:class:`dem.scene.PathSettings`, the schema's defaults filled)."""
+    return Scene.of(scene).path_settings
 
 
 def path_fingerprint(restart_path, state: dict, scene: dict, seed: int, energy_every, path_inputs) -> str:
@@ -115,10 +103,10 @@ def check_path_inputs(scene: dict, state: dict, energy_every) -> None:
     for key in ("id", "radius", "type_youngs_modulus", "type_friction"):
         if key not in state:
             raise ValueError(f"state must hold '{key}' (the arrays of the confined state)")
-    if int(path_settings(scene)["record_every"]) < 1:
+    if int(path_settings(scene).record_every) < 1:
         raise ValueError("path_settings.record_every must be a positive number of steps")
     if energy_every is not None:
-        if {"cohesion", "rolling"} & set(scene["effects"]):
+        if {"cohesion", "rolling"} & set(Scene.of(scene).effects):
             raise ValueError("energy_every: the energy audit books the normal and tangential springs only; "
                              "the scene's 'cohesion'/'rolling' energies are not measured")
         if isinstance(energy_every, bool) or int(energy_every) != energy_every or energy_every < 1:
@@ -255,7 +243,7 @@ class EnergyAudit:
         if attach:  # (a path resumed from a checkpoint attaches it once its model is read)
             self.attach()
         self.contact = path.contact  # forces, energies, stiffnesses and damping of the pair model
-        self.gamma = path.numerics["damping"] if "cundall_damping" in path.effects else 0.0
+        self.gamma = path.numerics.damping if "cundall_damping" in path.effects else 0.0
         self.frictional = "friction" in path.effects
         self.totals = {"work_J": 0.0, "dissipated_cundall_J": 0.0, "dissipated_viscous_normal_J": 0.0,
                        "tangential_work_J": 0.0, "sliding_work_J": 0.0, "viscous_tangential_J": 0.0,
@@ -415,10 +403,11 @@ class PeriodicPath(ClosedOnExit):
     def __init__(self, restart_path, scene: dict, material, state: dict, *, seed: int = 0,
                  log_path=None, progress=None, energy_every: int | None = None, health_path=None, dump_dir=None,
                  workdir=None, path_inputs=None):
+        self.scene = scene = Scene.of(scene)
         check_path_inputs(scene, state, energy_every)
-        self.scene, self.material = scene, material
-        self.settings = path_settings(scene)
-        numerics = scene["numerics"]
+        self.material = material
+        self.settings = scene.path_settings
+        numerics = scene.numerics
         self.progress = progress or (lambda msg: print(msg, file=sys.stdout, flush=True))
         radius = np.asarray(state["radius"], dtype=float)
         self.d_mean = float(2.0 * radius.mean())
@@ -426,7 +415,7 @@ class PeriodicPath(ClosedOnExit):
                                np.asarray(state["type_friction"], dtype=float),
                                material.poisson_ratio, material.restitution)
         self.contact = contact_model(scene, self.types)
-        self.record_every = int(self.settings["record_every"])
+        self.record_every = int(self.settings.record_every)
         self.seed, self.energy_every, self.dump_dir = int(seed), energy_every, dump_dir
         self.health_path = health_path
         # checkpoints (PathCheckpoints): only with a work folder
@@ -444,12 +433,12 @@ class PeriodicPath(ClosedOnExit):
         if saved is not None:
             self._continue_from(saved, resume=True)
             self.checkpoints.schedule.last_step = self.step
-            self.progress(f"[{scene.get('name')} path] resuming from the checkpoint at step {self.step} "
+            self.progress(f"[{scene.name} path] resuming from the checkpoint at step {self.step} "
                           f"({self.stages_done} stage(s) done)")
             return
         # the pair model is issued again after read_restart (dem.engine.restart_commands says why),
         # the scene's contact law over the state's types
-        self.run.start_from_restart(restart_path, self.contact, numerics["neighbor_skin"] * self.d_mean)
+        self.run.start_from_restart(restart_path, self.contact, numerics.neighbor_skin * self.d_mean)
         self._define_measures()
         self.dt = float(self.engine.lmp.extract_global("dt"))
         self.box0 = self.engine.box()
@@ -484,7 +473,7 @@ class PeriodicPath(ClosedOnExit):
                             + " ".join(f"c_pressure_virial[{k}]" for k in range(1, 7)))
 
     def _watch(self) -> None:
-        self.run.watch(f"{self.scene.get('name')} path", self.material.density, self.d_mean, self.contact,
+        self.run.watch(f"{self.scene.name} path", self.material.density, self.d_mean, self.contact,
                        last_good_path=self.health_path, start_step=self.step)
 
     def _continue_from(self, saved: dict, resume: bool = False) -> None:
@@ -493,7 +482,7 @@ class PeriodicPath(ClosedOnExit):
         path's Python-side state from ``saved`` too (a killed job); a running path keeps its
         own, so that a piece of state a checkpoint failed to hold shows as a resumed job that
         differs from the uninterrupted one (tests/reliability/test_path_resume.py)."""
-        skin = self.numerics["neighbor_skin"] * self.d_mean
+        skin = self.numerics.neighbor_skin * self.d_mean
         self.run.start_from_restart(self.checkpoint.restart, self.contact, skin)
         self._define_measures()
         if resume:
@@ -772,7 +761,7 @@ class PathCheckpoints:
         """Write a checkpoint now and continue from it; False (nothing written) without a work
         folder or with numerics.checkpoint_seconds 0 (no checkpoints)."""
         p = self.path
-        if self.schedule.checkpoint is None or p.numerics["checkpoint_seconds"] <= 0:
+        if self.schedule.checkpoint is None or p.numerics.checkpoint_seconds <= 0:
             return False
         box = p.engine.box()  # a checkpoint holds a state that passed the health check
         p._check_health({"mean_stress_Pa": float(p.stress()[:3].mean()),
@@ -864,16 +853,16 @@ def rate_cap(path: "PeriodicPath", p: float, p_target: float) -> float:
     """Strain-rate cap (1/s) of an isotropic stage at mean stress ``p`` toward ``p_target`` (Pa): the
     scene's inertial number at min(p, p_target), floored at GAS_STRESS_FRACTION p_target."""
     p_eff = max(min(p, p_target), GAS_STRESS_FRACTION * p_target)
-    return path.numerics["inertial_number"] * math.sqrt(p_eff / path.material.density) / path.d_mean
+    return path.numerics.inertial_number * math.sqrt(p_eff / path.material.density) / path.d_mean
 
 
 def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
     """Drive the cell's mean stress to ``p_target`` (Pa) and hold it to equilibrium; returns the last row."""
     if not (p_target > 0 and math.isfinite(p_target)):
         raise ValueError(f"target pressure must be a positive stress in Pa, got {p_target!r}")
-    tol_s = path.equilibrium["stress_tolerance"]
-    tol_u = path.equilibrium["unbalanced_force_tolerance"]
-    band = path.numerics["servo_band"]
+    tol_s = path.equilibrium.stress_tolerance
+    tol_u = path.equilibrium.unbalanced_force_tolerance
+    band = path.numerics.servo_band
     # a stage resumed from a checkpoint within it counts its steps from its own start
     start = path.step if path.stage_start is None else path.stage_start
     path.stage_start = start
@@ -896,11 +885,11 @@ def isotropic_stage(path: "PeriodicPath", p_target: float, stage: str) -> dict:
                     path.psd_snapshots.append(path.crushing.psd_snapshot(stage, p_target, p))
                 path.stage_start = None
                 return row
-        if path.step - start > path.equilibrium["max_steps"]:
+        if path.step - start > path.equilibrium.max_steps:
             raise RuntimeError(
                 f"isotropic stage '{stage}' to {p_target:.4g} Pa did not reach equilibrium in "
-                f"{path.equilibrium['max_steps']} steps (p = {p:.4g} Pa); raise equilibrium.max_steps "
-                f"in scene '{path.scene['name']}'")
+                f"{path.equilibrium.max_steps} steps (p = {p:.4g} Pa); raise equilibrium.max_steps "
+                f"in scene '{path.scene.name}'")
         cap = rate_cap(path, p, p_target)
         spec = " ".join(f"{a} pressure {p_target:.10g} {cap / band:.10g}" for a in "xyz")
         current = path.deform.spec
@@ -925,7 +914,7 @@ def isotropic_path(path: "PeriodicPath", levels_Pa, unload_levels_Pa=(),
     levels = [float(v) for v in levels_Pa]
     if not levels or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] <= 0:
         raise ValueError(f"levels_Pa must be a non-empty increasing list of positive stresses, got {levels_Pa!r}")
-    fraction = path.settings["unload_fraction"] if unload_fraction is None else float(unload_fraction)
+    fraction = path.settings.unload_fraction if unload_fraction is None else float(unload_fraction)
     if not 0.0 < fraction < 1.0:
         raise ValueError(f"unload_fraction must lie in (0, 1), got {fraction!r}")
     unload = {float(v) for v in unload_levels_Pa}
@@ -945,7 +934,7 @@ def isotropic_path(path: "PeriodicPath", levels_Pa, unload_levels_Pa=(),
 def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = None) -> PathResult:
     """The cell isotropic to ``sigma_c`` (Pa), then axial compression at constant lateral stress to
     ``axial_strain`` (log strain of the cell from the start of axial loading)."""
-    target = path.settings["axial_strain"] if axial_strain is None else float(axial_strain)
+    target = path.settings.axial_strain if axial_strain is None else float(axial_strain)
     if not 0.0 < target < 1.0:
         raise ValueError(f"axial_strain must lie in (0, 1), got {target!r}")
     # a path resumed from a checkpoint skips what it has done: the isotropic stage (stages_done
@@ -958,9 +947,9 @@ def ctc_path(path: "PeriodicPath", sigma_c: float, axial_strain: float | None = 
         box = path.engine.box()
         path.shear_length0 = box[:, 1] - box[:, 0]
         path._health_reference = float(sigma_c)
-        rate = path.numerics["inertial_number"] * math.sqrt(sigma_c / path.material.density) / path.d_mean
-        cap = path.settings["lateral_rate_factor"] * rate
-        gain = cap / path.settings["lateral_servo_band"]
+        rate = path.numerics.inertial_number * math.sqrt(sigma_c / path.material.density) / path.d_mean
+        cap = path.settings.lateral_rate_factor * rate
+        gain = cap / path.settings.lateral_servo_band
         spec = (f"x pressure {sigma_c:.10g} {gain:.10g} y pressure {sigma_c:.10g} {gain:.10g} "
                 f"z trate {-rate:.10g}")
         path.deform.set(spec, cap)
@@ -1020,7 +1009,7 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
     """Rule entry point: continue a confined periodic state along the scene's path.
 
     state_path: HDF5 of the confined state (dem.confine.run_confinement_rule); restart_path: its
-    LAMMPS restart.  scene['path'] 'isotropic' uses levels_Pa / unload_levels_Pa (default: the
+    LAMMPS restart.  scene.path 'isotropic' uses levels_Pa / unload_levels_Pa (default: the
     scene's path_settings); 'ctc' needs sigma_c (Pa) and uses axial_strain (default: the
     scene's).  outputs: 'history' (CSV), 'summary' (one-row CSV), and 'psd' (HDF5 of the PSD
     snapshots; written, possibly empty, when given).  The LAMMPS log goes to ``<log>.lammps``.
@@ -1038,35 +1027,36 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
         material = Material.from_yaml(material_path)
         n = len(state["id"])
         seed = int(np.random.SeedSequence([study["seed"], FRAGMENT_STREAM, n, realization]).generate_state(1)[0])
-        settings = path_settings(scene)
-        if scene["path"] == "isotropic":
-            levels = settings["pressure_levels_Pa"] if levels_Pa is None else levels_Pa
-            unload = settings["unload_levels_Pa"] if unload_levels_Pa is None else unload_levels_Pa
+        scene = Scene.of(scene)
+        settings = scene.path_settings
+        if scene.path == "isotropic":
+            levels = settings.pressure_levels_Pa if levels_Pa is None else levels_Pa
+            unload = settings.unload_levels_Pa if unload_levels_Pa is None else unload_levels_Pa
             inputs = {"path": "isotropic", "levels_Pa": levels, "unload_levels_Pa": unload}
-        elif scene["path"] == "ctc":
+        elif scene.path == "ctc":
             if sigma_c is None:
                 raise ValueError("run_path_rule: a 'ctc' scene needs sigma_c (Pa)")
             inputs = {"path": "ctc", "sigma_c_Pa": float(sigma_c), "axial_strain": axial_strain}
         else:
-            raise ValueError(f"scene '{scene['name']}' field 'path': a periodic path is 'isotropic' or 'ctc', "
-                             f"got '{scene['path']}'")
+            raise ValueError(f"scene '{scene.name}' field 'path': a periodic path is 'isotropic' or 'ctc', "
+                             f"got '{scene.path}'")
         workdir = Path(outputs["history"]).with_suffix(".work")
         wall0 = time.time()
         with PeriodicPath(restart_path, scene, material, state, seed=seed, log_path=f"{log_path}.lammps",
                           energy_every=energy_every, dump_dir=series_dir(outputs["history"]),
                           workdir=workdir, path_inputs=inputs) as run:
-            if scene["path"] == "isotropic":
+            if scene.path == "isotropic":
                 result = run.isotropic(levels, unload)
             else:
                 result = run.ctc(float(sigma_c), axial_strain)
         result.summary["wall_time_s"] = time.time() - wall0
         meta = provenance(study, scene, seed=seed, n_grains=n, realization=realization,
                           sigma_c_Pa=sigma_c if sigma_c is not None else "none")
-        row = {"study": study["study"], "realization": realization, "scene": scene["name"], **result.summary}
+        row = {"study": study["study"], "realization": realization, "scene": scene.name, **result.summary}
         write_table(outputs["summary"], [row])
         write_table(outputs["history"], result.history.assign(realization=realization))
         if outputs.get("psd"):
             write_psd_snapshots(outputs["psd"], result.psd_snapshots, meta)
         clear_workdir(workdir)
-        print(f"[{scene['name']}] done: {result.summary}")
+        print(f"[{scene.name}] done: {result.summary}")
     return result

@@ -45,6 +45,7 @@ from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, chec
                         probe_result_from_json, probe_result_to_json, probe_rows, probe_schedule, solid_volume,
                         strain_direction)
 from dem.run import Ledger, Run, clear_workdir
+from dem.scene import Scene
 from dem.state import atomic_path
 
 
@@ -80,13 +81,14 @@ class PeriodicCell(ClosedOnExit):
     the last good state written beside the log on a failure.
     """
 
-    def __init__(self, restart_file, scene: dict, types: AtomTypes, radius, log_path=None,
+    def __init__(self, restart_file, scene: Scene | dict, types: AtomTypes, radius, log_path=None,
                  density: float = math.nan, reference_stress: float | None = None):
+        scene = Scene.of(scene)
         check_boundary(scene, Periodic.names, "a periodic-cell probe needs")
         self.scene, self.types = scene, types
         radius = np.asarray(radius, dtype=float)
         self.d_mean = float(2.0 * radius.mean())
-        skin = scene["numerics"]["neighbor_skin"] * self.d_mean
+        skin = scene.numerics.neighbor_skin * self.d_mean
         self.run = Run(scene, log_path)
         # the pair model issued again after read_restart is the scene's contact law over the types
         self.run.start_from_restart(restart_file, contact_model(scene, types), skin)
@@ -99,7 +101,7 @@ class PeriodicCell(ClosedOnExit):
         self.run.needs_setup = False
         self.h_ref = self.cell()
         self.sigma_ref = float(reference_stress) if reference_stress else max(self.mean_stress(), 0.0)
-        self.run.watch(f"periodic probe ({scene.get('name')})", density, self.d_mean, types)
+        self.run.watch(f"periodic probe ({scene.name})", density, self.d_mean, types)
 
     # the run's engine, step counter and health, as the probe drivers read them
     engine = property(lambda self: self.run.engine)
@@ -192,7 +194,7 @@ def periodic_probe(start, name: str, sigma_c: float, density: float, size: float
     run = start()
     try:
         n = check_probe_scene(run.scene, "periodic")
-        size = n["probe_strain"] if size is None else float(size)
+        size = n.probe_strain if size is None else float(size)
         half = 0.5 * size * strain_direction(name)
         states = [run.snapshot(run.unbalanced_ratio())]
         steps0 = run.step

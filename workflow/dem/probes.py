@@ -75,6 +75,7 @@ from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compli
 from dem.engine import RestartMismatch, check_restart_read
 from dem.micro_run import MicroRun, isotropic
 from dem.run import Ledger, input_fingerprint, types_record
+from dem.scene import Numerics, Scene
 from dem.state import atomic_path, json_ready
 
 PROBES = ("11", "22", "33", "23", "13", "12", "iso")
@@ -219,23 +220,21 @@ def probe_fingerprint(source, scenes, sigma_c: float, density: float, probes, ty
     live = hasattr(source, "engine")
     files = [] if live else [source]
     arrays = [source.engine.state_arrays(), source.engine.contact_virial()] if live else []
-    scenes = [scenes] if isinstance(scenes, dict) else list(scenes)
+    scenes = [scenes] if isinstance(scenes, (dict, Scene)) else list(scenes)
     virial = None if restart_virial is None else np.asarray(restart_virial, dtype=float).tolist()
     return input_fingerprint(scenes, float(sigma_c), float(density), list(probes), types_record(types), moduli,
                              bool(settle), virial, extra, files=files, arrays=arrays)
 
 
-def check_probe_scene(scene: dict, boundary: str) -> dict:
+def check_probe_scene(scene: Scene | dict, boundary: str) -> Numerics:
+    """The numerics of a probe scene under ``boundary``; ValueError naming the scene and the
+    field for another boundary or a probe strain that is not a small increment."""
+    scene = Scene.of(scene)
     check_boundary(scene, (boundary,), f"a {boundary.upper()} probe needs")
-    n = scene["numerics"]
-    for key in ("probe_strain", "probe_ramp_steps", "probe_substeps", "probe_hold_steps", "probe_ramp_transits",
-                "probe_hold_transits"):
-        if key not in n:
-            raise ValueError(f"scene '{scene.get('name')}' field 'numerics.{key}' is missing "
-                             "(load the scene with dem.config.load_config to fill the defaults)")
-    if not 0 < n["probe_strain"] < 0.01:
-        raise ValueError(f"scene '{scene.get('name')}' field 'numerics.probe_strain' must be in (0, 0.01) "
-                         f"(a small increment), got {n['probe_strain']}")
+    n = scene.numerics
+    if not 0 < n.probe_strain < 0.01:
+        raise ValueError(f"scene '{scene.name}' field 'numerics.probe_strain' must be in (0, 0.01) "
+                         f"(a small increment), got {n.probe_strain}")
     return n
 
 
@@ -243,9 +242,9 @@ def ramp_steps(run: MicroRun, strain: float, sigma_c: float, density: float) -> 
     """Steps of one half's ramp by the scene's step count and inertial number: the scene
     minimum, or longer if the strain rate would exceed the quasi-static rate of the scene's
     inertial number (:func:`probe_schedule` adds the window's transit time)."""
-    n = run.scene["numerics"]
-    rate_qs = n["inertial_number"] * math.sqrt(sigma_c / density) / run.d_mean
-    return max(int(n["probe_ramp_steps"]), int(math.ceil(abs(strain) / (rate_qs * run.time_step))))
+    n = run.scene.numerics
+    rate_qs = n.inertial_number * math.sqrt(sigma_c / density) / run.d_mean
+    return max(int(n.probe_ramp_steps), int(math.ceil(abs(strain) / (rate_qs * run.time_step))))
 
 
 def effective_medium_p_wave_speed(mean_stress: float, density: float, solid_fraction: float, coordination: float,
@@ -317,9 +316,9 @@ def probe_schedule(run, strain: float, sigma_c: float, density: float) -> ProbeS
     A window whose grains' volume is not below its own (a few tens of grains) has no transit
     speed: its schedule is the scene's step counts, with c_p and t_transit NaN.
     """
-    n = run.scene["numerics"]
+    n = run.scene.numerics
     if run.types is None:
-        raise ValueError(f"scene '{run.scene.get('name')}': the probe length follows the window's transit time, "
+        raise ValueError(f"scene '{run.scene.name}': the probe length follows the window's transit time, "
                          "which needs the grains' moduli: start the run with its AtomTypes (types=...)")
     volume = run.volume()
     fraction = solid_volume(run) / volume
@@ -328,7 +327,7 @@ def probe_schedule(run, strain: float, sigma_c: float, density: float) -> ProbeS
         # is on the boundary, and the alpha-shape surface through them encloses less than their
         # volume, so the window has no porosity and no effective medium.  Its transit is a few
         # steps; the scene's step counts govern, as they do at every size below ~1e4 grains.
-        return ProbeSchedule(ramp_steps(run, strain, sigma_c, density), int(n["probe_hold_steps"]),
+        return ProbeSchedule(ramp_steps(run, strain, sigma_c, density), int(n.probe_hold_steps),
                              float(run.time_step), math.nan, math.nan)
     speed = effective_medium_p_wave_speed(sigma_c, density, fraction,
                                           run.engine.compute_scalar("coordination"),
@@ -336,8 +335,8 @@ def probe_schedule(run, strain: float, sigma_c: float, density: float) -> ProbeS
                                           run.types.poisson_ratio)
     transit = float(np.cbrt(volume)) / speed
     per_transit = transit / run.time_step
-    ramp = max(ramp_steps(run, strain, sigma_c, density), int(math.ceil(n["probe_ramp_transits"] * per_transit)))
-    hold = max(int(n["probe_hold_steps"]), int(math.ceil(n["probe_hold_transits"] * per_transit)))
+    ramp = max(ramp_steps(run, strain, sigma_c, density), int(math.ceil(n.probe_ramp_transits * per_transit)))
+    hold = max(int(n.probe_hold_steps), int(math.ceil(n.probe_hold_transits * per_transit)))
     return ProbeSchedule(ramp, hold, float(run.time_step), speed, transit)
 
 
@@ -345,7 +344,7 @@ def hold_and_equilibrate(run: MicroRun, label: str, tolerance=None, hold: int | 
     """After a load increment: hold ``hold`` steps (default ``numerics.probe_hold_steps``), then
     equilibrate to ``tolerance`` (default the scene's); the equilibrium record (:meth:`MicroRun.equilibrate`)."""
     # a minimum hold lets the increment's wave cross the aggregate before the first check
-    run.advance(int(run.scene["numerics"]["probe_hold_steps"] if hold is None else hold))
+    run.advance(int(run.scene.numerics.probe_hold_steps if hold is None else hold))
     return run.equilibrate(tolerance=tolerance, label=label)
 
 
@@ -371,7 +370,7 @@ def kubc_probe(start, name: str, sigma_c: float, density: float, size: float | N
     run = start()
     try:
         n = check_probe_scene(run.scene, "kubc")
-        size = n["probe_strain"] if size is None else float(size)
+        size = n.probe_strain if size is None else float(size)
         half = 0.5 * size * strain_direction(name)
         states = [_start_state(run)]
         steps0 = run.step
@@ -402,14 +401,14 @@ def subc_probe(start, name: str, sigma_c: float, density: float, moduli: dict, s
     run = start()
     try:
         n = check_probe_scene(run.scene, "subc")
-        size = n["probe_strain"] if size is None else float(size)
+        size = n.probe_strain if size is None else float(size)
         direction, which = stress_direction(name)
         modulus = 3.0 * moduli["K"] if which == "K3" else moduli[which]
         half = 0.5 * size * modulus * direction
         base = run.coupling.stress.copy()
         states = [_start_state(run)]
         steps0 = run.step
-        subs = int(n["probe_substeps"])
+        subs = int(n.probe_substeps)
         schedule = probe_schedule(run, 0.5 * size, sigma_c, density)
         for k in (1, 2):
             for j in range(1, subs + 1):
@@ -530,7 +529,7 @@ def probe_rows(boundary: str, results: list[ProbeResult], confined: ProbeState, 
     return rows
 
 
-def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log_path=None, progress=print,
+def restart_start(restart_file, scene: Scene | dict, sigma_c: float, density: float, log_path=None, progress=print,
                   types=None, expected_virial=None, written_by: str = "the rule that wrote it"):
     """Factory of fresh MicroRuns at the confined state of ``restart_file`` under ``scene``'s
     boundary (SUBC loaded at -sigma_c I, KUBC held).  types: the model's AtomTypes (the pair
@@ -538,7 +537,8 @@ def restart_start(restart_file, scene: dict, sigma_c: float, density: float, log
     expected_virial: the contact virial ((6,) J) the restart was written with; each start then
     checks that it reads back the same contact forces and stops with
     dem.engine.RestartMismatch, naming the file and ``written_by``, when it does not."""
-    stress = isotropic(sigma_c) if scene["boundary"] == "subc" else np.zeros((3, 3))
+    scene = Scene.of(scene)
+    stress = isotropic(sigma_c) if scene.boundary == "subc" else np.zeros((3, 3))
 
     def start():
         return checked_start(MicroRun(str(restart_file), scene, density, sigma_c, log_path, stress=stress,
@@ -606,13 +606,13 @@ def run_probes(restart_file, scene, sigma_c: float, density: float, log_path=Non
     already is taken from it instead of run again (the caller removes the folder with
     dem.run.clear_workdir once the rows are written).
     """
-    scenes = [scene] if isinstance(scene, dict) else list(scene)
+    scenes = [Scene.of(sc) for sc in ([scene] if isinstance(scene, (dict, Scene)) else scene)]
     by_boundary = {}
     for sc in scenes:
         check_boundary(sc, BOUNDARIES, "probes need")
-        if sc["boundary"] in by_boundary:
-            raise ValueError(f"two probe scenes with boundary '{sc['boundary']}'")
-        by_boundary[sc["boundary"]] = sc
+        if sc.boundary in by_boundary:
+            raise ValueError(f"two probe scenes with boundary '{sc.boundary}'")
+        by_boundary[sc.boundary] = sc
     for p in probes:
         if p not in PROBES:
             raise ValueError(f"probes: unknown probe '{p}'; allowed: {PROBES}")

@@ -42,6 +42,7 @@ import sys
 from pathlib import Path
 
 from dem.config import config_hash
+from dem.scene import Scene, scene_dict
 from dem.state import mpi_rank, write_text
 
 #: environment variable carrying the study record (JSON) from the workflow to its jobs
@@ -174,12 +175,14 @@ def run_record(study_name: str | None = None) -> dict:
     return {**record, **process_git_state(), "package_versions": package_versions()}
 
 
-def provenance(study: dict, scene: dict | None = None, seed: int | None = None, **extra) -> dict:
-    """Attributes of a state: :func:`run_record` of ``study["study"]``, scene name and hash,
-    seed (``study["seed"]`` unless given), plus ``extra``.
+def provenance(study: dict, scene: Scene | dict | None = None, seed: int | None = None, **extra) -> dict:
+    """Attributes of a state: :func:`run_record` of ``study["study"]``, scene name and hash
+    (``config_hash`` of the scene's mapping, :meth:`dem.scene.Scene.as_dict`), seed
+    (``study["seed"]`` unless given), plus ``extra``.
 
     study: needs only ``study`` (name) and ``seed``; the rules hand over a few keys of the study,
     so the study's own hash comes from the process's study record, never from this dict."""
+    scene = scene_dict(scene) if scene else None
     attrs = {
         **run_record(study["study"]),
         "scene": scene["name"] if scene else "none",

@@ -44,6 +44,7 @@ from dem.boundary import for_scene
 from dem.engine import (ClosedOnExit, Engine, check_effects, cundall_command, ghost_cutoff_command, require_world_size,
                         restart_commands)
 from dem.health import RunHealth
+from dem.scene import Numerics, Scene, scene_dict
 from dem.state import atomic_path, json_ready, mpi_rank
 
 # a progress line at most this often (s of wall time): the log shows the run is alive
@@ -65,7 +66,7 @@ def check_tasks(size: int) -> None:
 class Run(ClosedOnExit):
     """One LAMMPS model of a scene, its step counter, damping and run health.
 
-    scene: validated scene (``boundary``, ``effects``, ``numerics``, ``equilibrium``);
+    scene: the scene (a :class:`dem.scene.Scene`, or its validated mapping), kept as the Scene;
     log_path: LAMMPS log, or None; append_log: continue that log (a resumed run);
     commands: the command record to continue (see :class:`dem.engine.Engine`).
     ``boundary`` is the scene's boundary (:func:`dem.boundary.for_scene`), under which
@@ -74,11 +75,11 @@ class Run(ClosedOnExit):
     next run must re-initialise LAMMPS.  ``health`` is None until :meth:`watch`.
     """
 
-    def __init__(self, scene: dict, log_path=None, *, append_log: bool = False, commands: list | None = None):
-        self.scene = scene
-        self.numerics, self.equilibrium = scene["numerics"], scene["equilibrium"]
+    def __init__(self, scene: Scene | dict, log_path=None, *, append_log: bool = False, commands: list | None = None):
+        self.scene = scene = Scene.of(scene)
+        self.numerics, self.equilibrium = scene.numerics, scene.equilibrium
         self.boundary = for_scene(scene)
-        self.effects = check_effects(scene["effects"], self.boundary)
+        self.effects = check_effects(scene.effects, self.boundary)
         self.log_path = log_path
         self.engine = Engine(log_path, commands=[] if commands is None else commands, append_log=append_log)
         try:
@@ -86,7 +87,7 @@ class Run(ClosedOnExit):
         except RuntimeError:
             self.engine.close()
             raise
-        self.gamma = self.numerics["damping"] if "cundall_damping" in self.effects else None
+        self.gamma = self.numerics.damping if "cundall_damping" in self.effects else None
         self.step = 0
         self.needs_setup = True
         self.health: RunHealth | None = None
@@ -192,8 +193,8 @@ class Run(ClosedOnExit):
         ``equilibrium.max_steps``) pass first.
         """
         eq = self.equilibrium
-        tolerance = eq["unbalanced_force_tolerance"] if tolerance is None else tolerance
-        max_steps = eq["max_steps"] if max_steps is None else max_steps
+        tolerance = eq.unbalanced_force_tolerance if tolerance is None else tolerance
+        max_steps = eq.max_steps if max_steps is None else max_steps
         advance = advance or self.advance
         start, last = self.step, 0.0
         while True:
@@ -207,8 +208,8 @@ class Run(ClosedOnExit):
             if self.step - start >= max_steps:
                 raise RuntimeError(
                     f"{what}: no equilibrium after {max_steps} steps (unbalanced force ratio {ratio:.3g} > "
-                    f"{tolerance:g}); {hint} in scene '{self.scene['name']}'")
-            advance(10 * self.numerics["check_interval"])
+                    f"{tolerance:g}); {hint} in scene '{self.scene.name}'")
+            advance(10 * self.numerics.check_interval)
 
     # -- restarts ----------------------------------------------------------------------
     def write_restart(self, path) -> np.ndarray:
@@ -252,9 +253,10 @@ class Run(ClosedOnExit):
 WATCH_BLOCKS = ("health", "output")
 
 
-def scene_physics(scene: dict) -> dict:
-    """The scene less its :data:`WATCH_BLOCKS`: what a run's result depends on."""
-    return {k: v for k, v in scene.items() if k not in WATCH_BLOCKS}
+def scene_physics(scene: Scene | dict) -> dict:
+    """The scene's mapping (:meth:`dem.scene.Scene.as_dict`) less its :data:`WATCH_BLOCKS`:
+    what a run's result depends on."""
+    return {k: v for k, v in scene_dict(scene).items() if k not in WATCH_BLOCKS}
 
 
 def types_record(types) -> list | None:
@@ -289,12 +291,12 @@ def input_fingerprint(scenes, *inputs, files=(), arrays=()) -> str:
                 h.update(np.ascontiguousarray(block[key]).tobytes())
         else:
             h.update(np.ascontiguousarray(block).tobytes())
-    physics = scene_physics(scenes) if isinstance(scenes, dict) else [scene_physics(s) for s in scenes]
+    physics = scene_physics(scenes) if isinstance(scenes, (dict, Scene)) else [scene_physics(s) for s in scenes]
     h.update(json.dumps([physics, *inputs], sort_keys=True, default=str).encode())
     return h.hexdigest()[:20]
 
 
-def checkpoint_interval(numerics: dict, n_grains: int, ranks: int = 1) -> int:
+def checkpoint_interval(numerics: Numerics | dict, n_grains: int, ranks: int = 1) -> int:
     """Time steps between checkpoints (0: none) of a run of ``n_grains`` on ``ranks`` MPI ranks.
 
     numerics.checkpoint_seconds at the nominal speed numerics.checkpoint_throughput
@@ -306,10 +308,11 @@ def checkpoint_interval(numerics: dict, n_grains: int, ranks: int = 1) -> int:
     uninterrupted one.  On a step schedule both checkpoint at the same steps and agree bit for
     bit, wherever they run.
     """
-    seconds = float(numerics["checkpoint_seconds"])
+    numerics = Numerics.of(numerics)
+    seconds = float(numerics.checkpoint_seconds)
     if seconds <= 0:
         return 0
-    return max(1, math.ceil(seconds * float(numerics["checkpoint_throughput"]) * max(1, ranks) / max(1, n_grains)))
+    return max(1, math.ceil(seconds * float(numerics.checkpoint_throughput) * max(1, ranks) / max(1, n_grains)))
 
 
 class CheckpointSchedule:

@@ -21,6 +21,7 @@ from dem.boundary.base import Boundary
 from dem.boundary.micro import MicroBoundary
 from dem.boundary.periodic import Periodic
 from dem.boundary.walls import Walls
+from dem.scene import Scene
 
 #: every boundary type; a scene's ``boundary`` names one of their ``names`` (the schema enum
 #: of workflow/schemas/scene.schema.yaml lists the same)
@@ -30,26 +31,29 @@ BOUNDARY_TYPES: tuple[type[Boundary], ...] = (Walls, Periodic, MicroBoundary)
 BOUNDARY_NAMES: tuple[str, ...] = tuple(name for kind in BOUNDARY_TYPES for name in kind.names)
 
 
-def for_scene(scene: dict) -> Boundary:
-    """The boundary of ``scene`` (a validated scene, or one built in code: its ``boundary`` and
-    that boundary's own fields, e.g. ``wall_friction``, ``boundary_settings``).
+def for_scene(scene: Scene | dict) -> Boundary:
+    """The boundary of ``scene`` (a :class:`dem.scene.Scene`, or a scene mapping, validated or
+    built in code: its ``boundary`` and that boundary's own fields, e.g. ``wall_friction``,
+    ``boundary_settings``).
 
     Raises ValueError naming the scene and the field ``boundary`` for an unknown boundary.
     """
-    name = scene.get("boundary")
+    scene = Scene.of(scene)
+    name = scene.boundary
     for kind in BOUNDARY_TYPES:
         if name in kind.names:
             return kind.from_scene(scene)
-    raise ValueError(f"scene '{scene.get('name')}' field 'boundary': one of {list(BOUNDARY_NAMES)}, got '{name}'")
+    raise ValueError(f"scene '{scene.name}' field 'boundary': one of {list(BOUNDARY_NAMES)}, got '{name}'")
 
 
-def check_boundary(scene: dict, names, what: str) -> None:
+def check_boundary(scene: Scene | dict, names, what: str) -> None:
     """ValueError unless the boundary of ``scene`` is one of ``names`` (boundary names, e.g.
     ``Periodic.names``): a driver that runs only under some boundaries says so, naming the
     scene, the field, ``what`` needs it (e.g. "a KUBC probe needs") and what it got."""
-    if scene.get("boundary") not in names:
+    scene = Scene.of(scene)
+    if scene.boundary not in names:
         wanted = " or ".join(f"'{n}'" for n in names)
-        raise ValueError(f"scene '{scene.get('name')}' field 'boundary': {what} {wanted}, got '{scene.get('boundary')}'")
+        raise ValueError(f"scene '{scene.name}' field 'boundary': {what} {wanted}, got '{scene.boundary}'")
 
 
 __all__ = ["BOUNDARY_NAMES", "BOUNDARY_TYPES", "Boundary", "MicroBoundary", "Periodic", "Walls", "check_boundary",

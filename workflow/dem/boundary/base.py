@@ -42,8 +42,9 @@ class Boundary:
         return self.names[0]
 
     @classmethod
-    def from_scene(cls, scene: dict) -> "Boundary":
-        """The boundary of a validated scene whose ``boundary`` is one of :attr:`names`."""
+    def from_scene(cls, scene) -> "Boundary":
+        """The boundary of a scene (a :class:`dem.scene.Scene`) whose ``boundary`` is one of
+        :attr:`names`."""
         return cls()
 
     def check_effects(self, effects: tuple[str, ...]) -> None:

@@ -65,7 +65,7 @@ import numpy as np
 
 from dem.boundary.alpha import DEFAULT_ALPHA_RADIUS_FACTOR, AlphaCaps, alpha_caps, alpha_from_radius_factor
 from dem.boundary.base import Boundary
-from dem.config import schema_defaults
+from dem.scene import Scene
 
 KINDS = ("subc", "kubc", "mubc")
 AXES = ("x", "y", "z")
@@ -97,7 +97,7 @@ class MicroBoundary(Boundary):
         return self.kind
 
     @classmethod
-    def from_scene(cls, scene: dict) -> "MicroBoundary":
+    def from_scene(cls, scene) -> "MicroBoundary":
         return boundary_settings(scene)
 
     def commands(self, bounds, contact) -> list[str]:
@@ -110,12 +110,12 @@ def boundary_settings(scene: dict) -> MicroBoundary:
     defaults fill a missing ``boundary_settings``).  ValueError naming the scene and the field
     for a boundary that is not a micro-boundary or kinematic axes that do not fit the kind (the
     scene schema refuses the same when a scene file is loaded)."""
-    name = scene.get("name")
-    kind = scene.get("boundary")
+    scene = Scene.of(scene)
+    name, kind = scene.name, scene.boundary
     if kind not in KINDS:
         raise ValueError(f"scene '{name}' field 'boundary': a micro-boundary run needs one of {KINDS}, got '{kind}'")
-    settings = schema_defaults(dict(scene.get("boundary_settings") or {}), "scene", "boundary_settings")
-    named = list(settings["kinematic_axes"])
+    settings = scene.boundary_settings
+    named = list(settings.kinematic_axes)
     unknown = [a for a in named if a not in AXES]
     if unknown or len(set(named)) != len(named):
         raise ValueError(f"scene '{name}' field 'boundary_settings.kinematic_axes': distinct names out of {AXES}, "
@@ -126,7 +126,7 @@ def boundary_settings(scene: dict) -> MicroBoundary:
     axes = (True, True, True) if kind == "kubc" else tuple(a in named for a in AXES)
     if kind == "mubc":
         check_mubc_axes(axes, f"scene '{name}' field 'boundary_settings.kinematic_axes'")
-    factor = float(settings["alpha_radius_factor"])
+    factor = float(settings.alpha_radius_factor)
     if not (np.isfinite(factor) and factor > 0):
         raise ValueError(f"scene '{name}' field 'boundary_settings.alpha_radius_factor': a positive number, got {factor}")
     return MicroBoundary(kind, axes, factor)

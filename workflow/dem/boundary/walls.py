@@ -41,8 +41,8 @@ class Walls(Boundary):
     names = ("walls",)
 
     @classmethod
-    def from_scene(cls, scene: dict) -> "Walls":
-        return cls(scene.get("wall_friction", 0.0))
+    def from_scene(cls, scene) -> "Walls":
+        return cls(scene.wall_friction)
 
     def check_effects(self, effects) -> None:
         if "crushing" in effects:
@@ -96,4 +96,4 @@ class WallBox:
             self.run.engine.command(f"unfix wall_{name}")
         self.run.engine.run_commands(self.commands(bounds))
         if "cundall_damping" in self.run.effects:
-            self.run.set_damping(self.run.numerics["damping"])
+            self.run.set_damping(self.run.numerics.damping)
