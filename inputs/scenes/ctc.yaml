@@ -27,7 +27,6 @@ health:                       # run-health limits (dem.health); a crossed one st
   max_time_step_ratio: 0.5    # dt / Rayleigh time: dt_safety 0.8 does not settle, 1.0 blows up
   gas_stress_fraction: 0.01   # below this fraction of the reference stress: a gas, I and KE not checked
 path_settings:
-  confinements_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   axial_strain: 0.15          # log axial strain from the start of axial loading
   lateral_rate_factor: 4.0    # lateral servo cap / axial strain rate
   lateral_servo_band: 0.02    # lateral error at which the lateral servo reaches its cap

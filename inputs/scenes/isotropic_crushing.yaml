@@ -27,8 +27,6 @@ health:                       # run-health limits (dem.health); a crossed one st
   max_time_step_ratio: 0.5    # dt / Rayleigh time: dt_safety 0.8 does not settle, 1.0 blows up
   gas_stress_fraction: 0.01   # below this fraction of the reference stress: a gas, I and KE not checked
 path_settings:
-  pressure_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
-  unload_levels_Pa: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]
   unload_fraction: 0.5        # unload to half the level, then reload
   record_every: 200
 crushing:

@@ -103,7 +103,8 @@ BAD_TYPES = {
     "equilibrium.max_steps": ("equilibrium", "max_steps", 1.5, "integer"),
     "health.max_overlap_ratio": ("health", "max_overlap_ratio", "half", "number"),
     "output.dump_every": ("output", "dump_every", "often", "integer"),
-    "path_settings.unload_levels_Pa.0": ("path_settings", "unload_levels_Pa", ["5 MPa"], "number"),
+    "path_settings.record_every": ("path_settings", "record_every", "often", "integer"),
+    "crushing.d_min": ("crushing", "d_min", "small", "number"),
     "boundary_settings.alpha_radius_factor": ("boundary_settings", "alpha_radius_factor", "four", "number"),
     "wall_friction": (None, "wall_friction", "rough", "number"),
 }
@@ -139,15 +140,11 @@ def _attribute_reads() -> set[str]:
     return names
 
 
-#: scene fields that no code reads yet (each to be read or dropped from the schema)
-KNOWN_UNREAD = {"path_settings.confinements_Pa"}
-
-
 def test_every_scene_field_is_read_by_some_module():
     read = _attribute_reads()
     # the run-health limits are read by name (getattr(limits, name)) over the table of limits
     read |= set(health.LIMITS)
     # a scene's description is prose for the people who read the file, not an input of a run
-    unread = sorted(f for f in _scene_fields() - {"description"} - KNOWN_UNREAD if f.split(".")[-1] not in read)
+    unread = sorted(f for f in _scene_fields() - {"description"} if f.split(".")[-1] not in read)
     assert not unread, f"scene fields no module of dem or analysis reads: {unread} (read them or drop them " \
                        "from workflow/schemas/scene.schema.yaml and dem/scene.py)"

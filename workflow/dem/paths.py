@@ -1009,9 +1009,9 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
     """Rule entry point: continue a confined periodic state along the scene's path.
 
     state_path: HDF5 of the confined state (dem.confine.run_confinement_rule); restart_path: its
-    LAMMPS restart.  scene.path 'isotropic' uses levels_Pa / unload_levels_Pa (default: the
-    scene's path_settings); 'ctc' needs sigma_c (Pa) and uses axial_strain (default: the
-    scene's).  outputs: 'history' (CSV), 'summary' (one-row CSV), and 'psd' (HDF5 of the PSD
+    LAMMPS restart.  scene.path 'isotropic' needs levels_Pa and uses unload_levels_Pa (Pa;
+    default none), the study's levels; 'ctc' needs sigma_c (Pa) and uses axial_strain (default:
+    the scene's).  outputs: 'history' (CSV), 'summary' (one-row CSV), and 'psd' (HDF5 of the PSD
     snapshots; written, possibly empty, when given).  The LAMMPS log goes to ``<log>.lammps``.
     energy_every: sampling interval (steps) of the energy audit, None for none.  Checkpoints
     (:class:`PeriodicPath`) go to ``<history>.work/``, removed once the outputs are written; a
@@ -1028,10 +1028,11 @@ def run_path_rule(state_path, restart_path, study: dict, material_path, scene: d
         n = len(state["id"])
         seed = int(np.random.SeedSequence([study["seed"], FRAGMENT_STREAM, n, realization]).generate_state(1)[0])
         scene = Scene.of(scene)
-        settings = scene.path_settings
         if scene.path == "isotropic":
-            levels = settings.pressure_levels_Pa if levels_Pa is None else levels_Pa
-            unload = settings.unload_levels_Pa if unload_levels_Pa is None else unload_levels_Pa
+            if levels_Pa is None:
+                raise ValueError("run_path_rule: an 'isotropic' scene needs levels_Pa (Pa, the study's levels)")
+            levels = levels_Pa
+            unload = [] if unload_levels_Pa is None else unload_levels_Pa
             inputs = {"path": "isotropic", "levels_Pa": levels, "unload_levels_Pa": unload}
         elif scene.path == "ctc":
             if sigma_c is None:

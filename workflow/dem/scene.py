@@ -175,15 +175,12 @@ class Output(SceneBlock):
 
 @dataclass(frozen=True)
 class PathSettings(SceneBlock):
-    """The periodic isotropic and CTC paths (:mod:`dem.paths`): pressure_levels_Pa,
-    unload_levels_Pa (Pa); unload_fraction (of a level); axial_strain (dimensionless);
+    """The periodic isotropic and CTC paths (:mod:`dem.paths`; their stress levels are the
+    study's): unload_fraction (of a level); axial_strain (dimensionless);
     lateral_rate_factor (of the quasi-static rate); lateral_servo_band (relative stress error);
     record_every (time steps)."""
     section: ClassVar[str] = "path_settings"
-    pressure_levels_Pa: tuple[float, ...]
-    unload_levels_Pa: tuple[float, ...]
     unload_fraction: float
-    confinements_Pa: tuple[float, ...]
     axial_strain: float
     lateral_rate_factor: float
     lateral_servo_band: float

@@ -162,15 +162,14 @@ properties:
           forces, and the micro-boundary surface) in <output stem>.dump/ beside the rule's
           outputs, for OVITO or ParaView; 0: none
   path_settings:
-    description: loading-path knobs of the periodic isotropic and CTC paths (dem.paths)
+    description: >
+      loading-path knobs of the periodic isotropic and CTC paths (dem.paths); the stress levels
+      of a path are the study's (finite_strain), not the scene's
     type: object
     default: {}
     additionalProperties: false
     properties:
-      pressure_levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 1, default: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]}
-      unload_levels_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, default: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]}
       unload_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5}
-      confinements_Pa: {type: array, items: {type: number, exclusiveMinimum: 0}, default: [5.0e+6, 20.0e+6, 50.0e+6, 100.0e+6, 200.0e+6, 400.0e+6]}
       axial_strain: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.15}
       lateral_rate_factor: {type: number, exclusiveMinimum: 0, default: 4.0}
       lateral_servo_band: {type: number, exclusiveMinimum: 0, default: 0.02}
