@@ -75,7 +75,7 @@ from dem.elasticity import (compliance_from_stress_probes, isotropic_from_compli
 from dem.engine import RestartMismatch, check_restart_read
 from dem.micro_run import MicroRun, isotropic
 from dem.run import Ledger, input_fingerprint, types_record
-from dem.scene import Numerics, Scene
+from dem.scene import Numerics, Scene, scene_dict
 from dem.state import atomic_path, json_ready
 
 PROBES = ("11", "22", "33", "23", "13", "12", "iso")
@@ -567,7 +567,7 @@ def settle_confined(restart_file, scene: dict, sigma_c: float, density: float, o
     history row and the contact virial ((6,) J) the restart was written with.  The confinement stage stops at a looser tolerance than a probe needs: the
     residual relaxation would otherwise be measured as part of every increment.
     """
-    sc = dict(scene, boundary="subc")
+    sc = dict(scene_dict(scene), boundary="subc")
     with restart_start(restart_file, sc, sigma_c, density, log_path, progress, types, expected_virial,
                        written_by)() as run:
         row = run.equilibrate(label="settle before probes")
