@@ -3,13 +3,21 @@
 Packing: jittered cubic lattice (spacing 1 mm, jitter +-0.2 spacing, radii uniform in
 [0.4, 0.65] spacing, overlaps allowed), n = round(N^(1/3)) sites per side.
 
-Two kinds of update per size, each timed `--repeats` times on the same positions:
+Three kinds of update per size, each timed `--repeats` times on the same positions:
 
 * ``first`` — no previous boundary (the first update of a run): the occupancy-grid shell;
 * ``seeded`` — the update of a running coupling (dem.boundary.micro): the previous boundary,
   that of the packing with every grain displaced by `--move` times its radius in a random
   direction (half the default boundary skin of inputs/scenes/subc_confine.yaml), seeds the
-  shell through ``near``.
+  shell through ``near``;
+* ``refresh`` — the approximate update dem.boundary.alpha.refresh_caps: the facets of that
+  previous boundary kept, their caps recomputed at the current positions (no triangulation).
+  Its error is given beside its time: ``traction_error`` = ||f - f_exact||_2 / ||f_exact||_2
+  over all grains, f_q = sigma . A_q for an isotropic sigma (so that of the area vectors, the
+  definition of benchmarks/subc_coupling.py), f_exact from the exact boundary of the current
+  positions (alpha_caps); ``traction_error_stale`` the same for the previous boundary used
+  unchanged (what a coupling applies between updates); ``boundary_changed`` the fraction of
+  the exact boundary grains that the kept facets miss or add; ``volume_error`` |V / V_exact - 1|.
 
 The target column is the wall time per update asked of a 1e5 / 1e6 / 5e6-grain boundary on one
 core (issue 17: 0.3 / 1.5 / 8 s).  Where `--check-full` allows it, the row also gives the
@@ -19,7 +27,7 @@ rounding).
 
 Usage:
     python benchmarks/alpha_caps.py [OUT.csv] [--sizes 1e4 1e5 1e6 5e6] [--repeats 5]
-        [--modes first seeded] [--move 0.05] [--check-full 1e5]
+        [--modes first seeded refresh] [--move 0.05] [--check-full 1e5]
 
 All four default sizes take about 5 min on one core of this machine (5e6: about 25 s per
 update, 2 GB peak memory, one timed call per kind).
@@ -42,7 +50,7 @@ import time
 
 import numpy as np
 
-from dem.boundary.alpha import PHASES, alpha_caps
+from dem.boundary.alpha import PHASES, alpha_caps, refresh_caps
 
 #: wall time per boundary update asked for in issue 17 (one core), s, by number of grains
 TARGETS_S = {100_000: 0.3, 1_000_000: 1.5, 5_000_000: 8.0}
@@ -73,13 +81,23 @@ def target_for(n):
     return float("nan")
 
 
+def traction_error(caps, exact, n):
+    """||A - A_exact||_2 / ||A_exact||_2 over all n grains (area vectors scattered by grain;
+    the relative error of the forces sigma . A_q of an isotropic sigma)."""
+    a, b = np.zeros((n, 3)), np.zeros((n, 3))
+    a[caps.ids] = caps.area
+    b[exact.ids] = exact.area
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out", nargs="?", default="results/benchmarks/alpha_caps.csv")
     ap.add_argument("--sizes", nargs="+", type=float, default=[1e4, 1e5, 1e6, 5e6])
     ap.add_argument("--repeats", type=int, default=5,
                     help="timed calls per size and kind (at most 3 for N >= 5e5, 1 for N >= 2e6)")
-    ap.add_argument("--modes", nargs="+", choices=["first", "seeded"], default=["first", "seeded"])
+    ap.add_argument("--modes", nargs="+", choices=["first", "seeded", "refresh"],
+                    default=["first", "seeded", "refresh"])
     ap.add_argument("--move", type=float, default=0.05,
                     help="displacement since the previous update, multiple of the radius")
     ap.add_argument("--check-full", type=float, default=1e5,
@@ -94,15 +112,22 @@ def main(argv=None):
     for size in args.sizes:
         x, r = packing(int(size))
         reps = args.repeats if len(r) < 500_000 else max(1, min(args.repeats, 3 if len(r) < 2_000_000 else 1))
-        seed = alpha_caps(previous_positions(x, r, args.move), r).ids if "seeded" in args.modes else None
+        previous = alpha_caps(previous_positions(x, r, args.move), r) \
+            if {"seeded", "refresh"} & set(args.modes) else None
         full = alpha_caps(x, r, shell=False) if len(r) <= args.check_full else None
+        # the exact boundary of the current positions, the reference of the refresh's error
+        exact = (full if full is not None else alpha_caps(x, r, near=previous.ids)) \
+            if "refresh" in args.modes else None
         for mode in args.modes:
-            near = seed if mode == "seeded" else None
+            near = previous.ids if mode == "seeded" else None
             times, cpu, phases = [], [], []
             for _ in range(reps):
                 tm = {}
                 c0, t0 = time.process_time(), time.perf_counter()
-                caps = alpha_caps(x, r, near=near, timings=tm)
+                if mode == "refresh":
+                    caps = refresh_caps(previous, x, r, timings=tm)
+                else:
+                    caps = alpha_caps(x, r, near=near, timings=tm)
                 times.append(time.perf_counter() - t0)
                 cpu.append(time.process_time() - c0)
                 phases.append(tm)
@@ -125,7 +150,12 @@ def main(argv=None):
             )
             row.update({f"{k}_s": statistics.median(p[k] for p in phases) for k in PHASES})
             row.update({f"{k}_cpu_s": statistics.median(p[k + "_cpu"] for p in phases) for k in PHASES})
-            if full is not None:
+            if mode == "refresh":
+                row.update(traction_error=traction_error(caps, exact, len(r)),
+                           traction_error_stale=traction_error(previous, exact, len(r)),
+                           boundary_changed=np.setxor1d(caps.ids, exact.ids).size / exact.ids.size,
+                           volume_error=abs(caps.volume / exact.volume - 1.0))
+            elif full is not None:
                 row["same_ids_as_full"] = bool(np.array_equal(caps.ids, full.ids))
                 if row["same_ids_as_full"]:
                     amax = np.abs(full.area).max()

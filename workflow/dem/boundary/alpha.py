@@ -156,7 +156,7 @@ from dem.config import schema_defaults
 from dem.state import atomic_path
 
 __all__ = ["AlphaCaps", "PHASES", "alpha_caps", "alpha_from_radius_factor", "default_alpha",
-           "write_surface_vtk"]
+           "refresh_caps", "write_surface_vtk"]
 
 #: multiple of the mean radius giving the default probe radius sqrt(alpha) (see module doc):
 #: the default of the scene field boundary_settings.alpha_radius_factor, its one home
@@ -196,6 +196,9 @@ class AlphaCaps:
         Boundary facets of the alpha shape (grain indices), outward-oriented.
     centroid_shift : float
         Largest |x_q - xbar_q| of the closure correction, m (diagnostic).
+    facet_apex : (n_f,) int64 or None
+        Fourth grain of each boundary facet's solid tetrahedron (grain index), what
+        `refresh_caps` needs besides `facets`; None for a surface read back without it.
     """
 
     ids: np.ndarray
@@ -208,6 +211,7 @@ class AlphaCaps:
     face_owner: np.ndarray
     facets: np.ndarray
     centroid_shift: float
+    facet_apex: np.ndarray | None = None
 
     @property
     def triangles(self):
@@ -578,6 +582,63 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
     return _finish(res, origin, alpha)
 
 
+def refresh_caps(previous: AlphaCaps, centers, radii, alpha=None, *, cap_offset=None,
+                 timings=None) -> AlphaCaps:
+    """The caps of a previous boundary's facets at new grain positions (no triangulation).
+
+    An approximate update for a slowly moving aggregate: the boundary facets of `previous`
+    (its `facets` and `facet_apex`, grain indices) are kept, and the surface vertices, caps,
+    area vectors, surface points and volume are computed again from `centers` and `radii` as
+    `alpha_caps` computes them from its facets (module doc, steps 3 and 4).  The facets form
+    the same closed, oriented surface, so sum A_q = 0 and sum x_q (x) A_q = V I hold exactly
+    as in `alpha_caps`; what is approximate is the boundary itself: facets that the weighted
+    alpha shape of the new positions would flip, add or drop are not updated.  At the
+    positions of `previous` the result is that of `alpha_caps` bit for bit.
+
+    Parameters
+    ----------
+    previous : AlphaCaps
+        A surface of `alpha_caps` (or of this function) on the same grains (same indexing).
+    centers : (N, 3) array_like, m;  radii : (N,) array_like, m.
+    alpha : float, optional
+        Squared probe radius, m^2 (caps the vertex offset, as in `alpha_caps`).  None: the
+        default (4 rbar)^2 of these radii.
+    cap_offset : float, optional
+        As in `alpha_caps`.
+    timings : dict, optional
+        As in `alpha_caps`; the time is under ``"geometry"``, the path is ``"refresh"`` and
+        ``"n_triangulated"`` is 0.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes or values, a `previous` without `facet_apex` (a surface read back from an
+        older record), grain indices beyond N, or a surface that encloses no volume.
+    """
+    clock = _PhaseClock(timings)
+    x_in, r, alpha, kappa = _check_inputs(centers, radii, alpha, cap_offset)
+    if previous.facet_apex is None:
+        raise ValueError("previous: the surface has no facet_apex (read back without it); "
+                         "recompute it with alpha_caps")
+    tri = np.asarray(previous.facets, dtype=np.int64)
+    apex = np.asarray(previous.facet_apex, dtype=np.int64)
+    n = len(r)
+    if tri.size == 0 or max(tri.max(), apex.max()) >= n or min(tri.min(), apex.min()) < 0:
+        raise ValueError(f"previous: its facets name grains outside [0, {n}) (another aggregate?)")
+    # the frame of alpha_caps (relative to the centroid of all grains), on the facets' grains
+    # only: no full-size temporary, and the same doubles as alpha_caps' rows
+    origin = _column_reduce(np.add, x_in) / n
+    used = np.unique(np.concatenate([tri.ravel(), apex]))
+    clock.lap("shell")
+    res = _caps_of_facets(_rows(x_in, used) - origin, r[used], r[used] * r[used],
+                          np.searchsorted(used, tri), np.searchsorted(used, apex), alpha, kappa)
+    for key in ("ids", "facets", "face_owner", "facet_apex"):
+        res[key] = used[res[key]]
+    clock.lap("geometry")
+    clock.done("refresh", 0)
+    return _finish(res, origin, alpha)
+
+
 #: phases reported by `alpha_caps(..., timings=)`: shell selection (and duplicate removal),
 #: CGAL construction (point objects and triangulation), CGAL's text export, its parse and
 #: vertex matching, the numpy geometry (orthospheres to caps), the shell certificate
@@ -621,7 +682,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
         sub = np.sort(sub)
     res = _caps_of_points(_rows(x, sub), r[sub], w[sub], alpha, kappa, want_check, clock)
     # shell indices -> grain indices (sub ascending keeps the ids ascending)
-    for key in ("ids", "facets", "face_owner"):
+    for key in ("ids", "facets", "face_owner", "facet_apex"):
         res[key] = sub[res[key]]
     return res
 
@@ -654,6 +715,31 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
         )
     tri = cells[cell_i[:, None], _FACET_OUT[face_i]]  # (nf,3) outward
     opp = cells[cell_i, face_i]  # the solid cell's fourth vertex
+    res = _caps_of_facets(x, r, w, tri, opp, alpha, kappa)
+    if not want_check:
+        clock.lap("geometry")
+        return res
+    # orthospheres to certify a shell computation: exterior finite cells and boundary solids
+    chk = np.zeros(m, dtype=bool)
+    chk[exterior & finite] = True
+    chk[cell_i] = True
+    z_f = z_all[chk]
+    r2_f = rho2[chk]
+    flat = np.isnan(z_f[:, 0])
+    r2_f[flat] = np.inf  # flat slivers: no cheap certificate
+    z_f[flat] = 0.0
+    res["check_spheres"] = (z_f, r2_f)
+    clock.lap("geometry")
+    return res
+
+
+
+def _caps_of_facets(x, r, w, tri, opp, alpha, kappa):
+    """Caps of the boundary facets `tri` (nf,3) (outward) whose solid tetrahedra have the
+    fourth vertices `opp` (nf,): surface vertices v_f (module doc, step 3), then the caps.
+
+    x (n,3) m, r, w (n,) m, m^2, indices into them; alpha m^2; kappa the cap offset.
+    """
     y, rho2_fac, n, ok = _facet_power_centres(x, w, tri)
 
     # outward normal for needle facets (float area ~ 0): from the fourth vertex
@@ -690,22 +776,8 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     v_f = y + t_f[:, None] * n
 
     res = _assemble_caps(x, tri, v_f)
-    if not want_check:
-        clock.lap("geometry")
-        return res
-    # orthospheres to certify a shell computation: exterior finite cells and boundary solids
-    chk = np.zeros(m, dtype=bool)
-    chk[exterior & finite] = True
-    chk[cell_i] = True
-    z_f = z_all[chk]
-    r2_f = rho2[chk]
-    flat = np.isnan(z_f[:, 0])
-    r2_f[flat] = np.inf  # flat slivers: no cheap certificate
-    z_f[flat] = 0.0
-    res["check_spheres"] = (z_f, r2_f)
-    clock.lap("geometry")
+    res["facet_apex"] = opp
     return res
-
 
 def _exterior_cells(x, w, cells, nbrs, finite, alpha):
     """Exterior of the alpha shape: out-cells connected through out-out facets to the outside.
@@ -910,6 +982,7 @@ def _finish(res, origin, alpha):
         face_owner=res["face_owner"].astype(np.int64),
         facets=res["facets"].astype(np.int64),
         centroid_shift=res["centroid_shift"],
+        facet_apex=res["facet_apex"].astype(np.int64),
     )
 
 
