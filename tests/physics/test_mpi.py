@@ -66,6 +66,8 @@ def test_boundary_forces_identical_on_one_and_two_ranks(tmp_path, realizations):
     agree to rounding (1e-12 relative).  (Later the trajectories part by floating-point
     summation order, as any two granular runs do, so later forces are not compared.)
     The 500 coupled steps check that the two-rank run keeps going with its scattered data.
+    Rank 0 alone computes the surface (one alpha-shape computation per update) and the
+    other rank takes it from the broadcast.
     """
     _, restart = _cli_confine(tmp_path, realizations[0], "box", 0, 1)
     scene = ROOT / "inputs/scenes/subc_confine.yaml"
@@ -83,6 +85,10 @@ def test_boundary_forces_identical_on_one_and_two_ranks(tmp_path, realizations):
     np.testing.assert_allclose(two["first"], one["first"], rtol=0, atol=1e-12 * scale)
     assert np.count_nonzero(np.linalg.norm(one["first"], axis=1)) == len(one["ids_first"])
     assert np.isfinite(two["later"]).all() and np.abs(two["later"]).max() > 0
+    for run in (one, two):
+        assert run["n_updates"] >= 1
+        by_rank = run["computations_by_rank"]
+        np.testing.assert_array_equal(by_rank, [run["n_updates"]] + [0] * (len(by_rank) - 1))
 
 
 def _cli(ranks, command, *args):

@@ -109,3 +109,21 @@ def test_the_default_alpha_lives_in_the_scene_schema():
     assert DEFAULT_ALPHA_RADIUS_FACTOR == factor
     r = np.array([1.0, 2.0, 3.0])
     assert default_alpha(r) == pytest.approx((factor * 2.0) ** 2, rel=1e-15, abs=0.0)
+
+
+def test_surface_sent_to_the_other_ranks_is_the_computed_one():
+    """The buffer rank 0 broadcasts at an update gives back every field of the surface exactly
+    (grain indices as doubles, exact below 2^53), whatever the fields' lengths."""
+    from dem.boundary.alpha import alpha_caps
+    from dem.boundary.micro import SENT_CAPS_FIELDS, caps_from_floats, caps_to_floats
+
+    rng = np.random.default_rng(2)
+    x = rng.uniform(0.0, 5e-3, (400, 3))
+    caps = alpha_caps(x, rng.uniform(0.3e-3, 0.6e-3, 400))
+    back = caps_from_floats(caps_to_floats(caps))
+    for name, (kind, width) in SENT_CAPS_FIELDS.items():
+        got, want = getattr(back, name), getattr(caps, name)
+        if width is None:
+            assert got == want and type(got) is kind, name
+        else:
+            assert got.dtype == np.dtype(kind) and np.array_equal(got, want), name

@@ -467,6 +467,11 @@ class Engine(ClosedOnExit):
         """Number of MPI ranks LAMMPS runs on."""
         return int(self.lmp.extract_setting("world_size"))
 
+    @property
+    def world_rank(self) -> int:
+        """This process's rank in the LAMMPS world (0 on one rank)."""
+        return int(self.lmp.extract_setting("world_rank"))
+
     def all_atoms(self, name: str) -> np.ndarray:
         """A per-atom property (``id``, ``type``, ``radius``, ``rmass``: (N,); ``x``, ``v``,
         ``omega``, ``f``, ``torque``: (N,3)) of every grain, on every MPI rank: the ranks'
@@ -502,6 +507,28 @@ class Engine(ClosedOnExit):
                                               as_void(counts.ctypes.data), as_void(offsets.ctypes.data), MPICH_DOUBLE,
                                               comm), "MPI_Allgatherv")
         return out.reshape(-1, ncols)
+
+    def broadcast(self, values: np.ndarray | None) -> np.ndarray | None:
+        """Rank 0's 1-D float64 array `values` (n,) on every rank (MPI_Bcast); the other ranks'
+        argument is ignored.  ``None`` on rank 0 (its computation failed) gives ``None`` on
+        every rank, so that none is left waiting.  Collective: every rank calls it.  On one
+        rank it is ``values`` itself."""
+        if self.world_size == 1:
+            return values
+        comm = ctypes.c_int(self.lmp.lib.lammps_get_mpi_comm(self.lmp.lmp))  # MPICH: MPI_Comm is an int
+        root = self.world_rank == 0
+        if root and values is not None:
+            values = np.ascontiguousarray(values, dtype=np.float64).ravel()
+        # the length first (-1: nothing follows), as a double: exact below 2^53
+        length = np.array([-1.0 if not root or values is None else float(values.size)])
+        check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(length.ctypes.data), 1, MPICH_DOUBLE, 0, comm), "MPI_Bcast")
+        if length[0] < 0:
+            return None
+        out = values if root else np.empty(int(length[0]), dtype=np.float64)
+        if out.size:
+            check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(out.ctypes.data), out.size, MPICH_DOUBLE, 0, comm),
+                      "MPI_Bcast")
+        return out
 
     def compute_scalar(self, compute_id: str) -> float:
         return float(self.lmp.extract_compute(compute_id, 0, 0))

@@ -35,8 +35,11 @@ dem.oedometric) and ``alpha_radius_factor`` (alpha = (factor rbar)^2 at every up
 4; Yade's alpha for the same surface is about 4x this project's for large probes, about
 3.1x at (4 rbar)^2).
 
-Every MPI rank gathers all positions, computes the same boundary (the geometry is
-deterministic) and writes the values of its own local grains.
+Every MPI rank gathers all positions; rank 0 alone computes the boundary and broadcasts it
+(dem.engine.Engine.broadcast: the fields of SENT_CAPS_FIELDS in one buffer, a few MB at 1e6
+grains), so that an update costs one computation and one copy of its memory per job, not one
+per rank, and the other ranks wait for it no longer than it takes; every rank then writes
+the values of its own local grains.
 
 Update rule: the surface is recomputed when any grain has moved more than ``skin`` times its
 radius since the last update, or every ``every`` steps when that is > 0, whichever first.
@@ -74,6 +77,28 @@ AXES = ("x", "y", "z")
 CAPS_FIELDS = {"ids": (np.int64, 0), "area": (float, 3), "centroid": (float, 3), "volume": (float, None),
                "alpha": (float, None), "vertices": (float, 3), "faces": (np.int64, 3),
                "face_owner": (np.int64, 0), "facets": (np.int64, 3), "centroid_shift": (float, None)}
+# the fields rank 0 sends the other ranks at a surface update: the checkpoint's and the facets'
+# apex grains (a surface read back from a checkpoint has none; a live one has them)
+SENT_CAPS_FIELDS = {**CAPS_FIELDS, "facet_apex": (np.int64, 0)}
+
+
+def caps_to_floats(caps: AlphaCaps) -> np.ndarray:
+    """One float64 buffer (k,) of the fields SENT_CAPS_FIELDS of a surface: their lengths,
+    then their values in that order (grain indices below 2^53 are exact as doubles)."""
+    parts = [np.ravel(getattr(caps, name)).astype(np.float64) for name in SENT_CAPS_FIELDS]
+    return np.concatenate([np.array([p.size for p in parts], dtype=np.float64), *parts])
+
+
+def caps_from_floats(buf: np.ndarray) -> AlphaCaps:
+    """The surface of :func:`caps_to_floats` from its buffer (k,)."""
+    sizes = buf[: len(SENT_CAPS_FIELDS)].astype(np.int64)
+    ends = len(SENT_CAPS_FIELDS) + np.cumsum(sizes)
+    fields = {}
+    for (name, (kind, width)), end, size in zip(SENT_CAPS_FIELDS.items(), ends, sizes):
+        values = buf[end - size: end]
+        fields[name] = kind(values[0]) if width is None else \
+            values.astype(kind).reshape((-1, width) if width else (-1,))
+    return AlphaCaps(**fields)
 
 
 @dataclass(frozen=True)
@@ -261,7 +286,7 @@ class BoundaryCoupling:
         # the previous boundary seeds the surface shell (same result, fewer grains triangulated)
         near = self.caps.ids if self.caps is not None and self._x_last is not None \
             and len(self._x_last) == len(x) else None
-        caps = alpha_caps(x, radii, alpha=alpha_from_radius_factor(radii, self.alpha_radius_factor), near=near)
+        caps = self._surface(x, radii, near)
         if self.centre is None:
             self.centre = x.mean(axis=0)
         self.caps, self._x_last, self._step_last = caps, x.copy(), step
@@ -274,6 +299,25 @@ class BoundaryCoupling:
                              "volume_m3": float(caps.volume)})
         self._write_boundary_data(len(x))
         self.apply_kinematics(x)
+
+    def _surface(self, x: np.ndarray, radii: np.ndarray, near) -> AlphaCaps:
+        """The alpha-shape surface of the positions (N,3) m, radii (N,) m: computed on rank 0,
+        broadcast to the others (the same object on one rank)."""
+        alpha = alpha_from_radius_factor(radii, self.alpha_radius_factor)
+        if self.engine.world_size == 1:
+            return alpha_caps(x, radii, alpha=alpha, near=near)
+        if self.engine.world_rank != 0:
+            buf = self.engine.broadcast(None)
+            if buf is None:
+                raise RuntimeError("the boundary update failed on rank 0 (its error is in rank 0's output)")
+            return caps_from_floats(buf)
+        try:
+            caps = alpha_caps(x, radii, alpha=alpha, near=near)
+        except Exception:
+            self.engine.broadcast(None)  # the other ranks wait in the broadcast: release them
+            raise
+        self.engine.broadcast(caps_to_floats(caps))
+        return caps
 
     # -- checkpoints --------------------------------------------------------------------
     def books(self) -> dict:
