@@ -29,8 +29,9 @@ Usage:
     python benchmarks/alpha_caps.py [OUT.csv] [--sizes 1e4 1e5 1e6 5e6] [--repeats 5]
         [--modes first seeded refresh] [--move 0.05] [--check-full 1e5]
 
-All four default sizes take about 5 min on one core of this machine (5e6: about 25 s per
-update, 2 GB peak memory, one timed call per kind).
+All four default sizes take about 5 min on one idle core of this machine (5e6: about 25 s per
+exact update, 2 GB peak memory, one timed call per kind); ``refresh`` adds one exact update
+per size, its reference.  At load 11 to 15 the sizes 1e5, 1e6 and 5e6 took 12 min.
 
 Writes one row per size and kind: n_grains, n_boundary, mode, path (the computation that gave
 the result: near / grid / full), n_triangulated (grains in its triangulation), repeats, median_s, min_s, max_s (wall), target_s, cpu_median_s

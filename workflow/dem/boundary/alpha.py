@@ -110,29 +110,56 @@ distance, through a 4-D tree of lifted centres), and by the same cell bound agai
 further in (exactly, for any sphere it does not clear).
 
 Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on a 2-core
-Xeon shared with other jobs at load average 3 to 11, so only the process's CPU time is
-given: wall time was 3 to 4 x that; the seeded update is the one a running coupling makes;
-medians of calls interleaved with the previous version of this module on the same data):
+Xeon shared with other jobs at load average 11 to 15, so the process's CPU time is the
+number: wall time was 4 to 8 x that; the seeded update is the one a running coupling makes;
+refresh: the approximate update `refresh_caps`, see below; medians of 5 / 3 / 1 calls):
 
-=====  ==========  ============  =====================  =====================  ======
-N      n_boundary  seeded shell  first update, CPU s    seeded update, CPU s   target
-=====  ==========  ============  =====================  =====================  ======
-1e5    11 263      23 409        0.70 -> 0.61           0.81 -> 0.74           0.3 s
-1e6    54 447      116 034       4.48 -> 3.63           3.80 -> 3.24           1.5 s
-5e6    160 370     345 170       21.3 -> 17.5           13.8 -> 11.7           8 s
-=====  ==========  ============  =====================  =====================  ======
+=====  ==========  ============  ========  =========  ==========  =============  ======
+N      n_boundary  seeded shell  first, s  seeded, s  refresh, s  peak RSS, GB   target
+=====  ==========  ============  ========  =========  ==========  =============  ======
+1e5    11 263      23 409        0.52      0.46       0.058       0.37           0.3 s
+1e6    54 447      116 034       3.55      3.68       0.46        0.63           1.5 s
+5e6    160 370     345 170       12.6      9.04       1.18        1.77           8 s
+=====  ==========  ============  ========  =========  ==========  =============  ======
 
-CPU of the seeded update by phase now (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.20 / 0.74, CGAL
-construction 0.20 / 0.90 / 2.5, text export 0.22 / 0.79 / 3.3, parse and vertex match 0.09 /
-0.31 / 1.27 (was 0.14 / 0.65 / 2.4), geometry 0.12 / 0.50 / 2.15 (was 0.13 / 0.65 / 2.85),
-certificate 0.06 / 0.32 / 1.7; peak memory 2.7 GB (the 1e6 full triangulation of the check).
-The results are those of the previous version bit for bit (compared at 1e4 to 1e5).  The
-targets are not met: CGAL's construction and text export alone take 15 to 17 us of CPU per
-shell grain here (0.42 s at 1e5, 1.7 s at 1e6, 5.8 s at 5e6), and the seeded shell is near
-its least, the boundary grains and the layer below them (2.1 x the boundary count; at 1e5 a
-shell of 2.7 instead of 3.2 rbar holds 1 % fewer grains, and one of 2.5 rbar fails the
-certificate).  Through these bindings, on this machine, an update stays above the targets
-whatever the rest costs.
+CPU of the seeded update by phase (s; 1e5 / 1e6 / 5e6): shell 0.03 / 0.25 / 0.66, CGAL
+construction 0.13 / 1.04 / 2.17, text export 0.12 / 1.03 / 2.42, parse and vertex match
+0.05 / 0.40 / 0.90, geometry 0.09 / 0.59 / 1.49, certificate 0.04 / 0.38 / 1.39.  The exact
+update does not meet the targets: CGAL's construction and text export alone take 11 to 18
+us of CPU per shell grain here (0.25 s at 1e5, 2.1 s at 1e6, 4.6 s at 5e6), and the seeded
+shell is near its least, the boundary grains and the layer below them (2.1 x the boundary
+count; at 1e5 a shell of 2.7 instead of 3.2 rbar holds 1 % fewer grains, and one of 2.5 rbar
+fails the certificate).  Through these bindings, on this machine, an exact update stays above
+the targets whatever the rest costs.
+
+Nor does the triangulation of one update carry over to the next.  At 1e5 grains, every grain
+moved by 0.05 r in a random direction (the benchmark's seeded update): of the 47 300 cells the
+exterior front reaches (exterior cells and boundary solids) 12 900 (27 %) are no longer cells
+of the regular triangulation (a grain enters their orthosphere), and of the 22 500 boundary
+facets 3 460 (15 %) change (their solid tetrahedron is no longer a cell or no longer solid,
+or the alpha sphere on their outer side is no longer empty); at 0.005 r still 5 % and 1.6 %
+(measured once, by a script not kept).  The exterior cells' orthospheres are large, so a
+small motion flips them; a triangulation repaired around the changed facets and their
+neighbours would re-triangulate most of the surface at every update.
+
+Approximate update
+------------------
+`refresh_caps` keeps the boundary facets of an earlier surface and computes their caps at
+new positions: no shell, no triangulation, no certificate, only the caps (module doc, steps 3
+and 4) of the n_f facets.  Sum A_q = 0 and sum x_q (x) A_q = V I hold exactly as above; what
+is approximate is the boundary itself, that of the earlier positions.  benchmarks/alpha_caps.py
+(mode ``refresh``, every grain moved 0.05 r since the earlier surface) gives its error
+beside its time: the traction error ||f - f_exact|| / ||f_exact|| (f_q = sigma . A_q, all
+grains) is 0.146 / 0.145 / 0.145 at 1e5 / 1e6 / 5e6 grains against 0.162 / 0.160 / 0.160 for
+the earlier surface unchanged (what a coupling applies between updates); the volume error is
+1.1e-4 / 5.4e-5 / 2.1e-5, and 2 % of the boundary grains differ from the exact set.  The
+exact per-grain area vectors change mostly through facet flips (above), which a refresh does
+not follow, so it buys little accuracy over keeping the earlier surface: the exact
+boundary's per-grain tractions themselves jump that much over such a motion (their resultant
+and moment stay exact), and only a coupled run's stress tells what either costs
+(benchmarks/subc_coupling.py; not measured for the refresh).
+Its CPU per update is in the table above (0.058 / 0.46 / 1.18 s at 1e5 / 1e6 / 5e6 grains,
+within the targets; the exact update is not).
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
