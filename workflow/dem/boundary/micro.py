@@ -36,10 +36,10 @@ dem.oedometric) and ``alpha_radius_factor`` (alpha = (factor rbar)^2 at every up
 3.1x at (4 rbar)^2).
 
 Every MPI rank gathers all positions; rank 0 alone computes the boundary and broadcasts it
-(dem.engine.Engine.broadcast: the fields of SENT_CAPS_FIELDS in one buffer, a few MB at 1e6
-grains), so that an update costs one computation and one copy of its memory per job, not one
-per rank, and the other ranks wait for it no longer than it takes; every rank then writes
-the values of its own local grains.
+(dem.engine.Engine.broadcast: the fields of SENT_CAPS_FIELDS in one buffer, 4 MB at 1e5 and
+about 20 MB at 1e6 grains), so that an update costs one computation and one copy of its
+memory per job, not one per rank, and the other ranks wait for it no longer than it takes;
+every rank then writes the values of its own local grains.
 
 Update rule: the surface is recomputed when any grain has moved more than ``skin`` times its
 radius since the last update, or every ``every`` steps when that is > 0, whichever first.
