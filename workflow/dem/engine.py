@@ -345,6 +345,30 @@ def check_mpi(code: int, call: str) -> None:
         raise RuntimeError(f"{call} failed with MPI error code {code}")
 
 
+def broadcast(engine, values: np.ndarray | None) -> np.ndarray | None:
+    """Rank 0's 1-D float64 array `values` (n,) on every rank of `engine`'s LAMMPS world
+    (MPI_Bcast through the MPI library LAMMPS is linked to); the other ranks' argument is
+    ignored.  ``None`` on rank 0 (its computation failed) gives ``None`` on every rank, so that
+    none is left waiting.  Collective: every rank calls it.  On one rank it is ``values``."""
+    if engine.world_size == 1:
+        return values
+    lmp = engine.lmp
+    comm = ctypes.c_int(lmp.lib.lammps_get_mpi_comm(lmp.lmp))  # MPICH: MPI_Comm is an int
+    root = engine.world_rank == 0
+    if root and values is not None:
+        values = np.ascontiguousarray(values, dtype=np.float64).ravel()
+    # the length first (-1: nothing follows), as a double: exact below 2^53
+    length = np.array([-1.0 if not root or values is None else float(values.size)])
+    check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(length.ctypes.data), 1, MPICH_DOUBLE, 0, comm), "MPI_Bcast")
+    if length[0] < 0:
+        return None
+    out = values if root else np.empty(int(length[0]), dtype=np.float64)
+    if out.size:
+        check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(out.ctypes.data), out.size, MPICH_DOUBLE, 0, comm),
+                  "MPI_Bcast")
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # The engine
 # --------------------------------------------------------------------------------------
@@ -507,28 +531,6 @@ class Engine(ClosedOnExit):
                                               as_void(counts.ctypes.data), as_void(offsets.ctypes.data), MPICH_DOUBLE,
                                               comm), "MPI_Allgatherv")
         return out.reshape(-1, ncols)
-
-    def broadcast(self, values: np.ndarray | None) -> np.ndarray | None:
-        """Rank 0's 1-D float64 array `values` (n,) on every rank (MPI_Bcast); the other ranks'
-        argument is ignored.  ``None`` on rank 0 (its computation failed) gives ``None`` on
-        every rank, so that none is left waiting.  Collective: every rank calls it.  On one
-        rank it is ``values`` itself."""
-        if self.world_size == 1:
-            return values
-        comm = ctypes.c_int(self.lmp.lib.lammps_get_mpi_comm(self.lmp.lmp))  # MPICH: MPI_Comm is an int
-        root = self.world_rank == 0
-        if root and values is not None:
-            values = np.ascontiguousarray(values, dtype=np.float64).ravel()
-        # the length first (-1: nothing follows), as a double: exact below 2^53
-        length = np.array([-1.0 if not root or values is None else float(values.size)])
-        check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(length.ctypes.data), 1, MPICH_DOUBLE, 0, comm), "MPI_Bcast")
-        if length[0] < 0:
-            return None
-        out = values if root else np.empty(int(length[0]), dtype=np.float64)
-        if out.size:
-            check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(out.ctypes.data), out.size, MPICH_DOUBLE, 0, comm),
-                      "MPI_Bcast")
-        return out
 
     def compute_scalar(self, compute_id: str) -> float:
         return float(self.lmp.extract_compute(compute_id, 0, 0))

@@ -36,7 +36,7 @@ dem.oedometric) and ``alpha_radius_factor`` (alpha = (factor rbar)^2 at every up
 3.1x at (4 rbar)^2).
 
 Every MPI rank gathers all positions; rank 0 alone computes the boundary and broadcasts it
-(dem.engine.Engine.broadcast: the fields of SENT_CAPS_FIELDS in one buffer, 4 MB at 1e5 and
+(dem.engine.broadcast: the fields of SENT_CAPS_FIELDS in one buffer, 4 MB at 1e5 and
 about 20 MB at 1e6 grains), so that an update costs one computation and one copy of its
 memory per job, not one per rank, and the other ranks wait for it no longer than it takes;
 every rank then writes the values of its own local grains.
@@ -69,6 +69,7 @@ import numpy as np
 from dem.boundary.alpha import DEFAULT_ALPHA_RADIUS_FACTOR, AlphaCaps, alpha_caps, alpha_from_radius_factor
 from dem.boundary.base import Boundary
 from dem.config import schema_defaults
+from dem.engine import broadcast
 
 KINDS = ("subc", "kubc", "mubc")
 AXES = ("x", "y", "z")
@@ -307,16 +308,16 @@ class BoundaryCoupling:
         if self.engine.world_size == 1:
             return alpha_caps(x, radii, alpha=alpha, near=near)
         if self.engine.world_rank != 0:
-            buf = self.engine.broadcast(None)
+            buf = broadcast(self.engine, None)
             if buf is None:
                 raise RuntimeError("the boundary update failed on rank 0 (its error is in rank 0's output)")
             return caps_from_floats(buf)
         try:
             caps = alpha_caps(x, radii, alpha=alpha, near=near)
         except Exception:
-            self.engine.broadcast(None)  # the other ranks wait in the broadcast: release them
+            broadcast(self.engine, None)  # the other ranks wait in the broadcast: release them
             raise
-        self.engine.broadcast(caps_to_floats(caps))
+        broadcast(self.engine, caps_to_floats(caps))
         return caps
 
     # -- checkpoints --------------------------------------------------------------------
