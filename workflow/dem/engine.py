@@ -348,6 +348,30 @@ def check_mpi(code: int, call: str) -> None:
         raise RuntimeError(f"{call} failed with MPI error code {code}")
 
 
+def broadcast(engine, values: np.ndarray | None) -> np.ndarray | None:
+    """Rank 0's 1-D float64 array `values` (n,) on every rank of `engine`'s LAMMPS world
+    (MPI_Bcast through the MPI library LAMMPS is linked to); the other ranks' argument is
+    ignored.  ``None`` on rank 0 (its computation failed) gives ``None`` on every rank, so that
+    none is left waiting.  Collective: every rank calls it.  On one rank it is ``values``."""
+    if engine.world_size == 1:
+        return values
+    lmp = engine.lmp
+    comm = ctypes.c_int(lmp.lib.lammps_get_mpi_comm(lmp.lmp))  # MPICH: MPI_Comm is an int
+    root = engine.world_rank == 0
+    if root and values is not None:
+        values = np.ascontiguousarray(values, dtype=np.float64).ravel()
+    # the length first (-1: nothing follows), as a double: exact below 2^53
+    length = np.array([-1.0 if not root or values is None else float(values.size)])
+    check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(length.ctypes.data), 1, MPICH_DOUBLE, 0, comm), "MPI_Bcast")
+    if length[0] < 0:
+        return None
+    out = values if root else np.empty(int(length[0]), dtype=np.float64)
+    if out.size:
+        check_mpi(_MPI_LIBRARY.MPI_Bcast(ctypes.c_void_p(out.ctypes.data), out.size, MPICH_DOUBLE, 0, comm),
+                  "MPI_Bcast")
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # The engine
 # --------------------------------------------------------------------------------------
@@ -469,6 +493,11 @@ class Engine(ClosedOnExit):
     def world_size(self) -> int:
         """Number of MPI ranks LAMMPS runs on."""
         return int(self.lmp.extract_setting("world_size"))
+
+    @property
+    def world_rank(self) -> int:
+        """This process's rank in the LAMMPS world (0 on one rank)."""
+        return int(self.lmp.extract_setting("world_rank"))
 
     def all_atoms(self, name: str) -> np.ndarray:
         """A per-atom property (``id``, ``type``, ``radius``, ``rmass``: (N,); ``x``, ``v``,

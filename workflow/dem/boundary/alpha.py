@@ -110,29 +110,56 @@ distance, through a 4-D tree of lifted centres), and by the same cell bound agai
 further in (exactly, for any sphere it does not clear).
 
 Measured here (benchmarks/alpha_caps.py, jittered cubic packing, one process on a 2-core
-Xeon shared with other jobs at load average 3 to 11, so only the process's CPU time is
-given: wall time was 3 to 4 x that; the seeded update is the one a running coupling makes;
-medians of calls interleaved with the previous version of this module on the same data):
+Xeon shared with other jobs at load average 11 to 15, so the process's CPU time is the
+number: wall time was 4 to 8 x that; the seeded update is the one a running coupling makes;
+refresh: the approximate update `refresh_caps`, see below; medians of 5 / 3 / 1 calls):
 
-=====  ==========  ============  =====================  =====================  ======
-N      n_boundary  seeded shell  first update, CPU s    seeded update, CPU s   target
-=====  ==========  ============  =====================  =====================  ======
-1e5    11 263      23 409        0.70 -> 0.61           0.81 -> 0.74           0.3 s
-1e6    54 447      116 034       4.48 -> 3.63           3.80 -> 3.24           1.5 s
-5e6    160 370     345 170       21.3 -> 17.5           13.8 -> 11.7           8 s
-=====  ==========  ============  =====================  =====================  ======
+=====  ==========  ============  ========  =========  ==========  =============  ======
+N      n_boundary  seeded shell  first, s  seeded, s  refresh, s  peak RSS, GB   target
+=====  ==========  ============  ========  =========  ==========  =============  ======
+1e5    11 263      23 409        0.52      0.46       0.058       0.37           0.3 s
+1e6    54 447      116 034       3.55      3.68       0.46        0.63           1.5 s
+5e6    160 370     345 170       12.6      9.04       1.18        1.77           8 s
+=====  ==========  ============  ========  =========  ==========  =============  ======
 
-CPU of the seeded update by phase now (s; 1e5 / 1e6 / 5e6): shell 0.05 / 0.20 / 0.74, CGAL
-construction 0.20 / 0.90 / 2.5, text export 0.22 / 0.79 / 3.3, parse and vertex match 0.09 /
-0.31 / 1.27 (was 0.14 / 0.65 / 2.4), geometry 0.12 / 0.50 / 2.15 (was 0.13 / 0.65 / 2.85),
-certificate 0.06 / 0.32 / 1.7; peak memory 2.7 GB (the 1e6 full triangulation of the check).
-The results are those of the previous version bit for bit (compared at 1e4 to 1e5).  The
-targets are not met: CGAL's construction and text export alone take 15 to 17 us of CPU per
-shell grain here (0.42 s at 1e5, 1.7 s at 1e6, 5.8 s at 5e6), and the seeded shell is near
-its least, the boundary grains and the layer below them (2.1 x the boundary count; at 1e5 a
-shell of 2.7 instead of 3.2 rbar holds 1 % fewer grains, and one of 2.5 rbar fails the
-certificate).  Through these bindings, on this machine, an update stays above the targets
-whatever the rest costs.
+CPU of the seeded update by phase (s; 1e5 / 1e6 / 5e6): shell 0.03 / 0.25 / 0.66, CGAL
+construction 0.13 / 1.04 / 2.17, text export 0.12 / 1.03 / 2.42, parse and vertex match
+0.05 / 0.40 / 0.90, geometry 0.09 / 0.59 / 1.49, certificate 0.04 / 0.38 / 1.39.  The exact
+update does not meet the targets: CGAL's construction and text export alone take 11 to 18
+us of CPU per shell grain here (0.25 s at 1e5, 2.1 s at 1e6, 4.6 s at 5e6), and the seeded
+shell is near its least, the boundary grains and the layer below them (2.1 x the boundary
+count; at 1e5 a shell of 2.7 instead of 3.2 rbar holds 1 % fewer grains, and one of 2.5 rbar
+fails the certificate).  Through these bindings, on this machine, an exact update stays above
+the targets whatever the rest costs.
+
+Nor does the triangulation of one update carry over to the next.  At 1e5 grains, every grain
+moved by 0.05 r in a random direction (the benchmark's seeded update): of the 47 300 cells the
+exterior front reaches (exterior cells and boundary solids) 12 900 (27 %) are no longer cells
+of the regular triangulation (a grain enters their orthosphere), and of the 22 500 boundary
+facets 3 460 (15 %) change (their solid tetrahedron is no longer a cell or no longer solid,
+or the alpha sphere on their outer side is no longer empty); at 0.005 r still 5 % and 1.6 %
+(measured once, by a script not kept).  The exterior cells' orthospheres are large, so a
+small motion flips them; a triangulation repaired around the changed facets and their
+neighbours would re-triangulate most of the surface at every update.
+
+Approximate update
+------------------
+`refresh_caps` keeps the boundary facets of an earlier surface and computes their caps at
+new positions: no shell, no triangulation, no certificate, only the caps (module doc, steps 3
+and 4) of the n_f facets.  Sum A_q = 0 and sum x_q (x) A_q = V I hold exactly as above; what
+is approximate is the boundary itself, that of the earlier positions.  benchmarks/alpha_caps.py
+(mode ``refresh``, every grain moved 0.05 r since the earlier surface) gives its error
+beside its time: the traction error ||f - f_exact|| / ||f_exact|| (f_q = sigma . A_q, all
+grains) is 0.146 / 0.145 / 0.145 at 1e5 / 1e6 / 5e6 grains against 0.162 / 0.160 / 0.160 for
+the earlier surface unchanged (what a coupling applies between updates); the volume error is
+1.1e-4 / 5.4e-5 / 2.1e-5, and 2 % of the boundary grains differ from the exact set.  The
+exact per-grain area vectors change mostly through facet flips (above), which a refresh does
+not follow, so it buys little accuracy over keeping the earlier surface: the exact
+boundary's per-grain tractions themselves jump that much over such a motion (their resultant
+and moment stay exact), and only a coupled run's stress tells what either costs
+(benchmarks/subc_coupling.py; not measured for the refresh).
+Its CPU per update is in the table above (0.058 / 0.46 / 1.18 s at 1e5 / 1e6 / 5e6 grains,
+within the targets; the exact update is not).
 
 Hidden grains (empty power cell: inside a larger grain, exact duplicate centres, or small
 fragments in a pore) are not vertices of the regular triangulation and never carry a cap.
@@ -156,7 +183,7 @@ from dem.config import schema_defaults
 from dem.state import atomic_path
 
 __all__ = ["AlphaCaps", "PHASES", "alpha_caps", "alpha_from_radius_factor", "default_alpha",
-           "write_surface_vtk"]
+           "refresh_caps", "write_surface_vtk"]
 
 #: multiple of the mean radius giving the default probe radius sqrt(alpha) (see module doc):
 #: the default of the scene field boundary_settings.alpha_radius_factor, its one home
@@ -196,6 +223,9 @@ class AlphaCaps:
         Boundary facets of the alpha shape (grain indices), outward-oriented.
     centroid_shift : float
         Largest |x_q - xbar_q| of the closure correction, m (diagnostic).
+    facet_apex : (n_f,) int64 or None
+        Fourth grain of each boundary facet's solid tetrahedron (grain index), what
+        `refresh_caps` needs besides `facets`; None for a surface read back without it.
     """
 
     ids: np.ndarray
@@ -208,6 +238,7 @@ class AlphaCaps:
     face_owner: np.ndarray
     facets: np.ndarray
     centroid_shift: float
+    facet_apex: np.ndarray | None = None
 
     @property
     def triangles(self):
@@ -578,6 +609,63 @@ def alpha_caps(centers, radii, alpha=None, *, cap_offset=None, shell=None, near=
     return _finish(res, origin, alpha)
 
 
+def refresh_caps(previous: AlphaCaps, centers, radii, alpha=None, *, cap_offset=None,
+                 timings=None) -> AlphaCaps:
+    """The caps of a previous boundary's facets at new grain positions (no triangulation).
+
+    An approximate update for a slowly moving aggregate: the boundary facets of `previous`
+    (its `facets` and `facet_apex`, grain indices) are kept, and the surface vertices, caps,
+    area vectors, surface points and volume are computed again from `centers` and `radii` as
+    `alpha_caps` computes them from its facets (module doc, steps 3 and 4).  The facets form
+    the same closed, oriented surface, so sum A_q = 0 and sum x_q (x) A_q = V I hold exactly
+    as in `alpha_caps`; what is approximate is the boundary itself: facets that the weighted
+    alpha shape of the new positions would flip, add or drop are not updated.  At the
+    positions of `previous` the result is that of `alpha_caps` bit for bit.
+
+    Parameters
+    ----------
+    previous : AlphaCaps
+        A surface of `alpha_caps` (or of this function) on the same grains (same indexing).
+    centers : (N, 3) array_like, m;  radii : (N,) array_like, m.
+    alpha : float, optional
+        Squared probe radius, m^2 (caps the vertex offset, as in `alpha_caps`).  None: the
+        default (4 rbar)^2 of these radii.
+    cap_offset : float, optional
+        As in `alpha_caps`.
+    timings : dict, optional
+        As in `alpha_caps`; the time is under ``"geometry"``, the path is ``"refresh"`` and
+        ``"n_triangulated"`` is 0.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes or values, a `previous` without `facet_apex` (a surface read back from an
+        older record), grain indices beyond N, or a surface that encloses no volume.
+    """
+    clock = _PhaseClock(timings)
+    x_in, r, alpha, kappa = _check_inputs(centers, radii, alpha, cap_offset)
+    if previous.facet_apex is None:
+        raise ValueError("previous: the surface has no facet_apex (read back without it); "
+                         "recompute it with alpha_caps")
+    tri = np.asarray(previous.facets, dtype=np.int64)
+    apex = np.asarray(previous.facet_apex, dtype=np.int64)
+    n = len(r)
+    if tri.size == 0 or max(tri.max(), apex.max()) >= n or min(tri.min(), apex.min()) < 0:
+        raise ValueError(f"previous: its facets name grains outside [0, {n}) (another aggregate?)")
+    # the frame of alpha_caps (relative to the centroid of all grains), on the facets' grains
+    # only: no full-size temporary, and the same doubles as alpha_caps' rows
+    origin = _column_reduce(np.add, x_in) / n
+    used = np.unique(np.concatenate([tri.ravel(), apex]))
+    clock.lap("shell")
+    res = _caps_of_facets(_rows(x_in, used) - origin, r[used], r[used] * r[used],
+                          np.searchsorted(used, tri), np.searchsorted(used, apex), alpha, kappa)
+    for key in ("ids", "facets", "face_owner", "facet_apex"):
+        res[key] = used[res[key]]
+    clock.lap("geometry")
+    clock.done("refresh", 0)
+    return _finish(res, origin, alpha)
+
+
 #: phases reported by `alpha_caps(..., timings=)`: shell selection (and duplicate removal),
 #: CGAL construction (point objects and triangulation), CGAL's text export, its parse and
 #: vertex matching, the numpy geometry (orthospheres to caps), the shell certificate
@@ -621,7 +709,7 @@ def _caps_from_subset(x, r, w, sub, alpha, kappa, want_check=False, clock=None):
         sub = np.sort(sub)
     res = _caps_of_points(_rows(x, sub), r[sub], w[sub], alpha, kappa, want_check, clock)
     # shell indices -> grain indices (sub ascending keeps the ids ascending)
-    for key in ("ids", "facets", "face_owner"):
+    for key in ("ids", "facets", "face_owner", "facet_apex"):
         res[key] = sub[res[key]]
     return res
 
@@ -654,6 +742,31 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
         )
     tri = cells[cell_i[:, None], _FACET_OUT[face_i]]  # (nf,3) outward
     opp = cells[cell_i, face_i]  # the solid cell's fourth vertex
+    res = _caps_of_facets(x, r, w, tri, opp, alpha, kappa)
+    if not want_check:
+        clock.lap("geometry")
+        return res
+    # orthospheres to certify a shell computation: exterior finite cells and boundary solids
+    chk = np.zeros(m, dtype=bool)
+    chk[exterior & finite] = True
+    chk[cell_i] = True
+    z_f = z_all[chk]
+    r2_f = rho2[chk]
+    flat = np.isnan(z_f[:, 0])
+    r2_f[flat] = np.inf  # flat slivers: no cheap certificate
+    z_f[flat] = 0.0
+    res["check_spheres"] = (z_f, r2_f)
+    clock.lap("geometry")
+    return res
+
+
+
+def _caps_of_facets(x, r, w, tri, opp, alpha, kappa):
+    """Caps of the boundary facets `tri` (nf,3) (outward) whose solid tetrahedra have the
+    fourth vertices `opp` (nf,): surface vertices v_f (module doc, step 3), then the caps.
+
+    x (n,3) m, r, w (n,) m, m^2, indices into them; alpha m^2; kappa the cap offset.
+    """
     y, rho2_fac, n, ok = _facet_power_centres(x, w, tri)
 
     # outward normal for needle facets (float area ~ 0): from the fourth vertex
@@ -690,22 +803,8 @@ def _caps_of_points(x, r, w, alpha, kappa, want_check, clock):
     v_f = y + t_f[:, None] * n
 
     res = _assemble_caps(x, tri, v_f)
-    if not want_check:
-        clock.lap("geometry")
-        return res
-    # orthospheres to certify a shell computation: exterior finite cells and boundary solids
-    chk = np.zeros(m, dtype=bool)
-    chk[exterior & finite] = True
-    chk[cell_i] = True
-    z_f = z_all[chk]
-    r2_f = rho2[chk]
-    flat = np.isnan(z_f[:, 0])
-    r2_f[flat] = np.inf  # flat slivers: no cheap certificate
-    z_f[flat] = 0.0
-    res["check_spheres"] = (z_f, r2_f)
-    clock.lap("geometry")
+    res["facet_apex"] = opp
     return res
-
 
 def _exterior_cells(x, w, cells, nbrs, finite, alpha):
     """Exterior of the alpha shape: out-cells connected through out-out facets to the outside.
@@ -910,6 +1009,7 @@ def _finish(res, origin, alpha):
         face_owner=res["face_owner"].astype(np.int64),
         facets=res["facets"].astype(np.int64),
         centroid_shift=res["centroid_shift"],
+        facet_apex=res["facet_apex"].astype(np.int64),
     )
 
 
