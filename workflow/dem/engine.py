@@ -557,30 +557,6 @@ class Engine(ClosedOnExit):
         box = self.box()
         return self.contact_stress() * float(np.prod(box[:, 1] - box[:, 0]))
 
-    def unbalanced_force_ratio(self, cundall_gamma: float | None) -> float:
-        """Mean resultant force on grains / mean contact normal force (the equilibrium measure).
-
-        Measured on a fresh force evaluation with Cundall damping removed (it rescales the
-        resultant by up to 1 +- gamma); ``cundall_gamma`` is the damping to restore, or None.
-        Returns inf when there is no contact.  The next run must re-initialise (setup=True).
-        """
-        if cundall_gamma is not None:
-            self.command("unfix cundall")
-        self.command("run 0 post no")
-        # the mean runs over grains that touch something: rattlers (no contact, no force)
-        # would otherwise dilute it, and a skeleton of a few loaded grains among many free
-        # fines would pass for equilibrium
-        # gather_concat: atom ids need not be consecutive (fragments leave gaps); both arrays
-        # come in the same rank-local order since nothing moves between the two calls
-        force = np.ctypeslib.as_array(self.lmp.gather_concat("f", 1, 3)).reshape(-1, 3).copy()
-        in_contact = np.ctypeslib.as_array(self.lmp.gather_concat("c_contacts_atom", 1, 1)).copy() > 0
-        contact = self.compute_scalar("contact_force_mean")
-        if cundall_gamma is not None:
-            self.command(cundall_command(cundall_gamma))
-        if contact <= 0 or not in_contact.any():
-            return math.inf
-        return float(np.linalg.norm(force[in_contact], axis=1).mean()) / contact
-
     def scale_radii(self, factor: float) -> None:
         """Multiply every grain radius by ``factor`` keeping density (mass scales as factor^3).
 
@@ -592,3 +568,29 @@ class Engine(ClosedOnExit):
         rmass = self.lmp.numpy.extract_atom("rmass")
         radius[:nlocal] *= factor
         rmass[:nlocal] *= factor ** 3
+
+
+def unbalanced_force_ratio(engine: Engine, cundall_gamma: float | None) -> float:
+    """Mean resultant force on the grains of ``engine`` / mean contact normal force (the
+    equilibrium measure).
+
+    Measured on a fresh force evaluation with Cundall damping removed (it rescales the
+    resultant by up to 1 +- gamma); ``cundall_gamma`` is the damping to restore, or None.
+    Returns inf when there is no contact.  The next run must re-initialise (setup=True).
+    """
+    if cundall_gamma is not None:
+        engine.command("unfix cundall")
+    engine.command("run 0 post no")
+    # the mean runs over grains that touch something: rattlers (no contact, no force)
+    # would otherwise dilute it, and a skeleton of a few loaded grains among many free
+    # fines would pass for equilibrium
+    # gather_concat: atom ids need not be consecutive (fragments leave gaps); both arrays
+    # come in the same rank-local order since nothing moves between the two calls
+    force = np.ctypeslib.as_array(engine.lmp.gather_concat("f", 1, 3)).reshape(-1, 3).copy()
+    in_contact = np.ctypeslib.as_array(engine.lmp.gather_concat("c_contacts_atom", 1, 1)).copy() > 0
+    contact = engine.compute_scalar("contact_force_mean")
+    if cundall_gamma is not None:
+        engine.command(cundall_command(cundall_gamma))
+    if contact <= 0 or not in_contact.any():
+        return math.inf
+    return float(np.linalg.norm(force[in_contact], axis=1).mean()) / contact

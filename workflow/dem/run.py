@@ -42,7 +42,7 @@ import numpy as np
 
 from dem.boundary import for_scene
 from dem.engine import (ClosedOnExit, Engine, check_effects, cundall_command, ghost_cutoff_command, require_world_size,
-                        restart_commands)
+                        restart_commands, unbalanced_force_ratio)
 from dem.health import RunHealth
 from dem.scene import Numerics, Scene, scene_dict
 from dem.state import atomic_path, json_ready, mpi_rank
@@ -178,7 +178,7 @@ class Run(ClosedOnExit):
         force evaluation without the Cundall damping (:meth:`dem.engine.Engine.unbalanced_force_ratio`,
         the damping restored at :attr:`gamma`).  The next run re-initialises."""
         self.needs_setup = True
-        return self.engine.unbalanced_force_ratio(self.gamma)
+        return unbalanced_force_ratio(self.engine, self.gamma)
 
     def equilibrate(self, at_check, advance=None, tolerance: float | None = None, max_steps: int | None = None,
                     what: str = "run", hint: str = "raise equilibrium.max_steps", report=None):
