@@ -13,9 +13,10 @@ import pytest
 from dem.boundary import Periodic
 from dem.elasticity import isotropic_from_stiffness, stiffness_from_strain_probes
 from analysis.energy import effective_radius, hertz_effective_modulus, hertz_force
+from dem.boundary.periodic import cell_matrix
 from dem.config import validate
 from dem.engine import AtomTypes, Engine, pair_youngs_modulus, setup_commands, write_data_file
-from dem.periodic_probe import cell_matrix, run_periodic_probes, tilt_increment
+from dem.periodic_probe import run_periodic_probes, tilt_increment
 from dem.probes import strain_increment
 
 E, NU, RESTITUTION, DENSITY = 70e9, 0.25, 0.5, 2650.0

@@ -37,12 +37,13 @@ from pathlib import Path
 import numpy as np
 
 from dem.boundary import Periodic, Walls, check_boundary, for_scene
+from dem.boundary.periodic import CellMeasures
 from dem.boundary.walls import WallBox
 from dem.contact import contact_model
 from dem.dump_series import install_dump_series, series_dir
 from dem.engine import AtomTypes, check_effects, mass_scaling, setup_commands, write_data_file
 from dem.material import Material, bin_atom_types
-from dem.measure import STRESS_COMPONENTS, mean_stress
+from dem.measure import STRESS_COMPONENTS, mean_stress, stress_components
 from dem.placement import cube_edge_for_solid_fraction, random_sequential_placement
 from dem.run import Checkpoint, CheckpointSchedule, Run, clear_workdir, input_fingerprint
 from dem.scene import Scene
@@ -195,15 +196,16 @@ class _Confinement:
         """The walls' force sums and the scene's dump series (again on every engine)."""
         self.dumps = install_dump_series(self.engine, self.scene, self.dump_dir)
         if self.walls is not None:
+            self.walls.place(self.bounds)
             self.walls.define_measures()
+        # the boundary's live measures (dem.boundary.base.BoundaryMeasures) on this engine
+        self.boundary_measures = self.walls if self.walls is not None else CellMeasures(self.run)
 
     def stress(self) -> np.ndarray:
-        """Current stress (Pa, tension positive): (6,) xx yy zz xy xz yz; walls: the walls'
-        (:meth:`WallBox.stress`), periodic: the contact stress of the cell
-        (:meth:`dem.engine.Engine.contact_stress`)."""
-        if self.walls is not None:
-            return self.walls.stress(self.bounds)
-        return self.engine.contact_stress()
+        """Current stress (Pa, tension positive): (6,) xx yy zz xy xz yz, as the boundary
+        measures it: walls, the walls' (:meth:`WallBox.stress`); periodic, the contact stress
+        of the cell (:meth:`dem.boundary.periodic.CellMeasures.stress`)."""
+        return stress_components(self.boundary_measures.stress())
 
     def volume(self) -> float:
         box = self.engine.box()

@@ -71,6 +71,20 @@ __all__ = [
 STRESS_COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")  # the order of a (6,) tensor's components
 
 
+def stress_components(sigma) -> np.ndarray:
+    """The six components (6,) in ``STRESS_COMPONENTS`` order of a symmetric (3, 3) tensor."""
+    s = np.asarray(sigma, dtype=float)
+    if s.shape != (3, 3):
+        raise ValueError(f"stress must be (3, 3), got shape {s.shape}")
+    return np.array([s[0, 0], s[1, 1], s[2, 2], s[0, 1], s[0, 2], s[1, 2]])
+
+
+def stress_tensor(components) -> np.ndarray:
+    """The symmetric (3, 3) tensor of six components (6,) in ``STRESS_COMPONENTS`` order."""
+    xx, yy, zz, xy, xz, yz = np.asarray(components, dtype=float)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
 def mean_stress(stress) -> float:
     """Mean stress p = -tr(sigma)/3 (Pa, compression positive) of a tension-positive stress,
     given as its six components (6,) in ``STRESS_COMPONENTS`` order or as a (3, 3) tensor."""

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.boundary import for_scene
+from dem.boundary.base import BoundaryMeasures
 from dem.boundary.micro import BoundaryCoupling, boundary_settings
 from dem.contact import contact_model
 from dem.dump_series import install_dump_series
@@ -294,12 +295,12 @@ class MicroStepping:
         while done < steps:
             chunk = min(interval, steps - done)
             self.remove_rigid_motion()
-            updated = m.coupling.maybe_update(m.step)
+            needs_setup = m.measures.update(m.step)
             m.dumps.surface(m.coupling.caps)
             self.adapt_damping()
-            m.run.advance(chunk, setup=updated and m.coupling.needs_setup_after_update)
+            m.run.advance(chunk, setup=needs_setup)
             done += chunk
-        m.coupling.maybe_update(m.step)
+        m.measures.update(m.step)
 
 
 class MicroCheckpoints:
@@ -335,7 +336,7 @@ class MicroCheckpoints:
         """What the continuation needs besides the restart, as a resumed job reads it back
         (JSON round-trips floats exactly)."""
         m = self.micro
-        state = {"step": m.step, "damping": m.gamma, "coupling": m.coupling.books(),
+        state = {"step": m.step, "damping": m.gamma, "coupling": m.measures.books(),
                  "start_virial": m.start_virial, "reference_positions": m.reference_positions,
                  "reference_ids": m.reference_ids, "volume0": m.volume0, "history": m.history,
                  "equilibrate_from": self.equilibrate_from, "health": m.health.books()}
@@ -348,16 +349,16 @@ class MicroCheckpoints:
         m._start(self.schedule.checkpoint.restart)
         m.run.step = int(saved["step"])
         m.start_virial = np.asarray(saved["start_virial"], dtype=float)
-        m.coupling.restore(saved["coupling"])
+        m.reference_positions = np.asarray(saved["reference_positions"], dtype=float).reshape(-1, 3)
+        m.reference_ids = np.asarray(saved["reference_ids"], dtype=np.int64)
+        m.measures = AggregateMeasures(m.run, m.coupling,
+                                       AncillaryGrid.from_reference(m.reference_positions, m.reference_ids))
+        m.measures.restore(saved["coupling"])
         if saved["damping"] is not None:
             # the restart's model has the scene's damping; re-issued after the coupling's fixes
             m.run.set_damping(float(saved["damping"]))
         m.dumps = install_dump_series(m.engine, m.scene, m.dump_dir)
         m.engine.run(0)
-        m.reference_positions = np.asarray(saved["reference_positions"], dtype=float).reshape(-1, 3)
-        m.reference_ids = np.asarray(saved["reference_ids"], dtype=np.int64)
-        m.measures = AggregateMeasures(m.run, m.coupling,
-                                       AncillaryGrid.from_reference(m.reference_positions, m.reference_ids))
         m.volume0 = float(saved["volume0"])
         m.history = saved["history"]
         m.run.needs_setup = True
@@ -382,16 +383,32 @@ class MicroCheckpoints:
         return max_steps
 
 
-class AggregateMeasures:
-    """What a :class:`MicroRun` measures on its aggregate, on the run's current engine.
+class AggregateMeasures(BoundaryMeasures):
+    """The micro-boundary's live measures (:class:`dem.boundary.base.BoundaryMeasures`): what a
+    :class:`MicroRun` measures on its aggregate, on the run's current engine.
 
     run: the dem.run.Run; coupling: its dem.boundary.micro.BoundaryCoupling (surface caps,
-    boundary reactions); grid: the dem.measure.AncillaryGrid fitted to the reference surface.
-    Stress tensors (3,3) Pa, tension positive.
+    boundary reactions; its per-chunk surface update and its books are this boundary's);
+    grid: the dem.measure.AncillaryGrid fitted to the reference surface.  Stress tensors (3,3)
+    Pa, tension positive; :meth:`stress` is the contact-based average.
     """
 
     def __init__(self, run: Run, coupling: BoundaryCoupling, grid: AncillaryGrid):
         self.run, self.coupling, self.grid = run, coupling, grid
+
+    def update(self, step: int) -> bool:
+        """The surface again when the grains moved past the skin or its step interval is due
+        (BoundaryCoupling.maybe_update); True when the next run must set up again."""
+        return self.coupling.maybe_update(step) and self.coupling.needs_setup_after_update
+
+    def books(self) -> dict:
+        return self.coupling.books()
+
+    def restore(self, books: dict) -> None:
+        self.coupling.restore(books)
+
+    def stress(self) -> np.ndarray:
+        return self.contact_stress()
 
     def volume(self) -> float:
         """Current enclosed volume V (m^3) of the alpha-shape surface at the last update."""

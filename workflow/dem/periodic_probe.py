@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.boundary import Periodic, check_boundary
+from dem.boundary.periodic import CellMeasures
 from dem.contact import contact_model
 from dem.engine import AtomTypes, ClosedOnExit
 from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, checked_start, probe_fingerprint,
@@ -47,12 +48,6 @@ from dem.probes import (PROBES, ProbeResult, ProbeState, check_probe_scene, chec
 from dem.run import Ledger, Run, clear_workdir
 from dem.scene import Scene
 from dem.state import atomic_path
-
-
-def cell_matrix(box_lo, box_hi, xy: float, yz: float, xz: float) -> np.ndarray:
-    """Cell matrix h (3,3) m of a LAMMPS box: columns a = (lx,0,0), b = (xy,ly,0), c = (xz,yz,lz)."""
-    lx, ly, lz = (np.asarray(box_hi, dtype=float) - np.asarray(box_lo, dtype=float))
-    return np.array([[lx, xy, xz], [0.0, ly, yz], [0.0, 0.0, lz]])
 
 
 def tilt_increment(strain: np.ndarray) -> np.ndarray:
@@ -99,7 +94,7 @@ class PeriodicCell(ClosedOnExit):
         self.engine.run(0)
         self.start_virial = self.engine.contact_virial()  # the state as read (dem.probes.checked_start)
         self.run.needs_setup = False
-        self.h_ref = self.cell()
+        self.measures = CellMeasures(self.run)  # the cell as read in is F's reference
         self.sigma_ref = float(reference_stress) if reference_stress else max(self.mean_stress(), 0.0)
         self.run.watch(f"periodic probe ({scene.name})", density, self.d_mean, types)
 
@@ -118,22 +113,12 @@ class PeriodicCell(ClosedOnExit):
         self.health.check(self.step, self.mean_stress(), self.sigma_ref, self.volume(),
                           self.deformation_gradient(), force=force)
 
-    def cell(self) -> np.ndarray:
-        """Current cell matrix h (3,3), m (:func:`cell_matrix`)."""
-        lo, hi, xy, yz, xz, *_ = self.engine.lmp.extract_box()
-        return cell_matrix(lo, hi, xy, yz, xz)
-
-    def deformation_gradient(self) -> np.ndarray:
-        """F = h h_ref^-1 (3,3), reference: the cell when this run was read in."""
-        return self.cell() @ np.linalg.inv(self.h_ref)
-
-    def volume(self) -> float:
-        return float(abs(np.linalg.det(self.cell())))
-
-    def contact_stress(self) -> np.ndarray:
-        """Contact-virial stress of the cell (3,3) Pa, tension positive."""
-        xx, yy, zz, xy, xz, yz = self.engine.contact_stress()
-        return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    # the cell's measures (dem.boundary.periodic.CellMeasures): h, F = h h_ref^-1, |det h|, the
+    # contact stress (3,3) Pa, tension positive
+    cell = property(lambda self: self.measures.cell)
+    deformation_gradient = property(lambda self: self.measures.deformation_gradient)
+    volume = property(lambda self: self.measures.volume)
+    contact_stress = property(lambda self: self.measures.stress)
 
     def unbalanced_ratio(self) -> float:
         return self.run.unbalanced_ratio()

@@ -11,13 +11,26 @@ everything else: the LAMMPS layer (:mod:`dem.engine`) asks it for
   the damping fix (Cundall damping must see the forces a boundary applies), for a fresh model
   and again for a model read from a restart (a restart keeps no fixes).
 
-What a boundary does while the model runs lives with its live object, built by the driver
-that runs it: the plane walls' :class:`dem.boundary.walls.WallBox` (the stress they carry,
-their re-issue at new bounds; the bounds are the confinement's checkpoint state) and the
-micro-boundary's :class:`dem.boundary.micro.BoundaryCoupling` (the per-chunk surface update,
-the boundary reactions, the enclosed volume, and what a checkpoint keeps of it: ``books`` and
-``restore``).  A periodic cell has no live object: its stress is the contact virial of the
-cell, its volume the box.
+What a boundary does while the model runs follows a second protocol, :class:`BoundaryMeasures`,
+one live object per boundary type, built by the driver that runs it on its :class:`dem.run.Run`:
+
+* :meth:`BoundaryMeasures.update` — the per-chunk update (the micro-boundary's surface when its
+  grains moved past the skin; nothing for walls and cells);
+* :meth:`BoundaryMeasures.stress`, :meth:`~BoundaryMeasures.volume`,
+  :meth:`~BoundaryMeasures.deformation_gradient` — the Cauchy stress (3,3) Pa, tension positive
+  (:mod:`dem.measure`), the volume (m^3) and F (3,3) against the boundary's reference, as that
+  boundary measures them;
+* :meth:`BoundaryMeasures.books` / :meth:`~BoundaryMeasures.restore` — what a checkpoint keeps
+  of it beyond the LAMMPS restart (JSON-ready).
+
+The types: the walls' :class:`dem.boundary.walls.WallBox` (the walls' normal stress over the
+box of the walls, the box itself, its stretch), the periodic cell's
+:class:`dem.boundary.periodic.CellMeasures` (contact virial of the cell, h h_ref^-1) and the
+micro-boundary's :class:`dem.micro_run.AggregateMeasures` over its
+:class:`dem.boundary.micro.BoundaryCoupling` (the contact stress of the aggregate over the
+alpha-shape volume, F through the ancillary grid; the surface is its checkpoint).  Each
+type's class names its live class in :attr:`Boundary.measures` (a dotted path: the live
+classes import the LAMMPS layer, the boundary types do not).
 """
 from __future__ import annotations
 
@@ -36,6 +49,8 @@ class Boundary:
 
     names: tuple[str, ...] = ()
     flags: str = "m m m"
+    #: dotted path of the type's :class:`BoundaryMeasures` (its live object on a running model)
+    measures: str = ""
 
     @property
     def name(self) -> str:
@@ -58,3 +73,34 @@ class Boundary:
         contact: the scene's dem.contact.ContactModel (walls take their contact law from it).
         """
         return []
+
+
+class BoundaryMeasures:
+    """The live side of a boundary on a running model (module docstring): its per-chunk update,
+    what it measures and what a checkpoint keeps of it.  A subclass overrides
+    :meth:`stress`, :meth:`volume` and :meth:`deformation_gradient`; the update and the books
+    default to none (walls and cells change only as the driver moves them)."""
+
+    def update(self, step: int) -> bool:
+        """The per-chunk update at time step ``step``; True when it changed what LAMMPS applies
+        (the next run must set up again)."""
+        return False
+
+    def stress(self) -> np.ndarray:
+        """Cauchy stress (3,3) Pa, tension positive, as this boundary measures it."""
+        raise NotImplementedError
+
+    def volume(self) -> float:
+        """The volume (m^3) the stress is averaged over."""
+        raise NotImplementedError
+
+    def deformation_gradient(self) -> np.ndarray:
+        """F (3,3), dimensionless, against this boundary's reference state."""
+        raise NotImplementedError
+
+    def books(self) -> dict:
+        """What a checkpoint keeps of the boundary beyond the LAMMPS restart (JSON-ready)."""
+        return {}
+
+    def restore(self, books: dict) -> None:
+        """Continue from :meth:`books` of a checkpoint."""

@@ -117,6 +117,7 @@ class MicroBoundary(Boundary):
     kinematic_axes: tuple
     alpha_radius_factor: float
     names = KINDS
+    measures = "dem.micro_run.AggregateMeasures"
 
     @property
     def name(self) -> str:
