@@ -50,7 +50,8 @@ def test_restart_reads_back_the_contact_forces_it_was_written_with(tmp_path, roo
         # the contact forces of a moving state depends on when in the step the velocities are taken
         run.unbalanced_ratio()
         written = run.write_restart(tmp_path / "cell.restart")
-    assert np.all(written[:3] > 0)  # compressed lattice: the contacts carry load
+    # compressed lattice: the contacts carry load (the virial is tension positive, dem.measure)
+    assert np.all(written[:3] < 0)
     skin = _scene(root)["numerics"]["neighbor_skin"] * 2 * RADIUS
     with Run(_scene(root)) as again:
         again.start_from_restart(tmp_path / "cell.restart", contact_model(_scene(root), types), skin)
